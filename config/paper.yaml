@@ -1,0 +1,68 @@
+# formpursuit configuration: the paper's Table I plus every value the paper leaves open.
+# Every key is required in this base file; scenario files and --set override single keys.
+# "paper" marks a value from the paper (Table I or text); "NOTES" marks a default fixed in
+# shared/paper/NOTES.md; "chosen" marks a value the paper leaves open, with the reason.
+
+world:
+  dt: 0.0666666666666666667   # s; paper Sec. V: commands at 15 Hz; also the MPC step length (NOTES 5)
+  timeout_s: 120.0            # s; not in the paper (NOTES: "choose one, e.g. 120 s"); reported with every result
+  field_x: 20.0               # m; paper Sec. IV: field 20 m x 30 m, protected area at its centre
+  field_y: 30.0               # m
+  walls: false                # chosen: open field, the field only bounds where robots spawn ("arena" sets true)
+  rho_p: 2.0                  # m; paper Table I: protected-disk radius (centre p_p at the origin)
+  r_cap: 1.0                  # m; paper Table I: capture distance
+  r_com: 4.0                  # m; paper Table I: communication range
+
+defender:
+  u_max: 15.0                 # m/s^2; paper Table I
+  drag: 7.5                   # 1/s; paper Table I (C_d), so v_max = 2 m/s
+  k_p: 3.0                    # 1/s; chosen: position gain of the tracking law (NOTES 3), settles in ~1 s
+  spawn_r_min: 2.5            # m; chosen: "defenders randomly placed near the protection zone" (Sec. IV):
+  spawn_r_max: 4.5            # m;   uniform in the annulus [r_min, r_max] around p_p
+
+attacker:
+  u_max: 17.5                 # m/s^2; paper Table I
+  drag: 7.0                   # 1/s; paper Table I (C_a), so v_max = 2.5 m/s
+  k_ap: 17.5                  # m/s^2; not in the paper; NOTES 1: k_ap = u_a_max, full speed when unthreatened
+  k_ad: 8.0                   # paper Table I
+  r_safe: 1.0                 # m; paper Table I (r_ad^safe)
+  r_avo: 10.0                 # m; paper Table I (r_ad^avo)
+  spawn_margin: 2.0           # m; chosen: "attacker randomly generated close to the boundary": uniform in the
+                              #   band of this width inside the field's edge
+
+formation:
+  zeta_min: 0.3               # m; chosen: closest spacing of neighbouring slots (robots are ~0.2 m wide at lab scale)
+  zeta_max: 3.0               # m; chosen: widest spacing (neighbours stay well inside r_com = 4 m)
+  beta_max: 6.2831853071795865  # rad; chosen: |beta| <= 2 pi; a closed ring of n robots is beta = -2 pi (n-1)/n
+  zeta_init: 1.5              # m; chosen: initial spacing estimate
+  init_noise: [0.5, 0.5, 0.3, 0.2, 0.2]  # chosen: std of each defender's initial estimate of
+                              #   [p_cx, p_cy, phi, zeta, beta] around the common guess (NOTES 10: estimates
+                              #   start scattered and converge by negotiation)
+
+rates:                        # a_min = -a_max, a_max: bounds of the shape-rate actions (NOTES 5)
+  v_c_max: 1.6                # m/s; chosen: per-axis |p_c'| bound, below v_d_max = 2 m/s so robots keep up
+  phi_rate_max: 1.5           # rad/s; chosen: slots 4 m from p_c move at 6 m/s at 1.5 rad/s: kept lower would
+                              #   not let the arc follow an attacker that passes close by
+  zeta_rate_max: 1.0          # m/s; chosen
+  beta_rate_max: 2.0          # rad/s; chosen: a full wrap (-5.2 rad for n = 6) in ~2.6 s
+
+negotiation:
+  c_neg: 1.5                  # 1/s; not in the paper (NOTES 4); stable while c_neg * dt * (n - 1) < 1 (n <= 10)
+
+expert:
+  n_p: 5                      # paper Table I: prediction steps
+  n_c: 2                      # paper Table I: control steps (the last rate is held afterwards)
+  particles: 5                # paper Sec. IV: samples per generation
+  iterations: 5               # paper Sec. IV: PSO iterations
+  c1: 0.1                     # paper Table I
+  c2: 0.1                     # paper Table I
+  inertia: 0.7                # not in the paper (NOTES 5); a common PSO default
+  init_velocity_frac: 0.25    # chosen: initial particle velocities uniform in +-frac * (a_max - a_min)
+  init_sigma_frac: 0.2        # chosen: std of the Gaussian particles around a seed guess, as frac of a_max
+  capture_model: speed_ratio  # NOTES 6: "speed_ratio" (interception cone that accounts for v_d/v_a, better
+                              #   founded) or "capture_disk" (half-width asin(r_cap / r))
+  k_cap: 1.0                  # cost weights (NOTES 6, not in the paper): capture angle [rad^2]
+  k_pro: 4.0                  #   uncovered protected angle [rad^2]
+  k_dis: 0.05                 #   mean defender-attacker distance [m^2]
+  k_ali: 0.5                  #   alignment phi - phi_da [rad^2]
+  k_ene: 0.01                 #   energy a^T a, rates normalised by their bounds

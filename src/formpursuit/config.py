@@ -1,0 +1,424 @@
+"""Typed, validated configuration (Table I of the paper plus the values it leaves open).
+
+YAML is parsed into frozen dataclasses at the edge.  An unknown key, a wrong type or an impossible value
+raises :class:`ConfigError` naming the dotted key (``attacker.u_max``), so a typo never silently falls back
+to a default.  Layers apply in order: base file (``config/paper.yaml``), scenario file, ``--set`` overrides.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, fields
+from enum import Enum, StrEnum
+from pathlib import Path
+from typing import Any, TypeVar, get_type_hints
+
+import yaml
+
+
+class ConfigError(ValueError):
+    """A configuration file or override is invalid; the message names the offending key."""
+
+
+class CaptureModel(StrEnum):
+    """How the expert's capture-angle term models one defender's interception cone (NOTES 6)."""
+
+    SPEED_RATIO = "speed_ratio"
+    CAPTURE_DISK = "capture_disk"
+
+
+@dataclass(frozen=True)
+class WorldConfig:
+    dt: float
+    """Simulation and decision step [s]."""
+    timeout_s: float
+    """Episode length after which the attacker counts as not captured [s]."""
+    field_x: float
+    """Field width along x [m]; the protected disk sits at its centre."""
+    field_y: float
+    """Field height along y [m]."""
+    walls: bool
+    """If true, neither side can leave the field (the ``arena`` scenario)."""
+    rho_p: float
+    """Protected-disk radius [m]."""
+    r_cap: float
+    """Capture distance [m]."""
+    r_com: float
+    """Communication range [m]: defenders closer than this are neighbours."""
+
+    def validate(self) -> None:
+        _positive("world", self, ("dt", "timeout_s", "field_x", "field_y", "rho_p", "r_cap", "r_com"))
+        if self.dt > 1.0:
+            raise ConfigError(f"world.dt: {self.dt} s is not a control step (must be <= 1 s)")
+        if 2 * self.rho_p >= min(self.field_x, self.field_y):
+            raise ConfigError("world.rho_p: the protected disk does not fit in the field")
+
+    @property
+    def max_steps(self) -> int:
+        return math.ceil(self.timeout_s / self.dt - 1e-9)
+
+
+@dataclass(frozen=True)
+class DefenderConfig:
+    u_max: float
+    """Input bound [m/s^2]."""
+    drag: float
+    """Drag coefficient C_d [1/s]."""
+    k_p: float
+    """Position gain of the tracking law [1/s]."""
+    spawn_r_min: float
+    """Inner radius of the spawn annulus around p_p [m]."""
+    spawn_r_max: float
+    """Outer radius of the spawn annulus around p_p [m]."""
+
+    @property
+    def v_max(self) -> float:
+        """Top speed u_max / C_d [m/s]."""
+        return self.u_max / self.drag
+
+    def validate(self) -> None:
+        _positive("defender", self, ("u_max", "drag", "k_p", "spawn_r_min", "spawn_r_max"))
+        if self.spawn_r_min > self.spawn_r_max:
+            raise ConfigError("defender.spawn_r_min: must not exceed defender.spawn_r_max")
+
+
+@dataclass(frozen=True)
+class AttackerConfig:
+    u_max: float
+    """Input bound [m/s^2]."""
+    drag: float
+    """Drag coefficient C_a [1/s]."""
+    k_ap: float
+    """Pull toward the protected area [m/s^2] (eq. 1)."""
+    k_ad: float
+    """Avoidance gain (eq. 1)."""
+    r_safe: float
+    """Safe distance r_ad^safe [m]."""
+    r_avo: float
+    """Distance at which avoidance starts, r_ad^avo [m]."""
+    spawn_margin: float
+    """Width of the spawn band inside the field's edge [m]."""
+
+    @property
+    def v_max(self) -> float:
+        """Top speed u_max / C_a [m/s]."""
+        return self.u_max / self.drag
+
+    def validate(self) -> None:
+        _positive("attacker", self, ("u_max", "drag", "r_safe", "r_avo", "spawn_margin"))
+        _non_negative("attacker", self, ("k_ap", "k_ad"))
+        if self.r_avo <= self.r_safe:
+            raise ConfigError("attacker.r_avo: must exceed attacker.r_safe")
+
+
+@dataclass(frozen=True)
+class FormationConfig:
+    zeta_min: float
+    """Smallest spacing of neighbouring slots [m]."""
+    zeta_max: float
+    """Largest spacing [m]."""
+    beta_max: float
+    """Bound on |beta| [rad]."""
+    zeta_init: float
+    """Initial spacing estimate [m]."""
+    init_noise: tuple[float, float, float, float, float]
+    """Std of each defender's initial estimate of [p_cx, p_cy, phi, zeta, beta]."""
+
+    def validate(self) -> None:
+        _positive("formation", self, ("zeta_min", "zeta_max", "beta_max", "zeta_init"))
+        if self.zeta_min > self.zeta_max:
+            raise ConfigError("formation.zeta_min: must not exceed formation.zeta_max")
+        if not self.zeta_min <= self.zeta_init <= self.zeta_max:
+            raise ConfigError("formation.zeta_init: must lie in [zeta_min, zeta_max]")
+        if any(s < 0 or not math.isfinite(s) for s in self.init_noise):
+            raise ConfigError("formation.init_noise: every std must be finite and >= 0")
+
+
+@dataclass(frozen=True)
+class RatesConfig:
+    v_c_max: float
+    """Per-axis bound on p_c' [m/s]."""
+    phi_rate_max: float
+    """Bound on |phi'| [rad/s]."""
+    zeta_rate_max: float
+    """Bound on |zeta'| [m/s]."""
+    beta_rate_max: float
+    """Bound on |beta'| [rad/s]."""
+
+    def validate(self) -> None:
+        _positive("rates", self, ("v_c_max", "phi_rate_max", "zeta_rate_max", "beta_rate_max"))
+
+    @property
+    def a_max(self) -> tuple[float, float, float, float, float]:
+        """Upper bound of one shape-rate action [p_cx', p_cy', phi', zeta', beta']."""
+        return (self.v_c_max, self.v_c_max, self.phi_rate_max, self.zeta_rate_max, self.beta_rate_max)
+
+
+@dataclass(frozen=True)
+class NegotiationConfig:
+    c_neg: float
+    """Consensus gain of eq. 3 [1/s]."""
+
+    def validate(self) -> None:
+        _non_negative("negotiation", self, ("c_neg",))
+
+
+@dataclass(frozen=True)
+class ExpertConfig:
+    n_p: int
+    """Prediction steps N_p."""
+    n_c: int
+    """Control steps N_c (the last rate is held afterwards)."""
+    particles: int
+    iterations: int
+    c1: float
+    c2: float
+    inertia: float
+    init_velocity_frac: float
+    init_sigma_frac: float
+    capture_model: CaptureModel
+    k_cap: float
+    k_pro: float
+    k_dis: float
+    k_ali: float
+    k_ene: float
+
+    def validate(self) -> None:
+        for key in ("n_p", "n_c", "particles"):
+            if getattr(self, key) < 1:
+                raise ConfigError(f"expert.{key}: must be >= 1")
+        if self.iterations < 0:
+            raise ConfigError("expert.iterations: must be >= 0")
+        if self.n_c > self.n_p:
+            raise ConfigError("expert.n_c: must not exceed expert.n_p")
+        _non_negative(
+            "expert",
+            self,
+            ("c1", "c2", "inertia", "init_velocity_frac", "init_sigma_frac", "k_cap", "k_pro", "k_dis",
+             "k_ali", "k_ene"),
+        )
+
+
+@dataclass(frozen=True)
+class Config:
+    world: WorldConfig
+    defender: DefenderConfig
+    attacker: AttackerConfig
+    formation: FormationConfig
+    rates: RatesConfig
+    negotiation: NegotiationConfig
+    expert: ExpertConfig
+
+    def validate(self) -> None:
+        for f in fields(self):
+            getattr(self, f.name).validate()
+        if self.defender.u_max >= self.attacker.u_max:
+            raise ConfigError(
+                f"defender.u_max: {self.defender.u_max} must be below attacker.u_max = {self.attacker.u_max} "
+                "(the paper assumes u_d_max < u_a_max)"
+            )
+        if self.defender.v_max >= self.attacker.v_max:
+            raise ConfigError(
+                f"defender.drag: defender top speed {self.defender.v_max:.3g} m/s must be below the "
+                f"attacker's {self.attacker.v_max:.3g} m/s (the paper assumes C_d > C_a)"
+            )
+        half = min(self.world.field_x, self.world.field_y) / 2
+        if self.defender.spawn_r_max >= half:
+            raise ConfigError("defender.spawn_r_max: the spawn annulus does not fit in the field")
+        if self.attacker.spawn_margin >= half - self.world.rho_p:
+            raise ConfigError("attacker.spawn_margin: the spawn band reaches the protected disk")
+
+    def to_dict(self) -> dict[str, Any]:
+        """The fully resolved configuration as plain YAML/JSON data."""
+        return _to_plain(dataclasses.asdict(self))
+
+    def replace(self, **overrides: str) -> Config:
+        """A copy with dotted-key overrides applied (``replace(**{"attacker.k_ap": "8"})``)."""
+        data = self.to_dict()
+        apply_overrides(data, [f"{k}={v}" for k, v in overrides.items()])
+        return from_dict(data)
+
+
+def _to_plain(value: Any) -> Any:
+    if isinstance(value, Enum):
+        return value.value
+    if isinstance(value, dict):
+        return {k: _to_plain(v) for k, v in value.items()}
+    if isinstance(value, tuple | list):
+        return [_to_plain(v) for v in value]
+    return value
+
+
+def _positive(section: str, obj: object, keys: Iterable[str]) -> None:
+    for key in keys:
+        value = getattr(obj, key)
+        if not (math.isfinite(value) and value > 0):
+            raise ConfigError(f"{section}.{key}: must be a finite number > 0, got {value!r}")
+
+
+def _non_negative(section: str, obj: object, keys: Iterable[str]) -> None:
+    for key in keys:
+        value = getattr(obj, key)
+        if not (math.isfinite(value) and value >= 0):
+            raise ConfigError(f"{section}.{key}: must be a finite number >= 0, got {value!r}")
+
+
+T = TypeVar("T")
+
+
+def _coerce(key: str, hint: Any, value: Any) -> Any:
+    """Check ``value`` against a field's type hint; ints are accepted where floats are expected."""
+    if hint is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"{key}: expected true or false, got {value!r}")
+        return value
+    if hint is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{key}: expected an integer, got {value!r}")
+        return value
+    if hint is float:
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise ConfigError(f"{key}: expected a number, got {value!r}")
+        return float(value)
+    if isinstance(hint, type) and issubclass(hint, Enum):
+        try:
+            return hint(value)
+        except ValueError:
+            choices = ", ".join(str(m.value) for m in hint)
+            raise ConfigError(f"{key}: expected one of {choices}, got {value!r}") from None
+    origin = getattr(hint, "__origin__", None)
+    if origin is tuple:
+        args = hint.__args__
+        if not isinstance(value, list | tuple) or len(value) != len(args):
+            raise ConfigError(f"{key}: expected a list of {len(args)} numbers, got {value!r}")
+        return tuple(_coerce(f"{key}[{i}]", a, v) for i, (a, v) in enumerate(zip(args, value, strict=True)))
+    raise TypeError(f"unsupported config type {hint!r} for {key}")  # a bug in this module, not user input
+
+
+def _build(cls: type[T], data: Any, prefix: str) -> T:
+    if not isinstance(data, Mapping):
+        raise ConfigError(f"{prefix}: expected a mapping, got {type(data).__name__}")
+    hints = get_type_hints(cls)
+    names = [f.name for f in fields(cls)]  # type: ignore[arg-type]
+    unknown = sorted(set(data) - set(names))
+    if unknown:
+        raise ConfigError(f"{prefix}.{unknown[0]}: unknown key (known: {', '.join(names)})")
+    missing = [n for n in names if n not in data]
+    if missing:
+        raise ConfigError(f"{prefix}.{missing[0]}: missing")
+    kwargs = {}
+    for name in names:
+        key = f"{prefix}.{name}" if prefix else name
+        hint = hints[name]
+        if dataclasses.is_dataclass(hint):
+            kwargs[name] = _build(hint, data[name], key)  # type: ignore[arg-type]
+        else:
+            kwargs[name] = _coerce(key, hint, data[name])
+    return cls(**kwargs)
+
+
+def from_dict(data: Mapping[str, Any]) -> Config:
+    """Build and validate a :class:`Config` from nested plain data."""
+    hints = get_type_hints(Config)
+    names = [f.name for f in fields(Config)]
+    if not isinstance(data, Mapping):
+        raise ConfigError("configuration: expected a mapping at the top level")
+    unknown = sorted(set(data) - set(names))
+    if unknown:
+        raise ConfigError(f"{unknown[0]}: unknown section (known: {', '.join(names)})")
+    missing = [n for n in names if n not in data]
+    if missing:
+        raise ConfigError(f"{missing[0]}: missing section")
+    cfg = Config(**{n: _build(hints[n], data[n], n) for n in names})
+    cfg.validate()
+    return cfg
+
+
+def _merge(base: dict[str, Any], override: Mapping[str, Any], where: str, prefix: str = "") -> None:
+    """Deep-merge ``override`` into ``base``; keys absent from ``base`` are errors (no silent typos)."""
+    for key, value in override.items():
+        dotted = f"{prefix}.{key}" if prefix else str(key)
+        if key not in base:
+            raise ConfigError(f"{dotted}: unknown key in {where}")
+        if isinstance(base[key], dict):
+            if not isinstance(value, Mapping):
+                raise ConfigError(f"{dotted}: expected a mapping in {where}")
+            _merge(base[key], value, where, dotted)
+        else:
+            base[key] = value
+
+
+def apply_overrides(data: dict[str, Any], overrides: Iterable[str]) -> None:
+    """Apply ``section.key=value`` strings (values parsed as YAML scalars) to nested data in place."""
+    for item in overrides:
+        if "=" not in item:
+            raise ConfigError(f"--set {item!r}: expected section.key=value")
+        dotted, raw = item.split("=", 1)
+        parts = dotted.strip().split(".")
+        if len(parts) < 2 or not all(parts):
+            raise ConfigError(f"--set {item!r}: expected section.key=value")
+        try:
+            value = yaml.safe_load(raw) if raw.strip() else raw
+        except yaml.YAMLError as exc:
+            raise ConfigError(f"{dotted}: cannot parse value {raw!r}: {exc}") from None
+        node: Any = data
+        for i, part in enumerate(parts[:-1]):
+            if not isinstance(node, dict) or part not in node:
+                raise ConfigError(f"{'.'.join(parts[: i + 1])}: unknown key in --set")
+            node = node[part]
+        if not isinstance(node, dict) or parts[-1] not in node:
+            raise ConfigError(f"{dotted}: unknown key in --set")
+        node[parts[-1]] = value
+
+
+def config_dir() -> Path:
+    """The folder holding ``paper.yaml`` and ``scenarios/`` (env ``FORMPURSUIT_CONFIG_DIR`` overrides)."""
+    env = os.environ.get("FORMPURSUIT_CONFIG_DIR")
+    if env:
+        return Path(env)
+    return Path(__file__).resolve().parents[2] / "config"
+
+
+def scenario_names() -> list[str]:
+    return sorted(p.stem for p in (config_dir() / "scenarios").glob("*.yaml"))
+
+
+def _read_yaml(path: Path) -> dict[str, Any]:
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read: {exc.strerror}") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{path}: not valid YAML: {exc}") from None
+    if data is None:
+        return {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: expected a mapping at the top level")
+    return data
+
+
+def load_config(
+    path: str | Path | None = None,
+    scenario: str | None = "paper",
+    overrides: Iterable[str] = (),
+) -> Config:
+    """Load ``config/paper.yaml``, then the scenario, then the file ``path``, then ``--set`` overrides.
+
+    ``path`` may be a complete configuration or a partial one: it is merged over the scenario, so a lab
+    profile keeps only the keys it changes.
+    """
+    base = _read_yaml(config_dir() / "paper.yaml")
+    if scenario is not None:
+        scen = config_dir() / "scenarios" / f"{scenario}.yaml"
+        if not scen.is_file():
+            raise ConfigError(f"scenario {scenario!r}: unknown (known: {', '.join(scenario_names())})")
+        _merge(base, _read_yaml(scen), f"scenario {scenario}")
+    if path is not None:
+        _merge(base, _read_yaml(Path(path)), str(path))
+    apply_overrides(base, overrides)
+    return from_dict(base)

@@ -1,0 +1,73 @@
+"""Communication graph, shape negotiation (eq. 3) and the formation-tracking law (eq. 2, NOTES 3)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from formpursuit.dynamics import Array, saturate, wrap_angle
+from formpursuit.formation import BETA, PHI, ZETA, formation, formation_jacobian
+
+ANGLE_MASK = np.array([False, False, True, False, False])
+"""Components of theta whose differences wrap: only ``phi`` (``beta`` is an opening, not periodic)."""
+
+
+def comm_graph(p: Array, r_com: float) -> Array:
+    """Adjacency ``[..., n, n]`` (bool): defenders ``i != j`` closer than ``r_com`` [m] are neighbours."""
+    d = np.linalg.norm(p[..., :, None, :] - p[..., None, :, :], axis=-1)
+    adj = d < r_com
+    n = p.shape[-2]
+    adj &= ~np.eye(n, dtype=bool)
+    return adj
+
+
+def theta_difference(theta_j: Array, theta_i: Array) -> Array:
+    """``theta_j - theta_i`` with the ``phi`` component wrapped to ``[-pi, pi)``."""
+    diff = theta_j - theta_i
+    diff[..., PHI] = wrap_angle(diff[..., PHI])
+    return diff
+
+
+def negotiation_term(theta: Array, adj: Array, c_neg: float) -> Array:
+    """``c_neg sum_{j in N_i} (theta_j - theta_i)`` of eq. 3: ``theta [..., n, 5]``, ``adj [..., n, n]``."""
+    diff = theta_difference(theta[..., None, :, :], theta[..., :, None, :])  # [..., i, j, 5]
+    return c_neg * np.einsum("...ij,...ijk->...ik", adj.astype(theta.dtype), diff)
+
+
+def disagreement(theta: Array) -> Array:
+    """Largest pairwise disagreement of the estimates, per component: ``[..., n, 5]`` -> ``[..., 5]``.
+
+    ``phi`` uses wrapped differences.  This is the quantity negotiation on a fixed connected graph never
+    increases (for ``c_neg dt deg_max <= 1`` the update is a convex combination).
+    """
+    diff = theta_difference(theta[..., None, :, :], theta[..., :, None, :])
+    return np.abs(diff).max(axis=(-3, -2))
+
+
+def project_theta(theta: Array, zeta_min: float, zeta_max: float, beta_max: float) -> Array:
+    """Keep estimates in the admissible set: ``phi`` wrapped, ``zeta`` and ``|beta|`` bounded."""
+    out = theta.copy()
+    out[..., PHI] = wrap_angle(out[..., PHI])
+    out[..., ZETA] = np.clip(out[..., ZETA], zeta_min, zeta_max)
+    out[..., BETA] = np.clip(out[..., BETA], -beta_max, beta_max)
+    return out
+
+
+def own_slots(theta: Array, theta_dot: Array) -> tuple[Array, Array]:
+    """Each defender's reference from its *own* estimate: ``theta [..., n, 5]`` -> ``(p* [..., n, 2], v*)``.
+
+    Defender ``i`` takes slot ``i`` of ``F(theta_i, n)`` and its velocity ``dF_i/dtheta theta_i'``.
+    """
+    n = theta.shape[-2]
+    idx = np.arange(n)
+    ref = formation(theta, n)[..., idx, idx, :]  # [..., n, 2]
+    jac = formation_jacobian(theta, n)[..., idx, idx, :, :]  # [..., n, 2, 5]
+    vel = np.einsum("...idk,...ik->...id", jac, theta_dot)
+    return ref, vel
+
+
+def tracking_input(p: Array, p_ref: Array, v_ref: Array, k_p: float, drag: float, u_max: float) -> Array:
+    """Consistent form of eq. 2 (NOTES 3): ``u = C_d (k_p (p* - p) + v*)``, saturated at ``u_max``.
+
+    The velocity then relaxes to ``k_p e + v*``; [m/s^2], shapes ``[..., 2]``.
+    """
+    return saturate(drag * (k_p * (p_ref - p) + v_ref), u_max)

@@ -1,0 +1,90 @@
+"""The 5-parameter arc formation ``F(theta, n)`` (Section III-A, typo fixed per NOTES 2) and its Jacobian.
+
+``theta = [p_cx, p_cy, phi, zeta, beta]``: centroid [m], direction [rad], spacing [m], opening [rad].
+
+    psi_i = phi + pi/2 + (2 i - n - 2) beta / (2 (n - 1)),   i = 2..n
+    q_1 = 0,  q_i = q_{i-1} + zeta [cos psi_i, sin psi_i]
+    p_i* = p_c + q_i - mean_k q_k
+
+Successive segments turn by ``beta / (n - 1)``.  ``beta = 0`` is a straight line across direction ``phi``
+(perpendicular to it); **negative** ``beta`` bends the ends toward ``phi``, wrapping the arc around a target
+that lies in direction ``phi``; ``beta = -2 pi (n - 1) / n`` closes a regular n-gon whose circumradius is
+``zeta / (2 sin(pi / n))``.  ``p_c`` is the centroid of the slots, not the centre of the arc's circle.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from formpursuit.dynamics import Array
+
+THETA_DIM = 5
+PC, PHI, ZETA, BETA = slice(0, 2), 2, 3, 4
+
+
+@functools.lru_cache(maxsize=64)
+def _coefficients(n: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """``c_k = (2k - n - 2) / (2 (n - 1))`` for segments k = 2..n, and the centring matrix.
+
+    Returns ``(c [n-1], M [n, n-1])`` with ``q_i - mean q = sum_k M[i, k] * seg_k``.
+    """
+    k = np.arange(2, n + 1)
+    c = (2 * k - n - 2) / (2.0 * (n - 1))
+    lower = np.tril(np.ones((n, n - 1)), k=-1)  # q_i = sum_{k < i} seg_k (segments indexed from 0)
+    m = lower - lower.mean(axis=0, keepdims=True)
+    c.setflags(write=False)
+    m.setflags(write=False)
+    return c, m
+
+
+def closed_ring_beta(n: int) -> float:
+    """The opening ``beta`` that closes the arc into a regular ring around direction ``phi`` [rad]."""
+    return -2.0 * math.pi * (n - 1) / n
+
+
+def ring_radius(zeta: float | Array, n: int) -> float | Array:
+    """Circumradius of the closed ring of n slots with spacing ``zeta`` [m]."""
+    return zeta / (2.0 * math.sin(math.pi / n))
+
+
+def formation(theta: Array, n: int) -> Array:
+    """Reference positions ``F(theta, n)`` [m; world frame]: ``theta [..., 5]`` -> ``[..., n, 2]``."""
+    pc = theta[..., None, PC]
+    if n == 1:
+        return np.broadcast_to(pc, (*theta.shape[:-1], 1, 2)).copy()
+    c, m = _coefficients(n)
+    psi = theta[..., PHI, None] + np.pi / 2 + c * theta[..., BETA, None]  # [..., n-1]
+    seg = theta[..., ZETA, None, None] * np.stack([np.cos(psi), np.sin(psi)], axis=-1)  # [..., n-1, 2]
+    return pc + np.einsum("ik,...kd->...id", m, seg)
+
+
+def formation_slot(theta: Array, n: int, slot: np.ndarray) -> Array:
+    """Reference of one slot per batch element: ``theta [..., 5]``, ``slot [...]`` (int) -> ``[..., 2]``."""
+    full = formation(theta, n)
+    return np.take_along_axis(full, slot[..., None, None], axis=-2)[..., 0, :]
+
+
+def formation_jacobian(theta: Array, n: int) -> Array:
+    """``dF_i / dtheta`` for every slot: ``theta [..., 5]`` -> ``[..., n, 2, 5]``."""
+    out = np.zeros((*theta.shape[:-1], n, 2, THETA_DIM))
+    out[..., 0, 0] = 1.0
+    out[..., 1, 1] = 1.0
+    if n == 1:
+        return out
+    c, m = _coefficients(n)
+    psi = theta[..., PHI, None] + np.pi / 2 + c * theta[..., BETA, None]
+    unit = np.stack([np.cos(psi), np.sin(psi)], axis=-1)  # d seg / d zeta
+    perp = theta[..., ZETA, None, None] * np.stack([-np.sin(psi), np.cos(psi)], axis=-1)  # d seg / d psi
+    out[..., PHI] = np.einsum("ik,...kd->...id", m, perp)
+    out[..., ZETA] = np.einsum("ik,...kd->...id", m, unit)
+    out[..., BETA] = np.einsum("ik,...kd->...id", m, perp * c[:, None])
+    return out
+
+
+def reference_velocity(theta: Array, theta_dot: Array, n: int) -> Array:
+    """Velocity of every slot ``dF/dtheta theta'`` [m/s]: ``[..., 5], [..., 5]`` -> ``[..., n, 2]``."""
+    return np.einsum("...idk,...k->...id", formation_jacobian(theta, n), theta_dot)

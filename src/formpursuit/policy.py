@@ -1,0 +1,55 @@
+"""The policy interface shared by the expert, the learned actor and the baselines.
+
+A *shape* policy returns each defender's shape-parameter rate ``pi(theta_i, s_a)`` (the simulator then adds
+negotiation, integrates ``theta_i`` and tracks the formation).  A *direct* policy returns planar inputs and
+bypasses the formation (direct pursuit).  Both see a batch of active episodes; ``episode`` names them so a
+stateful policy (the PSO warm start) can keep per-episode memory while finished episodes drop out.
+"""
+
+from __future__ import annotations
+
+import abc
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+from formpursuit.dynamics import Array
+
+
+@dataclass(frozen=True)
+class Observation:
+    """What the defenders know at one step, for ``B`` active episodes and ``n`` defenders."""
+
+    theta: Array
+    """Each defender's own shape estimate ``[B, n, 5]`` = [p_cx, p_cy, phi, zeta, beta]."""
+    attacker: Array
+    """Attacker state ``s_a = [p, v]`` ``[B, 4]`` [m, m/s; world frame]."""
+    defender_pos: Array
+    """Defender positions ``[B, n, 2]`` [m]."""
+    defender_vel: Array
+    """Defender velocities ``[B, n, 2]`` [m/s]."""
+    episode: np.ndarray
+    """Index of each active episode in the full batch ``[B]`` (int)."""
+    step: int
+    """Step counter of the batch (time = step * dt)."""
+
+
+class PolicyAction(NamedTuple):
+    theta_dot: Array | None
+    """Shape rates ``[B, n, 5]`` (shape policies)."""
+    u: Array | None
+    """Planar inputs ``[B, n, 2]`` [m/s^2] (direct policies)."""
+
+
+class Policy(abc.ABC):
+    """Base class of every policy; subclasses implement :meth:`act`."""
+
+    name: str = "policy"
+
+    def reset(self, batch: int, n: int, rng: np.random.Generator) -> None:  # noqa: B027 (optional hook)
+        """Start a batch of ``batch`` episodes with ``n`` defenders (clears per-episode memory)."""
+
+    @abc.abstractmethod
+    def act(self, obs: Observation, rng: np.random.Generator) -> PolicyAction:
+        """The action for every active episode and defender."""

@@ -1,0 +1,310 @@
+"""Batched simulator of the pursuit problem: ``[B, n, ...]`` episodes stepped together.
+
+One step (``dt``): the policy gives each defender's shape rate; negotiation (eq. 3) over the current
+communication graph is added; each defender integrates its *own* ``theta_i`` and tracks slot ``i`` of
+``F(theta_i, n)``; the attacker plays eq. 1 against the nearest defender; both sides integrate exactly;
+then capture (``r_cap``), breach (``rho_p``) and timeout are decided.  A breach in the same step as a
+capture counts as a breach (the conservative reading).  Finished episodes are frozen and leave the
+active batch, so long episodes do not pay for short ones.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from formpursuit.attacker import AttackerParams, attacker_input, nearest_defender
+from formpursuit.config import Config
+from formpursuit.control import comm_graph, negotiation_term, own_slots, project_theta, tracking_input
+from formpursuit.dynamics import Array, clamp_to_field, integrate, saturate, wrap_angle
+from formpursuit.policy import Observation, Policy
+
+
+class Outcome(enum.IntEnum):
+    TIMEOUT = 0
+    CAPTURE = 1
+    BREACH = 2
+    RUNNING = -1
+
+
+@dataclass(frozen=True)
+class State:
+    """Full-batch state at one step (``B`` episodes, ``n`` defenders)."""
+
+    defender_pos: Array  # [B, n, 2] m
+    defender_vel: Array  # [B, n, 2] m/s
+    attacker_pos: Array  # [B, 2] m
+    attacker_vel: Array  # [B, 2] m/s
+    theta: Array  # [B, n, 5] each defender's own estimate
+    outcome: np.ndarray  # [B] int, Outcome
+    end_step: np.ndarray  # [B] int, step at which the episode ended (or the last step so far)
+    step: int = 0
+
+    @property
+    def batch(self) -> int:
+        return int(self.attacker_pos.shape[0])
+
+    @property
+    def n(self) -> int:
+        return int(self.defender_pos.shape[1])
+
+    @property
+    def active(self) -> np.ndarray:
+        return np.asarray(self.outcome == Outcome.RUNNING)
+
+
+def episode_rngs(seed: int, episodes: int, offset: int = 0) -> list[np.random.Generator]:
+    """One independent generator per episode; episode ``k`` gets the same draws in any batch split."""
+    seqs = np.random.SeedSequence(seed).spawn(offset + episodes)[offset:]
+    return [np.random.default_rng(s) for s in seqs]
+
+
+def initial_state(cfg: Config, n: int, rngs: list[np.random.Generator]) -> State:
+    """Random initial conditions as in Section IV: defenders near the protected disk, attacker near the edge.
+
+    Defenders are uniform in the annulus ``[spawn_r_min, spawn_r_max]``; the attacker is uniform in the band
+    of width ``spawn_margin`` inside the field's edge; all start at rest.  Formation slots are assigned once,
+    by order along the initial line across the bearing to the attacker, so paths do not cross.  Every
+    defender's estimate is the common guess (centroid, bearing to the attacker, ``zeta_init``, ``beta = 0``)
+    plus its own noise of std ``formation.init_noise``.
+    """
+    if n < 1:
+        raise ValueError(f"need at least one defender, got n={n}")
+    w, d, f = cfg.world, cfg.defender, cfg.formation
+    hx, hy, m = w.field_x / 2, w.field_y / 2, cfg.attacker.spawn_margin
+    B = len(rngs)
+    dp = np.zeros((B, n, 2))
+    ap = np.zeros((B, 2))
+    theta = np.zeros((B, n, 5))
+    band_area_x = (2 * hx) * m  # two horizontal strips (top, bottom)
+    band_area_y = (2 * hy - 2 * m) * m  # two vertical strips without the corners
+    for b, rng in enumerate(rngs):
+        r = np.sqrt(rng.uniform(d.spawn_r_min**2, d.spawn_r_max**2, size=n))
+        ang = rng.uniform(-np.pi, np.pi, size=n)
+        pos = np.stack([r * np.cos(ang), r * np.sin(ang)], axis=-1)
+        if rng.uniform() < band_area_x / (band_area_x + band_area_y):
+            a = np.array([rng.uniform(-hx, hx), rng.choice([-1.0, 1.0]) * rng.uniform(hy - m, hy)])
+        else:
+            a = np.array([rng.choice([-1.0, 1.0]) * rng.uniform(hx - m, hx), rng.uniform(-hy + m, hy - m)])
+        centroid = pos.mean(axis=0)
+        phi0 = math.atan2(a[1] - centroid[1], a[0] - centroid[0])
+        across = np.array([-math.sin(phi0), math.cos(phi0)])  # direction of the line (phi + pi/2)
+        pos = pos[np.argsort(pos @ across)]
+        guess = np.array([centroid[0], centroid[1], phi0, f.zeta_init, 0.0])
+        theta[b] = guess + rng.normal(size=(n, 5)) * np.asarray(f.init_noise)
+        dp[b] = pos
+        ap[b] = a
+    theta = project_theta(theta, f.zeta_min, f.zeta_max, f.beta_max)
+    return State(
+        defender_pos=dp,
+        defender_vel=np.zeros((B, n, 2)),
+        attacker_pos=ap,
+        attacker_vel=np.zeros((B, 2)),
+        theta=theta,
+        outcome=np.full(B, Outcome.RUNNING, dtype=np.int64),
+        end_step=np.zeros(B, dtype=np.int64),
+    )
+
+
+def clip_rates(theta_dot: Array, a_max: Array) -> Array:
+    """Bound a policy's shape rates to ``[-a_max, a_max]`` (``a_min = -a_max``, NOTES 5)."""
+    return np.clip(theta_dot, -a_max, a_max)
+
+
+@dataclass
+class StepInfo:
+    """What one step computed, for recording and for the learning loop."""
+
+    theta_dot_policy: Array | None = None  # [Ba, n, 5]
+    attacker_input: Array | None = None  # [Ba, 2]
+    nearest: np.ndarray | None = None  # [Ba] nearest defender index before the step
+    active: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+
+
+def step(
+    cfg: Config,
+    state: State,
+    policy: Policy,
+    rng: np.random.Generator,
+    attacker_params: AttackerParams | None = None,
+) -> tuple[State, StepInfo]:
+    """Advance every active episode by one ``dt``; finished episodes stay frozen."""
+    w, dc, ac = cfg.world, cfg.defender, cfg.attacker
+    params = attacker_params or AttackerParams.from_config(ac)
+    act_idx = np.flatnonzero(state.active)
+    info = StepInfo(active=act_idx)
+    if act_idx.size == 0:
+        return replace(state, step=state.step + 1), info
+    dp = state.defender_pos[act_idx]
+    dv = state.defender_vel[act_idx]
+    ap = state.attacker_pos[act_idx]
+    av = state.attacker_vel[act_idx]
+    theta = state.theta[act_idx]
+    obs = Observation(
+        theta=theta,
+        attacker=np.concatenate([ap, av], axis=-1),
+        defender_pos=dp,
+        defender_vel=dv,
+        episode=act_idx,
+        step=state.step,
+    )
+    action = policy.act(obs, rng)
+    if action.u is not None:
+        u = saturate(action.u, dc.u_max)
+        theta_next = theta
+    else:
+        assert action.theta_dot is not None, "a policy must return theta_dot or u"
+        rates = clip_rates(action.theta_dot, np.asarray(cfg.rates.a_max))
+        info.theta_dot_policy = rates
+        adj = comm_graph(dp, w.r_com)
+        theta_dot = rates + negotiation_term(theta, adj, cfg.negotiation.c_neg)
+        f = cfg.formation
+        theta_next = project_theta(theta + theta_dot * w.dt, f.zeta_min, f.zeta_max, f.beta_max)
+        p_ref, v_ref = own_slots(theta_next, theta_dot)
+        u = tracking_input(dp, p_ref, v_ref, dc.k_p, dc.drag, dc.u_max)
+    near, _ = nearest_defender(ap, dp)
+    info.nearest = near
+    p_near = np.take_along_axis(dp, near[:, None, None], axis=1)[:, 0, :]
+    ua = attacker_input(ap, p_near, params, ac.u_max)
+    info.attacker_input = ua
+    dp, dv = integrate(dp, dv, u, dc.drag, w.dt)
+    ap, av = integrate(ap, av, ua, ac.drag, w.dt)
+    if w.walls:
+        dp, dv = clamp_to_field(dp, dv, w.field_x / 2, w.field_y / 2)
+        ap, av = clamp_to_field(ap, av, w.field_x / 2, w.field_y / 2)
+    k = state.step + 1
+    captured = np.linalg.norm(dp - ap[:, None, :], axis=-1).min(axis=-1) <= w.r_cap
+    breached = np.linalg.norm(ap, axis=-1) <= w.rho_p
+    outcome_a = np.full(act_idx.size, Outcome.RUNNING, dtype=np.int64)
+    outcome_a[captured] = Outcome.CAPTURE
+    outcome_a[breached] = Outcome.BREACH
+    if k >= w.max_steps:
+        outcome_a[outcome_a == Outcome.RUNNING] = Outcome.TIMEOUT
+    new = State(
+        defender_pos=state.defender_pos.copy(),
+        defender_vel=state.defender_vel.copy(),
+        attacker_pos=state.attacker_pos.copy(),
+        attacker_vel=state.attacker_vel.copy(),
+        theta=state.theta.copy(),
+        outcome=state.outcome.copy(),
+        end_step=state.end_step.copy(),
+        step=k,
+    )
+    new.defender_pos[act_idx] = dp
+    new.defender_vel[act_idx] = dv
+    new.attacker_pos[act_idx] = ap
+    new.attacker_vel[act_idx] = av
+    new.theta[act_idx] = theta_next
+    new.outcome[act_idx] = outcome_a
+    new.end_step[act_idx] = k
+    return new, info
+
+
+@dataclass
+class Trajectories:
+    """Recorded episodes; the arrays of ``--trajectories FILE.npz`` (see the README for the format)."""
+
+    dt: float
+    t: Array  # [T]
+    defender_pos: Array  # [B, T, n, 2]
+    defender_vel: Array  # [B, T, n, 2]
+    attacker_pos: Array  # [B, T, 2]
+    attacker_vel: Array  # [B, T, 2]
+    theta: Array  # [B, T, n, 5]
+    outcome: np.ndarray  # [B]
+    end_step: np.ndarray  # [B]
+
+    def save(self, path: str) -> None:
+        np.savez_compressed(path, **self.__dict__)
+
+    @classmethod
+    def load(cls, path: str) -> Trajectories:
+        with np.load(path) as data:
+            kw = {k: data[k] for k in data.files}
+        kw["dt"] = float(kw["dt"])
+        return cls(**kw)
+
+
+@dataclass
+class BatchResult:
+    outcome: np.ndarray  # [B]
+    end_step: np.ndarray  # [B]
+    trajectories: Trajectories | None = None
+
+
+def run_batch(
+    cfg: Config,
+    policy: Policy,
+    n: int,
+    seed: int,
+    episodes: int,
+    offset: int = 0,
+    record: bool = False,
+    on_step: Callable[[State, State, StepInfo], None] | None = None,
+    on_done: Callable[[int], None] | None = None,
+) -> BatchResult:
+    """Run ``episodes`` episodes (ids ``offset..offset+episodes-1`` of ``seed``) to their end.
+
+    ``on_step(prev, new, info)`` sees every step (the learning loop uses it); ``on_done(k)`` is told how
+    many episodes finished in a step (the progress bar uses it).
+    """
+    state = initial_state(cfg, n, episode_rngs(seed, episodes, offset))
+    rng = np.random.default_rng(np.random.SeedSequence([seed, offset, 1]))
+    policy.reset(episodes, n, rng)
+    frames: list[tuple[Array, ...]] = []
+
+    def snap(s: State) -> None:
+        frames.append(
+            tuple(
+                a.astype(np.float32)
+                for a in (s.defender_pos, s.defender_vel, s.attacker_pos, s.attacker_vel, s.theta)
+            )
+        )
+
+    if record:
+        snap(state)
+    while state.active.any():
+        prev = state
+        state, info = step(cfg, state, policy, rng)
+        if record:
+            snap(state)
+        if on_step is not None:
+            on_step(prev, state, info)
+        if on_done is not None:
+            finished = int((prev.active & ~state.active).sum())
+            if finished:
+                on_done(finished)
+    traj = None
+    if record:
+        T = int(state.end_step.max()) + 1
+        stacked = [np.stack([fr[i] for fr in frames[:T]], axis=1) for i in range(5)]
+        traj = Trajectories(
+            dt=cfg.world.dt,
+            t=np.arange(T, dtype=np.float64) * cfg.world.dt,
+            defender_pos=stacked[0],
+            defender_vel=stacked[1],
+            attacker_pos=stacked[2],
+            attacker_vel=stacked[3],
+            theta=stacked[4],
+            outcome=state.outcome.copy(),
+            end_step=state.end_step.copy(),
+        )
+    return BatchResult(outcome=state.outcome.copy(), end_step=state.end_step.copy(), trajectories=traj)
+
+
+__all__ = [
+    "BatchResult",
+    "Outcome",
+    "State",
+    "StepInfo",
+    "Trajectories",
+    "episode_rngs",
+    "initial_state",
+    "run_batch",
+    "step",
+    "wrap_angle",
+]
