@@ -17,7 +17,7 @@ import numpy as np
 
 from formpursuit.config import Config
 from formpursuit.dynamics import EPS, Array, wrap_angle
-from formpursuit.formation import BETA, PC, PHI, ZETA, closed_ring_beta
+from formpursuit.formation import BETA, PC, PHI, ZETA, closed_ring_beta, ring_radius
 from formpursuit.policy import Observation, Policy, PolicyAction
 
 
@@ -76,6 +76,7 @@ class ScheduleParams:
     wrap_far: float = 5.0  # start wrapping when p_c is this close to the attacker
     wrap_near: float = 2.0  # fully wrapped at this distance
     lead: float = 0.0  # aim p_c this far ahead of the attacker along its velocity [s]
+    enclose: float = 2.5  # ring radius kept at least this multiple of the attacker's offset from p_c
     gain: float = 3.0
 
 
@@ -100,14 +101,20 @@ class ShapeSchedule(Policy):
         to_a = pa - theta[..., PC]
         dist = np.linalg.norm(to_a, axis=-1)
         bearing = np.arctan2(to_a[..., 1], to_a[..., 0])
+        n = max(self.n, 2)
         wrap = np.clip((p.wrap_far - dist) / (p.wrap_far - p.wrap_near), 0.0, 1.0)
-        beta_ring = closed_ring_beta(max(self.n, 2))
+        beta_ring = closed_ring_beta(n)
         wrapped = np.clip(theta[..., BETA] / beta_ring, 0.0, 1.0)
+        # Shrink only around an enclosed attacker: the ring's radius stays well above the attacker's
+        # offset from p_c, else a small ring parks beside it and herds it away.
+        radius_line = float(ring_radius(p.zeta_line, n))
+        radius = np.clip(p.enclose * dist, float(ring_radius(p.zeta_final, n)), radius_line)
+        zeta_ring = radius * 2.0 * np.sin(np.pi / n)
         target = np.empty_like(theta)
         target[..., PC] = pa
         # Hold the direction once p_c sits on the attacker: the bearing is meaningless there.
         target[..., PHI] = np.where(dist > 0.5, bearing, theta[..., PHI])
         target[..., BETA] = beta_ring * wrap
-        target[..., ZETA] = p.zeta_line + (p.zeta_final - p.zeta_line) * wrapped**2
+        target[..., ZETA] = p.zeta_line + (zeta_ring - p.zeta_line) * wrapped**2
         gain = np.full(5, p.gain)
         return PolicyAction(theta_dot=_toward(theta, target, gain, self.a_max), u=None)

@@ -1,0 +1,23 @@
+#!/usr/bin/env bash
+# The two entry points of the README:  ./run.sh demo   (set up, run the main job)
+#                                       ./run.sh test   (set up, run lint, types and the tests)
+set -euo pipefail
+cd "$(dirname "$0")"
+cmd=${1:-}
+shift || true
+case "$cmd" in
+  demo)
+    scripts/setup.sh
+    exec .venv/bin/formpursuit demo "$@"
+    ;;
+  test)
+    scripts/setup.sh
+    .venv/bin/ruff check src tests bench
+    .venv/bin/mypy
+    exec .venv/bin/python -m pytest "$@"
+    ;;
+  *)
+    echo "usage: ./run.sh demo|test [args...]" >&2
+    exit 2
+    ;;
+esac

@@ -1,0 +1,12 @@
+"""Shared fixtures: the paper configuration, loaded once per test session."""
+
+from __future__ import annotations
+
+import pytest
+
+from formpursuit.config import Config, load_config
+
+
+@pytest.fixture(scope="session")
+def cfg() -> Config:
+    return load_config()

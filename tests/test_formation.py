@@ -1,0 +1,99 @@
+"""Oracle and invariant tests of F(theta, n), its Jacobian and the beta convention."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from formpursuit.formation import (
+    closed_ring_beta,
+    formation,
+    formation_jacobian,
+    reference_velocity,
+    ring_radius,
+)
+
+
+def random_theta(rng: np.random.Generator, size: int) -> np.ndarray:
+    return np.stack(
+        [
+            rng.uniform(-10, 10, size),
+            rng.uniform(-10, 10, size),
+            rng.uniform(-np.pi, np.pi, size),
+            rng.uniform(0.3, 3.0, size),
+            rng.uniform(-2 * np.pi, 2 * np.pi, size),
+        ],
+        axis=-1,
+    )
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 5, 6, 8, 10])
+def test_centroid_is_p_c(n: int) -> None:
+    theta = random_theta(np.random.default_rng(n), 200)
+    pts = formation(theta, n)
+    assert pts.shape == (200, n, 2)
+    np.testing.assert_allclose(pts.mean(axis=-2), theta[:, :2], atol=1e-12)
+
+
+@pytest.mark.parametrize("n", [2, 4, 6, 9])
+def test_neighbour_spacing_is_zeta(n: int) -> None:
+    theta = random_theta(np.random.default_rng(10 + n), 100)
+    gaps = np.linalg.norm(np.diff(formation(theta, n), axis=-2), axis=-1)
+    np.testing.assert_allclose(gaps, np.broadcast_to(theta[:, 3:4], gaps.shape), rtol=1e-12)
+
+
+def test_beta_zero_is_straight_line_across_phi() -> None:
+    n, phi = 6, 0.7
+    theta = np.array([1.0, -2.0, phi, 1.5, 0.0])
+    pts = formation(theta, n)
+    d = pts - theta[:2]
+    direction = np.array([math.cos(phi), math.sin(phi)])
+    np.testing.assert_allclose(d @ direction, 0.0, atol=1e-12)  # every slot on the line through p_c
+    across = np.array([-math.sin(phi), math.cos(phi)])
+    np.testing.assert_allclose(np.diff(d @ across), 1.5, atol=1e-12)  # slots in order along phi + pi/2
+    # Hand-computed: 6 slots spaced 1.5 m, centred: offsets -3.75 .. 3.75.
+    np.testing.assert_allclose(d @ across, [-3.75, -2.25, -0.75, 0.75, 2.25, 3.75], atol=1e-12)
+
+
+def test_negative_beta_wraps_toward_phi() -> None:
+    """The chosen sign: beta < 0 brings the arc's ends forward, around a target in direction phi."""
+    n, phi = 6, -1.2
+    direction = np.array([math.cos(phi), math.sin(phi)])
+    for beta, sign in ((-2.0, 1.0), (2.0, -1.0)):
+        pts = formation(np.array([0.0, 0.0, phi, 1.0, beta]), n)
+        along = pts @ direction
+        # ends ahead of (beta < 0) or behind (beta > 0) the middle slots
+        assert sign * (along[[0, -1]].mean() - along[[2, 3]].mean()) > 0.5
+
+
+def test_wrapped_arc_encloses_target_ahead() -> None:
+    """A closed ring around p_c holds a target at p_c inside: every slot at the ring radius from it."""
+    n = 6
+    zeta = 1.0
+    theta = np.array([3.0, 4.0, 0.3, zeta, closed_ring_beta(n)])
+    pts = formation(theta, n)
+    r = np.linalg.norm(pts - theta[:2], axis=-1)
+    np.testing.assert_allclose(r, ring_radius(zeta, n), rtol=1e-12)
+    np.testing.assert_allclose(np.linalg.norm(pts[0] - pts[-1]), zeta, rtol=1e-12)  # ring closes
+
+
+@pytest.mark.parametrize("n", [2, 3, 6, 8])
+def test_jacobian_matches_finite_differences(n: int) -> None:
+    theta = random_theta(np.random.default_rng(100 + n), 20)
+    jac = formation_jacobian(theta, n)
+    h = 1e-6
+    for k in range(5):
+        e = np.zeros(5)
+        e[k] = h
+        fd = (formation(theta + e, n) - formation(theta - e, n)) / (2 * h)
+        np.testing.assert_allclose(jac[..., k], fd, atol=1e-7)
+
+
+def test_reference_velocity_is_jacobian_times_rate() -> None:
+    theta = random_theta(np.random.default_rng(5), 10)
+    rate = np.random.default_rng(6).normal(size=(10, 5))
+    dt = 1e-6
+    fd = (formation(theta + rate * dt, 6) - formation(theta, 6)) / dt
+    np.testing.assert_allclose(reference_velocity(theta, rate, 6), fd, atol=1e-4)
