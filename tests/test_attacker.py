@@ -14,7 +14,8 @@ P = AttackerParams(k_ap=17.5, k_ad=8.0, r_safe=1.0, r_avo=10.0)
 
 def test_weight_hand_values() -> None:
     # g(5) = (1 + cos(4 pi / 9)) / 4
-    np.testing.assert_allclose(avoidance_weight(np.array(5.0), 1.0, 10.0), (1 + math.cos(4 * math.pi / 9)) / 4)
+    expect = (1 + math.cos(4 * math.pi / 9)) / 4
+    np.testing.assert_allclose(avoidance_weight(np.array(5.0), 1.0, 10.0), expect)
     assert avoidance_weight(np.array(10.0), 1.0, 10.0) == 0.0  # cos(pi) = -1
     assert avoidance_weight(np.array(12.0), 1.0, 10.0) == 0.0
     g = avoidance_weight(np.linspace(1.01, 9.99, 500), 1.0, 10.0)

@@ -88,5 +88,5 @@ def test_unknown_scenario_and_missing_file(tmp_path: Path) -> None:
 
 
 def test_malformed_set() -> None:
-    with pytest.raises(ConfigError, match="expected section.key=value"):
+    with pytest.raises(ConfigError, match=r"expected section\.key=value"):
         load_config(overrides=["walls"])
