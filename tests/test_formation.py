@@ -11,6 +11,7 @@ from formpursuit.formation import (
     closed_ring_beta,
     formation,
     formation_jacobian,
+    own_slot_reference,
     reference_velocity,
     ring_radius,
 )
@@ -97,3 +98,14 @@ def test_reference_velocity_is_jacobian_times_rate() -> None:
     dt = 1e-6
     fd = (formation(theta + rate * dt, 6) - formation(theta, 6)) / dt
     np.testing.assert_allclose(reference_velocity(theta, rate, 6), fd, atol=1e-4)
+
+
+@pytest.mark.parametrize("n", [1, 2, 6, 9])
+def test_own_slot_reference_is_the_diagonal(n: int) -> None:
+    rng = np.random.default_rng(200 + n)
+    theta = random_theta(rng, 7 * n).reshape(7, n, 5)
+    rate = rng.normal(size=(7, n, 5))
+    ref, vel = own_slot_reference(theta, rate)
+    idx = np.arange(n)
+    np.testing.assert_allclose(ref, formation(theta, n)[:, idx, idx], atol=1e-12)
+    np.testing.assert_allclose(vel, reference_velocity(theta, rate, n)[:, idx, idx], atol=1e-12)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from formpursuit.dynamics import Array, saturate, wrap_angle
-from formpursuit.formation import BETA, PHI, ZETA, formation, formation_jacobian
+from formpursuit.formation import BETA, PHI, ZETA, own_slot_reference
 
 ANGLE_MASK = np.array([False, False, True, False, False])
 """Components of theta whose differences wrap: only ``phi`` (``beta`` is an opening, not periodic)."""
@@ -30,7 +30,7 @@ def theta_difference(theta_j: Array, theta_i: Array) -> Array:
 def negotiation_term(theta: Array, adj: Array, c_neg: float) -> Array:
     """``c_neg sum_{j in N_i} (theta_j - theta_i)`` of eq. 3: ``theta [..., n, 5]``, ``adj [..., n, n]``."""
     diff = theta_difference(theta[..., None, :, :], theta[..., :, None, :])  # [..., i, j, 5]
-    return c_neg * np.einsum("...ij,...ijk->...ik", adj.astype(theta.dtype), diff)
+    return c_neg * (adj[..., None] * diff).sum(axis=-2)
 
 
 def disagreement(theta: Array) -> Array:
@@ -57,12 +57,7 @@ def own_slots(theta: Array, theta_dot: Array) -> tuple[Array, Array]:
 
     Defender ``i`` takes slot ``i`` of ``F(theta_i, n)`` and its velocity ``dF_i/dtheta theta_i'``.
     """
-    n = theta.shape[-2]
-    idx = np.arange(n)
-    ref = formation(theta, n)[..., idx, idx, :]  # [..., n, 2]
-    jac = formation_jacobian(theta, n)[..., idx, idx, :, :]  # [..., n, 2, 5]
-    vel = np.einsum("...idk,...ik->...id", jac, theta_dot)
-    return ref, vel
+    return own_slot_reference(theta, theta_dot)
 
 
 def tracking_input(p: Array, p_ref: Array, v_ref: Array, k_p: float, drag: float, u_max: float) -> Array:

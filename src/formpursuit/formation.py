@@ -59,7 +59,7 @@ def formation(theta: Array, n: int) -> Array:
     c, m = _coefficients(n)
     psi = theta[..., PHI, None] + np.pi / 2 + c * theta[..., BETA, None]  # [..., n-1]
     seg = theta[..., ZETA, None, None] * np.stack([np.cos(psi), np.sin(psi)], axis=-1)  # [..., n-1, 2]
-    return pc + np.einsum("ik,...kd->...id", m, seg)
+    return pc + np.matmul(m, seg)
 
 
 def formation_slot(theta: Array, n: int, slot: np.ndarray) -> Array:
@@ -79,10 +79,32 @@ def formation_jacobian(theta: Array, n: int) -> Array:
     psi = theta[..., PHI, None] + np.pi / 2 + c * theta[..., BETA, None]
     unit = np.stack([np.cos(psi), np.sin(psi)], axis=-1)  # d seg / d zeta
     perp = theta[..., ZETA, None, None] * np.stack([-np.sin(psi), np.cos(psi)], axis=-1)  # d seg / d psi
-    out[..., PHI] = np.einsum("ik,...kd->...id", m, perp)
-    out[..., ZETA] = np.einsum("ik,...kd->...id", m, unit)
-    out[..., BETA] = np.einsum("ik,...kd->...id", m, perp * c[:, None])
+    out[..., PHI] = np.matmul(m, perp)
+    out[..., ZETA] = np.matmul(m, unit)
+    out[..., BETA] = np.matmul(m, perp * c[:, None])
     return out
+
+
+def own_slot_reference(theta: Array, theta_dot: Array) -> tuple[Array, Array]:
+    """Slot ``i`` of ``F(theta_i, n)`` and its velocity, for estimates ``theta [..., n, 5]``.
+
+    The same numbers as ``formation(theta, n)[..., i, i, :]`` and ``reference_velocity`` on the diagonal,
+    without building the ``n x n`` slots every defender does not use; returns ``([..., n, 2], [..., n, 2])``.
+    """
+    n = theta.shape[-2]
+    pc = theta[..., PC]
+    if n == 1:
+        return pc.copy(), theta_dot[..., PC].copy()
+    c, m = _coefficients(n)
+    psi = theta[..., PHI, None] + np.pi / 2 + c * theta[..., BETA, None]  # [..., n, n-1]
+    unit = np.stack([np.cos(psi), np.sin(psi)], axis=-1)  # [..., n, n-1, 2]
+    perp = np.stack([-unit[..., 1], unit[..., 0]], axis=-1)
+    w = m[..., None]  # row i of M weighs defender i's own segments
+    ref = pc + (w * theta[..., ZETA, None, None] * unit).sum(axis=-2)
+    turn = theta_dot[..., PHI, None] + c * theta_dot[..., BETA, None]  # psi' per segment
+    seg_dot = theta_dot[..., ZETA, None, None] * unit + (theta[..., ZETA, None] * turn)[..., None] * perp
+    vel = theta_dot[..., PC] + (w * seg_dot).sum(axis=-2)
+    return ref, vel
 
 
 def reference_velocity(theta: Array, theta_dot: Array, n: int) -> Array:
