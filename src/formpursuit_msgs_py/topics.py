@@ -1,0 +1,116 @@
+"""Topic names of the formpursuit wire contract.
+
+Every name is absolute (starts with ``/``) so that a node's namespace never changes what it talks to.
+Per-robot names come from templates with one ``{robot}`` field; the templates are node parameters, these are
+their defaults. Robot names must be single ROS name tokens (letters, digits, underscores; not starting with a
+digit), because the vrpn_mocap driver uses the tracked object's name as a node name, and a token that
+contains ``/`` would silently move a topic into another namespace.
+
+| stream | default name | message type | QoS (see ``qos.py``) |
+| --- | --- | --- | --- |
+| mocap pose | ``/vrpn_mocap/{robot}/pose`` | ``geometry_msgs/PoseStamped`` | ``POSE_QOS`` |
+| base command | ``/{robot}/cmd_vel`` | ``geometry_msgs/TwistStamped`` (or ``Twist``) | ``COMMAND_QOS`` |
+| shape estimate | ``/{robot}/shape_estimate`` | ``std_msgs/Float64MultiArray`` | ``SHAPE_ESTIMATE_QOS`` |
+| shape-rate command | ``/formpursuit/shape_rate_cmd`` | ``Float64MultiArray`` | ``SHAPE_RATE_COMMAND_QOS`` |
+| episode status | ``/formpursuit/episode_status`` | ``std_msgs/String`` (JSON) | ``STATUS_QOS`` |
+| simulation clock | ``/clock`` | ``rosgraph_msgs/Clock`` | ``CLOCK_QOS`` |
+"""
+
+from __future__ import annotations
+
+import re
+from typing import Final
+
+from rclpy.exceptions import NameValidationException
+from rclpy.validate_full_topic_name import validate_full_topic_name
+
+__all__ = [
+    "CLOCK_TOPIC",
+    "DEFAULT_COMMAND_TOPIC_TEMPLATE",
+    "DEFAULT_POSE_TOPIC_TEMPLATE",
+    "DEFAULT_SHAPE_ESTIMATE_TOPIC_TEMPLATE",
+    "DEFAULT_SHAPE_RATE_COMMAND_TOPIC_TEMPLATE",
+    "EPISODE_STATUS_TOPIC",
+    "SHAPE_RATE_COMMAND_TOPIC",
+    "command_topic",
+    "pose_topic",
+    "shape_estimate_topic",
+    "shape_rate_command_topic",
+    "validate_robot_name",
+]
+
+DEFAULT_POSE_TOPIC_TEMPLATE: Final = "/vrpn_mocap/{robot}/pose"
+"""Mocap pose of one rigid body, as the vrpn_mocap driver names it (``/vrpn_mocap/<tracker>/pose``)."""
+
+DEFAULT_COMMAND_TOPIC_TEMPLATE: Final = "/{robot}/cmd_vel"
+"""Unicycle command of one base (TurtleBot3 convention, under the robot's namespace)."""
+
+DEFAULT_SHAPE_ESTIMATE_TOPIC_TEMPLATE: Final = "/{robot}/shape_estimate"
+"""One defender's broadcast of its own shape estimate ``theta_i`` (see ``codecs.encode_shape_estimate``)."""
+
+DEFAULT_SHAPE_RATE_COMMAND_TOPIC_TEMPLATE: Final = "/{robot}/shape_rate_cmd"
+"""Shape-rate command addressed to one defender (see ``shape_rate_command_topic``)."""
+
+SHAPE_RATE_COMMAND_TOPIC: Final = "/formpursuit/shape_rate_cmd"
+"""Shape-rate command of the shape commander, addressed to the whole team."""
+
+EPISODE_STATUS_TOPIC: Final = "/formpursuit/episode_status"
+"""Episode status (running / captured / breached / timeout / aborted) as JSON in ``std_msgs/String``."""
+
+CLOCK_TOPIC: Final = "/clock"
+"""Simulation time published by the simulator node; nodes follow it when ``use_sim_time`` is true."""
+
+_ROBOT_TOKEN = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+
+
+def validate_robot_name(robot: str) -> str:
+    """Return ``robot`` unchanged if it is one ROS name token, else raise ``ValueError``.
+
+    Allowed: ASCII letters, digits and underscores, not starting with a digit, no ``__`` (ROS reserves it)
+    and no trailing underscore.
+    """
+    if not isinstance(robot, str) or _ROBOT_TOKEN.fullmatch(robot) is None:
+        raise ValueError(f"robot name {robot!r} is not a ROS name token ([A-Za-z_][A-Za-z0-9_]*)")
+    if "__" in robot or robot.endswith("_"):
+        raise ValueError(f"robot name {robot!r} must not contain '__' or end with '_'")
+    return robot
+
+
+def _full_topic(template: str, robot: str | None) -> str:
+    if robot is None:
+        name = template
+    else:
+        if "{robot}" not in template:
+            raise ValueError(f"topic template {template!r} has no '{{robot}}' field")
+        name = template.format(robot=validate_robot_name(robot))
+    if not name.startswith("/"):
+        raise ValueError(f"topic {name!r} must be absolute (start with '/')")
+    try:
+        validate_full_topic_name(name)
+    except NameValidationException as exc:
+        raise ValueError(str(exc)) from exc
+    return name
+
+
+def pose_topic(robot: str, template: str = DEFAULT_POSE_TOPIC_TEMPLATE) -> str:
+    """Mocap pose topic of ``robot`` (``geometry_msgs/PoseStamped``; world frame)."""
+    return _full_topic(template, robot)
+
+
+def command_topic(robot: str, template: str = DEFAULT_COMMAND_TOPIC_TEMPLATE) -> str:
+    """Velocity command topic of ``robot`` (``TwistStamped`` or ``Twist``; body frame)."""
+    return _full_topic(template, robot)
+
+
+def shape_estimate_topic(robot: str, template: str = DEFAULT_SHAPE_ESTIMATE_TOPIC_TEMPLATE) -> str:
+    """Shape estimate topic on which ``robot`` publishes its own ``theta_i`` (``Float64MultiArray``)."""
+    return _full_topic(template, robot)
+
+
+def shape_rate_command_topic(
+    robot: str | None = None, template: str = DEFAULT_SHAPE_RATE_COMMAND_TOPIC_TEMPLATE
+) -> str:
+    """Shape-rate command topic: the team-wide one if ``robot`` is None, else the one for ``robot``."""
+    if robot is None:
+        return _full_topic(SHAPE_RATE_COMMAND_TOPIC, None)
+    return _full_topic(template, robot)
