@@ -89,10 +89,6 @@ class ShapeSchedule(Policy):
         self.cfg = cfg
         self.p = params or ScheduleParams()
         self.a_max = np.asarray(cfg.rates.a_max)
-        self.n = 0
-
-    def reset(self, batch: int, n: int, rng: np.random.Generator) -> None:
-        self.n = n
 
     def act(self, obs: Observation, rng: np.random.Generator) -> PolicyAction:
         p = self.p
@@ -101,7 +97,7 @@ class ShapeSchedule(Policy):
         to_a = pa - theta[..., PC]
         dist = np.linalg.norm(to_a, axis=-1)
         bearing = np.arctan2(to_a[..., 1], to_a[..., 0])
-        n = max(self.n, 2)
+        n = max(obs.team_size, 2)
         wrap = np.clip((p.wrap_far - dist) / (p.wrap_far - p.wrap_near), 0.0, 1.0)
         beta_ring = closed_ring_beta(n)
         wrapped = np.clip(theta[..., BETA] / beta_ring, 0.0, 1.0)

@@ -33,6 +33,14 @@ class Observation:
     """Index of each active episode in the full batch ``[B]`` (int)."""
     step: int
     """Step counter of the batch (time = step * dt)."""
+    n_team: int | None = None
+    """Team size when ``theta`` holds only some deciders (a robot node passes its own estimate, ``[B, 1, 5]``);
+    ``None`` means every defender of the team is in ``theta``."""
+
+    @property
+    def team_size(self) -> int:
+        """The number of defenders in the formation ``F(theta, n)``."""
+        return int(self.theta.shape[1]) if self.n_team is None else self.n_team
 
 
 class PolicyAction(NamedTuple):
