@@ -12,7 +12,7 @@ case "$cmd" in
     ;;
   test)
     scripts/setup.sh
-    .venv/bin/ruff check src tests bench
+    .venv/bin/ruff check src tests bench sim_bridge
     .venv/bin/mypy
     exec .venv/bin/python -m pytest "$@"
     ;;

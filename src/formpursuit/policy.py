@@ -34,8 +34,8 @@ class Observation:
     step: int
     """Step counter of the batch (time = step * dt)."""
     n_team: int | None = None
-    """Team size when ``theta`` holds only some deciders (a robot node passes its own estimate, ``[B, 1, 5]``);
-    ``None`` means every defender of the team is in ``theta``."""
+    """Team size when ``theta`` holds only some deciders (a robot node passes its own estimate,
+    ``[B, 1, 5]``); ``None`` means every defender of the team is in ``theta``."""
 
     @property
     def team_size(self) -> int:

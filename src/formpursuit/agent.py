@@ -1,0 +1,262 @@
+"""One defender's algorithm, one robot at a time: what a robot node runs at every 15 Hz tick.
+
+The batched simulator (:mod:`formpursuit.sim`) steps every defender of ``B`` episodes at once; a robot only
+knows its own pose, the attacker's state and the shape estimates its neighbours broadcast.  A
+:class:`DefenderAgent` holds one defender's estimate ``theta_i`` and runs the same maths as ``sim.step``
+for that defender alone (ARCHITECTURE "Data flow of one defender tick"):
+
+    policy rate (clipped to a_max) + negotiation over the neighbours within r_com (eq. 3)
+    -> integrate and project theta_i -> own slot reference p_i* = F_i(theta_i, n), v_i*
+    -> planar input u_i = C_d (k_p (p_i* - p_i) + v_i*) (eq. 2, NOTES 3), saturated
+
+and also returns the velocity the tracking law relaxes to, ``k_p (p_i* - p_i) + v_i*``, which a
+velocity-controlled (unicycle) base follows instead of the input.  With the same neighbour sets (the
+communication graph of the positions before the step) ``n`` agents reproduce ``sim.step`` exactly.
+
+Also here, because nodes must not hold algorithms: :class:`VelocityEstimator` (velocity from successive
+mocap poses) and :func:`initial_guess` (a robot's first shape estimate when none is given).
+No ROS import: nodes convert messages to these arrays and back.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import NamedTuple
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from formpursuit.config import Config
+from formpursuit.control import project_theta, theta_difference, tracking_input
+from formpursuit.dynamics import Array
+from formpursuit.formation import THETA_DIM, own_slot_reference
+from formpursuit.policy import Observation, Policy
+from formpursuit.sim import clip_rates
+
+Neighbour = tuple[ArrayLike, ArrayLike]
+"""A neighbour's ``(position [2] m, theta [5])`` as received from its broadcast."""
+
+
+def _vector(value: ArrayLike, size: int, name: str) -> Array:
+    arr = np.array(value, dtype=np.float64)
+    if arr.shape != (size,):
+        raise ValueError(f"{name} must have shape ({size},), got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite, got {arr.tolist()}")
+    return arr
+
+
+def consensus_term(theta_i: Array, theta_neighbours: Array, c_neg: float) -> Array:
+    """Eq. 3 for one defender: ``c_neg sum_j (theta_j - theta_i)``, ``phi`` wrapped.
+
+    ``theta_i [5]``, ``theta_neighbours [m, 5]`` (``m`` may be 0) -> ``[5]``.  The same sum as
+    ``control.negotiation_term`` restricted to row ``i`` (non-neighbours there contribute exact zeros).
+    """
+    if theta_neighbours.shape[0] == 0:
+        return np.zeros(THETA_DIM)
+    diff = theta_difference(theta_neighbours, np.broadcast_to(theta_i, theta_neighbours.shape))
+    return np.asarray(c_neg * diff.sum(axis=0))
+
+
+def neighbours_within(own_pos: Array, neighbours: Sequence[Neighbour], r_com: float) -> list[int]:
+    """Indices of the neighbours whose position lies strictly within ``r_com`` [m] of ``own_pos``."""
+    keep = []
+    for k, (pos, _) in enumerate(neighbours):
+        if float(np.linalg.norm(np.asarray(pos, dtype=np.float64) - own_pos)) < r_com:
+            keep.append(k)
+    return keep
+
+
+def slot_reference(theta_i: Array, theta_dot_i: Array, n: int, slot: int) -> tuple[Array, Array]:
+    """Slot ``slot`` of ``F(theta_i, n)`` and its velocity ``dF_slot/dtheta theta_i'`` [m, m/s].
+
+    Evaluated through ``formation.own_slot_reference`` on ``n`` copies of the estimate, so the numbers are
+    bit for bit those the batched simulator computes for defender ``slot``.
+    """
+    theta = np.broadcast_to(theta_i, (n, THETA_DIM))
+    rate = np.broadcast_to(theta_dot_i, (n, THETA_DIM))
+    ref, vel = own_slot_reference(theta, rate)
+    return ref[slot].copy(), vel[slot].copy()
+
+
+def initial_guess(own_pos: ArrayLike, attacker_pos: ArrayLike, cfg: Config) -> Array:
+    """A lone robot's first estimate: centred on itself, facing the attacker, ``zeta_init``, ``beta = 0``.
+
+    The batched simulator starts from the team's centroid instead (``sim.initial_state``); a launcher that
+    knows every start position passes that estimate to each robot.
+    """
+    p = _vector(own_pos, 2, "own_pos")
+    a = _vector(attacker_pos, 2, "attacker_pos")
+    phi = math.atan2(a[1] - p[1], a[0] - p[0])
+    guess = np.array([p[0], p[1], phi, cfg.formation.zeta_init, 0.0])
+    f = cfg.formation
+    return project_theta(guess, f.zeta_min, f.zeta_max, f.beta_max)
+
+
+class TickResult(NamedTuple):
+    """What one defender computed in one tick (world frame)."""
+
+    theta: Array
+    """The new own estimate ``theta_i`` ``[5]`` (after integration and projection)."""
+    theta_dot: Array
+    """The rate used ``[5]``: clipped policy rate plus negotiation."""
+    p_ref: Array
+    """Own slot reference ``p_i*`` ``[2]`` [m]."""
+    v_ref: Array
+    """Velocity of the reference ``v_i*`` ``[2]`` [m/s]."""
+    u: Array
+    """Planar input ``[2]`` [m/s^2] (eq. 2, saturated at ``u_max``)."""
+    v_des: Array
+    """Velocity the tracking law relaxes to, ``k_p (p_i* - p_i) + v_i*`` ``[2]`` [m/s] (not saturated)."""
+
+
+class DefenderAgent:
+    """Defender ``slot`` of a team of ``n``: its shape estimate and one tick of the algorithm.
+
+    Args:
+        cfg: the configuration (rates, negotiation gain, formation bounds, tracking gains, ``dt``).
+        n: team size (the formation ``F(theta, n)`` has ``n`` slots).
+        slot: this defender's slot index in ``0..n-1``.
+        policy: a shape policy (``theta_dot`` actions); called with this defender's estimate only.
+        theta0: the initial estimate ``[p_cx, p_cy, phi, zeta, beta]``; projected into the admissible set.
+    """
+
+    def __init__(self, cfg: Config, n: int, slot: int, policy: Policy, theta0: ArrayLike) -> None:
+        if n < 1 or not 0 <= slot < n:
+            raise ValueError(f"slot {slot} is not in a team of {n}")
+        self.cfg = cfg
+        self.n = n
+        self.slot = slot
+        self.policy = policy
+        f = cfg.formation
+        self.theta: Array = project_theta(_vector(theta0, THETA_DIM, "theta0"), f.zeta_min, f.zeta_max,
+                                          f.beta_max)
+        self.step = 0
+        """Number of ticks done (the policy's ``Observation.step``)."""
+        self._a_max = np.asarray(cfg.rates.a_max)
+
+    def reset(self, rng: np.random.Generator) -> None:
+        """Start an episode: the policy's per-episode memory is cleared and the step counter restarts."""
+        self.policy.reset(1, self.n, rng)
+        self.step = 0
+
+    def policy_rate(self, own_pos: Array, own_vel: Array, attacker_state: Array,
+                    rng: np.random.Generator) -> Array:
+        """The policy's shape rate for this defender, clipped to ``[-a_max, a_max]`` ``[5]``."""
+        obs = Observation(
+            theta=self.theta[None, None, :],
+            attacker=attacker_state[None, :],
+            defender_pos=own_pos[None, None, :],
+            defender_vel=own_vel[None, None, :],
+            episode=np.array([0]),
+            step=self.step,
+            n_team=self.n,
+        )
+        action = self.policy.act(obs, rng)
+        if action.theta_dot is None:
+            raise ValueError(f"policy {self.policy.name!r} is not a shape policy (it returns no theta_dot)")
+        return np.asarray(clip_rates(np.asarray(action.theta_dot)[0, 0], self._a_max))
+
+    def tick(
+        self,
+        own_pos: ArrayLike,
+        own_vel: ArrayLike,
+        attacker_state: ArrayLike,
+        neighbours: Sequence[Neighbour],
+        dt: float,
+        rng: np.random.Generator,
+    ) -> TickResult:
+        """One decision step of length ``dt`` [s].
+
+        Args:
+            own_pos, own_vel: this defender's position [m] and velocity [m/s] ``[2]``.
+            attacker_state: ``s_a = [p, v]`` ``[4]`` [m, m/s].
+            neighbours: the latest ``(position, theta)`` of other defenders; only those strictly within
+                ``r_com`` of ``own_pos`` take part in the negotiation (the caller may pass all).
+            dt: step length [s].
+            rng: random generator handed to the policy.
+        """
+        p = _vector(own_pos, 2, "own_pos")
+        v = _vector(own_vel, 2, "own_vel")
+        s_a = _vector(attacker_state, 4, "attacker_state")
+        if not (math.isfinite(dt) and dt > 0):
+            raise ValueError(f"dt must be finite and > 0, got {dt!r}")
+        rates = self.policy_rate(p, v, s_a, rng)
+        keep = neighbours_within(p, neighbours, self.cfg.world.r_com)
+        theta_nb = np.array([_vector(neighbours[k][1], THETA_DIM, "neighbour theta") for k in keep])
+        theta_nb = theta_nb.reshape(len(keep), THETA_DIM)
+        theta_dot = rates + consensus_term(self.theta, theta_nb, self.cfg.negotiation.c_neg)
+        f, d = self.cfg.formation, self.cfg.defender
+        theta_next = project_theta(self.theta + theta_dot * dt, f.zeta_min, f.zeta_max, f.beta_max)
+        p_ref, v_ref = slot_reference(theta_next, theta_dot, self.n, self.slot)
+        u = tracking_input(p, p_ref, v_ref, d.k_p, d.drag, d.u_max)
+        v_des = d.k_p * (p_ref - p) + v_ref
+        self.theta = theta_next
+        self.step += 1
+        return TickResult(theta_next.copy(), theta_dot, p_ref, v_ref, u, v_des)
+
+
+class VelocityEstimator:
+    """Planar velocity from successive position measurements (mocap poses), by smoothed differences.
+
+    ``v_k = v_{k-1} + a (dp/dt - v_{k-1})`` with ``a = dt / (tau + dt)`` (``tau = 0``: raw differences).
+    A measurement with a stamp not after the previous one is ignored; after a gap longer than ``max_gap``
+    [s] the robot counts as freshly seen and the velocity restarts at zero.
+
+    Args:
+        tau: smoothing time constant [s] (>= 0).
+        max_gap: longest gap between samples still smoothed over [s]; a longer one restarts at zero.
+    """
+
+    def __init__(self, tau: float = 0.05, max_gap: float = 0.5) -> None:
+        if not (math.isfinite(tau) and tau >= 0):
+            raise ValueError(f"tau must be finite and >= 0, got {tau!r}")
+        if not (math.isfinite(max_gap) and max_gap > 0):
+            raise ValueError(f"max_gap must be finite and > 0, got {max_gap!r}")
+        self.tau = float(tau)
+        self.max_gap = float(max_gap)
+        self._t: float | None = None
+        self._p = np.zeros(2)
+        self._v = np.zeros(2)
+
+    @property
+    def velocity(self) -> Array:
+        """The current estimate ``[2]`` [m/s] (zero before two samples)."""
+        return self._v.copy()
+
+    @property
+    def last_stamp(self) -> float | None:
+        """Stamp of the last accepted sample [s], ``None`` before the first."""
+        return self._t
+
+    def update(self, stamp: float, position: ArrayLike) -> Array:
+        """Add a sample at ``stamp`` [s] of ``position`` ``[2]`` [m]; returns the velocity estimate [m/s]."""
+        p = _vector(position, 2, "position")
+        t = float(stamp)
+        if self._t is None:
+            self._t, self._p, self._v = t, p, np.zeros(2)
+            return self.velocity
+        gap = t - self._t
+        if gap <= 0:
+            return self.velocity
+        if gap > self.max_gap:
+            self._v = np.zeros(2)
+        else:
+            raw = (p - self._p) / gap
+            alpha = gap / (self.tau + gap)
+            self._v = self._v + alpha * (raw - self._v)
+        self._t, self._p = t, p
+        return self.velocity
+
+
+__all__ = [
+    "DefenderAgent",
+    "Neighbour",
+    "TickResult",
+    "VelocityEstimator",
+    "consensus_term",
+    "initial_guess",
+    "neighbours_within",
+    "slot_reference",
+]

@@ -1,0 +1,149 @@
+"""The attacker robot: eq. 1 (``formpursuit.attacker.attacker_input``) from mocap poses, as a unicycle.
+
+At ``rate_hz`` the node takes its own pose and the defenders' poses, computes the attacker input ``u_a``
+against the nearest defender, and steers its base toward the velocity the damped double integrator relaxes
+to, ``u_a / C_a`` (at most ``v_a_max``), with ``formpursuit.unicycle.HeadingController``.
+
+Safety as for the defenders: a stale own pose, no fresh defender pose, an episode not started
+(``wait_for_start``) or finished gives a zero command; SIGINT/SIGTERM publish a final zero command.
+"""
+
+from __future__ import annotations
+
+import functools
+import sys
+from collections.abc import Sequence
+
+import numpy as np
+from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
+from rclpy.node import Node
+from std_msgs.msg import String
+
+from formpursuit.agent import VelocityEstimator
+from formpursuit.attacker import AttackerParams, attacker_input, nearest_defender
+from formpursuit.unicycle import HeadingController, UnicycleLimits
+from formpursuit_msgs_py import (
+    COMMAND_QOS,
+    EPISODE_STATUS_TOPIC,
+    POSE_QOS,
+    STATUS_QOS,
+    EpisodeState,
+    PlanarPose,
+    SafeDecoder,
+    ThrottledWarner,
+    command_topic,
+    decode_pose,
+    decode_status,
+    encode_command,
+    pose_topic,
+)
+from formpursuit_nodes.common import ParamSpec, declare_all, load_node_config, pose_param_specs
+from formpursuit_nodes.defender_node import run_node
+
+PARAMS: list[ParamSpec] = [
+    ParamSpec("robot", "a", "this attacker's robot name (its mocap body)"),
+    ParamSpec("defender_prefix", "d", "defender robot names are <defender_prefix><id>"),
+    ParamSpec("team_size", 6, "number of defenders (ids 0..team_size-1)", 1, 1024),
+    ParamSpec("config", "", "formpursuit YAML merged over the scenario (empty: none)"),
+    ParamSpec("scenario", "paper", "formpursuit scenario name (config/scenarios)"),
+    ParamSpec("rate_hz", 15.0, "tick rate [Hz]", 1.0, 200.0),
+    ParamSpec("stale_timeout", 0.5, "a pose older than this is ignored; own stale pose: zero command [s]",
+              0.01, 10.0),
+    ParamSpec("velocity_tau", 0.05, "smoothing time constant of the velocity estimate [s]", 0.0, 2.0),
+    ParamSpec("stamped_cmd", True, "publish TwistStamped (true) or Twist (false)"),
+    ParamSpec("v_max", 2.5, "forward speed limit of the base [m/s]", 0.0, 10.0),
+    ParamSpec("omega_max", 6.0, "turn-rate limit of the base [rad/s]", 0.0, 20.0),
+    ParamSpec("k_w", 6.0, "heading gain of the unicycle conversion [1/s]", 0.01, 100.0),
+    ParamSpec("allow_reverse", False, "drive backward toward a target behind the robot"),
+    ParamSpec("wait_for_start", True, "hold still until the episode status says 'running'"),
+    *pose_param_specs(),
+]
+
+
+class AttackerNode(Node):
+    def __init__(self, node_name: str = "attacker") -> None:
+        super().__init__(node_name)
+        p = declare_all(self, PARAMS)
+        self.p = p
+        self.cfg = load_node_config(p["config"], p["scenario"])
+        self.params = AttackerParams.from_config(self.cfg.attacker)
+        self.controller = HeadingController(UnicycleLimits(p["v_max"], p["omega_max"]), k_w=p["k_w"],
+                                            allow_reverse=p["allow_reverse"])
+        self.own: PlanarPose | None = None
+        self.own_vel = VelocityEstimator(tau=p["velocity_tau"], max_gap=p["stale_timeout"])
+        self.defenders: dict[int, PlanarPose] = {}
+        self.started = not p["wait_for_start"]
+        self.finished = False
+        log = self.get_logger()
+        self.warn = ThrottledWarner(log, 2.0)
+        frame = p["frame_id"] or None
+        self._dec_pose: SafeDecoder[PoseStamped, PlanarPose] = SafeDecoder(
+            functools.partial(decode_pose, expected_frame_id=frame), log, what="pose"
+        )
+        self._dec_status = SafeDecoder(decode_status, log, what="episode status")
+        tmpl = p["pose_topic_template"]
+        self.create_subscription(PoseStamped, pose_topic(p["robot"], tmpl), self._on_own, POSE_QOS)
+        for j in range(p["team_size"]):
+            self.create_subscription(PoseStamped, pose_topic(f"{p['defender_prefix']}{j}", tmpl),
+                                     functools.partial(self._on_defender, j), POSE_QOS)
+        self.create_subscription(String, EPISODE_STATUS_TOPIC, self._on_status, STATUS_QOS)
+        cmd_type = TwistStamped if p["stamped_cmd"] else Twist
+        self.cmd_pub = self.create_publisher(cmd_type, command_topic(p["robot"], p["command_topic_template"]),
+                                             COMMAND_QOS)
+        self.create_timer(1.0 / p["rate_hz"], self._on_tick)
+        log.info(f"attacker {p['robot']} vs {p['team_size']} defenders, k_ap {self.params.k_ap:g}")
+
+    def _now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _on_own(self, msg: PoseStamped) -> None:
+        pose = self._dec_pose(msg)
+        if pose is not None:
+            self.own = pose
+            self.own_vel.update(pose.stamp, [pose.x, pose.y])
+
+    def _on_defender(self, j: int, msg: PoseStamped) -> None:
+        pose = self._dec_pose(msg)
+        if pose is not None:
+            self.defenders[j] = pose
+
+    def _on_status(self, msg: String) -> None:
+        status = self._dec_status(msg)
+        if status is None:
+            return
+        if status.state is EpisodeState.RUNNING:
+            self.started = True
+        if status.finished:
+            self.finished = True
+
+    def publish_command(self, v: float, omega: float) -> None:
+        self.cmd_pub.publish(encode_command(v, omega, stamped=self.p["stamped_cmd"], stamp=self._now()))
+
+    def _on_tick(self) -> None:
+        now = self._now()
+        stale = self.p["stale_timeout"]
+        own = self.own
+        if own is None or now - own.stamp > stale:
+            self.warn.warn("own", "no fresh own pose: zero command")
+            self.publish_command(0.0, 0.0)
+            return
+        fresh = [(d.x, d.y) for d in self.defenders.values() if now - d.stamp <= stale]
+        if not fresh or not self.started or self.finished:
+            if not fresh:
+                self.warn.warn("defenders", "no fresh defender pose: zero command")
+            self.publish_command(0.0, 0.0)
+            return
+        p_a = np.array([own.x, own.y])
+        p_d = np.array(fresh)
+        near, _ = nearest_defender(p_a, p_d)
+        u = attacker_input(p_a, p_d[int(near)], self.params, self.cfg.attacker.u_max)
+        v, omega = self.controller.command(u / self.cfg.attacker.drag, own.yaw)
+        self.publish_command(v, omega)
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    return run_node(AttackerNode, sys.argv if args is None else args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,259 @@
+"""One defender robot: mocap poses + neighbours' shape estimates in, ``cmd_vel`` + own estimate out.
+
+At ``rate_hz`` (15 Hz) the node runs ``formpursuit.agent.DefenderAgent.tick`` on its own pose and velocity
+estimate, the attacker's state and the latest estimates of the neighbours (senders within ``r_com`` only,
+ids outside the team dropped), converts the tracking law's desired velocity to ``(v, omega)`` with
+``formpursuit.unicycle.HeadingController`` and publishes the command and its new ``theta_i``.
+
+Safety: a stale own or attacker pose (older than ``stale_timeout``), a missing attacker, an episode not yet
+started (``wait_for_start``) or already finished gives a zero command; SIGINT/SIGTERM publish a final zero
+command before the node exits.
+
+Run: ``python -m formpursuit_nodes.defender_node --ros-args --params-file config/ros_defender.yaml -p id:=0``.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from std_msgs.msg import Float64MultiArray, String
+
+from formpursuit.agent import DefenderAgent, VelocityEstimator, initial_guess
+from formpursuit.unicycle import HeadingController, UnicycleLimits
+from formpursuit_msgs_py import (
+    COMMAND_QOS,
+    EPISODE_STATUS_TOPIC,
+    POSE_QOS,
+    SHAPE_ESTIMATE_QOS,
+    STATUS_QOS,
+    EpisodeState,
+    PlanarPose,
+    SafeDecoder,
+    ShapeEstimate,
+    ShapeEstimateFilter,
+    ThrottledWarner,
+    command_topic,
+    decode_pose,
+    decode_status,
+    encode_command,
+    encode_shape_estimate,
+    pose_topic,
+    shape_estimate_topic,
+)
+from formpursuit_nodes.common import (
+    ParamSpec,
+    StopFlag,
+    build_policy,
+    declare_all,
+    flush,
+    init_ros,
+    load_node_config,
+    pose_param_specs,
+    spin_until_stopped,
+)
+
+PARAMS: list[ParamSpec] = [
+    ParamSpec("id", 0, "this defender's id = its formation slot (0..team_size-1)", 0, 1023),
+    ParamSpec("team_size", 6, "number of defenders n in the formation F(theta, n)", 1, 1024),
+    ParamSpec("robot_prefix", "d", "robot names are <robot_prefix><id> (single ROS name token)"),
+    ParamSpec("attacker_robot", "a", "robot name of the attacker (its mocap body)"),
+    ParamSpec("config", "", "formpursuit YAML merged over the scenario (empty: none)"),
+    ParamSpec("scenario", "paper", "formpursuit scenario name (config/scenarios)"),
+    ParamSpec("policy", "schedule", "shape policy: a registry name (schedule, static_arc, ...) or 'actor'"),
+    ParamSpec("weights", "", "exported actor .npz for policy 'actor'"),
+    ParamSpec("seed", 0, "seed of the policy's random generator", 0, 2**31 - 1),
+    ParamSpec("rate_hz", 15.0, "tick rate [Hz]; theta integrates over 1/rate_hz per tick", 1.0, 200.0),
+    ParamSpec("stale_timeout", 0.5, "a pose older than this gives a zero command [s]", 0.01, 10.0),
+    ParamSpec("neighbour_timeout", 0.5, "neighbour estimates older than this are ignored [s]", 0.01, 10.0),
+    ParamSpec("velocity_tau", 0.05, "smoothing time constant of the velocity estimate [s]", 0.0, 2.0),
+    ParamSpec("stamped_cmd", True, "publish TwistStamped (true, TurtleBot3 on Jazzy) or Twist (false)"),
+    ParamSpec("v_max", 2.0, "forward speed limit of the base [m/s]", 0.0, 10.0),
+    ParamSpec("omega_max", 4.0, "turn-rate limit of the base [rad/s]", 0.0, 20.0),
+    ParamSpec("k_w", 4.0, "heading gain of the unicycle conversion [1/s]", 0.01, 100.0),
+    ParamSpec("allow_reverse", False, "drive backward toward a target behind the robot"),
+    ParamSpec("wait_for_start", True, "hold still until the episode status says 'running'"),
+    ParamSpec("initial_theta", Parameter.Type.DOUBLE_ARRAY, "initial estimate [p_cx, p_cy, phi, zeta, beta] "
+              "(unset: centred on the robot, facing the attacker)"),
+    *pose_param_specs(),
+]
+
+
+class DefenderNode(Node):
+    """Wires the subscriptions, publishers and the tick timer around one ``DefenderAgent``."""
+
+    def __init__(self, node_name: str = "defender") -> None:
+        super().__init__(node_name)
+        p = declare_all(self, PARAMS)
+        self.p = p
+        self.id: int = p["id"]
+        self.n: int = p["team_size"]
+        if not 0 <= self.id < self.n:
+            raise ValueError(f"id {self.id} is not a slot of a team of {self.n}")
+        self.robot = f"{p['robot_prefix']}{self.id}"
+        self.cfg = load_node_config(p["config"], p["scenario"])
+        self.policy = build_policy(p["policy"], self.cfg, p["weights"])
+        self.rng = np.random.default_rng(p["seed"])
+        self.dt = 1.0 / p["rate_hz"]
+        self.controller = HeadingController(UnicycleLimits(p["v_max"], p["omega_max"]), k_w=p["k_w"],
+                                            allow_reverse=p["allow_reverse"])
+        theta0 = p["initial_theta"]
+        if theta0 is not None and len(theta0) != 5:
+            raise ValueError(f"initial_theta must have 5 numbers, got {list(theta0)}")
+        self.theta0 = None if theta0 is None else np.asarray(theta0, dtype=np.float64)
+        self.agent: DefenderAgent | None = None
+        self.own: PlanarPose | None = None
+        self.attacker: PlanarPose | None = None
+        self.own_vel = VelocityEstimator(tau=p["velocity_tau"], max_gap=p["stale_timeout"])
+        self.att_vel = VelocityEstimator(tau=p["velocity_tau"], max_gap=p["stale_timeout"])
+        self.neighbours: dict[int, ShapeEstimate] = {}
+        self.started = not p["wait_for_start"]
+        self.finished = False
+        self.ticks = 0
+        log = self.get_logger()
+        self.warn = ThrottledWarner(log, 2.0)
+        frame = p["frame_id"] or None
+
+        def pose_decoder(what: str) -> SafeDecoder[PoseStamped, PlanarPose]:
+            return SafeDecoder(lambda m: decode_pose(m, expected_frame_id=frame), log, what=what)
+
+        self._dec_own = pose_decoder(f"pose of {self.robot}")
+        self._dec_att = pose_decoder("attacker pose")
+        team = [j for j in range(self.n) if j != self.id]
+        self._dec_shape = ShapeEstimateFilter(log, known_ids=team)
+        self._dec_status = SafeDecoder(decode_status, log, what="episode status")
+
+        tmpl = p["pose_topic_template"]
+        self.create_subscription(PoseStamped, pose_topic(self.robot, tmpl), self._on_own_pose, POSE_QOS)
+        self.create_subscription(PoseStamped, pose_topic(p["attacker_robot"], tmpl), self._on_attacker_pose,
+                                 POSE_QOS)
+        for j in team:
+            topic = shape_estimate_topic(f"{p['robot_prefix']}{j}", p["shape_topic_template"])
+            self.create_subscription(Float64MultiArray, topic, self._on_shape, SHAPE_ESTIMATE_QOS)
+        self.create_subscription(String, EPISODE_STATUS_TOPIC, self._on_status, STATUS_QOS)
+        cmd_type = TwistStamped if p["stamped_cmd"] else Twist
+        self.cmd_pub = self.create_publisher(cmd_type, command_topic(self.robot, p["command_topic_template"]),
+                                             COMMAND_QOS)
+        self.shape_pub = self.create_publisher(
+            Float64MultiArray, shape_estimate_topic(self.robot, p["shape_topic_template"]), SHAPE_ESTIMATE_QOS
+        )
+        self.create_timer(self.dt, self._on_tick)
+        log.info(f"defender {self.robot} (slot {self.id} of {self.n}), policy {p['policy']}, "
+                 f"{p['rate_hz']:g} Hz, limits v {p['v_max']:g} m/s omega {p['omega_max']:g} rad/s")
+
+    # -- callbacks ------------------------------------------------------------------------------------
+    def _now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _on_own_pose(self, msg: PoseStamped) -> None:
+        pose = self._dec_own(msg)
+        if pose is not None:
+            self.own = pose
+            self.own_vel.update(pose.stamp, [pose.x, pose.y])
+
+    def _on_attacker_pose(self, msg: PoseStamped) -> None:
+        pose = self._dec_att(msg)
+        if pose is not None:
+            self.attacker = pose
+            self.att_vel.update(pose.stamp, [pose.x, pose.y])
+
+    def _on_shape(self, msg: Float64MultiArray) -> None:
+        est = self._dec_shape(msg)
+        if est is None:
+            return
+        old = self.neighbours.get(est.sender_id)
+        if old is None or est.stamp >= old.stamp:
+            self.neighbours[est.sender_id] = est
+
+    def _on_status(self, msg: String) -> None:
+        status = self._dec_status(msg)
+        if status is None:
+            return
+        if status.state is EpisodeState.RUNNING and not self.started:
+            self.get_logger().info("episode running")
+            self.started = True
+        if status.finished and not self.finished:
+            self.get_logger().info(f"episode ended: {status.state.value}; holding still")
+            self.finished = True
+
+    # -- the tick -------------------------------------------------------------------------------------
+    def publish_command(self, v: float, omega: float) -> None:
+        self.cmd_pub.publish(encode_command(v, omega, stamped=self.p["stamped_cmd"], stamp=self._now()))
+
+    def _fresh(self, pose: PlanarPose | None, now: float) -> bool:
+        return pose is not None and now - pose.stamp <= self.p["stale_timeout"]
+
+    def _on_tick(self) -> None:
+        now = self._now()
+        own, att = self.own, self.attacker
+        if not self._fresh(own, now):
+            self.warn.warn("own", f"no fresh pose of {self.robot}: zero command")
+            self.publish_command(0.0, 0.0)
+            return
+        assert own is not None
+        pos = np.array([own.x, own.y])
+        if not self._fresh(att, now):
+            self.warn.warn("attacker", "no fresh attacker pose: zero command")
+            self.publish_command(0.0, 0.0)
+            self._broadcast(now, pos)
+            return
+        assert att is not None
+        if self.agent is None:
+            theta0 = self.theta0 if self.theta0 is not None else initial_guess(pos, [att.x, att.y], self.cfg)
+            self.agent = DefenderAgent(self.cfg, self.n, self.id, self.policy, theta0)
+            self.agent.reset(self.rng)
+        if not self.started or self.finished:
+            self.publish_command(0.0, 0.0)
+            self._broadcast(now, pos)
+            return
+        timeout = self.p["neighbour_timeout"]
+        nbs = [(e.position, e.theta) for e in self.neighbours.values() if now - e.stamp <= timeout]
+        s_a = np.concatenate([[att.x, att.y], self.att_vel.velocity])
+        res = self.agent.tick(pos, self.own_vel.velocity, s_a, nbs, self.dt, self.rng)
+        v, omega = self.controller.command(res.v_des, own.yaw)
+        self.publish_command(v, omega)
+        self._broadcast(now, pos)
+        self.ticks += 1
+
+    def _broadcast(self, now: float, pos: np.ndarray) -> None:
+        if self.agent is not None:
+            theta = self.agent.theta
+        elif self.theta0 is not None:
+            theta = self.theta0
+        else:
+            return
+        self.shape_pub.publish(encode_shape_estimate(self.id, now, pos, theta))
+
+
+def run_node(factory: Any, args: Sequence[str] | None = None) -> int:
+    """Shared ``main`` of the robot nodes: init, spin until a signal, final zero command, shut down."""
+    import rclpy
+
+    flag: StopFlag = init_ros(args)
+    node = None
+    try:
+        node = factory()
+        spin_until_stopped(node, flag)
+        node.get_logger().info(f"stopping ({flag.signal_name or 'done'}): final zero command")
+        return 0
+    finally:
+        if node is not None:
+            for timer in list(node.timers):  # no tick may follow the final zero command
+                timer.cancel()
+            node.publish_command(0.0, 0.0)
+            flush(node, 0.3)
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    return run_node(DefenderNode, sys.argv if args is None else args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,273 @@
+"""Python launcher (no ``ros2 launch`` in the wheels): simulator, attacker, one process per defender.
+
+    formpursuit-launch --defenders 6 --policy schedule --seed 0 --timeout 60
+
+Everything runs inside ONE network namespace (``unshare -n``, only ``lo``) with a loopback environment
+(``formpursuit_msgs_py.loopback``: unique ``ROS_DOMAIN_ID``, loopback Fast DDS profile); the launcher re-runs
+itself inside the namespace.  Robots are ``d0..d{N-1}`` and ``a``; each process gets its own namespace and a
+log prefix ``[name]``.  The run ends when the simulator reports the episode's end, at the wall-time bound,
+or on Ctrl-C; every child is stopped by PID (SIGINT, SIGTERM, SIGKILL to its own process group).
+Exit status 0 iff the attacker was captured.
+
+Initial estimates: defender ``i`` starts from ``theta_i`` of episode ``--episode`` of ``--seed`` in
+``formpursuit.sim.initial_state`` (the simulator node places the robots from the same call).
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import importlib.util
+import json
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from types import FrameType
+from typing import IO
+
+from formpursuit.config import config_dir, load_config
+from formpursuit.sim import episode_rngs, initial_state
+
+INNER_FLAG = "--inside-namespace"
+STARTUP_MARGIN_S = 60.0
+"""Wall time allowed on top of the episode timeout for start-up (imports, discovery) [s]."""
+
+
+@dataclass(frozen=True)
+class Child:
+    name: str
+    argv: list[str]
+
+
+def _ros_args(
+    params_files: Sequence[Path | None], node: str, ns: str, params: dict[str, object]
+) -> list[str]:
+    """``--ros-args``: node name, namespace, parameter files (later ones win), then ``-p`` overrides."""
+    out = ["--ros-args", "-r", f"__node:={node}", "-r", f"__ns:=/{ns}"]
+    for path in params_files:
+        if path is not None:
+            out += ["--params-file", str(path)]
+    for key, value in params.items():
+        if isinstance(value, bool):
+            text = "true" if value else "false"
+        elif isinstance(value, list):
+            text = "[" + ",".join(repr(float(v)) for v in value) + "]"
+        else:
+            text = str(value)
+        out += ["-p", f"{key}:={text}"]
+    return out
+
+
+def build_children(args: argparse.Namespace, result_file: Path) -> list[Child]:
+    """The simulator, the attacker and the defenders, in start order."""
+    cfg = load_config(args.config, scenario=args.scenario)
+    n = args.defenders
+    s0 = initial_state(cfg, n, episode_rngs(args.seed, 1, offset=args.episode))
+    pdir = Path(args.params_dir) if args.params_dir else config_dir()
+
+    extra = [Path(f).resolve() for f in args.params_file]
+
+    def pfile(name: str) -> list[Path | None]:
+        path = pdir / name
+        return [path if path.is_file() else None, *extra]
+
+    common: dict[str, object] = {"scenario": args.scenario}
+    if args.config:
+        common["config"] = str(Path(args.config).resolve())
+    py = sys.executable
+    sim_params = {**common, "n_defenders": n, "seed": args.seed, "episode": args.episode,
+                  "result_file": str(result_file)}
+    if args.timeout:
+        sim_params["episode_timeout"] = float(args.timeout)
+    children = [
+        Child("sim", [py, "-m", "sim_bridge.sim_node",
+                      *_ros_args(pfile("ros_sim.yaml"), "sim_bridge", "sim", sim_params)]),
+        Child("a", [py, "-m", "formpursuit_nodes.attacker_node",
+                    *_ros_args(pfile("ros_attacker.yaml"), "attacker", "a", {**common, "team_size": n})]),
+    ]
+    for i in range(n):
+        params = {**common, "id": i, "team_size": n, "policy": args.policy, "seed": args.seed + i,
+                  "initial_theta": s0.theta[0, i].tolist()}
+        if args.weights:
+            params["weights"] = str(Path(args.weights).resolve())
+        children.append(Child(f"d{i}", [py, "-m", "formpursuit_nodes.defender_node",
+                                        *_ros_args(pfile("ros_defender.yaml"), "defender", f"d{i}", params)]))
+    return children
+
+
+def child_env(base: dict[str, str]) -> dict[str, str]:
+    """``base`` plus ``sim_bridge`` on ``PYTHONPATH`` when it is not installed (a source checkout)."""
+    env = dict(base)
+    env.setdefault("RCUTILS_COLORIZED_OUTPUT", "0")
+    try:
+        found = importlib.util.find_spec("sim_bridge.sim_node") is not None
+    except ImportError:
+        found = False
+    if not found:
+        outer = Path(__file__).resolve().parents[2] / "sim_bridge"
+        if (outer / "sim_bridge" / "__init__.py").is_file():
+            env["PYTHONPATH"] = os.pathsep.join(p for p in (str(outer), env.get("PYTHONPATH", "")) if p)
+    return env
+
+
+def _pump(name: str, stream: IO[bytes], out: IO[str], lock: threading.Lock) -> None:
+    for raw in iter(stream.readline, b""):
+        line = raw.decode(errors="replace").rstrip("\n")
+        with lock:
+            out.write(f"[{name}] {line}\n")
+            out.flush()
+    stream.close()
+
+
+def _stop(procs: dict[str, subprocess.Popen[bytes]], grace_s: float) -> None:
+    """SIGINT, SIGTERM, SIGKILL to each child's own process group (its PID), ``grace_s`` apart."""
+    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
+        alive = [p for p in procs.values() if p.poll() is None]
+        if not alive:
+            return
+        for p in alive:
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(p.pid, sig)
+        deadline = time.monotonic() + grace_s
+        for p in alive:
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                p.wait(timeout=max(0.0, deadline - time.monotonic()))
+
+
+class _Flag:
+    def __init__(self) -> None:
+        self.stop = False
+
+    def __call__(self, signum: int, frame: FrameType | None) -> None:
+        self.stop = True
+
+
+def run_inside(args: argparse.Namespace, env: dict[str, str]) -> int:
+    """Start every process here (already isolated), wait for the episode's end, stop all, report."""
+    flag = _Flag()
+    old = {s: signal.signal(s, flag) for s in (signal.SIGINT, signal.SIGTERM)}
+    procs: dict[str, subprocess.Popen[bytes]] = {}
+    threads: list[threading.Thread] = []
+    lock = threading.Lock()
+    with tempfile.TemporaryDirectory(prefix="formpursuit_launch_") as tmp:
+        result_file = Path(args.result_file) if args.result_file else Path(tmp) / "result.json"
+        with contextlib.suppress(FileNotFoundError):
+            result_file.unlink()
+        children = build_children(args, result_file)
+        bound = (args.timeout or load_config(args.config, scenario=args.scenario).world.timeout_s)
+        deadline = time.monotonic() + bound + STARTUP_MARGIN_S
+        t0 = time.monotonic()
+        try:
+            for child in children:
+                proc = subprocess.Popen(child.argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                        env=child_env(env), start_new_session=True)
+                procs[child.name] = proc
+                assert proc.stdout is not None
+                th = threading.Thread(target=_pump, args=(child.name, proc.stdout, sys.stdout, lock),
+                                      daemon=True)
+                th.start()
+                threads.append(th)
+            sim = procs["sim"]
+            while not flag.stop and sim.poll() is None and time.monotonic() < deadline:
+                time.sleep(0.1)
+            reason = ("interrupted" if flag.stop else "episode ended" if sim.poll() is not None
+                      else "wall-time bound reached")
+        finally:
+            for s in (signal.SIGINT, signal.SIGTERM):
+                signal.signal(s, signal.SIG_IGN)
+            _stop(procs, args.grace)
+            for th in threads:
+                th.join(timeout=2.0)
+            for s, h in old.items():
+                signal.signal(s, h)
+        wall = time.monotonic() - t0
+        result = json.loads(result_file.read_text()) if result_file.is_file() else None
+    codes = {name: p.returncode for name, p in procs.items()}
+    if result is None:
+        print(f"formpursuit-launch: no outcome ({reason}, {wall:.1f} s wall); exit codes {codes}")
+        return 3
+    print(f"formpursuit-launch: {result['state']} at t = {result['time_s']:.2f} s "
+          f"(capturer {result['capturer_id']}, seed {result['seed']}, {result['n_defenders']} defenders, "
+          f"policy {args.policy}); {reason}, {wall:.1f} s wall")
+    return 0 if result["state"] == "captured" else 1
+
+
+def run_isolated(args: argparse.Namespace, argv: Sequence[str]) -> int:
+    """Re-run this launcher inside a new network namespace with a loopback environment."""
+    from formpursuit_msgs_py.loopback import loopback_env, netns_argv, probe_netns
+
+    flag = _Flag()
+    old = {s: signal.signal(s, flag) for s in (signal.SIGINT, signal.SIGTERM)}
+    log_dir = Path(tempfile.mkdtemp(prefix="formpursuit_roslog_"))
+    env = loopback_env(log_dir=log_dir)
+    inner = [sys.executable, "-m", "formpursuit_nodes.launch", *argv, INNER_FLAG]
+    probe = probe_netns()
+    if args.no_netns or not probe.available:
+        if not args.no_netns:
+            print(f"formpursuit-launch: WARNING no network namespace ({probe.note}); loopback profile only",
+                  file=sys.stderr)
+        for s, h in old.items():
+            signal.signal(s, h)
+        return run_inside(args, env)
+    bound = (args.timeout or load_config(args.config, scenario=args.scenario).world.timeout_s)
+    proc = subprocess.Popen(netns_argv(inner), env=env, start_new_session=True)
+    deadline = time.monotonic() + bound + STARTUP_MARGIN_S + 4 * args.grace + 10.0
+    forwarded = False
+    try:
+        while proc.poll() is None and time.monotonic() < deadline:
+            if flag.stop and not forwarded:
+                with contextlib.suppress(ProcessLookupError):
+                    proc.send_signal(signal.SIGINT)  # the inner launcher stops its children itself
+                forwarded = True
+            time.sleep(0.1)
+    finally:
+        if proc.poll() is None:
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait(timeout=10)
+        for s, h in old.items():
+            signal.signal(s, h)
+    return proc.returncode if proc.returncode is not None else 3
+
+
+def parse_args(argv: Sequence[str]) -> argparse.Namespace:
+    ap = argparse.ArgumentParser(prog="formpursuit-launch", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--defenders", type=int, default=6, help="team size N (robots d0..d{N-1})")
+    ap.add_argument("--policy", default="schedule", help="shape policy of every defender")
+    ap.add_argument("--weights", default="", help="exported actor .npz for --policy actor")
+    ap.add_argument("--config", default=None, help="formpursuit YAML merged over the scenario")
+    ap.add_argument("--scenario", default="paper", help="scenario name (config/scenarios)")
+    ap.add_argument("--seed", type=int, default=0, help="seed of the initial state")
+    ap.add_argument("--episode", type=int, default=0, help="episode index within the seed")
+    ap.add_argument("--timeout", type=float, default=0.0,
+                    help="episode timeout [s] (0: world.timeout_s); the run is bounded by it + start-up")
+    ap.add_argument("--params-dir", default="", help="folder of ros_{sim,attacker,defender}.yaml (config/)")
+    ap.add_argument("--params-file", action="append", default=[],
+                    help="extra ROS parameter YAML for every node, after the per-node files (repeatable)")
+    ap.add_argument("--result-file", default="", help="write the simulator's JSON outcome here")
+    ap.add_argument("--grace", type=float, default=3.0, help="time each stop signal is given [s]")
+    ap.add_argument("--no-netns", action="store_true", help="do not use a network namespace")
+    ap.add_argument(INNER_FLAG, dest="inner", action="store_true", help=argparse.SUPPRESS)
+    args = ap.parse_args(argv)
+    if args.defenders < 1:
+        ap.error("--defenders must be >= 1")
+    return args
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    raw = list(sys.argv[1:] if argv is None else argv)
+    args = parse_args(raw)
+    if args.inner:
+        return run_inside(args, dict(os.environ))
+    return run_isolated(args, [a for a in raw if a != INNER_FLAG])
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

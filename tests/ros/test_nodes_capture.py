@@ -1,0 +1,75 @@
+"""End to end over ROS 2: 6 defender nodes + attacker node + simulator node capture the attacker.
+
+``formpursuit_nodes.launch`` starts every process inside one ``unshare -n`` namespace on loopback (or with
+the loopback profile alone where namespaces are unavailable); robots are paper-scale unicycles (defenders
+2 m/s, 4 rad/s; attacker 2.5 m/s, 6 rad/s) from the seeded initial state of the batched simulator.  The same
+seed in the batched simulator (double integrators) captures too; both times are printed for the record.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("rclpy")
+
+from formpursuit.baselines import ShapeSchedule
+from formpursuit.config import Config
+from formpursuit.sim import Outcome, episode_rngs, initial_state, step
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+SEED = 0
+N = 6
+EPISODE_TIMEOUT_S = 30.0
+WALL_BOUND_S = 90.0
+
+
+def _batched_outcome(cfg: Config) -> tuple[Outcome, float]:
+    state = initial_state(cfg, N, episode_rngs(SEED, 1))
+    policy, rng = ShapeSchedule(cfg), np.random.default_rng(0)
+    while state.active[0]:
+        state, _ = step(cfg, state, policy, rng)
+    return Outcome(int(state.outcome[0])), float(state.end_step[0]) * cfg.world.dt
+
+
+def test_six_defenders_capture_over_ros(tmp_path: Path, cfg: Config) -> None:
+    result_file = tmp_path / "result.json"
+    argv = [sys.executable, "-m", "formpursuit_nodes.launch", "--defenders", str(N), "--policy", "schedule",
+            "--seed", str(SEED), "--timeout", str(EPISODE_TIMEOUT_S), "--result-file", str(result_file),
+            "--grace", "2"]
+    env = dict(os.environ)
+    env.pop("ROS_AUTOMATIC_DISCOVERY_RANGE", None)
+    t0 = time.monotonic()
+    with open(tmp_path / "launch.log", "w") as log:
+        proc = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, env=env, start_new_session=True)
+    try:
+        rc = proc.wait(timeout=WALL_BOUND_S)
+    finally:
+        if proc.poll() is None:
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait(timeout=10)
+    wall = time.monotonic() - t0
+    text = (tmp_path / "launch.log").read_text()
+    assert rc == 0, text[-4000:]
+    result = json.loads(result_file.read_text())
+    assert result["state"] == "captured", result
+    assert result["time_s"] <= EPISODE_TIMEOUT_S
+    for name in ["sim", "a", *(f"d{i}" for i in range(N))]:
+        assert f"[{name}] " in text, f"no log lines of {name}"
+    assert text.count("episode running") >= N + 1  # every defender and the simulator saw the start
+    assert "formpursuit-launch: captured" in text
+    outcome, t_batched = _batched_outcome(cfg)
+    assert outcome is Outcome.CAPTURE
+    print(f"ROS capture at {result['time_s']:.2f} s by d{result['capturer_id']} ({wall:.1f} s wall); "
+          f"batched simulator, same seed: {outcome.name.lower()} at {t_batched:.2f} s")

@@ -1,0 +1,138 @@
+"""A defender node gives a zero command when its own or the attacker's pose is stale, and on SIGINT.
+
+One process (this file run as a script, ``peer`` mode) starts a defender node as its child inside the same
+``unshare -n`` namespace, plays motion capture for it (own pose and attacker pose, switched off in phases)
+and records every ``cmd_vel`` it receives; at the end it sends SIGINT to the node and records the final
+command.  The test then checks the phases.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+STALE_S = 0.5
+PHASES = (("warm", 2.0, True, True), ("both", 2.0, True, True), ("no_attacker", 1.5, True, False),
+          ("again", 1.5, True, True), ("no_own", 1.5, False, True), ("end", 1.0, True, True))
+"""(name, duration [s], publish own pose, publish attacker pose)."""
+
+
+def run_peer(out: Path, node_log: Path) -> int:
+    import rclpy
+    from geometry_msgs.msg import PoseStamped, TwistStamped
+    from rclpy.signals import SignalHandlerOptions
+
+    from formpursuit_msgs_py import (
+        COMMAND_QOS,
+        POSE_QOS,
+        command_topic,
+        decode_command,
+        encode_pose,
+        pose_topic,
+    )
+
+    rclpy.init(args=None, signal_handler_options=SignalHandlerOptions.NO)
+    node = rclpy.create_node("stale_peer")
+    own_pub = node.create_publisher(PoseStamped, pose_topic("d0"), POSE_QOS)
+    att_pub = node.create_publisher(PoseStamped, pose_topic("a"), POSE_QOS)
+    t0 = time.monotonic()
+    cmds: list[tuple[float, float, float]] = []
+
+    def on_cmd(msg: TwistStamped) -> None:
+        c = decode_command(msg)
+        cmds.append((time.monotonic() - t0, c.v, c.omega))
+
+    node.create_subscription(TwistStamped, command_topic("d0"), on_cmd, COMMAND_QOS)
+    argv = [sys.executable, "-m", "formpursuit_nodes.defender_node", "--ros-args", "-r", "__ns:=/d0",
+            "-p", "id:=0", "-p", "team_size:=1", "-p", f"stale_timeout:={STALE_S}",
+            "-p", "wait_for_start:=false"]
+    with open(node_log, "w") as log:
+        child = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+    phases: dict[str, tuple[float, float]] = {}
+    sigint_at = None
+    try:
+        deadline = time.monotonic() + 30.0
+        while not cmds and time.monotonic() < deadline and child.poll() is None:  # the node is up
+            rclpy.spin_once(node, timeout_sec=0.02)
+        t_pub = 0.0
+        for name, duration, own_on, att_on in PHASES:
+            start = time.monotonic() - t0
+            while time.monotonic() - t0 < start + duration:
+                rclpy.spin_once(node, timeout_sec=0.005)
+                now = time.monotonic()
+                if now - t_pub >= 1 / 30:
+                    t_pub = now
+                    stamp = node.get_clock().now().nanoseconds * 1e-9
+                    if own_on:
+                        own_pub.publish(encode_pose(stamp, 0.0, 0.0, 0.0))
+                    if att_on:
+                        att_pub.publish(encode_pose(stamp, 8.0, 0.5, 3.0))
+            phases[name] = (start, time.monotonic() - t0)
+        sigint_at = time.monotonic() - t0
+        child.send_signal(signal.SIGINT)
+        end = time.monotonic() + 5.0
+        while time.monotonic() < end and child.poll() is None:
+            rclpy.spin_once(node, timeout_sec=0.02)
+        end = time.monotonic() + 0.5
+        while time.monotonic() < end:
+            rclpy.spin_once(node, timeout_sec=0.02)
+    finally:
+        if child.poll() is None:
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(child.pid, signal.SIGKILL)
+            child.wait(timeout=5)
+        out.write_text(json.dumps({"cmds": cmds, "phases": phases, "sigint_at": sigint_at,
+                                   "returncode": child.returncode}))
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+@pytest.mark.ros
+def test_stale_pose_gives_zero_command_and_sigint_a_final_zero(tmp_path: Path) -> None:
+    pytest.importorskip("rclpy")
+    from formpursuit_msgs_py.loopback import ProcessSpec, loopback_env, run_isolated_group
+
+    out = tmp_path / "peer.json"
+    node_log = tmp_path / "defender.log"
+    spec = ProcessSpec("peer", [sys.executable, __file__, "--out", str(out), "--node-log", str(node_log)],
+                       wait=True, stderr=str(tmp_path / "peer.err"))
+    env = loopback_env(log_dir=tmp_path / "ros_log")
+    res = run_isolated_group([spec], timeout_s=60.0, grace_s=2.0, env=env, work_dir=tmp_path)
+    logs = node_log.read_text() if node_log.is_file() else ""
+    assert res.returncode == 0 and not res.group.timed_out, (res, logs, (tmp_path / "peer.err").read_text())
+    report = json.loads(out.read_text())
+    cmds, phases = report["cmds"], report["phases"]
+
+    def window(name: str, skip: float) -> list[tuple[float, float, float]]:
+        a, b = phases[name]
+        return [c for c in cmds if a + skip <= c[0] <= b]
+
+    margin = STALE_S + 0.3
+    for name in ("both", "again", "end"):
+        moving = window(name, 0.4)
+        assert moving and max(abs(c[1]) + abs(c[2]) for c in moving) > 0.05, (name, moving, logs)
+    for name in ("no_attacker", "no_own"):
+        held = window(name, margin)
+        assert len(held) >= 5, (name, held)
+        assert all(c[1] == 0.0 and c[2] == 0.0 for c in held), (name, held)
+    after = [c for c in cmds if c[0] >= report["sigint_at"]]
+    assert after and after[-1][1] == 0.0 and after[-1][2] == 0.0, (after[-3:], logs)
+    assert report["returncode"] == 0, logs
+
+
+if __name__ == "__main__":
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--out", type=Path, required=True)
+    parser.add_argument("--node-log", type=Path, required=True)
+    a = parser.parse_args()
+    raise SystemExit(run_peer(a.out, a.node_log))

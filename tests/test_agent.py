@@ -1,0 +1,140 @@
+"""The per-robot defender algorithm reproduces the batched simulator, and the velocity estimator."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from formpursuit.agent import (
+    DefenderAgent,
+    VelocityEstimator,
+    consensus_term,
+    initial_guess,
+    neighbours_within,
+    slot_reference,
+)
+from formpursuit.attacker import AttackerParams, attacker_input, nearest_defender
+from formpursuit.baselines import ShapeSchedule, StaticArc
+from formpursuit.config import Config
+from formpursuit.control import comm_graph, negotiation_term
+from formpursuit.dynamics import integrate
+from formpursuit.formation import formation, reference_velocity
+from formpursuit.policy import Observation, Policy, PolicyAction
+from formpursuit.sim import episode_rngs, initial_state, step
+
+
+def _run_agents_against_sim(cfg: Config, make_policy: type[Policy], n: int, seed: int, steps: int) -> int:
+    """Step ``n`` agents and the attacker by hand next to ``sim.step``; return the steps compared."""
+    state = initial_state(cfg, n, episode_rngs(seed, 1))
+    rng = np.random.default_rng(0)
+    sim_policy = make_policy(cfg)  # type: ignore[call-arg]
+    agents = [DefenderAgent(cfg, n, i, make_policy(cfg), state.theta[0, i]) for i in range(n)]  # type: ignore[call-arg]
+    dp, dv = state.defender_pos[0].copy(), state.defender_vel[0].copy()
+    ap, av = state.attacker_pos[0].copy(), state.attacker_vel[0].copy()
+    params = AttackerParams.from_config(cfg.attacker)
+    w, d, a = cfg.world, cfg.defender, cfg.attacker
+    compared = 0
+    for _ in range(steps):
+        if not state.active[0]:
+            break
+        state, _ = step(cfg, state, sim_policy, rng)
+        s_a = np.concatenate([ap, av])
+        thetas = [ag.theta.copy() for ag in agents]  # broadcasts from before the step
+        u = np.zeros((n, 2))
+        for i, ag in enumerate(agents):
+            nb = [(dp[j], thetas[j]) for j in range(n) if j != i]
+            u[i] = ag.tick(dp[i], dv[i], s_a, nb, w.dt, rng).u
+        near, _ = nearest_defender(ap, dp)
+        ua = attacker_input(ap, dp[near], params, a.u_max)
+        dp, dv = integrate(dp, dv, u, d.drag, w.dt)
+        ap, av = integrate(ap, av, ua, a.drag, w.dt)
+        np.testing.assert_allclose(dp, state.defender_pos[0], atol=1e-9, rtol=0)
+        np.testing.assert_allclose(dv, state.defender_vel[0], atol=1e-9, rtol=0)
+        np.testing.assert_allclose(ap, state.attacker_pos[0], atol=1e-9, rtol=0)
+        np.testing.assert_allclose(np.stack([ag.theta for ag in agents]), state.theta[0], atol=1e-9, rtol=0)
+        compared += 1
+    return compared
+
+
+@pytest.mark.parametrize("seed", [0, 5])
+def test_agents_reproduce_batched_simulator_schedule(cfg: Config, seed: int) -> None:
+    c = cfg.replace(**{"world.timeout_s": "30"})
+    compared = _run_agents_against_sim(c, ShapeSchedule, 6, seed, 300)
+    assert compared >= 30  # the episode ran (seed 0 captures after 45 steps)
+
+
+def test_agents_reproduce_batched_simulator_long_run(cfg: Config) -> None:
+    """A parked arc never captures: 300 steps of agents, negotiation over a changing graph, vs sim.step."""
+    c = cfg.replace(**{"world.timeout_s": "30", "formation.init_noise": "[1.0, 1.0, 0.5, 0.4, 0.4]"})
+    assert _run_agents_against_sim(c, StaticArc, 5, 3, 300) == 300
+
+
+def test_consensus_term_matches_negotiation_row(cfg: Config) -> None:
+    rng = np.random.default_rng(1)
+    theta = rng.normal(size=(1, 5, 5)) * 3
+    p = rng.uniform(-4, 4, size=(1, 5, 2))
+    adj = comm_graph(p, cfg.world.r_com)
+    full = negotiation_term(theta, adj, 1.5)[0]
+    for i in range(5):
+        nb = [(p[0, j], theta[0, j]) for j in range(5) if j != i]
+        keep = neighbours_within(p[0, i], nb, cfg.world.r_com)
+        th = np.array([nb[k][1] for k in keep]).reshape(-1, 5)
+        np.testing.assert_allclose(consensus_term(theta[0, i], th, 1.5), full[i], atol=1e-12)
+
+
+def test_slot_reference_is_slot_of_formation() -> None:
+    theta = np.array([1.0, -2.0, 0.7, 1.3, -2.5])
+    rate = np.array([0.3, -0.1, 0.4, 0.2, -0.5])
+    full = formation(theta, 6)
+    vel = reference_velocity(theta, rate, 6)
+    for i in range(6):
+        ref, v = slot_reference(theta, rate, 6, i)
+        np.testing.assert_allclose(ref, full[i], atol=1e-12)
+        np.testing.assert_allclose(v, vel[i], atol=1e-12)
+
+
+def test_tick_outputs_consistent(cfg: Config) -> None:
+    ag = DefenderAgent(cfg, 4, 1, ShapeSchedule(cfg), [0.0, 0.0, 0.0, 1.5, 0.0])
+    res = ag.tick([0.5, 0.5], [0.0, 0.0], [8.0, 0.0, -2.0, 0.0], [], cfg.world.dt, np.random.default_rng(0))
+    d = cfg.defender
+    np.testing.assert_allclose(res.v_des, d.k_p * (res.p_ref - [0.5, 0.5]) + res.v_ref)
+    assert np.linalg.norm(res.u) <= d.u_max + 1e-12
+    assert np.all(np.abs(res.theta_dot) <= np.asarray(cfg.rates.a_max) + 1e-12)  # no neighbours
+    np.testing.assert_array_equal(res.theta, ag.theta)
+    assert ag.step == 1
+
+
+def test_direct_policy_is_refused(cfg: Config) -> None:
+    class Direct(Policy):
+        def act(self, obs: Observation, rng: np.random.Generator) -> PolicyAction:
+            return PolicyAction(theta_dot=None, u=np.zeros((1, 1, 2)))
+
+    ag = DefenderAgent(cfg, 3, 0, Direct(), [0, 0, 0, 1.5, 0])
+    with pytest.raises(ValueError, match="not a shape policy"):
+        ag.tick([0, 0], [0, 0], [5, 5, 0, 0], [], 0.1, np.random.default_rng(0))
+
+
+def test_bad_slot_and_inputs_rejected(cfg: Config) -> None:
+    with pytest.raises(ValueError):
+        DefenderAgent(cfg, 3, 3, ShapeSchedule(cfg), [0, 0, 0, 1.5, 0])
+    ag = DefenderAgent(cfg, 3, 0, ShapeSchedule(cfg), [0, 0, 0, 1.5, 0])
+    with pytest.raises(ValueError):
+        ag.tick([0, np.nan], [0, 0], [5, 5, 0, 0], [], 0.1, np.random.default_rng(0))
+
+
+def test_initial_guess_faces_attacker(cfg: Config) -> None:
+    g = initial_guess([1.0, 1.0], [1.0, 5.0], cfg)
+    np.testing.assert_allclose(g, [1.0, 1.0, np.pi / 2, cfg.formation.zeta_init, 0.0])
+
+
+def test_velocity_estimator() -> None:
+    est = VelocityEstimator(tau=0.0, max_gap=0.5)
+    assert np.all(est.update(0.0, [0.0, 0.0]) == 0)
+    np.testing.assert_allclose(est.update(0.1, [0.2, -0.1]), [2.0, -1.0])
+    np.testing.assert_allclose(est.update(0.1, [5.0, 5.0]), [2.0, -1.0])  # same stamp: ignored
+    assert np.all(est.update(1.0, [3.0, 3.0]) == 0)  # long gap: restart
+    smooth = VelocityEstimator(tau=0.1)
+    smooth.update(0.0, [0.0, 0.0])
+    for k in range(1, 200):
+        v = smooth.update(0.01 * k, [0.01 * k * 1.5, 0.0])
+    np.testing.assert_allclose(v, [1.5, 0.0], atol=1e-6)
