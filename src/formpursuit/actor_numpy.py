@@ -1,0 +1,145 @@
+"""Torch-free inference of the learned actor network, and the ``actor`` policy built on it.
+
+Robots and the evaluation run without torch: the training code (``formpursuit.nets``) exports the actor to a
+small ``.npz`` file of numpy arrays, and :class:`NumpyActor` evaluates it.  The file format (version 1):
+
+==================  =========================================================================
+``format``          the string ``"formpursuit.actor"``
+``version``         format version, 1
+``activation``      hidden activation, ``"tanh"`` or ``"relu"``
+``input_transform`` ``"raw"``: input ``x = [theta (5), s_a (4)]`` (the paper's 9 numbers);
+                    ``"phi_sincos"``: ``phi`` replaced by ``cos phi, sin phi`` (10 numbers)
+``in_offset``       ``[d_in]``: the network sees ``(x - in_offset) / in_scale``
+``in_scale``        ``[d_in]``
+``n_layers``        number of affine layers ``L``
+``W{i}``, ``b{i}``  layer ``i``: ``[d_i, d_{i+1}]`` and ``[d_{i+1}]``, ``h_{i+1} = h_i @ W{i} + b{i}``
+``bounded``         1: output ``out_scale * tanh(h_L)`` (within ``+-out_scale``); 0: ``out_scale * h_L``
+``out_scale``       ``[5]``: usually the rate bounds ``a_max`` [m/s, m/s, rad/s, m/s, rad/s]
+==================  =========================================================================
+
+The actor never sees the number of defenders ``n``: each defender applies it to its own ``theta_i``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from formpursuit.dynamics import Array
+from formpursuit.formation import PHI, THETA_DIM
+from formpursuit.policy import Observation, Policy, PolicyAction
+
+ACTOR_FORMAT = "formpursuit.actor"
+ACTOR_FORMAT_VERSION = 1
+ACTIVATIONS = ("tanh", "relu")
+INPUT_TRANSFORMS = {"raw": THETA_DIM + 4, "phi_sincos": THETA_DIM + 5}
+"""Input transform name -> number of network inputs."""
+STATE_DIM = 4
+
+
+def actor_features(theta: Array, s_a: Array, transform: str = "raw") -> Array:
+    """The network input before normalisation: ``theta [..., 5]``, ``s_a [..., 4]`` -> ``[..., d_in]``.
+
+    Leading shapes broadcast against each other (``theta [B, n, 5]`` with ``s_a [B, 1, 4]``).
+    """
+    theta = np.asarray(theta, dtype=np.float64)
+    s_a = np.asarray(s_a, dtype=np.float64)
+    if theta.shape[-1] != THETA_DIM or s_a.shape[-1] != STATE_DIM:
+        raise ValueError(f"expected theta [..., 5] and s_a [..., 4], got {theta.shape} and {s_a.shape}")
+    lead = np.broadcast_shapes(theta.shape[:-1], s_a.shape[:-1])
+    theta = np.broadcast_to(theta, (*lead, THETA_DIM))
+    s_a = np.broadcast_to(s_a, (*lead, STATE_DIM))
+    if transform == "raw":
+        return np.concatenate([theta, s_a], axis=-1)
+    if transform == "phi_sincos":
+        phi = theta[..., PHI : PHI + 1]
+        return np.concatenate(
+            [theta[..., :PHI], np.cos(phi), np.sin(phi), theta[..., PHI + 1 :], s_a], axis=-1
+        )
+    raise ValueError(f"unknown input transform {transform!r} (known: {', '.join(INPUT_TRANSFORMS)})")
+
+
+def _activation(name: str, x: NDArray[np.float64]) -> NDArray[np.float64]:
+    if name == "tanh":
+        return np.tanh(x)
+    if name == "relu":
+        return np.maximum(x, 0.0)
+    raise ValueError(f"unknown activation {name!r} (known: {', '.join(ACTIVATIONS)})")
+
+
+class NumpyActor:
+    """The exported actor ``theta' = pi(theta, s_a)``, evaluated in float64 numpy, batched over any shape."""
+
+    def __init__(self, params: Mapping[str, Any]) -> None:
+        fmt = str(np.asarray(params.get("format", "")))
+        if fmt != ACTOR_FORMAT:
+            raise ValueError(f"not an exported actor (format {fmt!r}, expected {ACTOR_FORMAT!r})")
+        version = int(np.asarray(params["version"]))
+        if version != ACTOR_FORMAT_VERSION:
+            raise ValueError(f"unsupported actor format version {version} (reads {ACTOR_FORMAT_VERSION})")
+        self.activation = str(np.asarray(params["activation"]))
+        if self.activation not in ACTIVATIONS:
+            raise ValueError(f"unknown activation {self.activation!r}")
+        self.input_transform = str(np.asarray(params["input_transform"]))
+        if self.input_transform not in INPUT_TRANSFORMS:
+            raise ValueError(f"unknown input transform {self.input_transform!r}")
+        self.bounded = bool(int(np.asarray(params["bounded"])))
+        n_layers = int(np.asarray(params["n_layers"]))
+        self.weights = [np.asarray(params[f"W{i}"], dtype=np.float64) for i in range(n_layers)]
+        self.biases = [np.asarray(params[f"b{i}"], dtype=np.float64) for i in range(n_layers)]
+        self.in_offset = np.asarray(params["in_offset"], dtype=np.float64)
+        self.in_scale = np.asarray(params["in_scale"], dtype=np.float64)
+        self.out_scale = np.asarray(params["out_scale"], dtype=np.float64)
+        d_in = INPUT_TRANSFORMS[self.input_transform]
+        dims = [d_in]
+        for i, (w, b) in enumerate(zip(self.weights, self.biases, strict=True)):
+            if w.ndim != 2 or w.shape[0] != dims[-1] or b.shape != (w.shape[1],):
+                raise ValueError(f"layer {i}: weight {w.shape} / bias {b.shape} mismatch width {dims[-1]}")
+            dims.append(w.shape[1])
+        if dims[-1] != THETA_DIM:
+            raise ValueError(f"the last layer has {dims[-1]} outputs, expected {THETA_DIM}")
+        if self.in_offset.shape != (d_in,) or self.in_scale.shape != (d_in,):
+            raise ValueError(f"in_offset/in_scale must have shape ({d_in},)")
+        if np.any(self.in_scale <= 0) or self.out_scale.shape != (THETA_DIM,):
+            raise ValueError("in_scale must be positive and out_scale must have shape (5,)")
+        self.dims = tuple(dims)
+
+    @classmethod
+    def load(cls, path: str | Path) -> NumpyActor:
+        """Read an exported actor ``.npz`` (no pickles)."""
+        with np.load(path, allow_pickle=False) as f:
+            return cls({k: f[k] for k in f.files})
+
+    def __call__(self, theta: Array, s_a: Array) -> Array:
+        """Shape rates ``theta' [..., 5]`` for ``theta [..., 5]`` and ``s_a [..., 4]`` (shapes broadcast)."""
+        x = actor_features(theta, s_a, self.input_transform)
+        h = (x - self.in_offset) / self.in_scale
+        last = len(self.weights) - 1
+        for i, (w, b) in enumerate(zip(self.weights, self.biases, strict=True)):
+            h = h @ w + b
+            if i < last:
+                h = _activation(self.activation, h)
+        if self.bounded:
+            h = np.tanh(h)
+        return np.asarray(self.out_scale * h)
+
+
+class ActorPolicy(Policy):
+    """The learned actor as a shape policy: defender ``i`` gets ``pi(theta_i, s_a)`` (it never sees ``n``)."""
+
+    name = "actor"
+
+    def __init__(self, actor: NumpyActor) -> None:
+        self.actor = actor
+
+    @classmethod
+    def from_file(cls, path: str | Path) -> ActorPolicy:
+        return cls(NumpyActor.load(path))
+
+    def act(self, obs: Observation, rng: np.random.Generator) -> PolicyAction:
+        theta_dot = self.actor(obs.theta, obs.attacker[:, None, :])  # [B, n, 5]
+        return PolicyAction(theta_dot=theta_dot, u=None)
