@@ -1,0 +1,447 @@
+"""The ``formpursuit`` command: ``evaluate``, ``table``, ``plot`` and ``demo``.
+
+Every subcommand takes ``--config FILE`` (merged over the scenario), repeated ``--set section.key=value``
+and ``--scenario NAME`` (default ``paper``), applied in that order over ``config/paper.yaml``.  A bad
+configuration or argument prints one line naming the problem (no traceback) and exits with status 2.
+
+    formpursuit evaluate --policy schedule --defenders 6 --episodes 1000 --seed 0 --json out/eval.json
+    formpursuit table --policies direct,schedule --scenarios all --episodes 500 --out out/table.md
+    formpursuit plot --trajectories out/traj.npz --episode 0 --out out/
+    formpursuit demo
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any, NoReturn
+
+from formpursuit import __version__
+from formpursuit.config import Config, ConfigError, load_config, scenario_names
+from formpursuit.evaluate import EvalResult, evaluate
+from formpursuit.policies import PolicyError, best_policy, make_policy, policy_specs
+from formpursuit.progress import ProgressCallback, episode_bar
+
+EXIT_OK, EXIT_FAILURE, EXIT_USAGE = 0, 1, 2
+
+
+class UsageError(Exception):
+    """Bad arguments or configuration: reported on one line, exit status 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that raises instead of printing the usage block and exiting, so errors stay one line."""
+
+    def error(self, message: str) -> NoReturn:
+        raise UsageError(f"{message} (see '{self.prog} --help')")
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return value
+
+
+def _int(text: str) -> int:
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+
+
+def _names(text: str) -> list[str]:
+    names = [t.strip() for t in text.split(",") if t.strip()]
+    if not names:
+        raise argparse.ArgumentTypeError("expected a comma-separated list of names")
+    return names
+
+
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split())
+
+
+# --- shared helpers ------------------------------------------------------------------------------------
+
+
+def _load(args: argparse.Namespace, scenario: str | None = None) -> Config:
+    return load_config(args.config, scenario or args.scenario, args.overrides)
+
+
+def _check_policy(name: str, cfg: Config) -> None:
+    make_policy(name, cfg)  # PolicyError names the available policies
+
+
+def _check_writable(option: str, path: str | None) -> None:
+    if path is None:
+        return
+    parent = Path(path).resolve().parent
+    if not parent.is_dir():
+        raise UsageError(f"{option} {path}: folder {parent} does not exist")
+
+
+def _npz_path(path: str) -> str:
+    return path if path.endswith(".npz") else path + ".npz"  # np.savez adds the suffix itself
+
+
+def _provenance(args: argparse.Namespace, result: EvalResult) -> dict[str, Any]:
+    """A result's JSON plus how its configuration was given (the resolved one is under ``config``)."""
+    return {**result.to_json(), "config_file": args.config, "overrides": list(args.overrides)}
+
+
+def _write_json(path: str, data: Any) -> None:
+    with open(path, "w") as fh:
+        json.dump(data, fh, indent=2)
+        fh.write("\n")
+
+
+def _fmt_time(value: float | None) -> str:
+    return "n/a" if value is None else f"{value:.2f}"
+
+
+def results_table(results: Sequence[EvalResult]) -> str:
+    """Markdown table, one row per (policy, scenario) evaluation, with a caption of the shared settings."""
+    lines = [
+        "| policy | scenario | success | 95% CI (Wilson) | mean capture time [s] | median [s] "
+        "| breach | timeout |",
+        "| --- | --- | ---: | :---: | ---: | ---: | ---: | ---: |",
+    ]
+    for r in results:
+        lo, hi = r.success_ci95
+        lines.append(
+            f"| {r.policy} | {r.scenario or 'custom'} | {r.success_rate:.3f} | [{lo:.3f}, {hi:.3f}] | "
+            f"{_fmt_time(r.mean_capture_time_s)} | {_fmt_time(r.median_capture_time_s)} | "
+            f"{r.breach_rate:.3f} | {r.timeout_rate:.3f} |"
+        )
+    if results:
+        first = results[0]
+        timeouts = sorted({r.timeout_s for r in results})
+        episodes = sorted({r.episodes for r in results})
+        lines += [
+            "",
+            f"{first.defenders} defenders, {', '.join(map(str, episodes))} episodes per row, "
+            f"seed {first.seed}, "
+            f"timeout {', '.join(f'{t:g}' for t in timeouts)} s (world.timeout_s; not given by the paper). "
+            "Mean and median capture times are over the successful episodes.",
+        ]
+    return "\n".join(lines)
+
+
+# --- subcommands ---------------------------------------------------------------------------------------
+
+
+def cmd_evaluate(args: argparse.Namespace) -> int:
+    cfg = _load(args)
+    _check_policy(args.policy, cfg)
+    _check_writable("--json", args.json)
+    _check_writable("--trajectories", args.trajectories)
+    result = evaluate(
+        cfg,
+        args.policy,
+        args.defenders,
+        args.episodes,
+        args.seed,
+        batch_size=args.batch_size,
+        record=args.trajectories is not None,
+        progress=not args.no_progress,
+        scenario=args.scenario,
+        workers=args.workers,
+    )
+    for line in result.summary_lines():
+        print(line)
+    if args.json is not None:
+        _write_json(args.json, _provenance(args, result))
+        print(f"wrote {args.json}")
+    if args.trajectories is not None and result.trajectories is not None:
+        path = _npz_path(args.trajectories)
+        result.trajectories.save(path)
+        print(f"wrote {path}")
+    return EXIT_OK
+
+
+def _table_scenarios(args: argparse.Namespace) -> list[str]:
+    names: list[str] = args.scenarios or [args.scenario]
+    if names == ["all"]:  # the paper's setting first: the demo plots the first scenario
+        known = scenario_names()
+        return sorted(known, key=lambda s: (s != "paper", s))
+    return names
+
+
+def cmd_table(args: argparse.Namespace) -> int:
+    scenarios = _table_scenarios(args)
+    policies: list[str] = args.policies
+    cfgs = {s: _load(args, s) for s in scenarios}  # every configuration is checked before any work
+    for p in policies:
+        _check_policy(p, cfgs[scenarios[0]])
+    _check_writable("--out", args.out)
+    _check_writable("--json", args.json)
+    results = _run_table(args, policies, scenarios, cfgs)
+    table = results_table(results)
+    print(table)
+    if args.out is not None:
+        Path(args.out).write_text(table + "\n")
+        print(f"wrote {args.out}")
+    if args.json is not None:
+        _write_json(args.json, [_provenance(args, r) for r in results])
+        print(f"wrote {args.json}")
+    return EXIT_OK
+
+
+def _run_table(
+    args: argparse.Namespace, policies: list[str], scenarios: list[str], cfgs: dict[str, Config]
+) -> list[EvalResult]:
+    total = len(policies) * len(scenarios) * args.episodes
+    results = []
+    with episode_bar(total, "table", not args.no_progress) as bar:
+
+        def advance(k: int) -> None:
+            bar.update(k)
+
+        progress: bool | ProgressCallback = advance if not bar.disable else False
+        for p in policies:
+            for s in scenarios:
+                bar.set_description(f"{p} / {s}")
+                results.append(
+                    evaluate(
+                        cfgs[s],
+                        p,
+                        args.defenders,
+                        args.episodes,
+                        args.seed,
+                        batch_size=args.batch_size,
+                        progress=progress,
+                        scenario=s,
+                        workers=args.workers,
+                    )
+                )
+    return results
+
+
+def cmd_plot(args: argparse.Namespace) -> int:
+    from formpursuit.plots import plot_episode
+    from formpursuit.sim import Trajectories
+
+    cfg = _load(args)
+    path = Path(args.trajectories)
+    if not path.is_file():
+        raise UsageError(f"--trajectories {path}: no such file")
+    try:
+        traj = Trajectories.load(str(path))
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise UsageError(f"--trajectories {path}: not a trajectories file ({_one_line(exc)})") from None
+    batch = traj.outcome.shape[0]
+    if not 0 <= args.episode < batch:
+        raise UsageError(f"--episode {args.episode}: out of range, the file holds episodes 0..{batch - 1}")
+    for written in plot_episode(traj, args.episode, cfg, args.out):
+        print(f"wrote {written}")
+    return EXIT_OK
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    from formpursuit.plots import plot_episode
+
+    policy = args.policy or best_policy()
+    scenarios = _table_scenarios(args)
+    compare = [c for c in args.compare if c != policy]
+    cfgs = {s: _load(args, s) for s in scenarios}
+    for p in [policy, *compare]:
+        _check_policy(p, cfgs[scenarios[0]])
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    print(
+        f"demo: {policy} ({'chosen' if args.policy else 'best available'}) "
+        f"against {', '.join(compare) or 'nothing'}, {args.defenders} defenders, "
+        f"{args.episodes} episodes per row, scenarios {', '.join(scenarios)}",
+        flush=True,
+    )
+    results = _run_table(args, [policy, *compare], scenarios, cfgs)
+    table = results_table(results)
+    (out / "results.md").write_text(table + "\n")
+    _write_json(str(out / "results.json"), [_provenance(args, r) for r in results])
+
+    # One recorded episode of the chosen policy (episode `--episode` of the same seed) for the figures.
+    shown = evaluate(
+        cfgs[scenarios[0]],
+        policy,
+        args.defenders,
+        args.episode + 1,
+        args.seed,
+        record=True,
+        progress=False,
+        scenario=scenarios[0],
+    )
+    assert shown.trajectories is not None
+    traj_path = str(out / "demo_trajectories.npz")
+    shown.trajectories.save(traj_path)
+    figures = plot_episode(shown.trajectories, args.episode, cfgs[scenarios[0]], out, prefix=f"{policy}_")
+    print()
+    print(table)
+    print()
+    for p in [out / "results.md", out / "results.json", Path(traj_path), *figures]:
+        print(f"wrote {p}")
+    return EXIT_OK
+
+
+# --- parser --------------------------------------------------------------------------------------------
+
+
+def build_parser() -> argparse.ArgumentParser:
+    common = _Parser(add_help=False)
+    cfg_group = common.add_argument_group("configuration")
+    cfg_group.add_argument("--config", metavar="FILE", help="YAML merged over the scenario (full or partial)")
+    cfg_group.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="SECTION.KEY=VALUE",
+        help="override one key (repeatable), e.g. --set world.timeout_s=60",
+    )
+    cfg_group.add_argument(
+        "--scenario",
+        default="paper",
+        metavar="NAME",
+        help=f"scenario file of config/scenarios (default paper; known: {', '.join(scenario_names())})",
+    )
+
+    run = _Parser(add_help=False)
+    run.add_argument(
+        "--defenders", "-n", type=_positive_int, default=6, metavar="N", help="team size (default 6)"
+    )
+    run.add_argument(
+        "--seed", type=_int, default=0, metavar="S", help="base seed of the episodes (default 0)"
+    )
+    run.add_argument(
+        "--batch-size",
+        type=_positive_int,
+        default=None,
+        metavar="K",
+        help="episodes simulated together (default 500)",
+    )
+    run.add_argument(
+        "--workers",
+        type=_positive_int,
+        default=1,
+        metavar="W",
+        help="processes running the chunks (default 1; same results for any value)",
+    )
+    run.add_argument(
+        "--no-progress", action="store_true", help="no progress bar (it is off anyway off a TTY)"
+    )
+
+    # Names only: checking availability would import optional modules (the expert) on every call.
+    policies_help = "registered: " + ", ".join(
+        s.name + ("" if s.factory is not None else " (planned)") for s in policy_specs()
+    )
+    parser = _Parser(
+        prog="formpursuit",
+        description="Defenders in an arc formation against a faster attacker: Monte-Carlo evaluation, "
+        "tables and figures. Every command takes --config, --set and --scenario.",
+    )
+    parser.add_argument("--version", action="version", version=f"formpursuit {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+
+    p = sub.add_parser("evaluate", parents=[common, run], help="Monte-Carlo evaluation of one policy")
+    p.add_argument("--policy", required=True, metavar="NAME", help=policies_help)
+    p.add_argument("--episodes", type=_positive_int, default=1000, metavar="E", help="default 1000")
+    p.add_argument("--json", metavar="FILE", help="write the metrics and the resolved configuration")
+    p.add_argument("--trajectories", metavar="FILE.npz", help="record every episode into this file")
+    p.set_defaults(func=cmd_evaluate)
+
+    p = sub.add_parser("table", parents=[common, run], help="Markdown table of policies x scenarios")
+    p.add_argument(
+        "--policies",
+        type=_names,
+        default=["direct", "static_arc", "schedule"],
+        metavar="A,B",
+        help=f"comma-separated (default direct,static_arc,schedule; {policies_help})",
+    )
+    p.add_argument(
+        "--scenarios",
+        type=_names,
+        default=None,
+        metavar="X,Y",
+        help="comma-separated, or 'all' (default: the --scenario value)",
+    )
+    p.add_argument("--episodes", type=_positive_int, default=1000, metavar="E", help="per row (default 1000)")
+    p.add_argument("--out", metavar="FILE.md", help="also write the table here")
+    p.add_argument("--json", metavar="FILE", help="write every row's metrics as a JSON list")
+    p.set_defaults(func=cmd_table)
+
+    p = sub.add_parser("plot", parents=[common], help="figures of one recorded episode (PNG)")
+    p.add_argument("--trajectories", required=True, metavar="FILE.npz", help="from 'evaluate --trajectories'")
+    p.add_argument(
+        "--episode", type=_int, default=0, metavar="K", help="episode index in the file (default 0)"
+    )
+    p.add_argument("--out", default="out", metavar="DIR", help="output folder (default out/)")
+    p.set_defaults(func=cmd_plot)
+
+    p = sub.add_parser(
+        "demo",
+        parents=[common, run],
+        help="evaluate the best available policy, print a table, plot one episode",
+    )
+    p.add_argument(
+        "--policy", default=None, metavar="NAME", help=f"default: the best available ({policies_help})"
+    )
+    p.add_argument(
+        "--compare",
+        type=lambda s: [] if s.strip() in ("", "none") else _names(s),
+        default=["direct"],
+        metavar="A,B",
+        help="baselines evaluated alongside (default direct; 'none' for none)",
+    )
+    p.add_argument(
+        "--scenarios",
+        type=_names,
+        default=["all"],
+        metavar="X,Y",
+        help="comma-separated or 'all' (default all); the first one is plotted",
+    )
+    p.add_argument("--episodes", type=_positive_int, default=300, metavar="E", help="per row (default 300)")
+    p.add_argument(
+        "--episode", type=_int, default=0, metavar="K", help="episode to record and plot (default 0)"
+    )
+    p.add_argument("--out", default="out", metavar="DIR", help="output folder (default out/)")
+    p.set_defaults(func=cmd_demo)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``formpursuit`` console script and of ``python -m formpursuit``."""
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+        if args.command is None:
+            parser.print_help(sys.stderr)
+            return EXIT_USAGE
+        if getattr(args, "episode", 0) < 0:
+            raise UsageError(f"--episode {args.episode}: must be >= 0")
+        status: int = args.func(args)
+        return status
+    except UsageError as exc:
+        print(f"formpursuit: error: {_one_line(exc)}", file=sys.stderr)
+        return EXIT_USAGE
+    except ConfigError as exc:
+        print(f"formpursuit: config error: {_one_line(exc)}", file=sys.stderr)
+        return EXIT_USAGE
+    except PolicyError as exc:
+        print(f"formpursuit: error: {_one_line(exc)}", file=sys.stderr)
+        return EXIT_USAGE
+    except OSError as exc:
+        print(f"formpursuit: error: {_one_line(exc)}", file=sys.stderr)
+        return EXIT_FAILURE
+    except KeyboardInterrupt:
+        print("formpursuit: interrupted", file=sys.stderr)
+        return 130
+    except SystemExit as exc:  # --help and --version
+        return exc.code if isinstance(exc.code, int) else EXIT_OK
+
+
+__all__ = ["build_parser", "main", "results_table"]

@@ -1,0 +1,371 @@
+"""Monte-Carlo evaluation of a named policy: success rate with its Wilson interval, capture times, failures.
+
+``evaluate(cfg, "schedule", n=6, episodes=1000, seed=0)`` runs :func:`formpursuit.sim.run_batch` in
+chunks of ``batch_size`` episodes.  Chunk ``j`` runs the episode ids ``offset .. offset + k - 1`` of the
+seed, so every episode's initial conditions are the same under any chunking (and any number of worker
+processes).  A deterministic policy therefore gives the same outcome per episode whatever the chunking;
+a stochastic one (the PSO expert) draws from one generator per chunk, so its per-episode outcomes depend
+on ``batch_size`` (not on ``workers``), while the statistics agree within their intervals.
+
+Definitions (reported with every result, since the paper leaves the timeout open):
+
+- success = capture (some defender within ``r_cap`` of the attacker) before a breach and before
+  ``world.timeout_s``; a breach in the same step as a capture counts as a breach (see ``sim``);
+- capture time = ``end_step * dt`` [s] of a successful episode; the mean and the median are over the
+  successful episodes only (``None`` if there are none);
+- 95% interval of the success rate: Wilson score interval.
+"""
+
+from __future__ import annotations
+
+import math
+import multiprocessing
+import queue as queue_mod
+import time
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from formpursuit import __version__
+from formpursuit.config import Config
+from formpursuit.policies import make_policy
+from formpursuit.progress import ProgressCallback, episode_bar
+from formpursuit.sim import BatchResult, Outcome, Trajectories, run_batch
+
+Z95 = 1.959963984540054
+"""Two-sided 95% standard-normal quantile."""
+
+DEFAULT_BATCH_SIZE = 500
+"""Episodes per ``run_batch`` call when none is given: past ~100 episodes the per-step numpy overhead is
+amortised (bench/bench_sim.py), and two chunks of 1000 episodes keep both cores of a 2-core machine busy."""
+
+
+def wilson_interval(successes: int, trials: int, z: float = Z95) -> tuple[float, float]:
+    """Wilson score interval ``(lo, hi)`` of a binomial proportion ``successes / trials``.
+
+    ``centre = (p + z^2/(2N)) / (1 + z^2/N)``, ``half = z sqrt(p(1-p)/N + z^2/(4N^2)) / (1 + z^2/N)``;
+    unlike the normal approximation it stays inside [0, 1] and is not empty at 0 or N successes.
+    """
+    if trials < 1:
+        raise ValueError(f"need at least one trial, got {trials}")
+    if not 0 <= successes <= trials:
+        raise ValueError(f"successes must lie in [0, {trials}], got {successes}")
+    p = successes / trials
+    z2 = z * z
+    denom = 1.0 + z2 / trials
+    centre = (p + z2 / (2 * trials)) / denom
+    half = z * math.sqrt(p * (1 - p) / trials + z2 / (4 * trials * trials)) / denom
+    lo = 0.0 if successes == 0 else max(0.0, centre - half)
+    hi = 1.0 if successes == trials else min(1.0, centre + half)
+    return lo, hi
+
+
+@dataclass
+class EvalResult:
+    """Outcomes of ``episodes`` episodes of one policy, and the statistics the paper reports."""
+
+    policy: str
+    defenders: int
+    episodes: int
+    seed: int
+    scenario: str | None
+    config: Config
+    outcome: np.ndarray
+    """Per episode ``[episodes]`` (int): 0 timeout, 1 capture, 2 breach (:class:`sim.Outcome`)."""
+    end_step: np.ndarray
+    """Per episode ``[episodes]`` (int): the step at which it ended."""
+    batch_size: int
+    workers: int
+    wall_time_s: float
+    trajectories: Trajectories | None = None
+
+    @property
+    def dt(self) -> float:
+        return self.config.world.dt
+
+    @property
+    def timeout_s(self) -> float:
+        return self.config.world.timeout_s
+
+    @property
+    def successes(self) -> int:
+        return int(np.count_nonzero(self.outcome == Outcome.CAPTURE))
+
+    @property
+    def breaches(self) -> int:
+        return int(np.count_nonzero(self.outcome == Outcome.BREACH))
+
+    @property
+    def timeouts(self) -> int:
+        return int(np.count_nonzero(self.outcome == Outcome.TIMEOUT))
+
+    @property
+    def success_rate(self) -> float:
+        return self.successes / self.episodes
+
+    @property
+    def success_ci95(self) -> tuple[float, float]:
+        return wilson_interval(self.successes, self.episodes)
+
+    @property
+    def breach_rate(self) -> float:
+        return self.breaches / self.episodes
+
+    @property
+    def timeout_rate(self) -> float:
+        return self.timeouts / self.episodes
+
+    @property
+    def capture_times_s(self) -> np.ndarray:
+        """Capture time ``end_step * dt`` [s] of each successful episode."""
+        return self.end_step[self.outcome == Outcome.CAPTURE] * self.dt
+
+    @property
+    def mean_capture_time_s(self) -> float | None:
+        times = self.capture_times_s
+        return float(times.mean()) if times.size else None
+
+    @property
+    def median_capture_time_s(self) -> float | None:
+        times = self.capture_times_s
+        return float(np.median(times)) if times.size else None
+
+    def to_json(self) -> dict[str, Any]:
+        """A JSON-serialisable summary, with the fully resolved configuration under ``config``."""
+        lo, hi = self.success_ci95
+        return {
+            "policy": self.policy,
+            "defenders": self.defenders,
+            "scenario": self.scenario,
+            "seed": self.seed,
+            "episodes": self.episodes,
+            "success_rate": self.success_rate,
+            "success_ci95": [lo, hi],
+            "mean_capture_time_s": self.mean_capture_time_s,
+            "median_capture_time_s": self.median_capture_time_s,
+            "breach_rate": self.breach_rate,
+            "timeout_rate": self.timeout_rate,
+            "successes": self.successes,
+            "breaches": self.breaches,
+            "timeouts": self.timeouts,
+            "timeout_s": self.timeout_s,
+            "dt": self.dt,
+            "batch_size": self.batch_size,
+            "workers": self.workers,
+            "wall_time_s": self.wall_time_s,
+            "formpursuit_version": __version__,
+            "config": self.config.to_dict(),
+        }
+
+    def summary_lines(self) -> list[str]:
+        """The human-readable report of the ``evaluate`` command."""
+        lo, hi = self.success_ci95
+        mean, median = self.mean_capture_time_s, self.median_capture_time_s
+        times = "n/a (no capture)" if mean is None else f"{mean:.2f} s (median {median:.2f} s)"
+        head = (
+            f"policy {self.policy}, {self.defenders} defenders, scenario {self.scenario or 'custom'}, "
+            f"{self.episodes} episodes, seed {self.seed}"
+        )
+        return [
+            head,
+            f"timeout: {self.timeout_s:g} s (world.timeout_s; the paper gives none), dt {self.dt:.4g} s",
+            f"success rate: {self.success_rate:.3f}  95% Wilson CI [{lo:.3f}, {hi:.3f}]  "
+            f"({self.successes}/{self.episodes})",
+            f"mean capture time of successful episodes: {times}",
+            f"breach rate: {self.breach_rate:.3f} ({self.breaches}/{self.episodes})",
+            f"timeout rate: {self.timeout_rate:.3f} ({self.timeouts}/{self.episodes})",
+            f"wall time: {self.wall_time_s:.1f} s",
+        ]
+
+
+def chunk_bounds(episodes: int, batch_size: int) -> list[tuple[int, int]]:
+    """``(offset, count)`` of consecutive chunks of at most ``batch_size`` episodes covering all of them."""
+    return [(lo, min(batch_size, episodes - lo)) for lo in range(0, episodes, batch_size)]
+
+
+def concat_trajectories(parts: list[Trajectories]) -> Trajectories:
+    """Join chunks along the episode axis, padding shorter chunks along time with each episode's last
+    (frozen) frame, so ``[B, T, ...]`` arrays share ``T = max`` over the chunks."""
+    if not parts:
+        raise ValueError("no trajectories to join")
+    if len(parts) == 1:
+        return parts[0]
+    steps = max(p.t.shape[0] for p in parts)
+
+    def padded(a: np.ndarray) -> np.ndarray:
+        missing = steps - a.shape[1]
+        if missing == 0:
+            return a
+        return np.concatenate([a, np.repeat(a[:, -1:], missing, axis=1)], axis=1)
+
+    def joined(attr: str) -> np.ndarray:
+        return np.concatenate([padded(getattr(p, attr)) for p in parts], axis=0)
+
+    dt = parts[0].dt
+    return Trajectories(
+        dt=dt,
+        t=np.arange(steps, dtype=np.float64) * dt,
+        defender_pos=joined("defender_pos"),
+        defender_vel=joined("defender_vel"),
+        attacker_pos=joined("attacker_pos"),
+        attacker_vel=joined("attacker_vel"),
+        theta=joined("theta"),
+        outcome=np.concatenate([p.outcome for p in parts]),
+        end_step=np.concatenate([p.end_step for p in parts]),
+    )
+
+
+@dataclass(frozen=True)
+class _Chunk:
+    cfg: Config
+    policy: str
+    policy_kwargs: dict[str, Any]
+    n: int
+    seed: int
+    offset: int
+    count: int
+    record: bool
+
+
+def _run_chunk(job: _Chunk, on_done: ProgressCallback | None) -> BatchResult:
+    # A fresh policy per chunk: chunks are independent, so the result does not depend on which process
+    # (or in what order) runs them.
+    policy = make_policy(job.policy, job.cfg, **job.policy_kwargs)
+    return run_batch(
+        job.cfg, policy, job.n, job.seed, job.count, offset=job.offset, record=job.record, on_done=on_done
+    )
+
+
+_WORKER_QUEUE: Any = None
+
+
+def _init_worker(q: Any) -> None:
+    global _WORKER_QUEUE
+    _WORKER_QUEUE = q
+
+
+def _worker_run(job: _Chunk) -> BatchResult:
+    q = _WORKER_QUEUE
+    return _run_chunk(job, q.put if q is not None else None)
+
+
+def _run_parallel(jobs: list[_Chunk], workers: int, on_done: ProgressCallback | None) -> list[BatchResult]:
+    ctx = multiprocessing.get_context("spawn")  # no fork of a process that may hold threads (tqdm, BLAS)
+    q = ctx.Queue() if on_done is not None else None
+
+    def drain() -> None:
+        if q is None or on_done is None:
+            return
+        while True:
+            try:
+                on_done(q.get_nowait())
+            except queue_mod.Empty:
+                return
+
+    with ProcessPoolExecutor(
+        max_workers=workers, mp_context=ctx, initializer=_init_worker, initargs=(q,)
+    ) as pool:
+        futures = [pool.submit(_worker_run, job) for job in jobs]
+        pending = set(futures)
+        while pending:
+            _, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
+            drain()
+        results = [f.result() for f in futures]
+    drain()
+    return results
+
+
+def evaluate(
+    cfg: Config,
+    policy_name: str,
+    n: int,
+    episodes: int,
+    seed: int,
+    batch_size: int | None = None,
+    record: bool = False,
+    progress: bool | ProgressCallback = True,
+    *,
+    scenario: str | None = None,
+    workers: int = 1,
+    policy_kwargs: dict[str, Any] | None = None,
+) -> EvalResult:
+    """Run ``episodes`` episodes of policy ``policy_name`` with ``n`` defenders and summarise them.
+
+    ``batch_size`` episodes run together (default :data:`DEFAULT_BATCH_SIZE`); ``workers > 1`` runs the
+    chunks in that many processes (same results).  ``record`` keeps every episode's trajectories.
+    ``progress``: ``True`` shows a bar of finished episodes on stderr when it is a terminal; a callable
+    is told instead how many more episodes finished (one bar shared by several evaluations).
+    ``scenario`` only labels the result; ``cfg`` is the resolved configuration.
+    """
+    for label, value in (("n", n), ("episodes", episodes), ("workers", workers)):
+        if value < 1:
+            raise ValueError(f"{label} must be >= 1, got {value}")
+    size = DEFAULT_BATCH_SIZE if batch_size is None else batch_size
+    if size < 1:
+        raise ValueError(f"batch_size must be >= 1, got {size}")
+    size = min(size, episodes)
+    kwargs = dict(policy_kwargs or {})
+    make_policy(policy_name, cfg, **kwargs)  # fail fast on a bad name or arguments, before any work
+    jobs = [
+        _Chunk(cfg, policy_name, kwargs, n, seed, off, cnt, record)
+        for off, cnt in chunk_bounds(episodes, size)
+    ]
+    workers = min(workers, len(jobs))
+
+    bar = None
+    if callable(progress):
+        on_done: ProgressCallback | None = progress
+    else:
+        bar = episode_bar(episodes, f"{policy_name} n={n}", progress)
+        on_done = bar.update if not bar.disable else None
+    counted = 0
+
+    def counting(k: int) -> None:
+        nonlocal counted
+        counted += k
+        if on_done is not None:
+            on_done(k)
+
+    start = time.perf_counter()
+    try:
+        if workers == 1:
+            results = [_run_chunk(job, counting) for job in jobs]
+        else:
+            results = _run_parallel(jobs, workers, counting)
+        if counted < episodes:  # progress messages still in flight when the workers finished
+            counting(episodes - counted)
+    finally:
+        if bar is not None:
+            bar.close()
+    wall = time.perf_counter() - start
+
+    traj = None
+    if record:
+        traj = concat_trajectories([r.trajectories for r in results if r.trajectories is not None])
+    return EvalResult(
+        policy=policy_name,
+        defenders=n,
+        episodes=episodes,
+        seed=seed,
+        scenario=scenario,
+        config=cfg,
+        outcome=np.concatenate([r.outcome for r in results]),
+        end_step=np.concatenate([r.end_step for r in results]),
+        batch_size=size,
+        workers=workers,
+        wall_time_s=wall,
+        trajectories=traj,
+    )
+
+
+__all__ = [
+    "DEFAULT_BATCH_SIZE",
+    "Z95",
+    "EvalResult",
+    "chunk_bounds",
+    "concat_trajectories",
+    "evaluate",
+    "wilson_interval",
+]
