@@ -56,13 +56,38 @@ expert:
   iterations: 5               # paper Sec. IV: PSO iterations
   c1: 0.1                     # paper Table I
   c2: 0.1                     # paper Table I
-  inertia: 0.7                # not in the paper (NOTES 5); a common PSO default
+  inertia: 0.65               # not in the paper (NOTES 5); tuned with the weights below
   init_velocity_frac: 0.25    # chosen: initial particle velocities uniform in +-frac * (a_max - a_min)
   init_sigma_frac: 0.2        # chosen: std of the Gaussian particles around a seed guess, as frac of a_max
   capture_model: speed_ratio  # NOTES 6: "speed_ratio" (interception cone that accounts for v_d/v_a, better
                               #   founded) or "capture_disk" (half-width asin(r_cap / r))
-  k_cap: 1.0                  # cost weights (NOTES 6, not in the paper): capture angle [rad^2]
-  k_pro: 4.0                  #   uncovered protected angle [rad^2]
-  k_dis: 0.05                 #   mean defender-attacker distance [m^2]
-  k_ali: 0.5                  #   alignment phi - phi_da [rad^2]
-  k_ene: 0.01                 #   energy a^T a, rates normalised by their bounds
+  k_cap: 0.035                # cost weights (NOTES 6, not in the paper): capture angle [rad^2]
+  k_pro: 8.64                 #   uncovered protected angle [rad^2]
+  k_dis: 0.0112               #   mean defender-attacker distance [m^2]
+  k_ali: 1.37                 #   alignment phi - phi_da [rad^2]
+  k_ene: 0.0121               #   energy |a / a_max|^2 (rates normalised by cfg.rates.a_max)
+  # How the weights and inertia were chosen (paper scenario, 6 defenders, timeout 120 s, 5 x 5 PSO):
+  #   bench/bench_pso.py --search 40 --episodes 100 (seed 0; log-uniform weights, inertia in [0.5, 1],
+  #   either capture model) then one-at-a-time x0.5 / x2 steps around the best; held-out check with
+  #   --tune --episodes 200 --seed 1:  these values 0.955 success, mean capture time 9.6 s (4.5% breach);
+  #   the first guess (k_cap 1, k_pro 4, k_dis 0.05, k_ali 0.5, k_ene 0.01, inertia 0.7) 0.595, 6.4 s.
+  #   Sensitive to k_dis / k_cap: halving it 0.41-0.48, doubling it 0.79-0.93 (seed 0); a large k_ali
+  #   keeps phi on the attacker.  k_pro barely matters with speed_ratio: the six wide cones nearly
+  #   always cover the protected window, so phi_pro is ~0 (capture_disk with these weights: 0.63, seed 0).
+
+train:                        # imitation learning (Section III-C); `formpursuit train`
+  defenders: 6                # paper Sec. IV: trained with 6 defenders
+  parallel_episodes: 32       # chosen: episodes stepped together (batched); finished ones restart at once
+  steps: 3000                 # chosen: execution steps of the whole batch
+  train_every: 10             # paper Sec. IV: both networks trained every 10 execution steps
+  minibatch: 16               # paper Sec. IV
+  model_updates: 10           # chosen: gradient steps per round; 1 per round leaves the structured model
+                              #   >5% off after 2000 transitions in 7/10 seeds, 10 per round reach 5% in all
+  actor_updates: 10           # chosen: gradient steps of the actor per round
+  lr_model: 0.01              # paper Table I (alpha_m; NOTES 7: the text swaps the names)
+  lr_actor: 0.001             # paper Table I (alpha_pi)
+  model_init_error: 0.3       # chosen: the model's 4 numbers start off by up to +-30%
+  buffer_capacity: 200000     # chosen: samples kept by each replay buffer
+  augment: 32                 # chosen: virtual (theta, s_a) problems solved by PSO per round (data augmentation)
+  checkpoint_every: 500       # execution steps between checkpoints
+  fc_compare: true            # also train a fully connected model on the same stream (Fig. 4a comparison)

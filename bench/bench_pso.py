@@ -1,0 +1,144 @@
+"""Benchmark (and tuning harness) of the PSO-MPC expert.  Prints figures; not a pass/fail test.
+
+    python bench/bench_pso.py                      # latency of one decision, seconds per batched step
+    python bench/bench_pso.py --decisions 2000     # more samples for the single-decision figures
+    python bench/bench_pso.py --tune --episodes 100 --set expert.k_cap=0.3 --set expert.k_pro=4 ...
+                                                   # success / breach / timeout / mean capture time
+    python bench/bench_pso.py --search 40 --episodes 100   # random search of the cost weights and inertia
+                                                   # (log-uniform in SEARCH_SPACE), one --tune line each
+
+Single decision: ONE defender, ``expert.particles`` x ``expert.iterations`` (paper: 5 x 5, one evaluation
+of the initial particles plus 5 updates), horizon ``expert.n_p``, team of ``--n`` defenders; the
+previous-solution warm start is on, as in a running episode.  Batched step: :meth:`ExpertPolicy.act` for
+``B`` episodes x ``n`` defenders, from the initial states of ``B`` seeded episodes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from formpursuit.config import Config, load_config
+from formpursuit.expert import ExpertPolicy
+from formpursuit.policy import Observation
+from formpursuit.sim import Outcome, episode_rngs, initial_state, run_batch
+
+
+def bench_single(cfg: Config, n: int, decisions: int, seed: int) -> None:
+    pol = ExpertPolicy(cfg)
+    rng = np.random.default_rng(seed)
+    state = initial_state(cfg, n, episode_rngs(seed, 1))
+    theta = state.theta[0, 0]
+    s_a = np.concatenate([state.attacker_pos[0], state.attacker_vel[0]])
+    previous = np.zeros((cfg.expert.n_c, 5))
+    for _ in range(50):  # warm-up (caches, allocator)
+        previous, _ = pol.solve(theta, s_a, n, rng, previous=previous)
+    times = np.empty(decisions)
+    for k in range(decisions):
+        t0 = time.perf_counter()
+        previous, _ = pol.solve(theta, s_a, n, rng, previous=previous)
+        times[k] = time.perf_counter() - t0
+    ms = times * 1e3
+    e = cfg.expert
+    print(
+        f"single decision (1 defender, {e.particles} particles x {e.iterations} iterations, N_p={e.n_p}, "
+        f"N_c={e.n_c}, n={n}), {decisions} decisions: median {np.median(ms):.3f} ms, "
+        f"p99 {np.percentile(ms, 99):.3f} ms, min {ms.min():.3f} ms"
+    )
+
+
+def bench_batch(cfg: Config, n: int, batch: int, steps: int, seed: int) -> None:
+    pol = ExpertPolicy(cfg)
+    rng = np.random.default_rng(seed)
+    state = initial_state(cfg, n, episode_rngs(seed, batch))
+    pol.reset(batch, n, rng)
+    obs = Observation(
+        theta=state.theta,
+        attacker=np.concatenate([state.attacker_pos, state.attacker_vel], axis=-1),
+        defender_pos=state.defender_pos,
+        defender_vel=state.defender_vel,
+        episode=np.arange(batch),
+        step=0,
+    )
+    pol.act(obs, rng)  # warm-up
+    times = np.empty(steps)
+    for k in range(steps):
+        t0 = time.perf_counter()
+        pol.act(obs, rng)
+        times[k] = time.perf_counter() - t0
+    print(
+        f"batched step B={batch} x n={n} ({batch * n} decisions): median {np.median(times):.4f} s/step, "
+        f"min {times.min():.4f} s/step ({np.median(times) / (batch * n) * 1e6:.1f} us per decision)"
+    )
+
+
+SEARCH_SPACE = {
+    "k_cap": (0.03, 3.0),
+    "k_pro": (0.3, 30.0),
+    "k_dis": (0.005, 0.5),
+    "k_ali": (0.01, 3.0),
+    "k_ene": (0.001, 0.1),
+}
+"""Log-uniform ranges of the random search; ``inertia`` is uniform in [0.5, 1.0], ``capture_model`` either."""
+
+
+def search(cfg: Config, n: int, episodes: int, seed: int, samples: int, search_seed: int) -> None:
+    rng = np.random.default_rng(search_seed)
+    for _ in range(samples):
+        sets = {
+            f"expert.{k}": f"{float(np.exp(rng.uniform(np.log(lo), np.log(hi)))):.3g}"
+            for k, (lo, hi) in SEARCH_SPACE.items()
+        }
+        sets["expert.inertia"] = f"{rng.uniform(0.5, 1.0):.2f}"
+        sets["expert.capture_model"] = str(rng.choice(["speed_ratio", "capture_disk"]))
+        label = " ".join(f"{k}={v}" for k, v in sets.items())
+        tune(cfg.replace(**sets), n, episodes, seed, label)
+
+
+def tune(cfg: Config, n: int, episodes: int, seed: int, label: str) -> None:
+    t0 = time.perf_counter()
+    res = run_batch(cfg, ExpertPolicy(cfg), n, seed=seed, episodes=episodes)
+    wall = time.perf_counter() - t0
+    t = res.end_step * cfg.world.dt
+    cap = res.outcome == Outcome.CAPTURE
+    mean_cap = float(t[cap].mean()) if cap.any() else float("nan")
+    breach = (res.outcome == Outcome.BREACH).mean()
+    timeout = (res.outcome == Outcome.TIMEOUT).mean()
+    print(
+        f"{label}: episodes {episodes} seed {seed} timeout {cfg.world.timeout_s:g}s "
+        f"| success {cap.mean():.3f} "
+        f"breach {breach:.3f} timeout {timeout:.3f} | mean capture time {mean_cap:.2f}s | wall {wall:.1f}s",
+        flush=True,
+    )
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--scenario", default="paper")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="config override")
+    ap.add_argument("--n", type=int, default=6, help="team size")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--decisions", type=int, default=500)
+    ap.add_argument("--batches", type=int, nargs="*", default=[100, 1000])
+    ap.add_argument("--steps", type=int, default=5, help="batched steps timed per batch size")
+    ap.add_argument("--tune", action="store_true", help="run episodes and print outcome figures instead")
+    ap.add_argument("--episodes", type=int, default=100)
+    ap.add_argument("--search", type=int, default=0, metavar="K", help="random search: K sampled configs")
+    ap.add_argument("--search-seed", type=int, default=0)
+    args = ap.parse_args()
+    cfg = load_config(scenario=args.scenario, overrides=args.set)
+    if args.search:
+        search(cfg, args.n, args.episodes, args.seed, args.search, args.search_seed)
+        return
+    if args.tune:
+        tune(cfg, args.n, args.episodes, args.seed, f"{args.scenario} {' '.join(args.set) or '(config)'}")
+        return
+    bench_single(cfg, args.n, args.decisions, args.seed)
+    for b in args.batches:
+        bench_batch(cfg, args.n, b, args.steps, args.seed)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,435 @@
+"""The expert's step cost (eq. 4, Fig. 3 reconstructed per NOTES 6) and its batched N_p-step rollout.
+
+Geometry (every function is vectorised over any leading batch shape; bearings are in the world frame):
+
+- *capture interval* of defender ``i``: the attacker headings that defender can still intercept, centred on
+  the bearing from the attacker to the defender.  Half-width (``expert.capture_model``):
+  ``capture_disk``: ``asin(min(1, r_cap / r))``, the angle the capture disk subtends at the attacker;
+  ``speed_ratio`` (default): ``asin(lambda) + asin(min(1, r_cap / r))`` with ``lambda = v_d_max / v_a_max``,
+  capped at ``pi``.  A defender at distance ``r`` intercepts an attacker that runs straight at heading offset
+  ``alpha`` from the defender's bearing iff ``r sin(alpha - asin(lambda)) <= r_cap``.  ``r <= r_cap`` is a
+  full circle (``pi``).
+- ``phi_cap``: the measure of the union of the defenders' capture intervals [rad, in ``[0, 2 pi]``].
+- ``phi_pro``: the part of the angle that the protected disk (centre origin, radius ``rho_p``) subtends at
+  the attacker that no capture interval covers: ``2 h_p - covered``, ``h_p = asin(min(1, rho_p / |p_a|))``
+  around the bearing from the attacker to the origin.
+- ``phi_da``: bearing from the defenders' centroid to the attacker; the alignment error is
+  ``wrap(phi - phi_da)``.
+
+Step cost, with the rates normalised by their bounds ``a_max = cfg.rates.a_max`` so that the energy term is
+dimensionless and treats the five rates alike:
+
+    f = -k_cap phi_cap^2 + k_pro phi_pro^2 + k_dis (mean_i r_ai)^2 + k_ali wrap(phi - phi_da)^2
+        + k_ene |a / a_max|^2
+
+Rollout (:class:`Rollout`, :func:`rollout_cost`): ``theta_{m+1} = project(theta_m + a_m dt)``; the predicted
+defenders sit at the slots ``F(theta_m, n)`` (perfect tracking); the attacker steps from ``s_a,m`` to
+``s_a,m+1`` with ``model.predict(s_a,m, s_d,m)`` against the slot nearest to it at step ``m`` (the simulator's
+order: the attacker reacts to the defenders' positions at the start of the step), the slot's velocity is
+``dF/dtheta a_m``; the cost of step ``m`` is ``f(a_m, s_{m+1})`` with the defenders at ``F(theta_{m+1}, n)``;
+the rollout cost is the sum over the ``N_p`` steps.  The theta trajectory and every formation point are
+computed for all steps at once; only the attacker recursion is sequential.  Internally planar points are
+complex numbers (``x + i y``), which halves the count of numpy calls: at the sizes of one PSO decision the
+time is numpy's per-call overhead, not arithmetic.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from numpy.typing import NDArray
+
+from formpursuit.attacker import G_FLOOR, AnalyticAttackerModel, AttackerModel
+from formpursuit.config import CaptureModel, Config
+from formpursuit.dynamics import EPS, Array
+from formpursuit.formation import reference_velocity
+
+CArray = NDArray[np.complex128]
+
+PI = math.pi
+TWO_PI = 2.0 * math.pi
+TINY = 1e-300
+"""Added to a norm before dividing by it: no effect on any norm above ~1e-284, and 0 / TINY = 0."""
+
+
+# --------------------------------------------------------------------------------------------------
+# Interval unions on the circle
+# --------------------------------------------------------------------------------------------------
+
+
+def _covered(start: Array, length: Array, width: Array) -> Array:
+    """Measure of the union of circle intervals within the window ``[0, width]``, in window coordinates.
+
+    Interval ``k`` covers ``[start_k, start_k + length_k]`` modulo ``2 pi``, with ``start [..., K]`` in
+    ``[0, 2 pi]`` (measured from the window's start) and ``length`` (broadcast against it) in ``[0, 2 pi]``;
+    ``width [...]`` in ``[0, 2 pi]``.  Cut at the window's start, interval ``k`` is the line piece
+    ``[s_k, e_k]`` (``e_k = s_k + l_k``, possibly beyond ``2 pi``) whose part beyond ``2 pi`` wraps to
+    ``[0, e_k - 2 pi]``.  All wrapped parts start at 0, so together they are ``[0, M]`` with
+    ``M = clip(max_k e_k - 2 pi, 0, width)``; the rest of the covered window is the union of the pieces
+    ``[s_k, e_k]`` clipped to ``[M, width]``.
+
+    The union of line pieces does not depend on which start goes with which end (a point is covered iff
+    more starts than ends lie left of it), so starts and ends are sorted independently; paired that way the
+    ends are monotone, so the running maximum of the ends is the previous end and
+    ``union = sum_j max(0, E_j - max(S_j, E_{j-1}))``.  Clipping to ``[M, width]`` is monotone, so it is
+    applied after sorting, and ``max_k e_k`` is the last sorted end: two sorts of K numbers per row.
+    """
+    s = np.sort(start, axis=-1)
+    e = np.sort(start + length, axis=-1)
+    w = width[..., None]
+    m = np.minimum(np.maximum(e[..., -1:] - TWO_PI, 0.0), w)
+    s = np.minimum(np.maximum(s, m), w)
+    e = np.minimum(np.maximum(e, m), w)
+    gaps = np.maximum(e[..., 1:] - np.maximum(s[..., 1:], e[..., :-1]), 0.0)
+    return np.add.reduce(gaps, axis=-1) + (e[..., 0] - s[..., 0]) + m[..., 0]
+
+
+def window_measure(b: Array, w: Array, c: Array | float, h: Array | float) -> Array:
+    """Measure [rad] of the union of circle intervals ``[b_k - w_k, b_k + w_k]`` within ``[c - h, c + h]``.
+
+    ``b, w [..., K]`` (any angles, half-widths in ``[0, pi]``); ``c, h`` broadcast against ``[...]``,
+    ``0 <= h <= pi``.  Wrap-around at ``+-pi`` is exact.  The result lies in ``[0, 2 h]``.
+    """
+    b = np.asarray(b, dtype=np.float64)
+    w = np.asarray(w, dtype=np.float64)
+    c = np.asarray(c, dtype=np.float64)
+    h = np.asarray(h, dtype=np.float64)
+    start = np.mod(b - w - (c - h)[..., None], TWO_PI)  # in [0, 2 pi]
+    width = np.broadcast_to(2.0 * h, np.broadcast_shapes(start.shape[:-1], h.shape))
+    return _covered(start, np.broadcast_to(2.0 * w, start.shape), width)
+
+
+def union_measure(b: Array, w: Array) -> Array:
+    """Measure [rad] of the union of circle intervals ``[b_k - w_k, b_k + w_k]``: ``[..., K]`` -> ``[...]``.
+
+    ``b`` any angles [rad], ``w`` half-widths in ``[0, pi]``.  The result lies in ``[0, 2 pi]``.
+    """
+    return window_measure(b, w, 0.0, PI)
+
+
+# --------------------------------------------------------------------------------------------------
+# Step-cost terms
+# --------------------------------------------------------------------------------------------------
+
+
+def speed_ratio(cfg: Config) -> float:
+    """``lambda = v_d_max / v_a_max`` (below 1 in every valid configuration)."""
+    return cfg.defender.v_max / cfg.attacker.v_max
+
+
+def capture_half_width(r: Array, r_cap: float, model: CaptureModel | str, lam: float = 0.0) -> Array:
+    """Half-width [rad] of the headings a defender at distance ``r`` [m] can still intercept (module doc).
+
+    ``model`` is ``"capture_disk"`` or ``"speed_ratio"`` (which needs ``lam = v_d_max / v_a_max``).
+    """
+    r = np.asarray(r, dtype=np.float64)
+    base = np.arcsin(np.minimum(1.0, r_cap / np.maximum(r, EPS)))
+    if CaptureModel(model) is CaptureModel.SPEED_RATIO:
+        base = np.minimum(base + math.asin(min(1.0, lam)), PI)
+    return np.where(r <= r_cap, PI, base)
+
+
+class StepTerms(NamedTuple):
+    """The geometric quantities of one step cost, each ``[...]``."""
+
+    phi_cap: Array
+    """Measure of the union of the capture intervals [rad]."""
+    phi_pro: Array
+    """Uncovered part of the protected angle [rad]."""
+    phi_da: Array
+    """Bearing from the defenders' centroid to the attacker [rad]."""
+    mean_dist: Array
+    """Mean defender-attacker distance [m]."""
+
+
+def _terms_complex(pa: CArray, pd: CArray, pc: CArray, r_cap: float, rho_p: float, add: float) -> StepTerms:
+    """:func:`step_terms` on complex points: ``pa [...]``, ``pd [..., n]``, centroid ``pc [...]``.
+
+    ``add = asin(lambda)`` for ``speed_ratio``, 0 for ``capture_disk``.  ``pc`` is passed in because the
+    rollout knows it exactly (the slots' centroid is ``p_c``).
+    """
+    rel = pd - pa[..., None]  # attacker -> defender
+    r = np.abs(rel)
+    bearing = np.arctan2(rel.imag, rel.real)
+    half = np.arcsin(np.minimum(r_cap / np.maximum(r, EPS), 1.0))
+    if add:
+        half = np.minimum(half + add, PI)
+    half = np.where(r <= r_cap, PI, half)  # inside the capture disk: every heading
+    to_p = np.arctan2(-pa.imag, -pa.real)  # attacker -> protected disk
+    h_p = np.arcsin(np.minimum(rho_p / np.maximum(np.abs(pa), EPS), 1.0))
+    # Both measures in one pass: row 0 the whole circle (window start -pi, width 2 pi), row 1 the
+    # protected window (start to_p - h_p, width 2 h_p).  ``bearing - half - window start`` lies in
+    # [-3 pi, 2.5 pi]; shifted by 4 pi it is positive and ``fmod`` (exact, cheaper than ``mod``) wraps it.
+    win = np.empty((*h_p.shape, 2))
+    win[..., 0] = -PI - 2 * TWO_PI
+    np.subtract(to_p, h_p + 2 * TWO_PI, out=win[..., 1])
+    start = np.fmod((bearing - half)[..., None, :] - win[..., None], TWO_PI)  # [..., 2, n]
+    width = np.empty_like(win)
+    width[..., 0] = TWO_PI
+    np.multiply(h_p, 2.0, out=width[..., 1])
+    cov = _covered(start, (2.0 * half)[..., None, :], width)
+    phi_pro = np.maximum(width[..., 1] - cov[..., 1], 0.0)
+    da = pa - pc
+    phi_da = np.arctan2(da.imag, da.real)
+    return StepTerms(cov[..., 0], phi_pro, phi_da, np.add.reduce(r, axis=-1) * (1.0 / rel.shape[-1]))
+
+
+def _half_width_add(cfg: Config) -> float:
+    """The constant added to the capture-disk half-width: ``asin(lambda)`` for ``speed_ratio``, else 0."""
+    if cfg.expert.capture_model is CaptureModel.SPEED_RATIO:
+        return math.asin(min(1.0, speed_ratio(cfg)))
+    return 0.0
+
+
+def _to_complex(p: Array) -> CArray:
+    return p[..., 0] + 1j * p[..., 1]
+
+
+def step_terms(p_a: Array, p_d: Array, cfg: Config) -> StepTerms:
+    """Cost geometry for attacker positions ``p_a [..., 2]`` and defenders ``p_d [..., n, 2]`` [m]."""
+    p_a = np.asarray(p_a, dtype=np.float64)
+    p_d = np.asarray(p_d, dtype=np.float64)
+    pd = _to_complex(p_d)
+    w = cfg.world
+    return _terms_complex(_to_complex(p_a), pd, pd.mean(axis=-1), w.r_cap, w.rho_p, _half_width_add(cfg))
+
+
+def wrap(a: Array) -> Array:
+    """Wrap to ``[-pi, pi)`` (same as :func:`formpursuit.dynamics.wrap_angle`)."""
+    return np.mod(a + PI, TWO_PI) - PI
+
+
+def step_cost(p_a: Array, p_d: Array, phi: Array, action: Array, cfg: Config) -> Array:
+    """``f`` of one step: attacker ``[..., 2]``, defenders ``[..., n, 2]``, formation direction ``phi [...]``,
+    rate ``action [..., 5]`` (normalised by ``cfg.rates.a_max`` inside)."""
+    e = cfg.expert
+    t = step_terms(p_a, p_d, cfg)
+    ene = ((np.asarray(action) / np.asarray(cfg.rates.a_max)) ** 2).sum(axis=-1)
+    ali = wrap(np.asarray(phi) - t.phi_da)
+    return (
+        -e.k_cap * t.phi_cap**2
+        + e.k_pro * t.phi_pro**2
+        + e.k_dis * t.mean_dist**2
+        + e.k_ali * ali**2
+        + e.k_ene * ene
+    )
+
+
+# --------------------------------------------------------------------------------------------------
+# Rollout
+# --------------------------------------------------------------------------------------------------
+
+
+class Start(NamedTuple):
+    """The predicted attacker after the first step (complex position, velocity): :meth:`Rollout.start`."""
+
+    pa: CArray
+    va: CArray
+
+
+class Rollout:
+    """Precomputed constants for rollouts of a team of ``n`` defenders; :meth:`cost` evaluates a batch.
+
+    ``model`` predicts the attacker (default: the analytic model of ``cfg.attacker``).  For the analytic
+    model (exactly that class) the recursion runs an inlined complex-number copy of
+    :meth:`AnalyticAttackerModel.predict` (tested equal to it); any other model is called through the
+    :class:`AttackerModel` protocol with the nearest slot's ``[p, v]``.
+    """
+
+    def __init__(self, cfg: Config, n: int, model: AttackerModel | None = None) -> None:
+        if n < 1:
+            raise ValueError(f"need at least one defender, got n={n}")
+        self.cfg = cfg
+        self.n = n
+        self.model: AttackerModel = model or AnalyticAttackerModel.from_config(cfg.attacker, cfg.world.dt)
+        e, f, w = cfg.expert, cfg.formation, cfg.world
+        self.n_p, self.n_c = e.n_p, e.n_c
+        self.dt = w.dt
+        self.hold = np.minimum(np.arange(e.n_p), e.n_c - 1)
+        self.a_max = np.asarray(cfg.rates.a_max, dtype=np.float64)
+        self.k_ene_a2 = e.k_ene / self.a_max**2
+        self.zb_lo = np.array([f.zeta_min, -f.beta_max])
+        self.zb_hi = np.array([f.zeta_max, f.beta_max])
+        self.zb_mid = (self.zb_lo + self.zb_hi) / 2
+        self.zb_half = (self.zb_hi - self.zb_lo) / 2
+        self.r_cap, self.rho_p = w.r_cap, w.rho_p
+        self.add = _half_width_add(cfg)
+        self.k = (e.k_cap, e.k_pro, e.k_dis, e.k_ali)
+        if n > 1:
+            # F(theta, n) of formation.py (tested equal): segment k = 2..n turns by c_k beta,
+            # c_k = (2k - n - 2) / (2 (n - 1)); slot i = p_c + sum_{k < i} seg_k - mean over slots.
+            k = np.arange(2, n + 1)
+            self.c = (2 * k - n - 2) / (2.0 * (n - 1))
+            lower = np.tril(np.ones((n, n - 1)), k=-1)
+            self.mt = (lower - lower.mean(axis=0)).T.astype(np.complex128)  # [n-1, n]: slots = seg @ mt
+        self._bases: dict[tuple[int, ...], np.ndarray] = {}
+        self._analytic = type(self.model) is AnalyticAttackerModel
+        if self._analytic:
+            am = self.model
+            assert isinstance(am, AnalyticAttackerModel)
+            p = am.params
+            decay = math.exp(-am.drag * am.dt)
+            k1 = (1.0 - decay) / am.drag
+            self.att = (
+                p.k_ap,
+                p.k_ad,
+                p.r_safe,
+                PI / max(p.r_avo - p.r_safe, EPS),
+                am.u_max / am.drag,
+                am.u_max,
+                decay,
+                1.0 - decay,
+                k1,
+                am.dt - k1,
+            )
+
+    def expand(self, controls: Array) -> Array:
+        """``[..., N_c, 5]`` control rates -> ``[..., N_p, 5]`` actions (the last one held, NOTES 5)."""
+        return controls[..., self.hold, :]
+
+    def theta_trajectory(self, theta0: Array, actions: Array) -> Array:
+        """``[theta_0 .. theta_Np]`` ``[..., N_p + 1, 5]``; zeta and beta projected after every step.
+
+        ``phi`` is left unwrapped (every use is periodic or wrapped).
+        """
+        shape = (*actions.shape[:-2], self.n_p + 1, 5)
+        th = np.empty(shape)
+        th[..., 0, :] = theta0
+        np.cumsum(actions * self.dt, axis=-2, out=th[..., 1:, :])
+        th[..., 1:, :] += theta0[..., None, :]
+        # Project only if some zeta or beta leaves its bounds (one check instead of a loop).
+        if (np.abs(th[..., 3:] - self.zb_mid) > self.zb_half).any():
+            z = np.asarray(theta0[..., 3:])
+            for m in range(self.n_p):
+                z = np.minimum(np.maximum(z + actions[..., m, 3:] * self.dt, self.zb_lo), self.zb_hi)
+                th[..., m + 1, 3:] = z
+        return th
+
+    def slots(self, th: Array) -> tuple[CArray, CArray]:
+        """Formation points ``F(theta, n)`` and the centroid ``p_c`` as complex numbers.
+
+        ``th [..., 5]`` -> ``([..., n], [...])``.
+        """
+        pc = th[..., 0] + 1j * th[..., 1]
+        if self.n == 1:
+            return pc[..., None], pc
+        psi = (th[..., 2:3] + PI / 2) + self.c * th[..., 4:5]
+        unit = np.empty(psi.shape, dtype=np.complex128)  # exp(i psi), cheaper than the complex exp
+        np.cos(psi, out=unit.real)
+        np.sin(psi, out=unit.imag)
+        return ((unit * th[..., 3:4]) @ self.mt) + pc[..., None], pc
+
+    def _flat_base(self, shape: tuple[int, ...]) -> np.ndarray:
+        """Offsets ``k * n`` of each batch element's first slot in a flattened ``[..., n]`` array."""
+        base = self._bases.get(shape)
+        if base is None:
+            base = np.arange(math.prod(shape)).reshape(shape) * self.n
+            self._bases[shape] = base
+        return base
+
+    def _attacker_steps(
+        self, pa: CArray, va: CArray, pd: CArray, steps: int, out: CArray | None = None, first: int = 0
+    ) -> tuple[CArray, CArray]:
+        """``steps`` attacker steps (complex ``pa, va``) against the nearest slot of ``pd[..., m, :]``.
+
+        Same arithmetic as ``AnalyticAttackerModel.predict`` (eq. 1 + exact integration), regrouped:
+        ``g(r) / r`` in one factor, saturation and ``1 / C_a`` in one scale, the exact step as
+        ``p' = p + v k1 + v_inf (dt - k1)``, ``v' = v e^{-C dt} + v_inf (1 - e^{-C dt})``.  Writes the
+        position after step ``m`` to ``out[..., first + m]`` when ``out`` is given.
+        """
+        k_ap, k_ad, r1, c_pi, vmax, u_max, decay, one_m_decay, k1, dt_m_k1 = self.att
+        batch = np.broadcast_shapes(pa.shape, pd.shape[:-2])
+        base = self._flat_base(batch) if self.n > 1 else None
+        for m in range(steps):
+            away = pa[..., None] - pd[..., m, :]  # [..., n] defender -> attacker
+            if base is None:
+                away = away[..., 0]
+            else:
+                away = away.ravel()[np.abs(away).argmin(axis=-1) + base]
+            r = np.abs(away)
+            x = np.maximum(r - r1, G_FLOOR)
+            # (1 + cos(pi min(x / span, 1))) is exactly 0 beyond r_avo, where eq. 1 sets g = 0.
+            g = (np.cos(np.minimum(x * c_pi, PI)) + 1.0) * (k_ad / (x * np.maximum(r, EPS)))
+            u = away * g - pa * (k_ap / (np.abs(pa) + TINY))  # pa = 0 gives no pull, as in eq. 1's code
+            # min(1, u_max / |u|) / C_a = v_max / max(|u|, u_max): saturation and v_inf = u / C_a in one.
+            vinf = u * (vmax / np.maximum(np.abs(u), u_max))
+            pa = pa + va * k1 + vinf * dt_m_k1
+            va = va * decay + vinf * one_m_decay
+            if out is not None:
+                out[..., first + m] = pa
+        return pa, va
+
+    def start(self, theta0: Array, s_a0: Array) -> Start | None:
+        """The attacker after the first step, which no action changes (it reacts to ``F(theta_0)``).
+
+        Only for the analytic model (a learned one may read the slot's velocity, which depends on the
+        first action); ``None`` otherwise.  Reuse it for every evaluation from the same ``(theta0, s_a0)``.
+        """
+        if not self._analytic:
+            return None
+        s_a0 = np.asarray(s_a0, dtype=np.float64)
+        pd0, _ = self.slots(np.asarray(theta0, dtype=np.float64)[..., None, :])
+        pa, va = self._attacker_steps(
+            s_a0[..., 0] + 1j * s_a0[..., 1], s_a0[..., 2] + 1j * s_a0[..., 3], pd0, 1
+        )
+        return Start(pa, va)
+
+    def _predict_model(self, sa0: Array, th: Array, actions: Array, pd: CArray) -> CArray:
+        """Attacker positions after each step through ``model.predict`` (nearest slot's ``[p, v]``)."""
+        vel = reference_velocity(th[..., :-1, :], actions, self.n)  # [..., N_p, n, 2]
+        pos = np.stack([pd.real, pd.imag], axis=-1)
+        sa = np.broadcast_to(np.asarray(sa0, dtype=np.float64), (*actions.shape[:-2], 4))
+        out = []
+        for m in range(self.n_p):
+            pm = pos[..., m, :, :]
+            d = np.linalg.norm(pm - sa[..., None, :2], axis=-1)
+            idx = d.argmin(axis=-1)[..., None, None]
+            sd = np.concatenate(
+                [
+                    np.take_along_axis(pm, idx, axis=-2)[..., 0, :],
+                    np.take_along_axis(vel[..., m, :, :], idx, axis=-2)[..., 0, :],
+                ],
+                axis=-1,
+            )
+            sa = self.model.predict(sa, sd)
+            out.append(sa[..., 0] + 1j * sa[..., 1])
+        return np.stack(out, axis=-1)
+
+    def cost(self, theta0: Array, s_a0: Array, actions: Array, start: Start | None = None) -> Array:
+        """Rollout cost ``[...]`` of ``actions [..., N_p, 5]`` from ``theta0 [..., 5]``, ``s_a0 [..., 4]``.
+
+        ``theta0`` and ``s_a0`` broadcast against the batch shape of ``actions``; ``start`` is
+        :meth:`start` of the same ``(theta0, s_a0)``, computed here if not given.
+        """
+        batch = actions.shape[:-2]
+        th = self.theta_trajectory(theta0, actions)
+        if self._analytic:
+            st = start if start is not None else self.start(theta0, s_a0)
+            assert st is not None
+            pd, pc = self.slots(th[..., 1:, :])  # [..., N_p, n], [..., N_p]: the slots of steps 1..N_p
+            pa = np.empty((*batch, self.n_p), dtype=np.complex128)
+            pa[..., 0] = st.pa
+            self._attacker_steps(st.pa, st.va, pd, self.n_p - 1, out=pa, first=1)
+        else:
+            pd_all, pc_all = self.slots(th)
+            pa = self._predict_model(s_a0, th, actions, pd_all)
+            pd, pc = pd_all[..., 1:, :], pc_all[..., 1:]
+        t = _terms_complex(pa, pd, pc, self.r_cap, self.rho_p, self.add)
+        ali = np.mod(th[..., 1:, 2] - t.phi_da + PI, TWO_PI) - PI
+        k_cap, k_pro, k_dis, k_ali = self.k
+        per_step = k_pro * t.phi_pro**2 - k_cap * t.phi_cap**2 + k_dis * t.mean_dist**2 + k_ali * ali**2
+        per_step += (actions * actions) @ self.k_ene_a2  # k_ene |a / a_max|^2
+        return np.add.reduce(per_step, axis=-1)
+
+
+def rollout_cost(
+    theta0: Array, s_a0: Array, actions: Array, n: int, model: AttackerModel | None, cfg: Config
+) -> Array:
+    """Sum over the ``N_p`` steps of the step cost (module doc): ``theta0 [..., 5]``, ``s_a0 [..., 4]``,
+    ``actions [..., N_p, 5]`` -> ``[...]``.  ``model=None`` uses the analytic attacker of ``cfg``."""
+    actions = np.asarray(actions, dtype=np.float64)
+    if actions.shape[-2] != cfg.expert.n_p:
+        raise ValueError(f"actions must have N_p = {cfg.expert.n_p} steps, got shape {actions.shape}")
+    return Rollout(cfg, n, model).cost(np.asarray(theta0, np.float64), np.asarray(s_a0, np.float64), actions)
