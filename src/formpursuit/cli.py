@@ -1,4 +1,4 @@
-"""The ``formpursuit`` command: ``evaluate``, ``table``, ``plot`` and ``demo``.
+"""The ``formpursuit`` command: ``evaluate``, ``table``, ``plot``, ``demo`` and ``train``.
 
 Every subcommand takes ``--config FILE`` (merged over the scenario), repeated ``--set section.key=value``
 and ``--scenario NAME`` (default ``paper``), applied in that order over ``config/paper.yaml``.  A bad
@@ -288,6 +288,33 @@ def cmd_demo(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_train(args: argparse.Namespace) -> int:
+    """Imitation learning (Sec. III-C): writes losses, checkpoints and the numpy actor to ``--out``."""
+    try:
+        from formpursuit.train import Trainer, plot_losses
+    except ImportError as exc:  # torch is an optional extra
+        raise UsageError(f"training needs torch (pip install -e '.[train]'): {exc}") from None
+    cfg = _load(args)
+    out = Path(args.out)
+    trainer = Trainer(cfg, out, seed=args.seed)
+    progress = trainer.run(progress_bar=not args.no_progress)
+    figure = plot_losses(out / "losses.csv", out / "losses.png")
+    summary = json.loads((out / "summary.json").read_text())
+    print(
+        f"trained {progress.step} steps ({progress.episodes} episodes, {progress.captures} captured) "
+        f"in {progress.wall_s:.0f} s"
+    )
+    errs = ", ".join(f"{k} {100 * v:.2f}%" for k, v in summary["model_rel_error"].items())
+    print(f"model numbers {summary['model_params']} (error {errs})")
+    for name in ("actor.npz", "model.npz", "losses.csv", "checkpoint.pt"):
+        print(f"wrote {out / name}")
+    print(f"wrote {figure}")
+    if progress.step < cfg.train.steps:
+        print(f"interrupted at step {progress.step}: run the same command again to resume", file=sys.stderr)
+        return 130
+    return EXIT_OK
+
+
 # --- parser --------------------------------------------------------------------------------------------
 
 
@@ -410,6 +437,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--out", default="out", metavar="DIR", help="output folder (default out/)")
     p.set_defaults(func=cmd_demo)
+
+    p = sub.add_parser(
+        "train", parents=[common], help="imitation learning of the model and actor networks (resumable)"
+    )
+    p.add_argument("--out", required=True, metavar="DIR", help="losses, checkpoints and exported networks")
+    p.add_argument("--seed", type=_int, default=0, metavar="S", help="seed of the whole run (default 0)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_train)
     return parser
 
 

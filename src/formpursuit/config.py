@@ -203,6 +203,45 @@ class ExpertConfig:
 
 
 @dataclass(frozen=True)
+class TrainConfig:
+    defenders: int
+    """Team size during training."""
+    parallel_episodes: int
+    """Episodes stepped together; a finished one restarts at once."""
+    steps: int
+    """Execution steps of the whole batch."""
+    train_every: int
+    """Execution steps between training rounds."""
+    minibatch: int
+    model_updates: int
+    """Gradient steps of the model network per round."""
+    actor_updates: int
+    """Gradient steps of the actor per round."""
+    lr_model: float
+    lr_actor: float
+    model_init_error: float
+    """Relative error of the model's initial 4 numbers (uniform in +-this)."""
+    buffer_capacity: int
+    augment: int
+    """Virtual (theta, s_a) problems solved by PSO per round."""
+    checkpoint_every: int
+    fc_compare: bool
+    """Also train a fully connected model on the same data, for the Fig. 4a comparison."""
+
+    def validate(self) -> None:
+        for key in ("defenders", "parallel_episodes", "steps", "train_every", "minibatch", "buffer_capacity",
+                    "checkpoint_every"):
+            if getattr(self, key) < 1:
+                raise ConfigError(f"train.{key}: must be >= 1")
+        for key in ("model_updates", "actor_updates", "augment"):
+            if getattr(self, key) < 0:
+                raise ConfigError(f"train.{key}: must be >= 0")
+        _positive("train", self, ("lr_model", "lr_actor"))
+        if not 0 <= self.model_init_error < 1:
+            raise ConfigError("train.model_init_error: must be in [0, 1)")
+
+
+@dataclass(frozen=True)
 class Config:
     world: WorldConfig
     defender: DefenderConfig
@@ -211,6 +250,7 @@ class Config:
     rates: RatesConfig
     negotiation: NegotiationConfig
     expert: ExpertConfig
+    train: TrainConfig
 
     def validate(self) -> None:
         for f in fields(self):

@@ -54,7 +54,7 @@ STRUCTURED_FORMAT = "formpursuit.structured_model"
 STRUCTURED_FORMAT_VERSION = 1
 PARAM_NAMES = ("k_ap", "k_ad", "r_safe", "r_avo")
 
-Reduction = Literal["sum", "mean"]
+Reduction = Literal["sum", "mean", "none"]
 OptimizerKind = Literal["adam", "sgd"]
 
 
@@ -141,7 +141,9 @@ def weighted_sq_error(diff: Tensor, weights: Tensor, reduction: Reduction = "sum
         return per_sample.sum()
     if reduction == "mean":
         return per_sample.mean()
-    raise ValueError(f"unknown reduction {reduction!r} (sum or mean)")
+    if reduction == "none":
+        return per_sample
+    raise ValueError(f"unknown reduction {reduction!r} (sum, mean or none)")
 
 
 # --------------------------------------------------------------------------------------------------------

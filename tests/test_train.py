@@ -1,0 +1,103 @@
+"""The imitation-learning loop: short seeded runs that learn, resume and export."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+
+from formpursuit.actor_numpy import NumpyActor  # noqa: E402
+from formpursuit.config import Config  # noqa: E402
+from formpursuit.sim import Outcome, episode_rngs, initial_state  # noqa: E402
+from formpursuit.train import Trainer, read_losses, restart_finished, virtual_problems  # noqa: E402
+
+SHORT = {
+    "train.steps": "120",
+    "train.parallel_episodes": "8",
+    "train.checkpoint_every": "60",
+    "train.augment": "16",
+    "world.timeout_s": "30",
+}
+
+
+def short_cfg(cfg: Config, **extra: str) -> Config:
+    return cfg.replace(**{**SHORT, **extra})
+
+
+def test_short_run_lowers_both_losses(cfg: Config, tmp_path: Path) -> None:
+    c = short_cfg(cfg)
+    Trainer(c, tmp_path, seed=3).run(progress_bar=False)
+    loss = read_losses(tmp_path / "losses.csv")
+    assert loss["step"][-1] == 120 and len(loss["step"]) == 12
+    m, a = loss["model_loss"], loss["actor_loss"]
+    assert np.all(np.isfinite(m)) and np.all(np.isfinite(a))
+    assert m[-3:].mean() < 0.05 * m[:2].mean()  # the structured model converges within rounds
+    assert a[-4:].mean() < 0.8 * a[:2].mean()
+    assert np.all(loss["fc_loss"][2:] > m[2:])  # structured below fully connected after a few rounds
+    for name in ("actor.npz", "model.npz", "checkpoint.pt", "summary.json"):
+        assert (tmp_path / name).stat().st_size > 0
+    actor = NumpyActor.load(tmp_path / "actor.npz")
+    theta = np.tile([0.0, 0.0, 0.0, 1.5, 0.0], (3, 1))
+    out = actor(theta, np.array([[5.0, 5.0, 0.0, 0.0]] * 3))
+    assert out.shape == (3, 5) and np.all(np.abs(out) <= np.asarray(c.rates.a_max) + 1e-9)
+
+
+def test_same_seed_same_training(cfg: Config, tmp_path: Path) -> None:
+    c = short_cfg(cfg, **{"train.steps": "40", "train.checkpoint_every": "40"})
+    Trainer(c, tmp_path / "a", seed=1).run(progress_bar=False)
+    Trainer(c, tmp_path / "b", seed=1).run(progress_bar=False)
+    la, lb = read_losses(tmp_path / "a" / "losses.csv"), read_losses(tmp_path / "b" / "losses.csv")
+    for k in ("model_loss", "actor_loss", "k_ap", "captures"):
+        np.testing.assert_array_equal(la[k], lb[k])
+
+
+def test_interrupt_then_resume_continues_where_it_stopped(cfg: Config, tmp_path: Path) -> None:
+    c = short_cfg(cfg, **{"train.steps": "60", "train.checkpoint_every": "50"})
+    Trainer(c, tmp_path / "whole", seed=2).run(progress_bar=False)
+    t = Trainer(c, tmp_path / "split", seed=2)
+
+    def interrupt(row: dict[str, float]) -> None:
+        if row["step"] >= 30:
+            t._request_stop(2, None)  # what SIGINT (Ctrl-C) does
+
+    t.run(progress_bar=False, on_round=interrupt)
+    assert t.progress.step == 30  # stopped early, checkpointed although no checkpoint was due
+    with pytest.raises(ValueError, match="another configuration"):
+        Trainer(c.replace(**{"train.minibatch": "8"}), tmp_path / "split", seed=2).load_checkpoint()
+    Trainer(c, tmp_path / "split", seed=2).run(progress_bar=False)
+    a = read_losses(tmp_path / "whole" / "losses.csv")
+    b = read_losses(tmp_path / "split" / "losses.csv")
+    np.testing.assert_array_equal(a["step"], b["step"])
+    np.testing.assert_allclose(b["actor_loss"], a["actor_loss"], rtol=1e-9)
+    np.testing.assert_allclose(b["k_ap"], a["k_ap"], rtol=1e-9)
+    np.testing.assert_array_equal(b["captures"], a["captures"])
+
+
+def test_restart_finished_refills_the_batch(cfg: Config) -> None:
+    s = initial_state(cfg, 6, episode_rngs(0, 4))
+    outcome = s.outcome.copy()
+    outcome[[1, 3]] = Outcome.CAPTURE
+    import dataclasses
+
+    s = dataclasses.replace(s, outcome=outcome)
+    new, nxt = restart_finished(cfg, s, seed=0, first_id=4)
+    assert nxt == 6 and new.active.all()
+    fresh = initial_state(cfg, 6, episode_rngs(0, 2, offset=4))
+    np.testing.assert_array_equal(new.attacker_pos[[1, 3]], fresh.attacker_pos)
+    np.testing.assert_array_equal(new.attacker_pos[[0, 2]], s.attacker_pos[[0, 2]])
+
+
+def test_virtual_problems_are_admissible(cfg: Config) -> None:
+    rng = np.random.default_rng(0)
+    real_t = np.tile([0.0, 0.0, 3.1, 1.5, -5.0], (10, 1))
+    real_s = np.tile([5.0, 5.0, 2.4, 0.5], (10, 1))
+    th, sa = virtual_problems(cfg, real_t, real_s, 200, rng)
+    f = cfg.formation
+    assert th.shape == (200, 5) and sa.shape == (200, 4)
+    assert np.all((th[:, 2] >= -np.pi) & (th[:, 2] < np.pi))
+    assert np.all((th[:, 3] >= f.zeta_min) & (th[:, 3] <= f.zeta_max))
+    assert np.all(np.abs(th[:, 4]) <= f.beta_max)
+    assert np.all(np.linalg.norm(sa[:, 2:], axis=-1) <= cfg.attacker.v_max + 1e-9)
