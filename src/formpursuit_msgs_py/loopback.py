@@ -88,13 +88,20 @@ _domain_counter = itertools.count()
 # ----------------------------------------------------------------------------------------------------
 def find_loopback_profile() -> Path:
     """The project's Fast DDS loopback profile: ``<repo>/ros/fastdds_loopback.xml``, where ``<repo>`` is the
-    directory that holds ``src/formpursuit_msgs_py``. Raises ``FileNotFoundError`` if it is not there (e.g.
-    in an installed copy of the package: pass ``profile=`` explicitly then)."""
-    repo = Path(__file__).resolve().parents[2]
-    path = repo / PROFILE_RELATIVE_PATH
-    if not path.is_file():
-        raise FileNotFoundError(f"Fast DDS loopback profile not found at {path}; pass profile= explicitly")
-    return path
+    directory that holds ``src/formpursuit_msgs_py``; in an installed copy of the package (the colcon
+    workspace ``ros2_ws``) ``<prefix>/share/formpursuit_msgs_py/ros/fastdds_loopback.xml`` under its install
+    prefix or any ``AMENT_PREFIX_PATH`` entry. Raises ``FileNotFoundError`` if none exists (pass
+    ``profile=`` explicitly then)."""
+    here = Path(__file__).resolve()
+    candidates = [here.parents[2] / PROFILE_RELATIVE_PATH]
+    prefixes = [here.parents[4]] if len(here.parents) > 4 else []  # <prefix>/lib/pythonX.Y/site-packages/pkg
+    prefixes += [Path(p) for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
+    candidates += [prefix / "share" / "formpursuit_msgs_py" / PROFILE_RELATIVE_PATH for prefix in prefixes]
+    for path in candidates:
+        if path.is_file():
+            return path
+    raise FileNotFoundError(f"Fast DDS loopback profile not found at {candidates[0]} nor under an install "
+                            "prefix; pass profile= explicitly")
 
 
 def check_loopback_profile(path: Path) -> None:

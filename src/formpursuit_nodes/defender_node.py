@@ -14,7 +14,9 @@ Run: ``python -m formpursuit_nodes.defender_node --ros-args --params-file config
 
 from __future__ import annotations
 
+import json
 import sys
+import time
 from collections.abc import Sequence
 from typing import Any
 
@@ -25,12 +27,14 @@ from rclpy.parameter import Parameter
 from std_msgs.msg import Float64MultiArray, String
 
 from formpursuit.agent import DefenderAgent, VelocityEstimator, initial_guess
+from formpursuit.policy import Policy
 from formpursuit.unicycle import HeadingController, UnicycleLimits
 from formpursuit_msgs_py import (
     COMMAND_QOS,
     EPISODE_STATUS_TOPIC,
     POSE_QOS,
     SHAPE_ESTIMATE_QOS,
+    SHAPE_RATE_COMMAND_QOS,
     STATUS_QOS,
     EpisodeState,
     PlanarPose,
@@ -40,12 +44,15 @@ from formpursuit_msgs_py import (
     ThrottledWarner,
     command_topic,
     decode_pose,
+    decode_shape_rates,
     decode_status,
     encode_command,
     encode_shape_estimate,
     pose_topic,
     shape_estimate_topic,
+    shape_rate_command_topic,
 )
+from formpursuit_nodes.commander_node import CommandedRatePolicy
 from formpursuit_nodes.common import (
     ParamSpec,
     StopFlag,
@@ -65,7 +72,10 @@ PARAMS: list[ParamSpec] = [
     ParamSpec("attacker_robot", "a", "robot name of the attacker (its mocap body)"),
     ParamSpec("config", "", "formpursuit YAML merged over the scenario (empty: none)"),
     ParamSpec("scenario", "paper", "formpursuit scenario name (config/scenarios)"),
-    ParamSpec("policy", "schedule", "shape policy: a registry name (schedule, static_arc, ...) or 'actor'"),
+    ParamSpec("policy", "schedule", "shape policy: a registry name (schedule, static_arc, ...), 'actor', or "
+              "'commander' (the latest shape-rate command of the shape commander)"),
+    ParamSpec("command_timeout", 1.0, "policy 'commander': a rate command older than this counts as zero [s]",
+              0.01, 60.0),
     ParamSpec("weights", "", "exported actor .npz for policy 'actor'"),
     ParamSpec("seed", 0, "seed of the policy's random generator", 0, 2**31 - 1),
     ParamSpec("rate_hz", 15.0, "tick rate [Hz]; theta integrates over 1/rate_hz per tick", 1.0, 200.0),
@@ -78,6 +88,7 @@ PARAMS: list[ParamSpec] = [
     ParamSpec("k_w", 4.0, "heading gain of the unicycle conversion [1/s]", 0.01, 100.0),
     ParamSpec("allow_reverse", False, "drive backward toward a target behind the robot"),
     ParamSpec("wait_for_start", True, "hold still until the episode status says 'running'"),
+    ParamSpec("debug_timing", False, "log tick periods, compute times and pose-to-command latencies at exit"),
     ParamSpec("initial_theta", Parameter.Type.DOUBLE_ARRAY, "initial estimate [p_cx, p_cy, phi, zeta, beta] "
               "(unset: centred on the robot, facing the attacker)"),
     *pose_param_specs(),
@@ -97,7 +108,13 @@ class DefenderNode(Node):
             raise ValueError(f"id {self.id} is not a slot of a team of {self.n}")
         self.robot = f"{p['robot_prefix']}{self.id}"
         self.cfg = load_node_config(p["config"], p["scenario"])
-        self.policy = build_policy(p["policy"], self.cfg, p["weights"])
+        self.commanded: CommandedRatePolicy | None = None
+        if p["policy"] == "commander":
+            self.commanded = CommandedRatePolicy()
+            self.policy: Policy = self.commanded
+        else:
+            self.policy = build_policy(p["policy"], self.cfg, p["weights"])
+        self.rate_cmd: tuple[float, np.ndarray] | None = None  # (receive time [s], rates)
         self.rng = np.random.default_rng(p["seed"])
         self.dt = 1.0 / p["rate_hz"]
         self.controller = HeadingController(UnicycleLimits(p["v_max"], p["omega_max"]), k_w=p["k_w"],
@@ -115,6 +132,8 @@ class DefenderNode(Node):
         self.started = not p["wait_for_start"]
         self.finished = False
         self.ticks = 0
+        self.timing: dict[str, list[float]] | None = (
+            {"tick_wall": [], "compute": [], "latency": []} if p["debug_timing"] else None)
         log = self.get_logger()
         self.warn = ThrottledWarner(log, 2.0)
         frame = p["frame_id"] or None
@@ -136,6 +155,10 @@ class DefenderNode(Node):
             topic = shape_estimate_topic(f"{p['robot_prefix']}{j}", p["shape_topic_template"])
             self.create_subscription(Float64MultiArray, topic, self._on_shape, SHAPE_ESTIMATE_QOS)
         self.create_subscription(String, EPISODE_STATUS_TOPIC, self._on_status, STATUS_QOS)
+        if self.commanded is not None:
+            self._dec_rates = SafeDecoder(decode_shape_rates, log, what="shape-rate command")
+            for topic in (shape_rate_command_topic(), shape_rate_command_topic(self.robot)):
+                self.create_subscription(Float64MultiArray, topic, self._on_rates, SHAPE_RATE_COMMAND_QOS)
         cmd_type = TwistStamped if p["stamped_cmd"] else Twist
         self.cmd_pub = self.create_publisher(cmd_type, command_topic(self.robot, p["command_topic_template"]),
                                              COMMAND_QOS)
@@ -170,6 +193,11 @@ class DefenderNode(Node):
         if old is None or est.stamp >= old.stamp:
             self.neighbours[est.sender_id] = est
 
+    def _on_rates(self, msg: Float64MultiArray) -> None:
+        rates = self._dec_rates(msg)
+        if rates is not None:
+            self.rate_cmd = (self._now(), rates)
+
     def _on_status(self, msg: String) -> None:
         status = self._dec_status(msg)
         if status is None:
@@ -189,19 +217,49 @@ class DefenderNode(Node):
         return pose is not None and now - pose.stamp <= self.p["stale_timeout"]
 
     def _on_tick(self) -> None:
+        if self.timing is None:
+            self._tick()
+            return
+        t0 = time.perf_counter()
+        self.timing["tick_wall"].append(time.monotonic())
+        moved = self._tick()
+        if moved is not None:
+            self.timing["compute"].append(time.perf_counter() - t0)
+            self.timing["latency"].append(moved)
+
+    def timing_summary(self) -> str | None:
+        """``debug_timing``: JSON of tick periods, compute times and pose-stamp-to-command latencies [s]."""
+        if self.timing is None:
+            return None
+
+        def stats(values: Sequence[float]) -> dict[str, float]:
+            if len(values) == 0:
+                return {"n": 0}
+            arr = np.asarray(values)
+            return {"n": int(arr.size), "p50": float(np.percentile(arr, 50)),
+                    "p99": float(np.percentile(arr, 99)), "max": float(arr.max())}
+
+        ticks = self.timing["tick_wall"]
+        span = ticks[-1] - ticks[0] if len(ticks) > 1 else 0.0
+        return json.dumps({"robot": self.robot, "rate_hz": (len(ticks) - 1) / span if span > 0 else 0.0,
+                           "period": stats(np.diff(ticks).tolist()), "compute": stats(self.timing["compute"]),
+                           "latency": stats(self.timing["latency"])})
+
+    def _tick(self) -> float | None:
+        """One tick; returns the own pose's age at the command [s] when the policy drove the command."""
         now = self._now()
         own, att = self.own, self.attacker
         if not self._fresh(own, now):
             self.warn.warn("own", f"no fresh pose of {self.robot}: zero command")
             self.publish_command(0.0, 0.0)
-            return
+            return None
         assert own is not None
         pos = np.array([own.x, own.y])
         if not self._fresh(att, now):
             self.warn.warn("attacker", "no fresh attacker pose: zero command")
             self.publish_command(0.0, 0.0)
             self._broadcast(now, pos)
-            return
+            return None
         assert att is not None
         if self.agent is None:
             theta0 = self.theta0 if self.theta0 is not None else initial_guess(pos, [att.x, att.y], self.cfg)
@@ -210,15 +268,19 @@ class DefenderNode(Node):
         if not self.started or self.finished:
             self.publish_command(0.0, 0.0)
             self._broadcast(now, pos)
-            return
+            return None
         timeout = self.p["neighbour_timeout"]
         nbs = [(e.position, e.theta) for e in self.neighbours.values() if now - e.stamp <= timeout]
         s_a = np.concatenate([[att.x, att.y], self.att_vel.velocity])
+        if self.commanded is not None:
+            fresh = self.rate_cmd is not None and now - self.rate_cmd[0] <= self.p["command_timeout"]
+            self.commanded.rate = self.rate_cmd[1] if fresh and self.rate_cmd is not None else np.zeros(5)
         res = self.agent.tick(pos, self.own_vel.velocity, s_a, nbs, self.dt, self.rng)
         v, omega = self.controller.command(res.v_des, own.yaw)
         self.publish_command(v, omega)
         self._broadcast(now, pos)
         self.ticks += 1
+        return self._now() - own.stamp
 
     def _broadcast(self, now: float, pos: np.ndarray) -> None:
         if self.agent is not None:
@@ -247,6 +309,9 @@ def run_node(factory: Any, args: Sequence[str] | None = None) -> int:
                 timer.cancel()
             node.publish_command(0.0, 0.0)
             flush(node, 0.3)
+            summary = getattr(node, "timing_summary", lambda: None)()
+            if summary:
+                node.get_logger().info(f"timing {summary}")
             node.destroy_node()
         rclpy.try_shutdown()
 

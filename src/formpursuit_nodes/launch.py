@@ -7,10 +7,28 @@ Everything runs inside ONE network namespace (``unshare -n``, only ``lo``) with 
 itself inside the namespace.  Robots are ``d0..d{N-1}`` and ``a``; each process gets its own namespace and a
 log prefix ``[name]``.  The run ends when the simulator reports the episode's end, at the wall-time bound,
 or on Ctrl-C; every child is stopped by PID (SIGINT, SIGTERM, SIGKILL to its own process group).
-Exit status 0 iff the attacker was captured.
+Exit status 0 iff the attacker was captured.  ``--record FILE.mcap`` adds a recorder node (started first,
+stopped last) that writes every topic of the run to an MCAP file (``formpursuit-replay``,
+``formpursuit-plot-run`` and Foxglove read it).
 
-Initial estimates: defender ``i`` starts from ``theta_i`` of episode ``--episode`` of ``--seed`` in
-``formpursuit.sim.initial_state`` (the simulator node places the robots from the same call).
+``--commander SCRIPT.yaml`` adds the shape commander (``formpursuit_nodes.commander_node``) and makes the
+defenders' policy ``commander``.
+
+Real robots (``--real``; the paper's experiment: TurtleBot3 bases tracked by motion capture):
+
+    formpursuit-launch --real --defenders 6 --config config/lab.yaml --params-file config/ros_lab.yaml
+
+starts no simulator and no network namespace: the nodes run in this shell's ROS environment (its
+``ROS_DOMAIN_ID``, the lab network), read ``/vrpn_mocap/<robot>/pose`` (``geometry_msgs/PoseStamped``, best
+effort, as the vrpn_mocap driver publishes them; run the driver with one tracker per robot, named like the
+robots) and publish ``/<robot>/cmd_vel`` (``geometry_msgs/TwistStamped``, reliable, TurtleBot3 on Jazzy).
+Robot names are ``--robot-prefix`` + index and ``--attacker-robot`` (mocap body names must match); the
+limits come from ``config/ros_lab.yaml``.  Without a simulator nobody announces the start: the robots move
+as soon as their poses are fresh and run until Ctrl-C or ``--timeout`` (each node sends a final zero
+command); initial estimates are each robot's own guess (centred on itself, facing the attacker).
+
+Initial estimates (simulation): defender ``i`` starts from ``theta_i`` of episode ``--episode`` of
+``--seed`` in ``formpursuit.sim.initial_state`` (the simulator node places the robots from the same call).
 """
 
 from __future__ import annotations
@@ -36,6 +54,8 @@ from formpursuit.config import config_dir, load_config
 from formpursuit.sim import episode_rngs, initial_state
 
 INNER_FLAG = "--inside-namespace"
+RECORDER = "rec"
+"""Name of the recorder child; it starts first and is stopped last, so it sees the final commands."""
 STARTUP_MARGIN_S = 60.0
 """Wall time allowed on top of the episode timeout for start-up (imports, discovery) [s]."""
 
@@ -82,23 +102,45 @@ def build_children(args: argparse.Namespace, result_file: Path) -> list[Child]:
     if args.config:
         common["config"] = str(Path(args.config).resolve())
     py = sys.executable
+    dp, att = args.robot_prefix, args.attacker_robot
     sim_params = {**common, "n_defenders": n, "seed": args.seed, "episode": args.episode,
                   "result_file": str(result_file)}
     if args.timeout:
         sim_params["episode_timeout"] = float(args.timeout)
-    children = [
-        Child("sim", [py, "-m", "sim_bridge.sim_node",
-                      *_ros_args(pfile("ros_sim.yaml"), "sim_bridge", "sim", sim_params)]),
-        Child("a", [py, "-m", "formpursuit_nodes.attacker_node",
-                    *_ros_args(pfile("ros_attacker.yaml"), "attacker", "a", {**common, "team_size": n})]),
-    ]
+    children: list[Child] = []  # the commander and the recorder (if any) first: they wait for the start
+    if args.commander:
+        cmd_params = {**common, "script": str(Path(args.commander).resolve())}
+        children.append(Child("cmdr", [py, "-m", "formpursuit_nodes.commander_node",
+                                       *_ros_args(extra, "shape_commander", "commander", cmd_params)]))
+    if args.record:
+        info = {"scenario": args.scenario, "config": common.get("config", ""), "seed": args.seed,
+                "episode": args.episode, "defenders": n, "policy": args.policy, "robot_prefix": dp,
+                "attacker_robot": att, "real": bool(args.real)}
+        rec_params = {"output": str(Path(args.record).resolve()), "team_size": n, "robot_prefix": dp,
+                      "attacker_robot": att,
+                      "run_info": "'" + json.dumps(info).replace("'", "''") + "'"}  # a YAML string
+        children.append(Child(RECORDER, [py, "-m", "formpursuit_nodes.recorder_node",
+                                         *_ros_args(extra, "recorder", "recorder", rec_params)]))
+    # --real: no simulator (mocap and bases are real) and nobody announces the start: robots start at once.
+    start = {"wait_for_start": False} if args.real else {}
+    if not args.real:
+        sim_params.update({"robot_prefix": dp, "attacker_robot": att})
+        children.append(Child("sim", [py, "-m", "sim_bridge.sim_node",
+                                      *_ros_args(pfile("ros_sim.yaml"), "sim_bridge", "sim", sim_params)]))
+    if not args.no_attacker:
+        att_params = {**common, **start, "team_size": n, "robot": att, "defender_prefix": dp}
+        children.append(Child(att, [py, "-m", "formpursuit_nodes.attacker_node",
+                                    *_ros_args(pfile("ros_attacker.yaml"), "attacker", att, att_params)]))
     for i in range(n):
-        params = {**common, "id": i, "team_size": n, "policy": args.policy, "seed": args.seed + i,
-                  "initial_theta": s0.theta[0, i].tolist()}
+        params = {**common, **start, "id": i, "team_size": n, "policy": args.policy, "seed": args.seed + i,
+                  "robot_prefix": dp, "attacker_robot": att}
+        if not args.real:  # the simulator places the robots where episode --episode of --seed starts
+            params["initial_theta"] = s0.theta[0, i].tolist()
         if args.weights:
             params["weights"] = str(Path(args.weights).resolve())
-        children.append(Child(f"d{i}", [py, "-m", "formpursuit_nodes.defender_node",
-                                        *_ros_args(pfile("ros_defender.yaml"), "defender", f"d{i}", params)]))
+        children.append(Child(f"{dp}{i}", [py, "-m", "formpursuit_nodes.defender_node",
+                                           *_ros_args(pfile("ros_defender.yaml"), "defender", f"{dp}{i}",
+                                                      params)]))
     return children
 
 
@@ -174,15 +216,19 @@ def run_inside(args: argparse.Namespace, env: dict[str, str]) -> int:
                                       daemon=True)
                 th.start()
                 threads.append(th)
-            sim = procs["sim"]
-            while not flag.stop and sim.poll() is None and time.monotonic() < deadline:
+            sim = procs.get("sim")
+            if args.real:  # no simulator decides the end: run until Ctrl-C or --timeout
+                deadline = time.monotonic() + bound
+            while not flag.stop and (sim is None or sim.poll() is None) and time.monotonic() < deadline:
                 time.sleep(0.1)
-            reason = ("interrupted" if flag.stop else "episode ended" if sim.poll() is not None
+            sim_done = sim is not None and sim.poll() is not None
+            reason = ("interrupted" if flag.stop else "episode ended" if sim_done
                       else "wall-time bound reached")
         finally:
             for s in (signal.SIGINT, signal.SIGTERM):
                 signal.signal(s, signal.SIG_IGN)
-            _stop(procs, args.grace)
+            _stop({k: p for k, p in procs.items() if k != RECORDER}, args.grace)
+            _stop({k: p for k, p in procs.items() if k == RECORDER}, args.grace)
             for th in threads:
                 th.join(timeout=2.0)
             for s, h in old.items():
@@ -190,6 +236,10 @@ def run_inside(args: argparse.Namespace, env: dict[str, str]) -> int:
         wall = time.monotonic() - t0
         result = json.loads(result_file.read_text()) if result_file.is_file() else None
     codes = {name: p.returncode for name, p in procs.items()}
+    if args.real:
+        print(f"formpursuit-launch: real run of {args.defenders} defenders stopped ({reason}, "
+              f"{wall:.1f} s wall); exit codes {codes}")
+        return 0
     if result is None:
         print(f"formpursuit-launch: no outcome ({reason}, {wall:.1f} s wall); exit codes {codes}")
         return 3
@@ -240,7 +290,8 @@ def run_isolated(args: argparse.Namespace, argv: Sequence[str]) -> int:
 def parse_args(argv: Sequence[str]) -> argparse.Namespace:
     ap = argparse.ArgumentParser(prog="formpursuit-launch", description=__doc__.split("\n\n")[0])
     ap.add_argument("--defenders", type=int, default=6, help="team size N (robots d0..d{N-1})")
-    ap.add_argument("--policy", default="schedule", help="shape policy of every defender")
+    ap.add_argument("--policy", default=None,
+                    help="shape policy of every defender (default: schedule; commander with --commander)")
     ap.add_argument("--weights", default="", help="exported actor .npz for --policy actor")
     ap.add_argument("--config", default=None, help="formpursuit YAML merged over the scenario")
     ap.add_argument("--scenario", default="paper", help="scenario name (config/scenarios)")
@@ -252,12 +303,31 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
     ap.add_argument("--params-file", action="append", default=[],
                     help="extra ROS parameter YAML for every node, after the per-node files (repeatable)")
     ap.add_argument("--result-file", default="", help="write the simulator's JSON outcome here")
+    ap.add_argument("--commander", default="", metavar="SCRIPT.yaml",
+                    help="run the shape commander with this script (formpursuit_nodes.commander_node); "
+                         "defenders then default to --policy commander")
+    ap.add_argument("--record", default="", metavar="FILE.mcap",
+                    help="record every topic of the run to this MCAP file (formpursuit_nodes.recorder_node)")
+    ap.add_argument("--real", action="store_true",
+                    help="real robots: no simulator, no network namespace or loopback profile (the nodes use "
+                         "this shell's ROS environment); poses from vrpn_mocap, commands to the TurtleBot3 "
+                         "bases; robots start at once and run until Ctrl-C or --timeout")
+    ap.add_argument("--robot-prefix", default="d", help="defender robot names <prefix><i> (mocap bodies)")
+    ap.add_argument("--attacker-robot", default="a", help="robot name of the attacker (its mocap body)")
+    ap.add_argument("--no-attacker", action="store_true",
+                    help="start no attacker node (a human or another program drives the attacker)")
     ap.add_argument("--grace", type=float, default=3.0, help="time each stop signal is given [s]")
     ap.add_argument("--no-netns", action="store_true", help="do not use a network namespace")
     ap.add_argument(INNER_FLAG, dest="inner", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.defenders < 1:
         ap.error("--defenders must be >= 1")
+    if args.real and args.no_netns:
+        ap.error("--real never uses a network namespace; drop --no-netns")
+    if not args.real and args.no_attacker:
+        ap.error("--no-attacker needs --real (the simulator waits for the attacker node)")
+    if args.policy is None:
+        args.policy = "commander" if args.commander else "schedule"
     return args
 
 
@@ -265,6 +335,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     raw = list(sys.argv[1:] if argv is None else argv)
     args = parse_args(raw)
     if args.inner:
+        return run_inside(args, dict(os.environ))
+    if args.real:  # the robots are on the lab network: no namespace, the caller's ROS environment as it is
+        if os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE"):
+            print("formpursuit-launch: note: ROS_AUTOMATIC_DISCOVERY_RANGE is set in this shell",
+                  file=sys.stderr)
         return run_inside(args, dict(os.environ))
     return run_isolated(args, [a for a in raw if a != INNER_FLAG])
 

@@ -1,0 +1,1 @@
+../../../ros/fastdds_loopback.xml

@@ -1,0 +1,35 @@
+"""ament_python package of the robot nodes; the module is a symlink to ../../../src/formpursuit_nodes.
+
+Executables go to lib/formpursuit_nodes (setup.cfg), so ``ros2 run formpursuit_nodes defender`` works.
+"""
+
+from setuptools import setup
+
+package_name = "formpursuit_nodes"
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    packages=[package_name],
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
+        ("share/" + package_name, ["package.xml"]),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=True,
+    maintainer="formpursuit maintainers",
+    maintainer_email="formpursuit@example.com",
+    description="formpursuit defender, attacker, shape commander and recorder nodes; launcher, replay, plots",
+    license="MIT",
+    entry_points={
+        "console_scripts": [
+            "defender = formpursuit_nodes.defender_node:main",
+            "attacker = formpursuit_nodes.attacker_node:main",
+            "commander = formpursuit_nodes.commander_node:main",
+            "recorder = formpursuit_nodes.recorder_node:main",
+            "launch = formpursuit_nodes.launch:main",
+            "replay = formpursuit_nodes.replay:main",
+            "plot_run = formpursuit_nodes.plot_run:main",
+        ],
+    },
+)

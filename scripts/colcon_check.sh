@@ -1,0 +1,43 @@
+#!/usr/bin/env bash
+# Check that the colcon workspace ros2_ws builds: colcon build of its ament_python packages into a temporary
+# directory (build, install and log bases there; nothing is written into the repository). Fails on any
+# error. Needs colcon-common-extensions and ros-jazzy-ament-package (pinned in requirements-ros.txt) in
+# .venv, or a sourced ROS 2 Jazzy installation with colcon on PATH.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+repo=$(pwd)
+if [ -x .venv/bin/colcon ]; then
+  colcon=.venv/bin/colcon
+  export PATH="$repo/.venv/bin:$PATH"  # colcon runs setup.py with the venv's python
+else
+  colcon=$(command -v colcon) || { echo "colcon_check: colcon not found" >&2; exit 1; }
+fi
+py=python3
+[ -x .venv/bin/python ] && py="$repo/.venv/bin/python"
+tmp=$(mktemp -d "${TMPDIR:-/tmp}/formpursuit_colcon.XXXXXX")
+trap 'rm -rf "$tmp"' EXIT
+export COLCON_HOME="$tmp/colcon_home"  # no user-wide colcon defaults or mixins
+export COLCON_LOG_PATH="$tmp/log"
+"$colcon" build --base-paths ros2_ws/src --build-base "$tmp/build" --install-base "$tmp/install" \
+  --event-handlers console_direct- summary+
+for pkg in formpursuit_msgs_py formpursuit_nodes sim_bridge; do
+  test -f "$tmp/install/$pkg/share/$pkg/package.xml" || { echo "colcon_check: $pkg not installed" >&2; exit 1; }
+  test -f "$tmp/install/$pkg/share/ament_index/resource_index/packages/$pkg" \
+    || { echo "colcon_check: $pkg has no ament index marker" >&2; exit 1; }
+done
+test -f "$tmp/install/formpursuit_msgs_py/share/formpursuit_msgs_py/ros/fastdds_loopback.xml"
+for exe in defender attacker commander recorder launch replay plot_run; do
+  test -x "$tmp/install/formpursuit_nodes/lib/formpursuit_nodes/$exe" \
+    || { echo "colcon_check: executable $exe missing" >&2; exit 1; }
+done
+test -x "$tmp/install/sim_bridge/lib/sim_bridge/sim"
+# The installed copies import from the install prefix (not from the source tree) and find the profile there.
+site=$(find "$tmp/install/formpursuit_msgs_py/lib" -maxdepth 2 -type d -name site-packages | head -n 1)
+(cd "$tmp" && AMENT_PREFIX_PATH="$tmp/install/formpursuit_msgs_py" PYTHONPATH="$site" \
+  "$py" -c '
+import sys
+import formpursuit_msgs_py.loopback as lb
+assert lb.__file__.startswith(sys.argv[1]), lb.__file__
+print("installed profile:", lb.find_loopback_profile())
+' "$tmp/install")
+echo "colcon_check: OK (3 packages)"

@@ -1,0 +1,120 @@
+"""Shape commander over ROS: the team's shape estimates follow the broadcast rate commands.
+
+``formpursuit-launch --commander SCRIPT --record FILE`` runs the simulator, a still attacker, 3 defenders
+with ``policy: commander`` and the commander; the recording then shows the commands and every defender's
+broadcast estimate.  Negotiation sums to zero over the team (up to the delay of the neighbours' broadcasts),
+so the team's mean ``zeta`` grows by ``rate * duration`` in the scaling segment and the mean ``phi`` by
+``rate * duration`` in the rotation one; the first 2 s at zero rate let the estimates converge first.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("rclpy")
+pytest.importorskip("mcap")
+
+from formpursuit_nodes.commander_node import load_script
+
+pytestmark = pytest.mark.ros
+
+REPO = Path(__file__).resolve().parents[2]
+N = 3
+ZETA_RATE, ZETA_S = 0.25, 3.0
+PHI_RATE, PHI_S = 0.4, 2.0
+SCRIPT = f"""
+segments:
+  - {{name: hold, duration: 2.0, rates: [0, 0, 0, 0, 0]}}
+  - {{name: grow, duration: {ZETA_S}, rates: [0, 0, 0, {ZETA_RATE}, 0]}}
+  - {{name: rotate, duration: {PHI_S}, rates: [0, 0, {PHI_RATE}, 0, 0]}}
+  - {{name: hold, duration: 1.0, rates: [0, 0, 0, 0, 0]}}
+"""
+
+
+def test_script_parsing_and_limits(tmp_path: Path) -> None:
+    path = tmp_path / "s.yaml"
+    path.write_text(SCRIPT)
+    script = load_script(path, a_max=[1.6, 1.6, 1.5, 1.0, 2.0])
+    assert script.duration == pytest.approx(2 + ZETA_S + PHI_S + 1)
+    assert script.at(0.5)[1].name == "hold" and script.at(2.5)[1].rates[3] == ZETA_RATE  # type: ignore[union-attr]
+    assert script.at(100.0) == (4, None)
+    with pytest.raises(ValueError, match="exceed a_max"):
+        load_script(path, a_max=[1.0, 1.0, 0.1, 1.0, 1.0])
+    load_script(REPO / "config" / "shape_manipulation.yaml", a_max=[0.08, 0.08, 0.375, 0.05, 0.5])
+
+
+def _team_mean(samples: dict[int, list[tuple[float, np.ndarray]]], t: float) -> np.ndarray:
+    """Mean over defenders of each one's latest estimate at time ``t`` (phi unwrapped per defender)."""
+    rows = []
+    for series in samples.values():
+        times = np.array([s[0] for s in series])
+        k = int(np.searchsorted(times, t, side="right")) - 1
+        rows.append(series[max(k, 0)][1])
+    return np.mean(rows, axis=0)
+
+
+def test_team_shape_follows_commanded_rates(tmp_path: Path) -> None:
+    from formpursuit_msgs_py import decode_shape_estimate, decode_shape_rates
+    from formpursuit_nodes.recording import iter_recording
+
+    script = tmp_path / "script.yaml"
+    script.write_text(SCRIPT)
+    rec = tmp_path / "run.mcap"
+    argv = [sys.executable, "-m", "formpursuit_nodes.launch", "--defenders", str(N), "--seed", "0",
+            "--commander", str(script), "--params-file", str(REPO / "config" / "ros_static_attacker.yaml"),
+            "--timeout", "10", "--record", str(rec), "--grace", "2"]
+    env = dict(os.environ)
+    env.pop("ROS_AUTOMATIC_DISCOVERY_RANGE", None)
+    with open(tmp_path / "launch.log", "w") as log:
+        proc = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, env=env, start_new_session=True)
+    try:
+        proc.wait(timeout=70)
+    finally:
+        if proc.poll() is None:
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait(timeout=10)
+    text = (tmp_path / "launch.log").read_text()
+    assert "formpursuit-launch: timeout" in text, text[-3000:]  # nobody moved the still attacker
+    assert "policy commander" in text and "[cmdr]" in text
+    commands: list[tuple[float, np.ndarray]] = []
+    shapes: dict[int, list[tuple[float, np.ndarray]]] = {}
+    for m in iter_recording(rec):
+        if m.topic == "/formpursuit/shape_rate_cmd":
+            commands.append((m.log_time_ns * 1e-9, np.asarray(decode_shape_rates(m.decode()))))
+        elif m.kind == "shape":
+            e = decode_shape_estimate(m.decode())
+            shapes.setdefault(e.sender_id, []).append((m.log_time_ns * 1e-9, np.array(e.theta)))
+    assert sorted(shapes) == list(range(N)) and commands
+    for series in shapes.values():  # unwrap phi along each defender's own series
+        phis = np.unwrap([s[1][2] for s in series])
+        for k, (_, th) in enumerate(series):
+            th[2] = phis[k]
+
+    def first(after: float, pred: object) -> float:
+        for t, r in commands:
+            if t > after and pred(r):  # type: ignore[operator]
+                return t
+        raise AssertionError(f"no such command after {after}")
+
+    grow_t = first(-np.inf, lambda r: r[3] != 0)
+    rot_t = first(grow_t, lambda r: r[2] != 0)
+    end_t = first(rot_t, lambda r: not np.any(r))
+    assert rot_t - grow_t == pytest.approx(ZETA_S, abs=0.3) and end_t - rot_t == pytest.approx(PHI_S, abs=0.3)
+    d_grow = _team_mean(shapes, rot_t) - _team_mean(shapes, grow_t)
+    d_rot = _team_mean(shapes, end_t) - _team_mean(shapes, rot_t)
+    assert d_grow[3] == pytest.approx(ZETA_RATE * ZETA_S, rel=0.2), d_grow
+    assert d_rot[2] == pytest.approx(PHI_RATE * PHI_S, rel=0.2), d_rot
+    assert abs(d_grow[2]) < 0.1 and abs(d_rot[3]) < 0.1  # the other parameter held still
+    before = _team_mean(shapes, grow_t - 0.2) - _team_mean(shapes, grow_t - 1.0)
+    assert np.all(np.abs(before[2:4]) < 0.05), before  # zero rate: the mean holds (negotiation only)
+    print(f"commanded zeta +{ZETA_RATE * ZETA_S:.2f} m, team mean +{d_grow[3]:.3f} m; commanded phi "
+          f"+{PHI_RATE * PHI_S:.2f} rad, team mean +{d_rot[2]:.3f} rad")
