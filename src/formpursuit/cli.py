@@ -74,8 +74,18 @@ def _load(args: argparse.Namespace, scenario: str | None = None) -> Config:
     return load_config(args.config, scenario or args.scenario, args.overrides)
 
 
-def _check_policy(name: str, cfg: Config) -> None:
-    make_policy(name, cfg)  # PolicyError names the available policies
+LEARNED = ("actor", "expert+actor")
+
+
+def _policy_kwargs(args: argparse.Namespace, name: str) -> dict[str, Any]:
+    """``--weights`` goes to the learned policies only (the baselines and the expert take none)."""
+    weights = getattr(args, "weights", None)
+    return {"weights": weights} if weights and name in LEARNED else {}
+
+
+def _check_policy(name: str, cfg: Config, args: argparse.Namespace | None = None) -> None:
+    # PolicyError names the available policies
+    make_policy(name, cfg, **(_policy_kwargs(args, name) if args is not None else {}))
 
 
 def _check_writable(option: str, path: str | None) -> None:
@@ -138,7 +148,7 @@ def results_table(results: Sequence[EvalResult]) -> str:
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
     cfg = _load(args)
-    _check_policy(args.policy, cfg)
+    _check_policy(args.policy, cfg, args)
     _check_writable("--json", args.json)
     _check_writable("--trajectories", args.trajectories)
     result = evaluate(
@@ -152,6 +162,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         progress=not args.no_progress,
         scenario=args.scenario,
         workers=args.workers,
+        policy_kwargs=_policy_kwargs(args, args.policy),
     )
     for line in result.summary_lines():
         print(line)
@@ -218,6 +229,7 @@ def _run_table(
                         progress=progress,
                         scenario=s,
                         workers=args.workers,
+                        policy_kwargs=_policy_kwargs(args, p),
                     )
                 )
     return results
@@ -275,6 +287,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
         record=True,
         progress=False,
         scenario=scenarios[0],
+        policy_kwargs=_policy_kwargs(args, policy),
     )
     assert shown.trajectories is not None
     traj_path = str(out / "demo_trajectories.npz")
@@ -360,6 +373,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     run.add_argument(
         "--no-progress", action="store_true", help="no progress bar (it is off anyway off a TTY)"
+    )
+    run.add_argument(
+        "--weights",
+        metavar="FILE.npz",
+        default=None,
+        help="trained actor for 'actor' / 'expert+actor' (default: the shipped one)",
     )
 
     # Names only: checking availability would import optional modules (the expert) on every call.

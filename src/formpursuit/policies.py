@@ -5,8 +5,8 @@ and an availability check.  Factories import their module only when called, so a
 missing or broken (the PSO expert while it is being written, the actor without torch) does not stop the
 others from working, and ``import formpursuit.policies`` stays cheap.
 
-Extension points: ``actor`` and ``expert+actor`` are reserved as *planned* entries (``factory=None``):
-naming them gives a clear "not implemented yet" error listing the names that work today.  To add a policy,
+``actor`` and ``expert+actor`` use the trained policy shipped in ``formpursuit/shipped/`` (or a file given
+as ``weights=``); they are unavailable, with a clear error, where no trained actor exists.  To add a policy,
 give its entry in ``_builtin_specs`` below a lazy factory (and a ``check`` if it needs an optional module
 or a trained file).  :func:`register_policy` also works at run time, but only in the calling process: the
 worker processes of ``evaluate(..., workers=2)`` are spawned fresh and see only the entries that exist
@@ -18,7 +18,10 @@ from __future__ import annotations
 import importlib
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from formpursuit.config import Config
 from formpursuit.policy import Policy
@@ -39,22 +42,23 @@ class PolicySpec:
     description: str
     factory: PolicyFactory | None
     """Builds the policy; ``None`` marks a planned policy that no module provides yet."""
-    check: Callable[[], str | None] | None = None
-    """Returns why the policy cannot be built here (``None``: it can).  Called lazily."""
+    check: Callable[..., str | None] | None = None
+    """Returns why the policy cannot be built here (``None``: it can).  Called lazily, with the factory's
+    keyword arguments when there are some (a ``weights=`` file makes the shipped one unnecessary)."""
     planned_note: str = "not implemented yet"
 
-    def unavailable_reason(self) -> str | None:
+    def unavailable_reason(self, **kw: Any) -> str | None:
         if self.factory is None:
             return self.planned_note
         if self.check is not None:
-            return self.check()
+            return self.check(**kw)
         return None
 
 
 def _module_check(module: str, attr: str) -> Callable[[], str | None]:
     """A check that ``module`` imports and defines ``attr`` (the import is cached by Python)."""
 
-    def check() -> str | None:
+    def check(**_: Any) -> str | None:
         try:
             mod = importlib.import_module(module)
         except ImportError as exc:
@@ -92,6 +96,58 @@ def _expert(cfg: Config, **kw: Any) -> Policy:
     return policy
 
 
+SHIPPED_DIR = Path(__file__).resolve().parent / "shipped"
+"""The trained policy committed with the package: ``actor.npz`` (numpy actor), ``model.npz`` (the
+structured model's 4 numbers).  ``formpursuit train --out DIR`` writes the same two files."""
+
+
+def shipped_actor_path() -> Path:
+    return SHIPPED_DIR / "actor.npz"
+
+
+def shipped_model_path() -> Path:
+    return SHIPPED_DIR / "model.npz"
+
+
+def _shipped_check(weights: str | None = None, **_: Any) -> str | None:
+    if weights is not None:
+        return None if Path(weights).is_file() else f"no actor file {weights}"
+    if not shipped_actor_path().is_file():
+        return f"no trained actor at {shipped_actor_path().name} (run 'formpursuit train')"
+    return None
+
+
+def _actor(cfg: Config, weights: str | None = None, **kw: Any) -> Policy:
+    from formpursuit.actor_numpy import ActorPolicy
+
+    return ActorPolicy.from_file(weights or shipped_actor_path())
+
+
+def learned_attacker_model(cfg: Config, path: str | Path | None = None) -> Any:
+    """The shipped structured model's numbers around the attacker's known dynamics (numpy, no torch)."""
+    from formpursuit.attacker import AnalyticAttackerModel, AttackerParams
+
+    with np.load(path or shipped_model_path(), allow_pickle=False) as f:
+        phi = {k: float(f[k]) for k in ("k_ap", "k_ad", "r_safe", "r_avo")}
+    return AnalyticAttackerModel(AttackerParams(**phi), cfg.attacker.u_max, cfg.attacker.drag, cfg.world.dt)
+
+
+def _expert_actor(cfg: Config, weights: str | None = None, model: str | None = None, **kw: Any) -> Policy:
+    from formpursuit.actor_numpy import NumpyActor
+
+    actor = NumpyActor.load(weights or shipped_actor_path())
+    module = importlib.import_module("formpursuit.expert")
+
+    def guess(theta: Any, s_a: Any) -> Any:
+        return actor(theta, s_a[:, None, :])
+
+    model_path = Path(model) if model else shipped_model_path()
+    attacker = learned_attacker_model(cfg, model_path) if model_path.is_file() else None
+    policy: Policy = module.ExpertPolicy(cfg, model=attacker, guess_fn=guess, **kw)
+    policy.name = "expert+actor"
+    return policy
+
+
 def _builtin_specs() -> list[PolicySpec]:
     return [
         PolicySpec("direct", "every defender drives straight at the attacker (no formation)", _direct),
@@ -103,18 +159,17 @@ def _builtin_specs() -> list[PolicySpec]:
             _expert,
             check=_module_check("formpursuit.expert", "ExpertPolicy"),
         ),
-        # Extension points: a later issue replaces these entries through register_policy(..., replace=True).
         PolicySpec(
             "actor",
-            "learned actor network pi(theta_i, s_a) (Sec. III-C)",
-            None,
-            planned_note="not implemented yet (the learned actor is added by a later issue)",
+            "learned actor network pi(theta_i, s_a) (Sec. III-C), numpy inference of the shipped weights",
+            _actor,
+            check=_shipped_check,
         ),
         PolicySpec(
             "expert+actor",
-            "PSO expert seeded by the learned actor (Sec. III-C)",
-            None,
-            planned_note="not implemented yet (the actor-seeded expert is added by a later issue)",
+            "PSO expert seeded by the learned actor, predicting with the learned model (Sec. III-C)",
+            _expert_actor,
+            check=_shipped_check,
         ),
     ]
 
@@ -165,7 +220,7 @@ def make_policy(name: str, cfg: Config, **kw: Any) -> Policy:
     spec = _REGISTRY.get(name)
     if spec is None:
         raise PolicyError(f"unknown policy {name!r} (available: {_listing()})")
-    reason = spec.unavailable_reason()
+    reason = spec.unavailable_reason(**kw)
     if reason is not None or spec.factory is None:
         raise PolicyError(f"policy {name!r} is unavailable: {reason} (available: {_listing()})")
     return spec.factory(cfg, **kw)
