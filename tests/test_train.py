@@ -101,3 +101,35 @@ def test_virtual_problems_are_admissible(cfg: Config) -> None:
     assert np.all((th[:, 3] >= f.zeta_min) & (th[:, 3] <= f.zeta_max))
     assert np.all(np.abs(th[:, 4]) <= f.beta_max)
     assert np.all(np.linalg.norm(sa[:, 2:], axis=-1) <= cfg.attacker.v_max + 1e-9)
+
+
+def test_restarted_episode_times_out_from_its_own_start(cfg: Config) -> None:
+    """A restarted episode gets the whole timeout, not what is left of the batch's."""
+    import dataclasses
+
+    from formpursuit.policy import Observation, Policy, PolicyAction
+    from formpursuit.sim import step
+
+    class Hold(Policy):
+        def act(self, obs: Observation, rng: np.random.Generator) -> PolicyAction:
+            return PolicyAction(theta_dot=np.zeros_like(obs.theta), u=None)
+
+    c = cfg.replace(**{"world.timeout_s": "1", "attacker.k_ap": "0", "attacker.k_ad": "0"})
+    s = initial_state(c, 6, episode_rngs(0, 3))
+    rng = np.random.default_rng(0)
+    for _ in range(10):
+        s, _ = step(c, s, Hold(), rng)
+    out = s.outcome.copy()
+    out[0] = Outcome.CAPTURE  # pretend episode 0 ended at step 10
+    s, _ = restart_finished(c, dataclasses.replace(s, outcome=out), seed=0, first_id=3)
+    ends = {}
+    for _ in range(40):
+        prev = s
+        s, _ = step(c, s, Hold(), rng)
+        for b in np.flatnonzero(prev.active & ~s.active):
+            ends[int(b)] = (int(s.step), int(s.outcome[b]))
+        if not s.active.any():
+            break
+    steps = c.world.max_steps
+    timeout = Outcome.TIMEOUT
+    assert ends == {1: (steps, timeout), 2: (steps, timeout), 0: (10 + steps, timeout)}

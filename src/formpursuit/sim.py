@@ -43,6 +43,9 @@ class State:
     outcome: np.ndarray  # [B] int, Outcome
     end_step: np.ndarray  # [B] int, step at which the episode ended (or the last step so far)
     step: int = 0
+    start_step: np.ndarray | None = None
+    """[B] int, batch step at which each episode started (``None``: all at 0).  The learning loop restarts
+    finished episodes in a running batch; their timeout counts from their own start."""
 
     @property
     def batch(self) -> int:
@@ -177,13 +180,14 @@ def step(
         dp, dv = clamp_to_field(dp, dv, w.field_x / 2, w.field_y / 2)
         ap, av = clamp_to_field(ap, av, w.field_x / 2, w.field_y / 2)
     k = state.step + 1
+    started = 0 if state.start_step is None else state.start_step[act_idx]
     captured = np.linalg.norm(dp - ap[:, None, :], axis=-1).min(axis=-1) <= w.r_cap
     breached = np.linalg.norm(ap, axis=-1) <= w.rho_p
     outcome_a = np.full(act_idx.size, Outcome.RUNNING, dtype=np.int64)
     outcome_a[captured] = Outcome.CAPTURE
     outcome_a[breached] = Outcome.BREACH
-    if k >= w.max_steps:
-        outcome_a[outcome_a == Outcome.RUNNING] = Outcome.TIMEOUT
+    timed_out = (k - started) >= w.max_steps
+    outcome_a[(outcome_a == Outcome.RUNNING) & timed_out] = Outcome.TIMEOUT
     new = State(
         defender_pos=state.defender_pos.copy(),
         defender_vel=state.defender_vel.copy(),
@@ -193,6 +197,7 @@ def step(
         outcome=state.outcome.copy(),
         end_step=state.end_step.copy(),
         step=k,
+        start_step=state.start_step,
     )
     new.defender_pos[act_idx] = dp
     new.defender_vel[act_idx] = dv

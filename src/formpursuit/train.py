@@ -84,7 +84,9 @@ def restart_finished(cfg: Config, state: State, seed: int, first_id: int) -> tup
         a[done] = getattr(fresh, f)
         arrays[f] = a
     arrays["end_step"][done] = 0
-    return dataclasses.replace(state, **arrays), first_id + done.size
+    start = np.zeros(state.batch, dtype=np.int64) if state.start_step is None else state.start_step.copy()
+    start[done] = state.step  # the restarted episode's timeout counts from now
+    return dataclasses.replace(state, start_step=start, **arrays), first_id + done.size
 
 
 def virtual_problems(cfg: Config, real_theta: np.ndarray, real_sa: np.ndarray, k: int,
