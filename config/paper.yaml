@@ -91,3 +91,4 @@ train:                        # imitation learning (Section III-C); `formpursuit
   augment: 32                 # chosen: virtual (theta, s_a) problems solved by PSO per round (data augmentation)
   checkpoint_every: 500       # execution steps between checkpoints
   fc_compare: true            # also train a fully connected model on the same stream (Fig. 4a comparison)
+  actor_input: raw            # paper: (theta, s_a), 9 numbers; "phi_sincos" feeds phi as (cos, sin)

@@ -87,3 +87,23 @@ def test_tracking_relaxes_velocity_to_reference() -> None:
     np.testing.assert_allclose(v, 3.0 * ref + vref, atol=1e-9)
     big = tracking_input(p, np.array([100.0, 0.0]), vref, 3.0, 7.5, 15.0)
     np.testing.assert_allclose(np.linalg.norm(big), 15.0)
+
+
+def test_reference_velocity_stops_at_a_bound() -> None:
+    """At zeta_min a shrinking rate moves nothing, so the slots' reference velocity is zero there."""
+    from formpursuit.control import advance_estimate
+
+    theta = np.array([[[0.0, 0.0, 0.0, 0.3, 0.0]] * 6])
+    rate = np.zeros_like(theta)
+    rate[..., 3] = -1.0  # shrink below zeta_min = 0.3
+    nxt, applied = advance_estimate(theta, rate, 1 / 15, 0.3, 3.0, 6.3)
+    np.testing.assert_allclose(nxt[..., 3], 0.3)
+    np.testing.assert_allclose(applied, 0.0, atol=1e-12)
+    _, vel = own_slots(nxt, applied)
+    np.testing.assert_allclose(vel, 0.0, atol=1e-12)
+    # away from bounds the applied rate is the requested one, phi through the wrap
+    theta2 = np.array([[[0.0, 0.0, np.pi - 0.01, 1.0, 0.0]]])
+    rate2 = np.array([[[0.5, -0.5, 0.6, 0.2, -0.3]]])
+    nxt2, applied2 = advance_estimate(theta2, rate2, 0.1, 0.3, 3.0, 6.3)
+    assert nxt2[0, 0, 2] < 0  # wrapped past +pi
+    np.testing.assert_allclose(applied2, rate2, atol=1e-12)

@@ -133,3 +133,13 @@ def test_restarted_episode_times_out_from_its_own_start(cfg: Config) -> None:
     steps = c.world.max_steps
     timeout = Outcome.TIMEOUT
     assert ends == {1: (steps, timeout), 2: (steps, timeout), 0: (10 + steps, timeout)}
+
+
+def test_training_never_meets_the_evaluation_episodes(cfg: Config) -> None:
+    from formpursuit.train import training_episode_seed
+
+    for seed in (0, 1, 7):
+        evals = initial_state(cfg, 6, episode_rngs(seed, 50)).attacker_pos
+        trains = initial_state(cfg, 6, episode_rngs(training_episode_seed(seed), 50)).attacker_pos
+        d = np.linalg.norm(evals[:, None] - trains[None], axis=-1)
+        assert d.min() > 1e-6

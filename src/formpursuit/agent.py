@@ -28,7 +28,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from formpursuit.config import Config
-from formpursuit.control import project_theta, theta_difference, tracking_input
+from formpursuit.control import advance_estimate, project_theta, theta_difference, tracking_input
 from formpursuit.dynamics import Array
 from formpursuit.formation import THETA_DIM, own_slot_reference
 from formpursuit.policy import Observation, Policy
@@ -188,8 +188,8 @@ class DefenderAgent:
         theta_nb = theta_nb.reshape(len(keep), THETA_DIM)
         theta_dot = rates + consensus_term(self.theta, theta_nb, self.cfg.negotiation.c_neg)
         f, d = self.cfg.formation, self.cfg.defender
-        theta_next = project_theta(self.theta + theta_dot * dt, f.zeta_min, f.zeta_max, f.beta_max)
-        p_ref, v_ref = slot_reference(theta_next, theta_dot, self.n, self.slot)
+        theta_next, applied = advance_estimate(self.theta, theta_dot, dt, f.zeta_min, f.zeta_max, f.beta_max)
+        p_ref, v_ref = slot_reference(theta_next, applied, self.n, self.slot)
         u = tracking_input(p, p_ref, v_ref, d.k_p, d.drag, d.u_max)
         v_des = d.k_p * (p_ref - p) + v_ref
         self.theta = theta_next

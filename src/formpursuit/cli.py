@@ -189,7 +189,7 @@ def cmd_table(args: argparse.Namespace) -> int:
     policies: list[str] = args.policies
     cfgs = {s: _load(args, s) for s in scenarios}  # every configuration is checked before any work
     for p in policies:
-        _check_policy(p, cfgs[scenarios[0]])
+        _check_policy(p, cfgs[scenarios[0]], args)
     _check_writable("--out", args.out)
     _check_writable("--json", args.json)
     results = _run_table(args, policies, scenarios, cfgs)
@@ -263,7 +263,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
     compare = [c for c in args.compare if c != policy]
     cfgs = {s: _load(args, s) for s in scenarios}
     for p in [policy, *compare]:
-        _check_policy(p, cfgs[scenarios[0]])
+        _check_policy(p, cfgs[scenarios[0]], args)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     print(
@@ -310,7 +310,10 @@ def cmd_train(args: argparse.Namespace) -> int:
     cfg = _load(args)
     out = Path(args.out)
     trainer = Trainer(cfg, out, seed=args.seed)
-    progress = trainer.run(progress_bar=not args.no_progress)
+    try:
+        progress = trainer.run(progress_bar=not args.no_progress)
+    except ValueError as exc:  # a checkpoint of another configuration in --out
+        raise UsageError(str(exc)) from None
     figure = plot_losses(out / "losses.csv", out / "losses.png")
     summary = json.loads((out / "summary.json").read_text())
     print(

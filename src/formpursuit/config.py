@@ -23,6 +23,13 @@ class ConfigError(ValueError):
     """A configuration file or override is invalid; the message names the offending key."""
 
 
+class ActorInput(StrEnum):
+    """How the actor network sees ``(theta, s_a)``."""
+
+    RAW = "raw"
+    PHI_SINCOS = "phi_sincos"
+
+
 class CaptureModel(StrEnum):
     """How the expert's capture-angle term models one defender's interception cone (NOTES 6)."""
 
@@ -227,6 +234,8 @@ class TrainConfig:
     checkpoint_every: int
     fc_compare: bool
     """Also train a fully connected model on the same data, for the Fig. 4a comparison."""
+    actor_input: ActorInput
+    """The actor's input: the paper's raw 9 numbers, or phi as (cos, sin) (10 numbers, no jump at +-pi)."""
 
     def validate(self) -> None:
         for key in ("defenders", "parallel_episodes", "steps", "train_every", "minibatch", "buffer_capacity",

@@ -52,6 +52,18 @@ def project_theta(theta: Array, zeta_min: float, zeta_max: float, beta_max: floa
     return out
 
 
+def advance_estimate(
+    theta: Array, theta_dot: Array, dt: float, zeta_min: float, zeta_max: float, beta_max: float
+) -> tuple[Array, Array]:
+    """One step of ``theta_i' = rate`` kept in the admissible set: returns ``(theta_next, applied_rate)``.
+
+    ``applied_rate`` is what the estimate really moved by (zero along a bound that stopped it, ``phi``
+    through the wrap), so the reference velocity ``dF/dtheta theta'`` never runs ahead of the reference.
+    """
+    theta_next = project_theta(theta + theta_dot * dt, zeta_min, zeta_max, beta_max)
+    return theta_next, theta_difference(theta_next, theta) / dt
+
+
 def own_slots(theta: Array, theta_dot: Array) -> tuple[Array, Array]:
     """Each defender's reference from its *own* estimate: ``theta [..., n, 5]`` -> ``(p* [..., n, 2], v*)``.
 

@@ -120,7 +120,10 @@ def _shipped_check(weights: str | None = None, **_: Any) -> str | None:
 def _actor(cfg: Config, weights: str | None = None, **kw: Any) -> Policy:
     from formpursuit.actor_numpy import ActorPolicy
 
-    return ActorPolicy.from_file(weights or shipped_actor_path())
+    try:
+        return ActorPolicy.from_file(weights or shipped_actor_path())
+    except (ValueError, KeyError, OSError) as exc:  # not an exported actor
+        raise PolicyError(f"cannot load actor {weights or shipped_actor_path()}: {exc}") from None
 
 
 def learned_attacker_model(cfg: Config, path: str | Path | None = None) -> Any:
@@ -128,7 +131,13 @@ def learned_attacker_model(cfg: Config, path: str | Path | None = None) -> Any:
     from formpursuit.attacker import AnalyticAttackerModel, AttackerParams
 
     with np.load(path or shipped_model_path(), allow_pickle=False) as f:
-        phi = {k: float(f[k]) for k in ("k_ap", "k_ad", "r_safe", "r_avo")}
+        data = {k: f[k] for k in f.files}
+    if str(data.get("format", "")) != "formpursuit.structured_model":
+        raise PolicyError(f"{path}: not an exported structured model")
+    if abs(float(data["dt"]) - cfg.world.dt) > 1e-9:
+        learned_dt = float(data["dt"])
+        raise PolicyError(f"{path}: learned at dt = {learned_dt} s, the configuration has {cfg.world.dt} s")
+    phi = {k: float(data[k]) for k in ("k_ap", "k_ad", "r_safe", "r_avo")}
     return AnalyticAttackerModel(AttackerParams(**phi), cfg.attacker.u_max, cfg.attacker.drag, cfg.world.dt)
 
 
@@ -141,8 +150,11 @@ def _expert_actor(cfg: Config, weights: str | None = None, model: str | None = N
     def guess(theta: Any, s_a: Any) -> Any:
         return actor(theta, s_a[:, None, :])
 
-    model_path = Path(model) if model else shipped_model_path()
-    attacker = learned_attacker_model(cfg, model_path) if model_path.is_file() else None
+    model_path = Path(model) if model else Path(weights).with_name("model.npz") if weights else None
+    model_path = model_path or shipped_model_path()
+    if not model_path.is_file():
+        raise PolicyError(f"expert+actor predicts with the learned model: no {model_path}")
+    attacker = learned_attacker_model(cfg, model_path)
     policy: Policy = module.ExpertPolicy(cfg, model=attacker, guess_fn=guess, **kw)
     policy.name = "expert+actor"
     return policy

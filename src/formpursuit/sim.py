@@ -19,7 +19,14 @@ import numpy as np
 
 from formpursuit.attacker import AttackerParams, attacker_input, nearest_defender
 from formpursuit.config import Config
-from formpursuit.control import comm_graph, negotiation_term, own_slots, project_theta, tracking_input
+from formpursuit.control import (
+    advance_estimate,
+    comm_graph,
+    negotiation_term,
+    own_slots,
+    project_theta,
+    tracking_input,
+)
 from formpursuit.dynamics import Array, clamp_to_field, integrate, saturate, wrap_angle
 from formpursuit.policy import Observation, Policy
 
@@ -166,8 +173,8 @@ def step(
         adj = comm_graph(dp, w.r_com)
         theta_dot = rates + negotiation_term(theta, adj, cfg.negotiation.c_neg)
         f = cfg.formation
-        theta_next = project_theta(theta + theta_dot * w.dt, f.zeta_min, f.zeta_max, f.beta_max)
-        p_ref, v_ref = own_slots(theta_next, theta_dot)
+        theta_next, applied = advance_estimate(theta, theta_dot, w.dt, f.zeta_min, f.zeta_max, f.beta_max)
+        p_ref, v_ref = own_slots(theta_next, applied)
         u = tracking_input(dp, p_ref, v_ref, dc.k_p, dc.drag, dc.u_max)
     near, _ = nearest_defender(ap, dp)
     info.nearest = near

@@ -72,6 +72,16 @@ def _mean_std(x: torch.Tensor) -> tuple[float, float]:
     return float(x.mean()), float(x.std(unbiased=False)) if x.numel() > 1 else 0.0
 
 
+TRAIN_STREAM = 0x7261696E
+"""Mixed into the seed of training episodes, so ``train --seed S`` never meets the episodes that
+``evaluate --seed S`` measures on."""
+
+
+def training_episode_seed(seed: int) -> int:
+    """Episode seed of training run ``seed``: a stream disjoint from evaluation's ``episode_rngs(seed)``."""
+    return int(np.random.SeedSequence([seed, TRAIN_STREAM]).generate_state(1)[0])
+
+
 def restart_finished(cfg: Config, state: State, seed: int, first_id: int) -> tuple[State, int]:
     """Replace every finished episode by a fresh one (episode ids ``first_id, first_id + 1, ...``)."""
     done = np.flatnonzero(~state.active)
@@ -136,6 +146,7 @@ class Trainer:
         t = cfg.train
         self.n = t.defenders
         self.true_params = AttackerParams.from_config(cfg.attacker)
+        self.episode_seed = training_episode_seed(seed)
         torch.manual_seed(seed)
         self.rng = np.random.default_rng(np.random.SeedSequence([seed, 77]))
         init = nets.perturbed_params(self.true_params, t.model_init_error, self.rng)
@@ -146,13 +157,13 @@ class Trainer:
         if t.fc_compare:
             self.fc = nets.FCModel.from_config(cfg.attacker, cfg.world.dt, seed=seed)
             self.fc_opt = nets.model_optimizer(self.fc, lr=t.lr_model)
-        self.actor = nets.ActorNet.from_config(cfg, seed=seed)
+        self.actor = nets.ActorNet.from_config(cfg, seed=seed, input_transform=str(t.actor_input))
         self.actor_opt = nets.actor_optimizer(self.actor, lr=t.lr_actor)
         self.expert = ExpertPolicy(cfg, model=self.model.to_analytic(), guess_fn=self._guess)
         self.model_buf: ReplayBuffer = model_buffer(t.buffer_capacity)
         self.actor_buf: ReplayBuffer = actor_buffer(t.buffer_capacity)
         self.progress = Progress(next_episode=t.parallel_episodes)
-        self.state = initial_state(cfg, self.n, episode_rngs(seed, t.parallel_episodes))
+        self.state = initial_state(cfg, self.n, episode_rngs(self.episode_seed, t.parallel_episodes))
         self.expert.reset(t.parallel_episodes, self.n, self.rng)
         self._stop = False
 
@@ -358,7 +369,7 @@ class Trainer:
         p.timeouts += int((ended & (new.outcome == Outcome.TIMEOUT)).sum())
         if ended.any():
             self.expert.valid[np.flatnonzero(ended)] = False  # a new episode has no warm start
-        self.state, p.next_episode = restart_finished(self.cfg, new, self.seed, p.next_episode)
+        self.state, p.next_episode = restart_finished(self.cfg, new, self.episode_seed, p.next_episode)
         p.step += 1
         if p.step % t.train_every == 0:
             row = self._train_round()
