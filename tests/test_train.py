@@ -143,3 +143,18 @@ def test_training_never_meets_the_evaluation_episodes(cfg: Config) -> None:
         trains = initial_state(cfg, 6, episode_rngs(training_episode_seed(seed), 50)).attacker_pos
         d = np.linalg.norm(evals[:, None] - trains[None], axis=-1)
         assert d.min() > 1e-6
+
+
+def test_figures_command_writes_the_papers_figures(cfg: Config, tmp_path: Path) -> None:
+    from formpursuit import nets
+    from formpursuit.cli import main
+
+    c = short_cfg(cfg, **{"train.steps": "20", "train.checkpoint_every": "20"})
+    Trainer(c, tmp_path / "run", seed=0).run(progress_bar=False)
+    status = main(["figures", "--weights", str(tmp_path / "run" / "actor.npz"), "--train-dir",
+                   str(tmp_path / "run"), "--out", str(tmp_path / "figs"), "--set", "world.timeout_s=5"])
+    assert status == 0
+    pngs = sorted(p.name for p in (tmp_path / "figs").glob("*.png"))
+    assert "fig4_losses.png" in pngs and len(pngs) == 9
+    assert all((tmp_path / "figs" / p).stat().st_size > 5000 for p in pngs)
+    assert nets.ALPHA_PI == c.train.lr_actor  # the paper's learning rates are the defaults

@@ -1,4 +1,4 @@
-"""The ``formpursuit`` command: ``evaluate``, ``table``, ``plot``, ``demo`` and ``train``.
+"""The ``formpursuit`` command: ``evaluate``, ``table``, ``plot``, ``demo``, ``train`` and ``figures``.
 
 Every subcommand takes ``--config FILE`` (merged over the scenario), repeated ``--set section.key=value``
 and ``--scenario NAME`` (default ``paper``), applied in that order over ``config/paper.yaml``.  A bad
@@ -331,6 +331,37 @@ def cmd_train(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_figures(args: argparse.Namespace) -> int:
+    """The paper's figures from a trained policy: Fig. 4 (losses), 5 (expert vs actor), 6 (shapes), 7 (n)."""
+    from formpursuit.plots import plot_episode
+
+    cfg = _load(args)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    written: list[Path] = []
+    kwargs = _policy_kwargs(args, "actor")
+    _check_policy("actor", cfg, args)
+    if args.train_dir:
+        from formpursuit.train import plot_losses
+
+        written.append(plot_losses(Path(args.train_dir) / "losses.csv", out / "fig4_losses.png"))
+    lines = []
+    for policy, n, tag in (("expert", 6, "fig5a_expert"), ("actor", 6, "fig5b_fig6_actor"),
+                           ("actor", 5, "fig7_actor_n5"), ("actor", 8, "fig7_actor_n8")):
+        res = evaluate(cfg, policy, n, args.episode + 1, args.seed, record=True, progress=False,
+                       scenario=args.scenario, policy_kwargs=kwargs if policy == "actor" else None)
+        assert res.trajectories is not None
+        written += plot_episode(res.trajectories, args.episode, cfg, out, prefix=f"{tag}_")
+        lines.append(f"{tag}: episode {args.episode} of seed {args.seed}: "
+                     f"{['timeout', 'capture', 'breach'][int(res.trajectories.outcome[args.episode])]} "
+                     f"at {res.trajectories.end_step[args.episode] * cfg.world.dt:.1f} s")
+    for line in lines:
+        print(line)
+    for path in written:
+        print(f"wrote {path}")
+    return EXIT_OK
+
+
 # --- parser --------------------------------------------------------------------------------------------
 
 
@@ -467,6 +498,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=_int, default=0, metavar="S", help="seed of the whole run (default 0)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_train)
+
+    p = sub.add_parser("figures", parents=[common], help="the paper's Figs. 4-7 for a trained actor (PNG)")
+    p.add_argument("--weights", metavar="FILE.npz", default=None, help="actor (default: the shipped one)")
+    p.add_argument("--train-dir", metavar="DIR", default=None, help="a 'train --out' folder, for Fig. 4")
+    p.add_argument("--seed", type=_int, default=0, metavar="S", help="seed of the shown episodes")
+    p.add_argument("--episode", type=_int, default=0, metavar="K", help="episode shown (default 0)")
+    p.add_argument("--out", default="out/figures", metavar="DIR", help="output folder")
+    p.set_defaults(func=cmd_figures)
     return parser
 
 
