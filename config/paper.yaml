@@ -92,3 +92,6 @@ train:                        # imitation learning (Section III-C); `formpursuit
   checkpoint_every: 500       # execution steps between checkpoints
   fc_compare: true            # also train a fully connected model on the same stream (Fig. 4a comparison)
   actor_input: raw            # paper: (theta, s_a), 9 numbers; "phi_sincos" feeds phi as (cos, sin)
+  validate_every: 250         # chosen: the actor's quality wanders between rounds (measured: 0.966 after 3000
+                              #   steps, 0.914 after 6000); keep the best on validation episodes
+  validate_episodes: 200      # chosen: ~1 s of numpy per validation

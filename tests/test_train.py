@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +21,8 @@ SHORT = {
     "train.checkpoint_every": "60",
     "train.augment": "16",
     "world.timeout_s": "30",
+    "train.validate_every": "60",
+    "train.validate_episodes": "8",
 }
 
 
@@ -37,6 +40,12 @@ def test_short_run_lowers_both_losses(cfg: Config, tmp_path: Path) -> None:
     assert m[-3:].mean() < 0.05 * m[:2].mean()  # the structured model converges within rounds
     assert a[-4:].mean() < 0.8 * a[:2].mean()
     assert np.all(loss["fc_loss"][2:] > m[2:])  # structured below fully connected after a few rounds
+    val = loss["val_success"]
+    assert np.isfinite(val[[5, 11]]).all() and np.isnan(val[[0, 6]]).all()  # validated at steps 60, 120
+    rows = [i for i in range(len(val)) if np.isfinite(val[i])]
+    best = max(rows, key=lambda i: (val[i], -loss["val_capture_s"][i]))  # first best, as the trainer keeps
+    assert (tmp_path / "actor_last.npz").stat().st_size > 0
+    assert json.loads((tmp_path / "summary.json").read_text())["progress"]["best_step"] == loss["step"][best]
     for name in ("actor.npz", "model.npz", "checkpoint.pt", "summary.json"):
         assert (tmp_path / name).stat().st_size > 0
     actor = NumpyActor.load(tmp_path / "actor.npz")

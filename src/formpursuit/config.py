@@ -235,6 +235,10 @@ class TrainConfig:
     fc_compare: bool
     """Also train a fully connected model on the same data, for the Fig. 4a comparison."""
     actor_input: ActorInput
+    validate_every: int
+    """Execution steps between validations of the actor (0: none); ``actor.npz`` keeps the best one."""
+    validate_episodes: int
+    """Episodes of each validation (their own seed stream, disjoint from training's and evaluation's)."""
     """The actor's input: the paper's raw 9 numbers, or phi as (cos, sin) (10 numbers, no jump at +-pi)."""
 
     def validate(self) -> None:
@@ -242,10 +246,12 @@ class TrainConfig:
                     "checkpoint_every"):
             if getattr(self, key) < 1:
                 raise ConfigError(f"train.{key}: must be >= 1")
-        for key in ("model_updates", "actor_updates", "augment"):
+        for key in ("model_updates", "actor_updates", "augment", "validate_every"):
             if getattr(self, key) < 0:
                 raise ConfigError(f"train.{key}: must be >= 0")
         _positive("train", self, ("lr_model", "lr_actor"))
+        if self.validate_every and self.validate_episodes < 1:
+            raise ConfigError("train.validate_episodes: must be >= 1 when train.validate_every > 0")
         if not 0 <= self.model_init_error < 1:
             raise ConfigError("train.model_init_error: must be in [0, 1)")
 

@@ -39,12 +39,12 @@ from formpursuit.buffers import ReplayBuffer, actor_buffer, model_buffer
 from formpursuit.config import Config
 from formpursuit.expert import ExpertPolicy
 from formpursuit.progress import progress_wanted
-from formpursuit.sim import Outcome, State, episode_rngs, initial_state, step
+from formpursuit.sim import Outcome, State, episode_rngs, initial_state, run_batch, step
 
 CSV_FIELDS = (
     "step", "round", "transitions", "episodes", "captures", "breaches", "timeouts",
     "model_loss", "model_loss_std", "fc_loss", "fc_loss_std", "actor_loss", "actor_loss_std",
-    "k_ap", "k_ad", "r_safe", "r_avo", "wall_s",
+    "k_ap", "k_ad", "r_safe", "r_avo", "val_success", "val_capture_s", "wall_s",
 )
 
 
@@ -61,6 +61,9 @@ class Progress:
     timeouts: int = 0
     actor_updates: int = 0
     wall_s: float = 0.0
+    best_val: tuple[float, float] = (-1.0, 0.0)
+    """Best (success rate, -mean capture time) of the actor on the validation episodes so far."""
+    best_step: int = 0
 
 
 def _per_sample(diff: torch.Tensor, w: torch.Tensor) -> torch.Tensor:
@@ -73,6 +76,7 @@ def _mean_std(x: torch.Tensor) -> tuple[float, float]:
 
 
 TRAIN_STREAM = 0x7261696E
+VALIDATION_STREAM = 0x76616C69
 """Mixed into the seed of training episodes, so ``train --seed S`` never meets the episodes that
 ``evaluate --seed S`` measures on."""
 
@@ -80,6 +84,11 @@ TRAIN_STREAM = 0x7261696E
 def training_episode_seed(seed: int) -> int:
     """Episode seed of training run ``seed``: a stream disjoint from evaluation's ``episode_rngs(seed)``."""
     return int(np.random.SeedSequence([seed, TRAIN_STREAM]).generate_state(1)[0])
+
+
+def validation_episode_seed(seed: int) -> int:
+    """Episode seed of training run ``seed``'s validation episodes (neither training's nor evaluation's)."""
+    return int(np.random.SeedSequence([seed, VALIDATION_STREAM]).generate_state(1)[0])
 
 
 def restart_finished(cfg: Config, state: State, seed: int, first_id: int) -> tuple[State, int]:
@@ -293,7 +302,9 @@ class Trainer:
                 f"{self.checkpoint_path}: written with another configuration or seed; "
                 "use a new --out folder or the same settings"
             )
-        self.progress = Progress(**blob["progress"])
+        prog = dict(blob["progress"])
+        prog["best_val"] = tuple(prog["best_val"])
+        self.progress = Progress(**prog)
         self.model.load_state_dict(blob["model"])
         self.model_opt.load_state_dict(blob["model_opt"])
         self.actor.load_state_dict(blob["actor"])
@@ -310,9 +321,24 @@ class Trainer:
         torch.set_rng_state(blob["torch_rng"])
         return True
 
+    def validate(self) -> tuple[float, float]:
+        """Success rate and mean capture time [s] of the current actor on the validation episodes."""
+        from formpursuit.actor_numpy import ActorPolicy, NumpyActor
+
+        t = self.cfg.train
+        policy = ActorPolicy(NumpyActor(nets.actor_to_dict(self.actor)))
+        res = run_batch(self.cfg, policy, self.n, validation_episode_seed(self.seed), t.validate_episodes)
+        cap = res.outcome == Outcome.CAPTURE
+        mean_t = float(res.end_step[cap].mean() * self.cfg.world.dt) if cap.any() else math.inf
+        return float(cap.mean()), mean_t
+
     def export(self) -> None:
-        """Write the numpy-only artefacts: ``actor.npz`` and ``model.npz`` (robots need no torch)."""
-        nets.save_actor(self.actor, self.out / "actor.npz")
+        """Write the numpy-only artefacts (robots need no torch): ``actor_last.npz`` (latest actor) and
+        ``model.npz``; ``actor.npz`` is the best actor on the validation episodes (the latest without
+        validation)."""
+        nets.save_actor(self.actor, self.out / "actor_last.npz")
+        if self.cfg.train.validate_every == 0 or not (self.out / "actor.npz").is_file():
+            nets.save_actor(self.actor, self.out / "actor.npz")
         nets.save_structured_params(self.model, self.out / "model.npz")
 
     # ---- the loop -----------------------------------------------------------------------------------
@@ -374,6 +400,14 @@ class Trainer:
         if p.step % t.train_every == 0:
             row = self._train_round()
             p.round += 1
+            if t.validate_every and p.step % t.validate_every == 0:
+                success, mean_t = self.validate()
+                row["val_success"], row["val_capture_s"] = success, mean_t
+                score = (success, -mean_t)
+                if score > tuple(p.best_val):
+                    p.best_val, p.best_step = score, p.step
+                    self.out.mkdir(parents=True, exist_ok=True)
+                    nets.save_actor(self.actor, self.out / "actor.npz")
             row.update(step=p.step, round=p.round, transitions=self.model_buf.total_added,
                        episodes=p.episodes, captures=p.captures, breaches=p.breaches, timeouts=p.timeouts,
                        wall_s=round(time.perf_counter() - start, 3))

@@ -128,21 +128,15 @@ def load_node_config(path: str, scenario: str) -> Config:
 def build_policy(name: str, cfg: Config, weights: str) -> Policy:
     """The shape policy named by the node parameter ``policy``.
 
-    ``actor`` loads exported weights (``weights``, an ``.npz``) with ``formpursuit.actor_numpy`` (torch-free,
-    imported only here); every other name goes through ``formpursuit.policies.make_policy`` (the baselines:
-    ``schedule``, ``static_arc``; a direct policy such as ``direct`` is refused by the agent's first tick).
+    Every name goes through ``formpursuit.policies.make_policy``: ``actor`` and ``expert+actor`` load the
+    exported actor ``weights`` (an ``.npz``; empty: the one shipped with formpursuit) with numpy only, the
+    baselines (``schedule``, ``static_arc``) and ``expert`` need no file.  A direct policy such as
+    ``direct`` is refused by the agent's first tick.
     """
-    if name == "actor":
-        if not weights:
-            raise ValueError("policy 'actor' needs the parameter 'weights' (path of an exported actor .npz)")
-        try:
-            from formpursuit.actor_numpy import ActorPolicy
-        except ImportError as exc:
-            raise RuntimeError(f"policy 'actor' is unavailable: formpursuit.actor_numpy ({exc})") from exc
-        return ActorPolicy.from_file(weights)
     from formpursuit.policies import make_policy
 
-    return make_policy(name, cfg)
+    kwargs = {"weights": weights} if weights and name in ("actor", "expert+actor") else {}
+    return make_policy(name, cfg, **kwargs)
 
 
 def pose_param_specs() -> list[ParamSpec]:

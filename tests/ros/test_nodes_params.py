@@ -93,7 +93,8 @@ def test_launcher_command_lines(tmp_path: Path, cfg: Config) -> None:
     assert env["RCUTILS_COLORIZED_OUTPUT"] == "0"
 
 
-def test_actor_policy_needs_weights(cfg: Config) -> None:
-    with pytest.raises(ValueError, match="weights"):
-        build_policy("actor", cfg, "")
+def test_actor_policy_weights(cfg: Config, tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match="no actor file"):
+        build_policy("actor", cfg, str(tmp_path / "none.npz"))
+    assert build_policy("actor", cfg, "").name == "actor"  # the policy shipped with formpursuit
     assert build_policy("schedule", cfg, "").name == "schedule"
