@@ -188,10 +188,10 @@ def _builtin_specs() -> list[PolicySpec]:
 
 _REGISTRY: dict[str, PolicySpec] = {spec.name: spec for spec in _builtin_specs()}
 
-BEST_ORDER: tuple[str, ...] = ("expert+actor", "actor", "schedule", "expert", "static_arc", "direct")
-"""Preference of :func:`best_policy`, best first.  The paper's learned actor (0.993 success) beats its PSO
-expert (0.401); the hand-tuned schedule is ranked above the expert because it is both stronger in the
-feasibility study of NOTES and two orders of magnitude cheaper.  Re-rank when measurements say otherwise."""
+BEST_ORDER: tuple[str, ...] = ("schedule", "actor", "expert+actor", "expert", "static_arc", "direct")
+"""Preference of :func:`best_policy`, best first, by measurement (6 defenders, 1000 episodes, seed 0, paper
+scenario): schedule 1.000 / 4.8 s, the shipped actor 0.972 / 7.2 s, the PSO expert 0.96 / 9.1 s (and the
+schedule leads on every scenario of the suite).  Re-rank when measurements say otherwise."""
 
 
 def register_policy(spec: PolicySpec, replace: bool = False) -> None:
