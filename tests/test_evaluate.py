@@ -3,8 +3,7 @@
 from __future__ import annotations
 
 import json
-import math
-import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -17,7 +16,6 @@ from formpursuit.policies import (
     available_policies,
     best_policy,
     make_policy,
-    policy_specs,
     register_policy,
 )
 from formpursuit.policy import Observation, Policy, PolicyAction
@@ -195,14 +193,24 @@ def test_unknown_policy_lists_the_available_ones(short: Config) -> None:
         evaluate(short, "nope", 6, 2, seed=0, progress=False)
 
 
-def test_planned_policies_raise_a_clear_error(short: Config) -> None:
-    assert {"actor", "expert+actor"} <= {s.name for s in policy_specs()}
-    for spec in policy_specs():
-        if spec.factory is None:  # still a placeholder for a later issue
-            assert spec.name not in available_policies()
-            expected = re.escape(f"'{spec.name}' is unavailable: not implemented")
-            with pytest.raises(PolicyError, match=expected):
-                make_policy(spec.name, short)
+def test_learned_policies_need_their_files(short: Config, tmp_path: Path) -> None:
+    """actor / expert+actor load the shipped actor by default; a missing or broken file is a clear error."""
+    assert {"actor", "expert+actor"} <= set(available_policies())
+    with pytest.raises(PolicyError, match="no actor file"):
+        make_policy("actor", short, weights=str(tmp_path / "none.npz"))
+    bad = tmp_path / "bad.npz"
+    np.savez(bad, x=np.zeros(3))
+    with pytest.raises(PolicyError, match="cannot load actor"):
+        make_policy("actor", short, weights=str(bad))
+    import shutil
+
+    from formpursuit.policies import shipped_actor_path
+
+    lone = tmp_path / "lone" / "actor.npz"  # an actor without its model.npz beside it
+    lone.parent.mkdir()
+    shutil.copy(shipped_actor_path(), lone)
+    with pytest.raises(PolicyError, match="learned model"):
+        make_policy("expert+actor", short, weights=str(lone))
 
 
 class _Still(Policy):
@@ -226,10 +234,10 @@ def test_register_policy_extends_the_registry(short: Config) -> None:
         policies._REGISTRY.pop("test_still", None)
 
 
-def test_tiny_expert_run_if_available(short: Config) -> None:
-    if "expert" not in available_policies():
-        pytest.skip("formpursuit.expert is not available")
+def test_tiny_expert_run(short: Config) -> None:
     cfg = short.replace(**{"world.timeout_s": "0.5"})
     r = evaluate(cfg, "expert", 4, 2, seed=0, progress=False)
     assert r.episodes == 2 and r.outcome.shape == (2,)
-    assert math.isclose(r.success_rate + r.breach_rate + r.timeout_rate, 1.0)
+    assert np.all(r.outcome == 0)  # nobody can capture or breach from the spawn regions within 0.5 s
+    again = evaluate(cfg, "expert", 4, 2, seed=0, progress=False)
+    np.testing.assert_array_equal(r.end_step, again.end_step)
