@@ -473,9 +473,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--compare",
         type=lambda s: [] if s.strip() in ("", "none") else _names(s),
-        default=["direct"],
+        default=["actor", "direct"],
         metavar="A,B",
-        help="baselines evaluated alongside (default direct; 'none' for none)",
+        help="policies evaluated alongside (default actor,direct; 'none' for none)",
     )
     p.add_argument(
         "--scenarios",
