@@ -1,0 +1,64 @@
+"""ROS 2 episodes with the shipped actor against the batched simulator on the same seeds (figures only).
+
+    .venv/bin/python bench/ros_vs_batched.py --episodes 20 --policy actor
+
+Runs ``formpursuit-launch --defenders 6 --policy P --seed S`` for S = 0..E-1 (each in its own network
+namespace on loopback), reads each run's JSON outcome, runs the batched simulator on the same initial states
+(``episode_rngs(S, 1)``), and prints both side by side with the capture count and mean capture time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from formpursuit.config import load_config
+from formpursuit.policies import make_policy
+from formpursuit.sim import Outcome, run_batch
+
+NAMES = {Outcome.TIMEOUT: "timeout", Outcome.CAPTURE: "captured", Outcome.BREACH: "breached"}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--episodes", type=int, default=20)
+    ap.add_argument("--policy", default="actor")
+    ap.add_argument("--defenders", type=int, default=6)
+    ap.add_argument("--timeout", type=float, default=60.0)
+    args = ap.parse_args()
+    cfg = load_config(overrides=[f"world.timeout_s={args.timeout}"])
+    launch = str(Path(sys.executable).with_name("formpursuit-launch"))
+    ros: list[tuple[str, float]] = []
+    batched: list[tuple[str, float]] = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for s in range(args.episodes):
+            result = Path(tmp) / f"seed{s}.json"
+            subprocess.run([launch, "--defenders", str(args.defenders), "--policy", args.policy, "--seed",
+                            str(s), "--timeout", str(args.timeout), "--result-file", str(result)],
+                           capture_output=True, timeout=args.timeout + 90, check=False)
+            d = json.loads(result.read_text()) if result.is_file() else {"state": "missing"}
+            ros.append((d["state"], float(d.get("time_s") or np.nan)))
+            r = run_batch(cfg, make_policy(args.policy, cfg), args.defenders, seed=s, episodes=1)
+            batched.append((NAMES[Outcome(int(r.outcome[0]))], float(r.end_step[0] * cfg.world.dt)))
+            print(f"seed {s:2d}: ros {ros[-1][0]:9s} {ros[-1][1]:6.2f} s | batched {batched[-1][0]:9s} "
+                  f"{batched[-1][1]:6.2f} s", flush=True)
+    for label, rows in (("ros", ros), ("batched", batched)):
+        t = [x for st, x in rows if st == "captured"]
+        mean = np.mean(t) if t else np.nan
+        print(f"{label}: {len(t)}/{len(rows)} captured, mean capture time {mean:.2f} s")
+    both = [(a[1], b[1]) for a, b in zip(ros, batched, strict=True) if a[0] == b[0] == "captured"]
+    if both:
+        r_mean, b_mean = np.mean([a for a, _ in both]), np.mean([b for _, b in both])
+        print(f"captured in both ({len(both)}): ros {r_mean:.2f} s, batched {b_mean:.2f} s "
+              f"({100 * (r_mean / b_mean - 1):+.1f}%)")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
