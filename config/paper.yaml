@@ -81,8 +81,10 @@ train:                        # imitation learning (Section III-C); `formpursuit
   steps: 3000                 # chosen: execution steps of the whole batch
   train_every: 10             # paper Sec. IV: both networks trained every 10 execution steps
   minibatch: 16               # paper Sec. IV
-  model_updates: 10           # chosen: gradient steps per round; 1 per round leaves the structured model
-                              #   >5% off after 2000 transitions in 7/10 seeds, 10 per round reach 5% in all
+  model_updates: 64           # chosen: model gradient steps per round (~1 ms each). With 32 episodes a round
+                              #   brings 320 transitions: 10 updates reach 5% on all 4 numbers only after 5120
+                              #   transitions, 64 after 960-1600 (seeds 0-3; target <= 2000). The shipped
+                              #   actor was trained with 10 (README)
   actor_updates: 10           # chosen: gradient steps of the actor per round
   lr_model: 0.01              # paper Table I (alpha_m; NOTES 7: the text swaps the names)
   lr_actor: 0.001             # paper Table I (alpha_pi)

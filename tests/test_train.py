@@ -167,3 +167,17 @@ def test_figures_command_writes_the_papers_figures(cfg: Config, tmp_path: Path) 
     assert "fig4_losses.png" in pngs and len(pngs) == 9
     assert all((tmp_path / "figs" / p).stat().st_size > 5000 for p in pngs)
     assert nets.ALPHA_PI == c.train.lr_actor  # the paper's learning rates are the defaults
+
+
+def test_model_learns_the_attacker_within_2000_transitions(cfg: Config, tmp_path: Path) -> None:
+    """The issue's target, in the loop itself: all 4 numbers within 5% after at most 2000 transitions."""
+    c = cfg.replace(**{"train.parallel_episodes": "8", "train.steps": "250", "train.augment": "0",
+                       "train.actor_updates": "0", "train.validate_every": "0",
+                       "train.checkpoint_every": "250", "train.fc_compare": "false"})
+    Trainer(c, tmp_path, seed=4).run(progress_bar=False)
+    loss = read_losses(tmp_path / "losses.csv")
+    true = {"k_ap": 17.5, "k_ad": 8.0, "r_safe": 1.0, "r_avo": 10.0}
+    err = np.max([np.abs(loss[k] - v) / v for k, v in true.items()], axis=0)
+    within = loss["transitions"][err < 0.05]
+    assert within.size and within[0] <= 2000, (within[:3], err[:10])
+    assert err[0] > 0.05  # it started off (the initial guess is perturbed by up to 30%)
