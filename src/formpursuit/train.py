@@ -66,10 +66,6 @@ class Progress:
     best_step: int = 0
 
 
-def _per_sample(diff: torch.Tensor, w: torch.Tensor) -> torch.Tensor:
-    return nets.weighted_sq_error(diff, w, reduction="none")
-
-
 def _mean_std(x: torch.Tensor) -> tuple[float, float]:
     x = x.detach()
     return float(x.mean()), float(x.std(unbiased=False)) if x.numel() > 1 else 0.0
@@ -246,18 +242,14 @@ class Trainer:
 
     def _model_step(self, model: nets.AttackerNet, opt: torch.optim.Optimizer,
                     batch: dict[str, np.ndarray]) -> tuple[float, float]:
-        dt_ = model.dtype
-        pred = model(nets.as_tensor(batch["s_a"], dt_), nets.as_tensor(batch["s_d"], dt_))
-        per = _per_sample(nets.as_tensor(batch["s_a_next"], dt_) - pred, model.loss_weights)
+        per = nets.model_loss(model, batch["s_a"], batch["s_d"], batch["s_a_next"], reduction="none")
         opt.zero_grad(set_to_none=True)
         per.sum().backward()
         opt.step()
         return _mean_std(per)
 
     def _actor_step(self, batch: dict[str, np.ndarray]) -> tuple[float, float]:
-        a = self.actor
-        pred = a(nets.as_tensor(batch["theta"], a.dtype), nets.as_tensor(batch["s_a"], a.dtype))
-        per = _per_sample(nets.as_tensor(batch["theta_dot"], a.dtype) - pred, a.loss_weights)
+        per = nets.actor_loss(self.actor, batch["theta"], batch["s_a"], batch["theta_dot"], reduction="none")
         self.actor_opt.zero_grad(set_to_none=True)
         per.sum().backward()
         self.actor_opt.step()
