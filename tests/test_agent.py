@@ -7,6 +7,7 @@ import pytest
 
 from formpursuit.agent import (
     DefenderAgent,
+    TickScheduler,
     VelocityEstimator,
     consensus_term,
     initial_guess,
@@ -138,3 +139,62 @@ def test_velocity_estimator() -> None:
     for k in range(1, 200):
         v = smooth.update(0.01 * k, [0.01 * k * 1.5, 0.0])
     np.testing.assert_allclose(v, [1.5, 0.0], atol=1e-6)
+
+
+# ---- TickScheduler: the pose that makes a tick due runs it -------------------------------------------
+
+def _schedule_run(dt: float, pose_times: np.ndarray, end: float, delay: float = 0.0005,
+                  stop_at: float | None = None) -> tuple[list[float], list[bool]]:
+    """Feed poses (arriving ``delay`` after their stamp) and the dt/2 fallback timer in time order;
+    return the tick times and whether each tick was run by a pose."""
+    sched = TickScheduler(dt)
+    events = [(t + delay, "pose", t) for t in pose_times]
+    events += [(k * sched.timer_period, "timer", 0.0) for k in range(1, int(end / sched.timer_period) + 1)]
+    ticks: list[float] = []
+    by_pose: list[bool] = []
+    for now, kind, stamp in sorted(events):
+        if stop_at is not None and now >= stop_at:
+            sched.stop()
+        ran = sched.on_pose(now, stamp) if kind == "pose" else sched.on_timer(now)
+        if ran:
+            ticks.append(now)
+            by_pose.append(kind == "pose")
+    return ticks, by_pose
+
+
+@pytest.mark.parametrize("pose_hz", [30.0, 100.0, 120.0])
+def test_tick_scheduler_keeps_the_rate_and_ticks_on_poses(pose_hz: float) -> None:
+    dt, end = 1 / 15, 20.0
+    stamps = np.arange(0.0, end, 1 / pose_hz) + 0.0013  # poses not aligned with the timer's grid
+    ticks, by_pose = _schedule_run(dt, stamps, end)
+    assert all(by_pose)  # poses flow: the timer never needs to step in
+    assert abs(len(ticks) - end / dt) <= 2  # 300 ticks in 20 s: the rate is 15 Hz, not the pose rate
+    gaps = np.diff(ticks)
+    assert gaps.min() >= dt - 1 / pose_hz - 1e-9 and gaps.max() <= dt + 1 / pose_hz + 1e-9
+
+
+def test_tick_scheduler_jittery_poses_keep_the_average_rate() -> None:
+    dt, end = 1 / 15, 30.0
+    rng = np.random.default_rng(7)
+    stamps = np.cumsum(rng.uniform(0.5, 1.5, 4000) / 60.0)  # ~60 Hz with +-50% jitter
+    stamps = stamps[stamps < end]
+    ticks, by_pose = _schedule_run(dt, stamps, end)
+    assert all(by_pose)
+    assert abs(len(ticks) / end - 15.0) < 0.15
+
+
+def test_tick_scheduler_falls_back_to_the_timer_when_poses_stop() -> None:
+    dt = 1 / 15
+    stamps = np.arange(0.0, 5.0, 1 / 30)
+    ticks, by_pose = _schedule_run(dt, stamps, end=10.0)
+    after = [t for t, p in zip(ticks, by_pose, strict=True) if t > 5.2]
+    assert after and not any(p for t, p in zip(ticks, by_pose, strict=True) if t > 5.2)
+    assert abs(len(after) - (10.0 - 5.2) / dt) <= 2  # stale poses still get their commands at 15 Hz
+    assert max(np.diff(ticks)) < 2 * dt  # no gap of two periods when the poses stop
+
+
+def test_tick_scheduler_stop_ends_all_ticks_and_rejects_a_bad_period() -> None:
+    ticks, _ = _schedule_run(1 / 15, np.arange(0.0, 4.0, 1 / 30), end=4.0, stop_at=2.0)
+    assert ticks and max(ticks) < 2.0
+    with pytest.raises(ValueError, match="dt"):
+        TickScheduler(0.0)

@@ -18,7 +18,6 @@ from __future__ import annotations
 import functools
 import json
 import math
-import sys
 import time
 from collections import deque
 from collections.abc import Sequence
@@ -52,11 +51,9 @@ from formpursuit_msgs_py import (
 from formpursuit_nodes.common import (
     ParamSpec,
     declare_all,
-    flush,
-    init_ros,
     load_node_config,
     pose_param_specs,
-    spin_until_stopped,
+    run_nodes,
 )
 
 PARAMS: list[ParamSpec] = [
@@ -235,6 +232,12 @@ class SimNode(Node):
                                self.capturer if self.state is EpisodeState.CAPTURED else None, detail)
         self.status_pub.publish(encode_status(status))
 
+    def on_stop(self, reason: str) -> None:
+        """Stopped before the episode ended: it is aborted (status and result file say so)."""
+        if self.state in (None, EpisodeState.RUNNING):
+            self.state = EpisodeState.ABORTED
+            self._end(EpisodeState.ABORTED, f"stopped by {reason}")
+
     def done(self) -> bool:
         return (self.p["exit_on_end"] and self.t_end is not None
                 and time.monotonic() - self.t_end >= self.p["linger"])
@@ -261,22 +264,7 @@ class SimNode(Node):
 
 
 def main(args: Sequence[str] | None = None) -> int:
-    import rclpy
-
-    flag = init_ros(sys.argv if args is None else args)
-    node = None
-    try:
-        node = SimNode()
-        spin_until_stopped(node, flag, done=node.done)
-        if node.state in (None, EpisodeState.RUNNING):
-            node.state = EpisodeState.ABORTED
-            node._end(EpisodeState.ABORTED, f"stopped by {flag.signal_name or 'request'}")
-            flush(node, 0.2)
-        return 0
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    return run_nodes(lambda: [SimNode()], args, flush_s=0.2)
 
 
 if __name__ == "__main__":

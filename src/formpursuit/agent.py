@@ -14,7 +14,8 @@ velocity-controlled (unicycle) base follows instead of the input.  With the same
 communication graph of the positions before the step) ``n`` agents reproduce ``sim.step`` exactly.
 
 Also here, because nodes must not hold algorithms: :class:`VelocityEstimator` (velocity from successive
-mocap poses) and :func:`initial_guess` (a robot's first shape estimate when none is given).
+mocap poses), :class:`TickScheduler` (when a tick runs: on the pose that makes it due) and
+:func:`initial_guess` (a robot's first shape estimate when none is given).
 No ROS import: nodes convert messages to these arrays and back.
 """
 
@@ -250,10 +251,62 @@ class VelocityEstimator:
         return self.velocity
 
 
+class TickScheduler:
+    """When a robot's ``1/dt`` Hz tick runs, so that it uses a pose the moment it arrives.
+
+    A tick on a free-running timer waits on average half a pose interval for nothing (30 Hz mocap: 17 ms
+    between a pose's stamp and the command it causes).  Here the pose drives the tick: a pose that arrives
+    when a tick is due, or due within half the (smoothed) pose interval, runs it at once; the next tick is
+    due ``dt`` after this one was due, so the average rate stays ``1/dt`` for any pose rate above it.  A
+    timer calling :meth:`on_timer` every ``dt / 2`` steps in when poses stop (then at ``1/dt`` Hz, half a
+    period late), so a robot whose poses went stale still gets its zero commands.
+
+    Times are seconds on one clock (the node's).  ``stop()`` makes every later call answer ``False``.
+    """
+
+    def __init__(self, dt: float) -> None:
+        if not dt > 0:
+            raise ValueError(f"dt must be > 0, got {dt}")
+        self.dt = dt
+        self.next_due: float | None = None
+        self.pose_gap: float | None = None
+        self._last_stamp: float | None = None
+        self.stopped = False
+
+    @property
+    def timer_period(self) -> float:
+        return self.dt / 2
+
+    def on_pose(self, now: float, stamp: float) -> bool:
+        """A pose stamped ``stamp`` arrived at ``now``: whether to tick now."""
+        if self._last_stamp is not None and 0.0 < (gap := stamp - self._last_stamp) < 1.0:
+            self.pose_gap = gap if self.pose_gap is None else 0.8 * self.pose_gap + 0.2 * gap
+        self._last_stamp = stamp
+        early = 0.5 * min(self.pose_gap or 0.0, self.dt)
+        return self._maybe(now, self.next_due is None or now >= self.next_due - early)
+
+    def on_timer(self, now: float) -> bool:
+        """The fallback timer fired at ``now``: whether to tick (no pose has run the due tick)."""
+        return self._maybe(now, self.next_due is None or now >= self.next_due + 0.5 * self.dt)
+
+    def stop(self) -> None:
+        self.stopped = True
+
+    def _maybe(self, now: float, due: bool) -> bool:
+        if self.stopped or not due:
+            return False
+        if self.next_due is None or now - self.next_due > self.dt:  # far behind: restart the grid
+            self.next_due = now + self.dt
+        else:
+            self.next_due += self.dt
+        return True
+
+
 __all__ = [
     "DefenderAgent",
     "Neighbour",
     "TickResult",
+    "TickScheduler",
     "VelocityEstimator",
     "consensus_term",
     "initial_guess",

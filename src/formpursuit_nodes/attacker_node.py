@@ -11,7 +11,6 @@ Safety as for the defenders: a stale own pose, no fresh defender pose, an episod
 from __future__ import annotations
 
 import functools
-import sys
 from collections.abc import Sequence
 
 import numpy as np
@@ -37,8 +36,7 @@ from formpursuit_msgs_py import (
     encode_command,
     pose_topic,
 )
-from formpursuit_nodes.common import ParamSpec, declare_all, load_node_config, pose_param_specs
-from formpursuit_nodes.defender_node import run_node
+from formpursuit_nodes.common import ParamSpec, declare_all, load_node_config, pose_param_specs, run_nodes
 
 PARAMS: list[ParamSpec] = [
     ParamSpec("robot", "a", "this attacker's robot name (its mocap body)"),
@@ -116,6 +114,11 @@ class AttackerNode(Node):
         if status.finished:
             self.finished = True
 
+    def on_stop(self, reason: str) -> None:
+        """The process is ending: the final zero command (timers are already cancelled)."""
+        self.get_logger().info(f"stopping ({reason}): final zero command")
+        self.publish_command(0.0, 0.0)
+
     def publish_command(self, v: float, omega: float) -> None:
         self.cmd_pub.publish(encode_command(v, omega, stamped=self.p["stamped_cmd"], stamp=self._now()))
 
@@ -142,7 +145,7 @@ class AttackerNode(Node):
 
 
 def main(args: Sequence[str] | None = None) -> int:
-    return run_node(AttackerNode, sys.argv if args is None else args)
+    return run_nodes(lambda: [AttackerNode()], args)
 
 
 if __name__ == "__main__":

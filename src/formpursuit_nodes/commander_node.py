@@ -22,7 +22,6 @@ Run: ``python -m formpursuit_nodes.commander_node --ros-args -p script:=config/s
 from __future__ import annotations
 
 import math
-import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -47,10 +46,8 @@ from formpursuit_msgs_py import (
 from formpursuit_nodes.common import (
     ParamSpec,
     declare_all,
-    flush,
-    init_ros,
     load_node_config,
-    spin_until_stopped,
+    run_nodes,
 )
 
 __all__ = ["CommandedRatePolicy", "Segment", "ShapeScript", "load_script"]
@@ -183,6 +180,9 @@ class CommanderNode(Node):
                 rates = seg.rates
         self.pub.publish(encode_shape_rates(rates))
 
+    def on_stop(self, reason: str) -> None:
+        self.pub.publish(encode_shape_rates([0.0] * 5))  # leave the team holding its shape
+
     def done(self) -> bool:
         if not self.p["exit_when_done"] or self.t_start is None:
             return False
@@ -190,20 +190,7 @@ class CommanderNode(Node):
 
 
 def main(args: Sequence[str] | None = None) -> int:
-    import rclpy
-
-    flag = init_ros(sys.argv if args is None else args)
-    node = None
-    try:
-        node = CommanderNode()
-        spin_until_stopped(node, flag, done=node.done)
-        node.pub.publish(encode_shape_rates([0.0] * 5))  # leave the team holding its shape
-        flush(node, 0.3)
-        return 0
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    return run_nodes(lambda: [CommanderNode()], args)
 
 
 if __name__ == "__main__":

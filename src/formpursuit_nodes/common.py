@@ -1,15 +1,25 @@
 """Wiring shared by the formpursuit nodes: typed parameters with ranges, signals, the spin loop.
 
 Nothing here is an algorithm: parameters are declared from a table (``ParamSpec``), read once at start-up
-into plain values, and handed to the core.  Every node spins with ``spin_once`` under its own SIGINT/SIGTERM
-handlers (rclpy is initialised with ``SignalHandlerOptions.NO``) so that it can publish a final zero
-command before it exits.
+into plain values, and handed to the core.  Every process runs its node(s) with :func:`run_nodes`: one
+executor (``--executor events``, the default, is rclpy's C++ events executor; ``--executor single`` the
+pure-Python ``SingleThreadedExecutor``), spun under the process's own SIGINT/SIGTERM handlers (rclpy is
+initialised with ``SignalHandlerOptions.NO``), so that each node can publish its final message (a zero
+command, an aborted status) before the process exits.
+
+A node class takes part in that life cycle through three optional methods:
+
+- ``done() -> bool``: the process ends once any of its nodes is done (the simulator after the episode);
+- ``on_stop(reason: str)``: called after spinning ends and every timer is cancelled (final zero command);
+- ``on_exit()``: called after the last messages were flushed, before the node is destroyed (close a file,
+  log a summary).
 """
 
 from __future__ import annotations
 
 import math
 import signal
+import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -17,21 +27,24 @@ from types import FrameType
 from typing import Any
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.executors import Executor, SingleThreadedExecutor
 from rclpy.node import Node
 
 from formpursuit.config import Config, load_config
 from formpursuit.policy import Policy
 
 __all__ = [
+    "EXECUTORS",
     "ParamSpec",
     "StopFlag",
     "build_policy",
     "declare_all",
-    "flush",
     "init_ros",
     "load_node_config",
+    "make_executor",
     "pose_param_specs",
-    "spin_until_stopped",
+    "run_nodes",
+    "split_executor_arg",
 ]
 
 
@@ -102,22 +115,87 @@ def init_ros(args: Sequence[str] | None) -> StopFlag:
     return flag
 
 
-def spin_until_stopped(node: Node, flag: StopFlag, done: Callable[[], bool] | None = None,
-                       period_s: float = 0.02) -> None:
-    """Spin ``node`` until a stop signal arrives or ``done()`` is true."""
+EXECUTORS = ("events", "single")
+"""``events``: rclpy's C++ events executor (``rclpy.experimental``; far less CPU per message);
+``single``: the pure-Python ``SingleThreadedExecutor``."""
+
+
+def split_executor_arg(args: Sequence[str]) -> tuple[str, list[str]]:
+    """Take ``--executor NAME`` (before ``--ros-args``) out of ``args``: ``(name, remaining args)``."""
+    out = list(args)
+    end = out.index("--ros-args") if "--ros-args" in out else len(out)
+    for k in range(end):
+        if out[k] == "--executor" or out[k].startswith("--executor="):
+            if "=" in out[k]:
+                name, width = out[k].split("=", 1)[1], 1
+            else:
+                name, width = (out[k + 1] if k + 1 < end else ""), 2
+            if name not in EXECUTORS:
+                raise SystemExit(f"--executor takes one of {', '.join(EXECUTORS)}, got {name!r}")
+            del out[k : k + width]
+            return name, out
+    return "events", out
+
+
+def make_executor(name: str) -> Executor:
+    """The executor named ``name`` (see :data:`EXECUTORS`) on the default context."""
+    if name == "events":
+        from rclpy.experimental import EventsExecutor
+
+        return EventsExecutor()
+    if name == "single":
+        return SingleThreadedExecutor()
+    raise ValueError(f"unknown executor {name!r}; choose from {', '.join(EXECUTORS)}")
+
+
+def run_nodes(make: Callable[[], Sequence[Node]], args: Sequence[str] | None, *, flush_s: float = 0.3,
+              period_s: float = 0.02) -> int:
+    """The whole life of a node process: init, build the nodes, spin until a signal or ``done()``, then
+    ``on_stop``, flush the last messages for ``flush_s``, ``on_exit``, destroy, shut down.
+
+    ``args`` is the process's argv (``--executor NAME`` before ``--ros-args`` picks the executor).  An
+    exception while building the nodes (a bad parameter) propagates after rclpy is shut down.
+    """
     import rclpy
 
-    while not flag.stop and not (done is not None and done()):
-        rclpy.spin_once(node, timeout_sec=period_s)
-
-
-def flush(node: Node, seconds: float) -> None:
-    """Keep spinning briefly so that the last (reliable) messages leave before shutdown."""
-    import rclpy
-
-    end = time.monotonic() + seconds
-    while time.monotonic() < end:
-        rclpy.spin_once(node, timeout_sec=0.02)
+    kind, ros_argv = split_executor_arg(sys.argv if args is None else args)
+    flag: StopFlag = init_ros(ros_argv)
+    nodes: list[Node] = []
+    executor: Executor | None = None
+    reason = "done"
+    try:
+        executor = make_executor(kind)
+        nodes = list(make())
+        for node in nodes:
+            executor.add_node(node)
+        dones = [done for node in nodes if callable(done := getattr(node, "done", None))]
+        while not flag.stop and not any(done() for done in dones):
+            executor.spin_once(timeout_sec=period_s)
+        reason = flag.signal_name or "done"
+        return 0
+    finally:
+        for node in nodes:
+            for timer in list(node.timers):  # no callback of ours may follow the final messages
+                timer.cancel()
+        for node in nodes:
+            on_stop = getattr(node, "on_stop", None)
+            if callable(on_stop):
+                on_stop(reason)
+        if executor is not None and nodes:
+            end = time.monotonic() + flush_s
+            while time.monotonic() < end:
+                executor.spin_once(timeout_sec=period_s)
+        for node in nodes:
+            on_exit = getattr(node, "on_exit", None)
+            if callable(on_exit):
+                on_exit()
+        for node in nodes:
+            if executor is not None:
+                executor.remove_node(node)
+            node.destroy_node()
+        if executor is not None:
+            executor.shutdown()
+        rclpy.try_shutdown()
 
 
 def load_node_config(path: str, scenario: str) -> Config:

@@ -15,7 +15,6 @@ Run: ``python -m formpursuit_nodes.defender_node --ros-args --params-file config
 from __future__ import annotations
 
 import json
-import sys
 import time
 from collections.abc import Sequence
 from typing import Any
@@ -26,7 +25,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_msgs.msg import Float64MultiArray, String
 
-from formpursuit.agent import DefenderAgent, VelocityEstimator, initial_guess
+from formpursuit.agent import DefenderAgent, TickScheduler, VelocityEstimator, initial_guess
 from formpursuit.policy import Policy
 from formpursuit.unicycle import HeadingController, UnicycleLimits
 from formpursuit_msgs_py import (
@@ -55,14 +54,11 @@ from formpursuit_msgs_py import (
 from formpursuit_nodes.commander_node import CommandedRatePolicy
 from formpursuit_nodes.common import (
     ParamSpec,
-    StopFlag,
     build_policy,
     declare_all,
-    flush,
-    init_ros,
     load_node_config,
     pose_param_specs,
-    spin_until_stopped,
+    run_nodes,
 )
 
 PARAMS: list[ParamSpec] = [
@@ -88,6 +84,8 @@ PARAMS: list[ParamSpec] = [
     ParamSpec("k_w", 4.0, "heading gain of the unicycle conversion [1/s]", 0.01, 100.0),
     ParamSpec("allow_reverse", False, "drive backward toward a target behind the robot"),
     ParamSpec("wait_for_start", True, "hold still until the episode status says 'running'"),
+    ParamSpec("tick_on_pose", True, "run a due tick as soon as the own pose arrives (latency = compute "
+              "time); the timer then only covers missing poses. false: ticks on the timer alone"),
     ParamSpec("debug_timing", False, "log tick periods, compute times and pose-to-command latencies at exit"),
     ParamSpec("initial_theta", Parameter.Type.DOUBLE_ARRAY, "initial estimate [p_cx, p_cy, phi, zeta, beta] "
               "(unset: centred on the robot, facing the attacker)"),
@@ -98,8 +96,10 @@ PARAMS: list[ParamSpec] = [
 class DefenderNode(Node):
     """Wires the subscriptions, publishers and the tick timer around one ``DefenderAgent``."""
 
-    def __init__(self, node_name: str = "defender") -> None:
-        super().__init__(node_name)
+    def __init__(self, node_name: str = "defender", **node_kw: Any) -> None:
+        """``node_kw`` goes to ``rclpy.node.Node`` (``namespace``, ``cli_args`` of a node hosted with
+        others in one process)."""
+        super().__init__(node_name, **node_kw)
         p = declare_all(self, PARAMS)
         self.p = p
         self.id: int = p["id"]
@@ -165,7 +165,8 @@ class DefenderNode(Node):
         self.shape_pub = self.create_publisher(
             Float64MultiArray, shape_estimate_topic(self.robot, p["shape_topic_template"]), SHAPE_ESTIMATE_QOS
         )
-        self.create_timer(self.dt, self._on_tick)
+        self.schedule = TickScheduler(self.dt)  # stopped by on_stop: no tick follows the final zero
+        self.create_timer(self.schedule.timer_period if p["tick_on_pose"] else self.dt, self._on_timer)
         log.info(f"defender {self.robot} (slot {self.id} of {self.n}), policy {p['policy']}, "
                  f"{p['rate_hz']:g} Hz, limits v {p['v_max']:g} m/s omega {p['omega_max']:g} rad/s")
 
@@ -175,9 +176,12 @@ class DefenderNode(Node):
 
     def _on_own_pose(self, msg: PoseStamped) -> None:
         pose = self._dec_own(msg)
-        if pose is not None:
-            self.own = pose
-            self.own_vel.update(pose.stamp, [pose.x, pose.y])
+        if pose is None:
+            return
+        self.own = pose
+        self.own_vel.update(pose.stamp, [pose.x, pose.y])
+        if self.p["tick_on_pose"] and self.schedule.on_pose(self._now(), pose.stamp):
+            self._on_tick()
 
     def _on_attacker_pose(self, msg: PoseStamped) -> None:
         pose = self._dec_att(msg)
@@ -215,6 +219,24 @@ class DefenderNode(Node):
 
     def _fresh(self, pose: PlanarPose | None, now: float) -> bool:
         return pose is not None and now - pose.stamp <= self.p["stale_timeout"]
+
+    def _on_timer(self) -> None:
+        if self.p["tick_on_pose"]:  # poses drive the ticks; the timer steps in when they stop
+            if self.schedule.on_timer(self._now()):
+                self._on_tick()
+        elif not self.schedule.stopped:
+            self._on_tick()
+
+    def on_stop(self, reason: str) -> None:
+        """The process is ending: the final zero command (timers are already cancelled)."""
+        self.schedule.stop()
+        self.get_logger().info(f"stopping ({reason}): final zero command")
+        self.publish_command(0.0, 0.0)
+
+    def on_exit(self) -> None:
+        summary = self.timing_summary()
+        if summary:
+            self.get_logger().info(f"timing {summary}")
 
     def _on_tick(self) -> None:
         if self.timing is None:
@@ -292,32 +314,8 @@ class DefenderNode(Node):
         self.shape_pub.publish(encode_shape_estimate(self.id, now, pos, theta))
 
 
-def run_node(factory: Any, args: Sequence[str] | None = None) -> int:
-    """Shared ``main`` of the robot nodes: init, spin until a signal, final zero command, shut down."""
-    import rclpy
-
-    flag: StopFlag = init_ros(args)
-    node = None
-    try:
-        node = factory()
-        spin_until_stopped(node, flag)
-        node.get_logger().info(f"stopping ({flag.signal_name or 'done'}): final zero command")
-        return 0
-    finally:
-        if node is not None:
-            for timer in list(node.timers):  # no tick may follow the final zero command
-                timer.cancel()
-            node.publish_command(0.0, 0.0)
-            flush(node, 0.3)
-            summary = getattr(node, "timing_summary", lambda: None)()
-            if summary:
-                node.get_logger().info(f"timing {summary}")
-            node.destroy_node()
-        rclpy.try_shutdown()
-
-
 def main(args: Sequence[str] | None = None) -> int:
-    return run_node(DefenderNode, sys.argv if args is None else args)
+    return run_nodes(lambda: [DefenderNode()], args)
 
 
 if __name__ == "__main__":

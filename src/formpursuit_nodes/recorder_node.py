@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import functools
 import json
-import sys
 import time
 from collections import Counter
 from collections.abc import Sequence
@@ -28,10 +27,8 @@ from formpursuit_msgs_py.msgdefs import message_definition, type_name
 from formpursuit_nodes.common import (
     ParamSpec,
     declare_all,
-    flush,
-    init_ros,
     pose_param_specs,
-    spin_until_stopped,
+    run_nodes,
 )
 from formpursuit_nodes.recording import KNOWN_TYPES, RUN_METADATA, TopicSpec, qos_yaml, run_topics
 
@@ -132,6 +129,9 @@ class RecorderNode(Node):
                                 sequence=seq % 2**32)
         self.counts[spec.topic] += 1
 
+    def on_exit(self) -> None:
+        self.close()
+
     def close(self) -> None:
         """Finish the MCAP file (summary and index); idempotent."""
         if self._closed:
@@ -144,20 +144,7 @@ class RecorderNode(Node):
 
 
 def main(args: Sequence[str] | None = None) -> int:
-    import rclpy
-
-    flag = init_ros(sys.argv if args is None else args)
-    node = None
-    try:
-        node = RecorderNode()
-        spin_until_stopped(node, flag)
-        flush(node, 0.2)  # messages already in the queues
-        return 0
-    finally:
-        if node is not None:
-            node.close()
-            node.destroy_node()
-        rclpy.try_shutdown()
+    return run_nodes(lambda: [RecorderNode()], args, flush_s=0.2)  # the flush takes what is queued
 
 
 if __name__ == "__main__":
