@@ -1,13 +1,15 @@
 """Benchmark of a ROS run (prints figures; not a test): CPU, memory, command rate, tick jitter, latency.
 
-    .venv/bin/python bench/bench_ros.py                 # 6 and 8 defenders
-    .venv/bin/python bench/bench_ros.py --defenders 6 --window 8
+    .venv/bin/python bench/bench_ros.py                 # 6 and 8 defenders, both modes, events executor
+    .venv/bin/python bench/bench_ros.py --defenders 8 --modes single-process --executors events single
 
 For each team size the launcher runs the simulator, the attacker (kept still by
 ``config/ros_static_attacker.yaml``, so the episode lasts until its timeout and the window sees steady
-state; a capture radius of 1 mm keeps the defenders from ending it early) and one process per defender,
-with ``debug_timing: true`` on every defender.  Once the simulator
-reports the episode running, the benchmark samples, per node process (found under the launcher's PID):
+state; a capture radius of 1 mm keeps the defenders from ending it early) and the defenders, one process
+per robot (``per-process``) or all in one (``single-process``, ``formpursuit-launch --single-process``),
+with ``debug_timing: true`` on every defender, for each rclpy executor asked for (``--executors``).
+Once the simulator reports the episode running, the benchmark samples, per node process (found under the
+launcher's PID):
 
 - CPU [% of one core] over ``--window`` s, from utime + stime in ``/proc/<pid>/stat``;
 - resident memory (VmRSS and VmHWM) from ``/proc/<pid>/status``;
@@ -73,6 +75,7 @@ def node_name(pid: int) -> str | None:
     ns = next((a.split(":=/")[1] for a in args if a.startswith("__ns:=/")), "")
     short = {"sim_bridge.sim_node": "sim", "formpursuit_nodes.attacker_node": "attacker",
              "formpursuit_nodes.defender_node": ns, "formpursuit_nodes.recorder_node": "recorder",
+             "formpursuit_nodes.team_node": "team",
              "formpursuit_nodes.launch": "launcher"}.get(module)
     if short == "launcher" and "--inside-namespace" not in args:
         return "launcher(outer)"
@@ -107,7 +110,7 @@ def has_torch(pid: int) -> bool:
     return bool(re.search(r"libtorch|/torch/_C|libc10", maps))
 
 
-def run_one(n: int, window: float, timeout: float) -> None:
+def run_one(n: int, window: float, timeout: float, mode: str, executor: str) -> None:
     with tempfile.TemporaryDirectory(prefix="bench_ros_") as tmp:
         debug = Path(tmp) / "debug.yaml"
         debug.write_text("/**/defender:\n  ros__parameters:\n    debug_timing: true\n")
@@ -116,7 +119,9 @@ def run_one(n: int, window: float, timeout: float) -> None:
         argv = [sys.executable, "-m", "formpursuit_nodes.launch", "--defenders", str(n), "--seed", "0",
                 "--timeout", str(timeout), "--grace", "2", "--config", str(no_capture),
                 "--params-file", str(REPO / "config" / "ros_static_attacker.yaml"),
-                "--params-file", str(debug)]
+                "--params-file", str(debug), "--executor", executor]
+        if mode == "single-process":
+            argv.append("--single-process")
         env = dict(os.environ)
         env.pop("ROS_AUTOMATIC_DISCOVERY_RANGE", None)
         proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=env,
@@ -158,8 +163,8 @@ def run_one(n: int, window: float, timeout: float) -> None:
         if "timing {" in line:
             data = json.loads(line[line.index("timing {") + 7 :])
             timing[data["robot"]] = data
-    print(f"\n=== {n} defenders + attacker + simulator (CPU over {window:g} s of the running episode; "
-          f"{os.cpu_count()} CPUs) ===")
+    print(f"\n=== {n} defenders + attacker + simulator, {mode}, {executor} executor (CPU over {window:g} s "
+          f"of the running episode; {os.cpu_count()} CPUs) ===")
     print(f"{'process':<18}{'pid':>8}{'CPU %':>8}{'RSS MiB':>9}{'peak MiB':>9}{'torch':>7}")
     total_cpu = total_rss = 0.0
     order = sorted(nodes, key=lambda p: (not nodes[p].startswith("launcher"), nodes[p]))
@@ -191,11 +196,16 @@ def run_one(n: int, window: float, timeout: float) -> None:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--defenders", type=int, nargs="+", default=[6, 8])
+    ap.add_argument("--modes", nargs="+", default=["per-process", "single-process"],
+                    choices=["per-process", "single-process"])
+    ap.add_argument("--executors", nargs="+", default=["events"], choices=["events", "single"])
     ap.add_argument("--window", type=float, default=6.0, help="CPU sampling window [s]")
     ap.add_argument("--timeout", type=float, default=11.0, help="episode length [s] (attacker kept still)")
     args = ap.parse_args()
     for n in args.defenders:
-        run_one(n, args.window, args.timeout)
+        for mode in args.modes:
+            for executor in args.executors:
+                run_one(n, args.window, args.timeout, mode, executor)
     return 0
 
 

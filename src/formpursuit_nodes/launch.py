@@ -11,6 +11,11 @@ Exit status 0 iff the attacker was captured.  ``--record FILE.mcap`` adds a reco
 stopped last) that writes every topic of the run to an MCAP file (``formpursuit-replay``,
 ``formpursuit-plot-run`` and Foxglove read it).
 
+``--single-process`` hosts every defender node in one process (``formpursuit_nodes.team_node``, one
+executor), as the paper's laptop ran them; ``--executor events|single`` picks every node's rclpy executor
+(``events``, rclpy's C++ events executor, by default: it needs about half the CPU of the Python one, see
+``bench/bench_ros.py``).  ``--plot DIR`` draws the recorded run (trajectories, shape parameters) at the end.
+
 ``--commander SCRIPT.yaml`` adds the shape commander (``formpursuit_nodes.commander_node``) and makes the
 defenders' policy ``commander``.
 
@@ -85,8 +90,13 @@ def _ros_args(
     return out
 
 
-def build_children(args: argparse.Namespace, result_file: Path) -> list[Child]:
-    """The simulator, the attacker and the defenders, in start order."""
+TEAM = "team"
+"""Name of the child that hosts every defender with ``--single-process``."""
+
+
+def build_children(args: argparse.Namespace, result_file: Path, workdir: Path | None = None) -> list[Child]:
+    """The simulator, the attacker and the defenders, in start order.  ``--single-process`` puts the
+    defenders' arguments in ``workdir/team_nodes.json`` (default: beside ``result_file``) for one child."""
     cfg = load_config(args.config, scenario=args.scenario)
     n = args.defenders
     s0 = initial_state(cfg, n, episode_rngs(args.seed, 1, offset=args.episode))
@@ -102,6 +112,7 @@ def build_children(args: argparse.Namespace, result_file: Path) -> list[Child]:
     if args.config:
         common["config"] = str(Path(args.config).resolve())
     py = sys.executable
+    ex = ["--executor", args.executor]
     dp, att = args.robot_prefix, args.attacker_robot
     sim_params = {**common, "n_defenders": n, "seed": args.seed, "episode": args.episode,
                   "result_file": str(result_file)}
@@ -110,7 +121,7 @@ def build_children(args: argparse.Namespace, result_file: Path) -> list[Child]:
     children: list[Child] = []  # the commander and the recorder (if any) first: they wait for the start
     if args.commander:
         cmd_params = {**common, "script": str(Path(args.commander).resolve())}
-        children.append(Child("cmdr", [py, "-m", "formpursuit_nodes.commander_node",
+        children.append(Child("cmdr", [py, "-m", "formpursuit_nodes.commander_node", *ex,
                                        *_ros_args(extra, "shape_commander", "commander", cmd_params)]))
     if args.record:
         info = {"scenario": args.scenario, "config": common.get("config", ""), "seed": args.seed,
@@ -119,18 +130,19 @@ def build_children(args: argparse.Namespace, result_file: Path) -> list[Child]:
         rec_params = {"output": str(Path(args.record).resolve()), "team_size": n, "robot_prefix": dp,
                       "attacker_robot": att,
                       "run_info": "'" + json.dumps(info).replace("'", "''") + "'"}  # a YAML string
-        children.append(Child(RECORDER, [py, "-m", "formpursuit_nodes.recorder_node",
+        children.append(Child(RECORDER, [py, "-m", "formpursuit_nodes.recorder_node", *ex,
                                          *_ros_args(extra, "recorder", "recorder", rec_params)]))
     # --real: no simulator (mocap and bases are real) and nobody announces the start: robots start at once.
     start = {"wait_for_start": False} if args.real else {}
     if not args.real:
         sim_params.update({"robot_prefix": dp, "attacker_robot": att})
-        children.append(Child("sim", [py, "-m", "sim_bridge.sim_node",
+        children.append(Child("sim", [py, "-m", "sim_bridge.sim_node", *ex,
                                       *_ros_args(pfile("ros_sim.yaml"), "sim_bridge", "sim", sim_params)]))
     if not args.no_attacker:
         att_params = {**common, **start, "team_size": n, "robot": att, "defender_prefix": dp}
-        children.append(Child(att, [py, "-m", "formpursuit_nodes.attacker_node",
+        children.append(Child(att, [py, "-m", "formpursuit_nodes.attacker_node", *ex,
                                     *_ros_args(pfile("ros_attacker.yaml"), "attacker", att, att_params)]))
+    team: list[list[str]] = []
     for i in range(n):
         params = {**common, **start, "id": i, "team_size": n, "policy": args.policy, "seed": args.seed + i,
                   "robot_prefix": dp, "attacker_robot": att}
@@ -138,9 +150,14 @@ def build_children(args: argparse.Namespace, result_file: Path) -> list[Child]:
             params["initial_theta"] = s0.theta[0, i].tolist()
         if args.weights:
             params["weights"] = str(Path(args.weights).resolve())
-        children.append(Child(f"{dp}{i}", [py, "-m", "formpursuit_nodes.defender_node",
-                                           *_ros_args(pfile("ros_defender.yaml"), "defender", f"{dp}{i}",
-                                                      params)]))
+        team.append(_ros_args(pfile("ros_defender.yaml"), "defender", f"{dp}{i}", params))
+    if args.single_process:
+        spec = (workdir or result_file.parent) / "team_nodes.json"
+        spec.write_text(json.dumps(team, indent=1))
+        children.append(Child(TEAM, [py, "-m", "formpursuit_nodes.team_node", *ex, "--node-args", str(spec)]))
+    else:
+        children += [Child(f"{dp}{i}", [py, "-m", "formpursuit_nodes.defender_node", *ex, *ros])
+                     for i, ros in enumerate(team)]
     return children
 
 
@@ -202,7 +219,7 @@ def run_inside(args: argparse.Namespace, env: dict[str, str]) -> int:
         result_file = Path(args.result_file) if args.result_file else Path(tmp) / "result.json"
         with contextlib.suppress(FileNotFoundError):
             result_file.unlink()
-        children = build_children(args, result_file)
+        children = build_children(args, result_file, Path(tmp))
         bound = (args.timeout or load_config(args.config, scenario=args.scenario).world.timeout_s)
         deadline = time.monotonic() + bound + STARTUP_MARGIN_S
         t0 = time.monotonic()
@@ -308,6 +325,9 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
                          "defenders then default to --policy commander")
     ap.add_argument("--record", default="", metavar="FILE.mcap",
                     help="record every topic of the run to this MCAP file (formpursuit_nodes.recorder_node)")
+    ap.add_argument("--plot", default="", metavar="DIR",
+                    help="after the run, draw its trajectories and shape parameters into DIR (from --record, "
+                         "or from DIR/ros_run.mcap recorded for the purpose)")
     ap.add_argument("--real", action="store_true",
                     help="real robots: no simulator, no network namespace or loopback profile (the nodes use "
                          "this shell's ROS environment); poses from vrpn_mocap, commands to the TurtleBot3 "
@@ -316,6 +336,10 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
     ap.add_argument("--attacker-robot", default="a", help="robot name of the attacker (its mocap body)")
     ap.add_argument("--no-attacker", action="store_true",
                     help="start no attacker node (a human or another program drives the attacker)")
+    ap.add_argument("--single-process", action="store_true",
+                    help="host every defender node in one process (one executor), as the paper's laptop did")
+    ap.add_argument("--executor", default="events", choices=("events", "single"),
+                    help="rclpy executor of every node: events (C++, default) or single (pure Python)")
     ap.add_argument("--grace", type=float, default=3.0, help="time each stop signal is given [s]")
     ap.add_argument("--no-netns", action="store_true", help="do not use a network namespace")
     ap.add_argument(INNER_FLAG, dest="inner", action="store_true", help=argparse.SUPPRESS)
@@ -331,17 +355,38 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
     return args
 
 
+def plot_recording(recording: Path, out_dir: Path) -> None:
+    """``--plot``: the trajectory and shape figures of the recorded run (``formpursuit-plot-run``)."""
+    from formpursuit_nodes.plot_run import plot_run
+
+    if not recording.is_file():
+        print(f"formpursuit-launch: no recording {recording}; nothing to plot", file=sys.stderr)
+        return
+    for png in plot_run(recording, out_dir):
+        print(f"formpursuit-launch: wrote {png}")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     raw = list(sys.argv[1:] if argv is None else argv)
     args = parse_args(raw)
     if args.inner:
         return run_inside(args, dict(os.environ))
+    if args.plot and not args.record:  # a plot needs a recording: keep it beside the figures
+        Path(args.plot).mkdir(parents=True, exist_ok=True)
+        args.record = str(Path(args.plot) / "ros_run.mcap")
+        raw += ["--record", args.record]
+    if args.record:
+        Path(args.record).resolve().parent.mkdir(parents=True, exist_ok=True)
     if args.real:  # the robots are on the lab network: no namespace, the caller's ROS environment as it is
         if os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE"):
             print("formpursuit-launch: note: ROS_AUTOMATIC_DISCOVERY_RANGE is set in this shell",
                   file=sys.stderr)
-        return run_inside(args, dict(os.environ))
-    return run_isolated(args, [a for a in raw if a != INNER_FLAG])
+        status = run_inside(args, dict(os.environ))
+    else:
+        status = run_isolated(args, [a for a in raw if a != INNER_FLAG])
+    if args.plot:
+        plot_recording(Path(args.record), Path(args.plot))
+    return status
 
 
 if __name__ == "__main__":

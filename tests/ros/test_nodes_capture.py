@@ -4,6 +4,8 @@
 the loopback profile alone where namespaces are unavailable); robots are paper-scale unicycles (defenders
 2 m/s, 4 rad/s; attacker 2.5 m/s, 6 rad/s) from the seeded initial state of the batched simulator.  The same
 seed in the batched simulator (double integrators) captures too; both times are printed for the record.
+The defenders run one process per robot (rclpy's C++ events executor, the default, or the Python
+single-threaded one) or all in one process (``--single-process``).
 """
 
 from __future__ import annotations
@@ -42,11 +44,13 @@ def _batched_outcome(cfg: Config) -> tuple[Outcome, float]:
     return Outcome(int(state.outcome[0])), float(state.end_step[0]) * cfg.world.dt
 
 
-def test_six_defenders_capture_over_ros(tmp_path: Path, cfg: Config) -> None:
+@pytest.mark.parametrize("mode", [[], ["--executor", "single"], ["--single-process"]],
+                         ids=["per-process", "python-executor", "single-process"])
+def test_six_defenders_capture_over_ros(tmp_path: Path, cfg: Config, mode: list[str]) -> None:
     result_file = tmp_path / "result.json"
     argv = [sys.executable, "-m", "formpursuit_nodes.launch", "--defenders", str(N), "--policy", "schedule",
             "--seed", str(SEED), "--timeout", str(EPISODE_TIMEOUT_S), "--result-file", str(result_file),
-            "--grace", "2"]
+            "--grace", "2", *mode]
     env = dict(os.environ)
     env.pop("ROS_AUTOMATIC_DISCOVERY_RANGE", None)
     t0 = time.monotonic()
@@ -65,8 +69,11 @@ def test_six_defenders_capture_over_ros(tmp_path: Path, cfg: Config) -> None:
     result = json.loads(result_file.read_text())
     assert result["state"] == "captured", result
     assert result["time_s"] <= EPISODE_TIMEOUT_S
-    for name in ["sim", "a", *(f"d{i}" for i in range(N))]:
+    single = "--single-process" in mode
+    for name in ["sim", "a", *(["team"] if single else [f"d{i}" for i in range(N)])]:
         assert f"[{name}] " in text, f"no log lines of {name}"
+    for i in range(N):  # every defender node logged its stop, hosted alone or with the others
+        assert f"[d{i}.defender]: stopping" in text, f"d{i} did not stop cleanly"
     assert text.count("episode running") >= N + 1  # every defender and the simulator saw the start
     assert "formpursuit-launch: captured" in text
     outcome, t_batched = _batched_outcome(cfg)
