@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The two entry points of the README:  ./run.sh demo   (set up, run the main job)
+# The two entry points of the README:  ./run.sh demo   (set up, run the main job: the ROS 2 pursuit demo)
 #                                       ./run.sh test   (set up, run lint, types and the tests)
 set -euo pipefail
 cd "$(dirname "$0")"
@@ -8,7 +8,8 @@ shift || true
 case "$cmd" in
   demo)
     scripts/setup.sh
-    exec .venv/bin/formpursuit demo "$@"
+    # 6 defender nodes with the shipped actor, attacker and simulator over loopback; outcome and plots
+    exec .venv/bin/formpursuit-launch --defenders 6 --policy actor --seed 0 --plot out/ros_demo "$@"
     ;;
   test)
     scripts/setup.sh
