@@ -8,7 +8,7 @@ import pytest
 from formpursuit.baselines import DirectPursuit, ShapeSchedule, StaticArc
 from formpursuit.config import Config
 from formpursuit.policy import Observation, Policy, PolicyAction
-from formpursuit.sim import Outcome, episode_rngs, initial_state, run_batch, step
+from formpursuit.sim import Outcome, episode_rngs, initial_state, judge, run_batch, step
 
 
 def test_initial_conditions_in_spawn_regions(cfg: Config) -> None:
@@ -126,3 +126,16 @@ def test_static_arc_blocks_without_capturing(cfg: Config) -> None:
     c = cfg.replace(**{"world.timeout_s": "20"})
     res = run_batch(c, StaticArc(c), 6, seed=0, episodes=32)
     assert (res.outcome == Outcome.BREACH).mean() <= 0.1
+
+
+def test_judge_capture_breach_and_running(cfg: Config) -> None:
+    w = cfg.world  # r_cap 1 m, rho_p 2 m
+    d = np.array([[5.0, 0.0], [0.0, 6.0]])
+    assert judge(d, [5.0, 0.99], w) == Outcome.CAPTURE
+    assert judge(d, [5.0, 1.01], w) == Outcome.RUNNING
+    assert judge(d, [0.0, 1.99], w) == Outcome.BREACH
+    # breach beats a capture at the same instant
+    assert judge(np.array([[0.0, 1.5]]), [0.0, 1.9], w) == Outcome.BREACH
+    # batched: [B, n, 2] and [B, 2] -> [B]
+    out = judge(np.stack([d, d]), np.array([[5.0, 0.5], [9.0, 9.0]]), w)
+    assert out.tolist() == [Outcome.CAPTURE, Outcome.RUNNING] and out.dtype == np.int64

@@ -16,9 +16,10 @@ from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from formpursuit.attacker import AttackerParams, attacker_input, nearest_defender
-from formpursuit.config import Config
+from formpursuit.config import Config, WorldConfig
 from formpursuit.control import (
     advance_estimate,
     comm_graph,
@@ -120,6 +121,21 @@ def initial_state(cfg: Config, n: int, rngs: list[np.random.Generator]) -> State
     )
 
 
+def judge(defender_pos: ArrayLike, attacker_pos: ArrayLike, world: WorldConfig) -> Array:
+    """The outcome the positions decide: ``CAPTURE`` (a defender within ``r_cap``), ``BREACH`` (the
+    attacker within ``rho_p`` of the origin; it beats a capture at the same instant) or ``RUNNING``.
+
+    ``defender_pos [..., n, 2]``, ``attacker_pos [..., 2]`` -> int64 ``[...]``.  Timeouts are the caller's
+    (its clock).  The batched simulator, the simulator node and the referee node all judge with this.
+    """
+    dp = np.asarray(defender_pos, dtype=np.float64)
+    ap = np.asarray(attacker_pos, dtype=np.float64)
+    captured = np.linalg.norm(dp - ap[..., None, :], axis=-1).min(axis=-1) <= world.r_cap
+    breached = np.linalg.norm(ap, axis=-1) <= world.rho_p
+    out = np.where(breached, Outcome.BREACH, np.where(captured, Outcome.CAPTURE, Outcome.RUNNING))
+    return out.astype(np.int64)
+
+
 def clip_rates(theta_dot: Array, a_max: Array) -> Array:
     """Bound a policy's shape rates to ``[-a_max, a_max]`` (``a_min = -a_max``, NOTES 5)."""
     return np.clip(theta_dot, -a_max, a_max)
@@ -188,11 +204,7 @@ def step(
         ap, av = clamp_to_field(ap, av, w.field_x / 2, w.field_y / 2)
     k = state.step + 1
     started = 0 if state.start_step is None else state.start_step[act_idx]
-    captured = np.linalg.norm(dp - ap[:, None, :], axis=-1).min(axis=-1) <= w.r_cap
-    breached = np.linalg.norm(ap, axis=-1) <= w.rho_p
-    outcome_a = np.full(act_idx.size, Outcome.RUNNING, dtype=np.int64)
-    outcome_a[captured] = Outcome.CAPTURE
-    outcome_a[breached] = Outcome.BREACH
+    outcome_a = judge(dp, ap, w)
     timed_out = (k - started) >= w.max_steps
     outcome_a[(outcome_a == Outcome.RUNNING) & timed_out] = Outcome.TIMEOUT
     new = State(
