@@ -16,12 +16,10 @@ protected disk).  The episode starts once every robot has sent a command (its no
 from __future__ import annotations
 
 import functools
-import json
 import math
 import time
 from collections import deque
 from collections.abc import Sequence
-from pathlib import Path
 
 import numpy as np
 from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
@@ -39,7 +37,6 @@ from formpursuit_msgs_py import (
     POSE_QOS,
     STATUS_QOS,
     EpisodeState,
-    EpisodeStatus,
     SafeDecoder,
     command_topic,
     decode_command,
@@ -55,6 +52,7 @@ from formpursuit_nodes.common import (
     pose_param_specs,
     run_nodes,
 )
+from formpursuit_nodes.referee import Referee
 
 PARAMS: list[ParamSpec] = [
     ParamSpec("robot_prefix", "d", "defender robot names are <robot_prefix><id>"),
@@ -107,16 +105,18 @@ class SimNode(Node):
         self.rng = np.random.default_rng(p["noise_seed"])
         self.timeout = p["episode_timeout"] or self.cfg.world.timeout_s
         self.sim_time = 0.0
-        self.t_episode = 0.0
-        self.state: EpisodeState | None = None  # None: waiting for the robots
         self.t_created = time.monotonic()
         self.t_ready: float | None = None
-        self.t_end: float | None = None
-        self.capturer: int | None = None
-        self.min_dist = math.inf
         self._last_phys = time.monotonic()
         self._delayed: deque[tuple[float, int, PoseStamped]] = deque()
         log = self.get_logger()
+        self.status_pub = self.create_publisher(String, EPISODE_STATUS_TOPIC, STATUS_QOS)
+        self.referee = Referee(
+            self.cfg.world, self.timeout, self.names[:-1], p["episode"],
+            publish=lambda st: self.status_pub.publish(encode_status(st)), stamp=self._stamp,
+            log=lambda text: log.info(text), result_file=p["result_file"],
+            result_extra=lambda: {"seed": p["seed"], "attacker_pose": list(self.poses[-1]),
+                                  "defender_poses": [list(q) for q in self.poses[:-1]]})
         cmd_type = TwistStamped if p["stamped_cmd"] else Twist
         self._dec_cmd = SafeDecoder(decode_command, log, what="cmd_vel")
         self.pose_pubs = []
@@ -125,7 +125,6 @@ class SimNode(Node):
                                      functools.partial(self._on_cmd, k), COMMAND_QOS)
             topic = pose_topic(name, p["pose_topic_template"])
             self.pose_pubs.append(self.create_publisher(PoseStamped, topic, POSE_QOS))
-        self.status_pub = self.create_publisher(String, EPISODE_STATUS_TOPIC, STATUS_QOS)
         self.clock_pub = self.create_publisher(Clock, CLOCK_TOPIC, CLOCK_QOS) if p["publish_clock"] else None
         self.create_timer(1.0 / p["physics_rate"], self._on_physics)
         self.create_timer(1.0 / p["pose_rate"], self._on_pose_timer)
@@ -145,7 +144,7 @@ class SimNode(Node):
         if cmd is None:
             return
         self.seen[k] = True
-        if self.state is EpisodeState.RUNNING:
+        if self.referee.running:
             v, omega = clamp_command(cmd.v, cmd.omega, self.limits[k])
             self.cmds[k] = (v, omega, time.monotonic())
 
@@ -158,10 +157,10 @@ class SimNode(Node):
         self.sim_time += h
         if self.clock_pub is not None:
             self.clock_pub.publish(encode_clock(self.sim_time))
-        if self.state is None:
+        if self.referee.state is None:
             self._maybe_start(now)
             return
-        if self.state is not EpisodeState.RUNNING:
+        if not self.referee.running:
             return
         stale = self.p["cmd_timeout"]
         for k, (v, omega, t_recv) in enumerate(self.cmds):
@@ -171,8 +170,8 @@ class SimNode(Node):
         if self.cfg.world.walls:
             hx, hy = self.cfg.world.field_x / 2, self.cfg.world.field_y / 2
             self.poses = [Pose2D(min(hx, max(-hx, q.x)), min(hy, max(-hy, q.y)), q.yaw) for q in self.poses]
-        self.t_episode += h
-        self._decide()
+        self.referee.t_episode += h
+        self.referee.decide([[q.x, q.y] for q in self.poses[:-1]], [self.poses[-1].x, self.poses[-1].y])
 
     def _maybe_start(self, now: float) -> None:
         if self.t_ready is None:
@@ -181,66 +180,16 @@ class SimNode(Node):
                 self.get_logger().info("every robot is up")
             elif now - self.t_created > self.p["ready_timeout"]:
                 missing = [nm for nm, s in zip(self.names, self.seen, strict=True) if not s]
-                self._end(EpisodeState.ABORTED, f"robots never came up: {', '.join(missing)}")
+                self.referee.end(EpisodeState.ABORTED, f"robots never came up: {', '.join(missing)}")
             return
         if now - self.t_ready >= self.p["start_delay"]:
-            self.state = EpisodeState.RUNNING
-            self.t_episode = 0.0
-            self._publish_status("started")
-            self.get_logger().info("episode running")
-
-    def _decide(self) -> None:
-        a = self.poses[-1]
-        d = [math.hypot(q.x - a.x, q.y - a.y) for q in self.poses[:-1]]
-        k = int(np.argmin(d))
-        self.min_dist = min(self.min_dist, d[k])
-        w = self.cfg.world
-        if math.hypot(a.x, a.y) <= w.rho_p:
-            self._end(EpisodeState.BREACHED, "the attacker entered the protected disk")
-        elif d[k] <= w.r_cap:
-            self.capturer = k
-            self._end(EpisodeState.CAPTURED, f"{self.names[k]} within {d[k]:.3f} m")
-        elif self.t_episode >= self.timeout:
-            self._end(EpisodeState.TIMEOUT, f"no capture within {self.timeout:g} s")
-
-    def _end(self, state: EpisodeState, detail: str) -> None:
-        self.state = state
-        self.t_end = time.monotonic()
-        self._publish_status(detail)
-        self.get_logger().info(f"episode {state.value} at t = {self.t_episode:.2f} s: {detail}")
-        path = self.p["result_file"]
-        if path:
-            result = {
-                "state": state.value,
-                "time_s": self.t_episode,
-                "capturer_id": self.capturer,
-                "detail": detail,
-                "seed": self.p["seed"],
-                "episode": self.p["episode"],
-                "n_defenders": self.n,
-                "min_distance": self.min_dist,
-                "attacker_pose": list(self.poses[-1]),
-                "defender_poses": [list(q) for q in self.poses[:-1]],
-            }
-            tmp = Path(path + ".tmp")
-            tmp.write_text(json.dumps(result))
-            tmp.replace(path)
-
-    def _publish_status(self, detail: str) -> None:
-        assert self.state is not None
-        status = EpisodeStatus(self.state, self._stamp(), self.p["episode"],
-                               self.capturer if self.state is EpisodeState.CAPTURED else None, detail)
-        self.status_pub.publish(encode_status(status))
+            self.referee.start()
 
     def on_stop(self, reason: str) -> None:
-        """Stopped before the episode ended: it is aborted (status and result file say so)."""
-        if self.state in (None, EpisodeState.RUNNING):
-            self.state = EpisodeState.ABORTED
-            self._end(EpisodeState.ABORTED, f"stopped by {reason}")
+        self.referee.abort(f"stopped by {reason}")
 
     def done(self) -> bool:
-        return (self.p["exit_on_end"] and self.t_end is not None
-                and time.monotonic() - self.t_end >= self.p["linger"])
+        return bool(self.p["exit_on_end"]) and self.referee.done(self.p["linger"])
 
     # -- mocap ----------------------------------------------------------------------------------------
     def _on_pose_timer(self) -> None:

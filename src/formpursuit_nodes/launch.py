@@ -28,9 +28,12 @@ starts no simulator and no network namespace: the nodes run in this shell's ROS 
 effort, as the vrpn_mocap driver publishes them; run the driver with one tracker per robot, named like the
 robots) and publish ``/<robot>/cmd_vel`` (``geometry_msgs/TwistStamped``, reliable, TurtleBot3 on Jazzy).
 Robot names are ``--robot-prefix`` + index and ``--attacker-robot`` (mocap body names must match); the
-limits come from ``config/ros_lab.yaml``.  Without a simulator nobody announces the start: the robots move
-as soon as their poses are fresh and run until Ctrl-C or ``--timeout`` (each node sends a final zero
-command); initial estimates are each robot's own guess (centred on itself, facing the attacker).
+limits come from ``config/ros_lab.yaml``.  The referee node (``formpursuit_nodes.referee_node``) stands in
+for the simulator's judgement: it announces the start once every robot's mocap pose is fresh, decides
+capture, breach and timeout from the poses with the simulator's rule, and the robots hold still at the end;
+the exit status says whether the attacker was captured.  ``--no-referee``: nobody announces the start, the
+robots move as soon as their poses are fresh and run until Ctrl-C or ``--timeout``.  Each node sends a final
+zero command; initial estimates are each robot's own guess (centred on itself, facing the attacker).
 
 Initial estimates (simulation): defender ``i`` starts from ``theta_i`` of episode ``--episode`` of
 ``--seed`` in ``formpursuit.sim.initial_state`` (the simulator node places the robots from the same call).
@@ -59,6 +62,8 @@ from formpursuit.config import config_dir, load_config
 from formpursuit.sim import episode_rngs, initial_state
 
 INNER_FLAG = "--inside-namespace"
+REFEREE = "ref"
+"""Name of the referee child of a real run (it decides the episode, as the simulator does in simulation)."""
 RECORDER = "rec"
 """Name of the recorder child; it starts first and is stopped last, so it sees the final commands."""
 STARTUP_MARGIN_S = 60.0
@@ -132,8 +137,16 @@ def build_children(args: argparse.Namespace, result_file: Path, workdir: Path | 
                       "run_info": "'" + json.dumps(info).replace("'", "''") + "'"}  # a YAML string
         children.append(Child(RECORDER, [py, "-m", "formpursuit_nodes.recorder_node", *ex,
                                          *_ros_args(extra, "recorder", "recorder", rec_params)]))
-    # --real: no simulator (mocap and bases are real) and nobody announces the start: robots start at once.
-    start = {"wait_for_start": False} if args.real else {}
+    # --real: no simulator (mocap and bases are real); the referee judges the mocap poses and announces the
+    # start, or (--no-referee) nobody does and the robots start at once.
+    start = {"wait_for_start": False} if args.real and args.no_referee else {}
+    if args.real and not args.no_referee:
+        ref_params = {**common, "team_size": n, "robot_prefix": dp, "attacker_robot": att,
+                      "result_file": str(result_file), "ready_timeout": STARTUP_MARGIN_S}
+        if args.timeout:
+            ref_params["episode_timeout"] = float(args.timeout)
+        children.append(Child(REFEREE, [py, "-m", "formpursuit_nodes.referee_node", *ex,
+                                        *_ros_args(extra, "referee", "referee", ref_params)]))
     if not args.real:
         sim_params.update({"robot_prefix": dp, "attacker_robot": att})
         children.append(Child("sim", [py, "-m", "sim_bridge.sim_node", *ex,
@@ -233,8 +246,8 @@ def run_inside(args: argparse.Namespace, env: dict[str, str]) -> int:
                                       daemon=True)
                 th.start()
                 threads.append(th)
-            sim = procs.get("sim")
-            if args.real:  # no simulator decides the end: run until Ctrl-C or --timeout
+            sim = procs.get("sim") or procs.get(REFEREE)  # whoever decides the episode's end
+            if sim is None:  # --real --no-referee: nobody decides the end: run until Ctrl-C or --timeout
                 deadline = time.monotonic() + bound
             while not flag.stop and (sim is None or sim.poll() is None) and time.monotonic() < deadline:
                 time.sleep(0.1)
@@ -253,15 +266,16 @@ def run_inside(args: argparse.Namespace, env: dict[str, str]) -> int:
         wall = time.monotonic() - t0
         result = json.loads(result_file.read_text()) if result_file.is_file() else None
     codes = {name: p.returncode for name, p in procs.items()}
-    if args.real:
+    if args.real and args.no_referee:
         print(f"formpursuit-launch: real run of {args.defenders} defenders stopped ({reason}, "
               f"{wall:.1f} s wall); exit codes {codes}")
         return 0
     if result is None:
         print(f"formpursuit-launch: no outcome ({reason}, {wall:.1f} s wall); exit codes {codes}")
         return 3
+    where = "real run" if args.real else f"seed {result.get('seed')}"
     print(f"formpursuit-launch: {result['state']} at t = {result['time_s']:.2f} s "
-          f"(capturer {result['capturer_id']}, seed {result['seed']}, {result['n_defenders']} defenders, "
+          f"(capturer {result['capturer_id']}, {where}, {result['n_defenders']} defenders, "
           f"policy {args.policy}); {reason}, {wall:.1f} s wall")
     return 0 if result["state"] == "captured" else 1
 
@@ -332,6 +346,9 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
                     help="real robots: no simulator, no network namespace or loopback profile (the nodes use "
                          "this shell's ROS environment); poses from vrpn_mocap, commands to the TurtleBot3 "
                          "bases; robots start at once and run until Ctrl-C or --timeout")
+    ap.add_argument("--no-referee", action="store_true",
+                    help="--real without the referee node: nobody judges the episode, the robots start at "
+                         "once and run until Ctrl-C or --timeout (exit status 0)")
     ap.add_argument("--robot-prefix", default="d", help="defender robot names <prefix><i> (mocap bodies)")
     ap.add_argument("--attacker-robot", default="a", help="robot name of the attacker (its mocap body)")
     ap.add_argument("--no-attacker", action="store_true",
@@ -348,6 +365,8 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
         ap.error("--defenders must be >= 1")
     if args.real and args.no_netns:
         ap.error("--real never uses a network namespace; drop --no-netns")
+    if args.no_referee and not args.real:
+        ap.error("--no-referee needs --real (in simulation the simulator judges the episode)")
     if not args.real and args.no_attacker:
         ap.error("--no-attacker needs --real (the simulator waits for the attacker node)")
     if args.policy is None:

@@ -1,5 +1,8 @@
 """``formpursuit-launch --real``: no simulator; fake vrpn_mocap poses in, TurtleBot3 ``cmd_vel`` out.
 
+The referee node judges the (fixed) mocap poses: a timeout, or a capture when the attacker stands within
+``r_cap`` of a defender; ``--no-referee`` runs the robots until ``--timeout``.
+
 A fake motion-capture process (``ros_peers.py mocap``) publishes fixed poses of ``d0``, ``d1`` and ``a`` on
 ``/vrpn_mocap/<robot>/pose`` (best effort, frame ``world``) and records every ``/<robot>/cmd_vel``; the
 launcher in ``--real`` mode (lab scale, ``config/ros_lab.yaml``) runs beside it in one loopback network
@@ -25,31 +28,64 @@ REPO = Path(__file__).resolve().parents[2]
 PEERS = Path(__file__).with_name("ros_peers.py")
 
 
-def test_real_mode_drives_bases_from_mocap_without_simulator(tmp_path: Path) -> None:
+LAB_LIMITS = {"d0": (0.1, 1.2), "d1": (0.1, 1.2), "a": (0.15, 2.4)}  # config/ros_lab.yaml
+
+
+def _real_run(tmp_path: Path, robots: str, *extra: str, timeout_s: float = 9.0) -> tuple[int, str, list]:
+    """Fake mocap (fixed poses) + ``formpursuit-launch --real`` with 2 defenders in one loopback namespace;
+    returns the launcher's exit status, its log and every recorded command ``[t, robot, v, omega]``."""
     out = tmp_path / "mocap.json"
-    mocap = ProcessSpec("mocap", [sys.executable, str(PEERS), "mocap", "--robots",
-                                  "d0=-0.6,-1.2,0.0;d1=0.6,-1.2,3.0;a=0.0,2.0,-1.57", "--listen", "d0,d1,a",
-                                  "--out", str(out), "--seconds", "17"],
+    mocap = ProcessSpec("mocap", [sys.executable, str(PEERS), "mocap", "--robots", robots,
+                                  "--listen", "d0,d1,a", "--out", str(out), "--seconds", str(timeout_s + 12)],
                         wait=True, stderr=str(tmp_path / "mocap.err"))
     launch = ProcessSpec("launch", [sys.executable, "-m", "formpursuit_nodes.launch", "--real",
                                     "--defenders", "2", "--config", str(REPO / "config" / "lab.yaml"),
                                     "--params-file", str(REPO / "config" / "ros_lab.yaml"),
-                                    "--timeout", "9", "--grace", "2"],
+                                    "--timeout", str(timeout_s), "--grace", "2", *extra],
                          wait=True, stdout=str(tmp_path / "launch.log"), stderr=str(tmp_path / "launch.err"))
     env = loopback_env(log_dir=tmp_path / "ros_log")
-    res = run_isolated_group([mocap, launch], timeout_s=35.0, grace_s=2.0, env=env, work_dir=tmp_path)
+    res = run_isolated_group([mocap, launch], timeout_s=timeout_s + 35, grace_s=2.0, env=env,
+                             work_dir=tmp_path)
     log = (tmp_path / "launch.log").read_text()
-    assert res.returncode == 0 and not res.group.timed_out, (res, log[-3000:])
-    assert res.group.returncodes["launch"] == 0, log[-3000:]
+    assert not res.group.timed_out, (res, log[-3000:])
+    assert res.group.returncodes["mocap"] == 0, (tmp_path / "mocap.err").read_text()[-2000:]
     assert "[sim]" not in log and "[d0]" in log and "[d1]" in log and "[a]" in log
-    assert "real run of 2 defenders stopped" in log
-    cmds = json.loads(out.read_text())["cmds"]
-    limits = {"d0": (0.1, 1.2), "d1": (0.1, 1.2), "a": (0.15, 2.4)}  # config/ros_lab.yaml
-    for robot, (v_max, w_max) in limits.items():
+    return res.group.returncodes["launch"], log, json.loads(out.read_text())["cmds"]
+
+
+def _check_commands(cmds: list, log: str) -> None:
+    for robot, (v_max, w_max) in LAB_LIMITS.items():
         mine = [c for c in cmds if c[1] == robot]
         assert len(mine) > 30, (robot, len(mine), log[-2000:])
         assert all(abs(c[2]) <= v_max + 1e-9 and abs(c[3]) <= w_max + 1e-9 for c in mine), robot
         assert any(abs(c[2]) + abs(c[3]) > 0.01 for c in mine), (robot, mine[-5:])  # it was driven
         assert mine[-1][2] == 0.0 and mine[-1][3] == 0.0, (robot, mine[-3:])  # final zero on stop
-    print(f"--real: {len(cmds)} commands from d0, d1, a; "
+
+
+def test_real_mode_referee_starts_the_robots_and_calls_the_timeout(tmp_path: Path) -> None:
+    rc, log, cmds = _real_run(tmp_path, "d0=-0.6,-1.2,0.0;d1=0.6,-1.2,3.0;a=0.0,2.0,-1.57")
+    assert "[ref]" in log and "every robot's pose is fresh" in log
+    assert "episode timeout at t = 9.0" in log, log[-3000:]
+    assert "formpursuit-launch: timeout" in log and "real run" in log
+    assert rc == 1, log[-3000:]  # not captured
+    _check_commands(cmds, log)
+    print(f"--real (referee): {len(cmds)} commands from d0, d1, a; "
           f"max |v| d0 {max(abs(c[2]) for c in cmds if c[1] == 'd0'):.3f} m/s")
+
+
+def test_real_mode_referee_decides_a_capture_and_the_exit_status(tmp_path: Path) -> None:
+    # the attacker stands 0.15 m from d1 (r_cap 0.2 m at lab scale): captured as soon as the episode starts
+    rc, log, cmds = _real_run(tmp_path, "d0=-0.6,-1.2,0.0;d1=0.6,-1.2,3.0;a=0.6,-1.05,-1.57")
+    assert "episode captured at t = " in log and "d1 within 0.150 m" in log, log[-3000:]
+    assert "formpursuit-launch: captured" in log and "capturer 1" in log
+    assert rc == 0, log[-3000:]
+    for robot in LAB_LIMITS:
+        mine = [c for c in cmds if c[1] == robot]
+        assert mine and mine[-1][2] == 0.0 and mine[-1][3] == 0.0, (robot, mine[-3:])
+
+
+def test_real_mode_without_referee_drives_bases_until_the_timeout(tmp_path: Path) -> None:
+    rc, log, cmds = _real_run(tmp_path, "d0=-0.6,-1.2,0.0;d1=0.6,-1.2,3.0;a=0.0,2.0,-1.57", "--no-referee")
+    assert rc == 0, log[-3000:]
+    assert "[ref]" not in log and "real run of 2 defenders stopped" in log
+    _check_commands(cmds, log)

@@ -25,6 +25,7 @@ setup(
         "console_scripts": [
             "defender = formpursuit_nodes.defender_node:main",
             "team = formpursuit_nodes.team_node:main",
+            "referee = formpursuit_nodes.referee_node:main",
             "attacker = formpursuit_nodes.attacker_node:main",
             "commander = formpursuit_nodes.commander_node:main",
             "recorder = formpursuit_nodes.recorder_node:main",

@@ -1,0 +1,139 @@
+"""The referee of a real run: motion-capture poses in, the episode's status out.
+
+With real robots (``formpursuit-launch --real``) no simulator decides the episode; this node does, from
+the mocap poses (``/vrpn_mocap/<robot>/pose``) of every defender and the attacker, with the rule of the
+batched simulator and the simulator node (``formpursuit_nodes.referee.Referee``).  It announces the start
+once every robot's pose is fresh (plus ``start_delay``: the defenders and the attacker hold still until
+then), judges capture (``r_cap``), breach (``rho_p``) and timeout at ``rate_hz`` from the fresh poses,
+publishes the status (the robots stop on the end), writes the outcome to ``result_file`` and exits
+``linger`` s later.
+
+Run: ``python -m formpursuit_nodes.referee_node --ros-args -p team_size:=6 -p config:=config/lab.yaml``.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Sequence
+
+from geometry_msgs.msg import PoseStamped
+from rclpy.node import Node
+from std_msgs.msg import String
+
+from formpursuit_msgs_py import (
+    EPISODE_STATUS_TOPIC,
+    POSE_QOS,
+    STATUS_QOS,
+    EpisodeState,
+    PlanarPose,
+    SafeDecoder,
+    ThrottledWarner,
+    decode_pose,
+    encode_status,
+    pose_topic,
+)
+from formpursuit_nodes.common import ParamSpec, declare_all, load_node_config, pose_param_specs, run_nodes
+from formpursuit_nodes.referee import Referee
+
+PARAMS: list[ParamSpec] = [
+    ParamSpec("team_size", 6, "number of defenders (robots <robot_prefix>0..)", 1, 1024),
+    ParamSpec("robot_prefix", "d", "defender robot names are <robot_prefix><id> (mocap bodies)"),
+    ParamSpec("attacker_robot", "a", "robot name of the attacker (its mocap body)"),
+    ParamSpec("config", "", "formpursuit YAML merged over the scenario (empty: none)"),
+    ParamSpec("scenario", "paper", "formpursuit scenario name (r_cap, rho_p, timeout)"),
+    ParamSpec("rate_hz", 30.0, "judging rate [Hz]", 1.0, 1000.0),
+    ParamSpec("stale_timeout", 0.5, "a pose older than this is not judged [s]", 0.01, 10.0),
+    ParamSpec("start_delay", 1.0, "wait after every pose is fresh before starting [s]", 0.0, 60.0),
+    ParamSpec("ready_timeout", 120.0, "abort if not every pose is fresh after this long [s]", 1.0, 3600.0),
+    ParamSpec("episode_timeout", 0.0, "episode length [s] (0: world.timeout_s of the config)", 0.0, 1e6),
+    ParamSpec("episode", 0, "episode number in the status messages", 0, 2**31 - 1),
+    ParamSpec("exit_on_end", True, "exit (status 0) shortly after the episode ends"),
+    ParamSpec("linger", 1.0, "keep running this long after the end before exiting [s]", 0.0, 60.0),
+    ParamSpec("result_file", "", "write the outcome as JSON here (empty: do not)"),
+    *pose_param_specs(),
+]
+
+
+class RefereeNode(Node):
+    def __init__(self, node_name: str = "referee") -> None:
+        super().__init__(node_name)
+        p = declare_all(self, PARAMS)
+        self.p = p
+        cfg = load_node_config(p["config"], p["scenario"])
+        n = p["team_size"]
+        self.names = [f"{p['robot_prefix']}{i}" for i in range(n)] + [p["attacker_robot"]]
+        self.poses: list[PlanarPose | None] = [None] * (n + 1)
+        log = self.get_logger()
+        self.warn = ThrottledWarner(log, 2.0)
+        frame = p["frame_id"] or None
+        self._dec: SafeDecoder[PoseStamped, PlanarPose] = SafeDecoder(
+            lambda m: decode_pose(m, expected_frame_id=frame), log, what="mocap pose")
+        for k, name in enumerate(self.names):
+            self.create_subscription(PoseStamped, pose_topic(name, p["pose_topic_template"]),
+                                     functools.partial(self._on_pose, k), POSE_QOS)
+        self.status_pub = self.create_publisher(String, EPISODE_STATUS_TOPIC, STATUS_QOS)
+        timeout = p["episode_timeout"] or cfg.world.timeout_s
+        self.referee = Referee(cfg.world, timeout, self.names[:-1], p["episode"],
+                               publish=lambda st: self.status_pub.publish(encode_status(st)), stamp=self._now,
+                               log=lambda text: log.info(text), result_file=p["result_file"])
+        self.t_created = self._now()
+        self.t_ready: float | None = None
+        self.t_start = 0.0
+        self.create_timer(1.0 / p["rate_hz"], self._on_timer)
+        log.info(f"refereeing {n} defenders + attacker {p['attacker_robot']} (r_cap {cfg.world.r_cap:g} m, "
+                 f"rho_p {cfg.world.rho_p:g} m, timeout {timeout:g} s)")
+
+    def _now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _on_pose(self, k: int, msg: PoseStamped) -> None:
+        pose = self._dec(msg)
+        if pose is not None:
+            self.poses[k] = pose
+
+    def _fresh(self, now: float) -> list[bool]:
+        return [q is not None and now - q.stamp <= self.p["stale_timeout"] for q in self.poses]
+
+    def _on_timer(self) -> None:
+        now = self._now()
+        fresh = self._fresh(now)
+        ref = self.referee
+        if ref.state is None:
+            if not all(fresh):
+                self.t_ready = None
+                if now - self.t_created > self.p["ready_timeout"]:
+                    missing = [nm for nm, f in zip(self.names, fresh, strict=True) if not f]
+                    ref.end(EpisodeState.ABORTED, f"no fresh pose of {', '.join(missing)}")
+                return
+            if self.t_ready is None:
+                self.t_ready = now
+                self.get_logger().info("every robot's pose is fresh")
+            if now - self.t_ready >= self.p["start_delay"]:
+                self.t_start = now
+                ref.start()
+            return
+        if not ref.running:
+            return
+        ref.t_episode = now - self.t_start
+        att = self.poses[-1]
+        defenders = [q for q, f in zip(self.poses[:-1], fresh[:-1], strict=True) if f and q is not None]
+        if att is None or not fresh[-1] or not defenders:
+            self.warn.warn("stale", "no fresh attacker or defender pose: judging the timeout only")
+            ref.check_timeout()
+            return
+        ids = [k for k, f in enumerate(fresh[:-1]) if f]
+        ref.decide([[q.x, q.y] for q in defenders], [att.x, att.y], ids=ids)
+
+    def on_stop(self, reason: str) -> None:
+        self.referee.abort(f"stopped by {reason}")
+
+    def done(self) -> bool:
+        return bool(self.p["exit_on_end"]) and self.referee.done(self.p["linger"])
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    return run_nodes(lambda: [RefereeNode()], args, flush_s=0.3)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
