@@ -1,6 +1,6 @@
 """ROS 2 episodes with the shipped actor against the batched simulator on the same seeds (figures only).
 
-    .venv/bin/python bench/ros_vs_batched.py --episodes 20 --policy actor
+    .venv/bin/python bench/ros_vs_batched.py --episodes 20 --policy actor [--launch-arg=--single-process]
 
 Runs ``formpursuit-launch --defenders 6 --policy P --seed S`` for S = 0..E-1 (each in its own network
 namespace on loopback), reads each run's JSON outcome, runs the batched simulator on the same initial states
@@ -31,6 +31,8 @@ def main() -> int:
     ap.add_argument("--policy", default="actor")
     ap.add_argument("--defenders", type=int, default=6)
     ap.add_argument("--timeout", type=float, default=60.0)
+    ap.add_argument("--launch-arg", action="append", default=[],
+                    help="extra formpursuit-launch argument, e.g. --launch-arg=--single-process (repeatable)")
     args = ap.parse_args()
     cfg = load_config(overrides=[f"world.timeout_s={args.timeout}"])
     launch = str(Path(sys.executable).with_name("formpursuit-launch"))
@@ -40,7 +42,8 @@ def main() -> int:
         for s in range(args.episodes):
             result = Path(tmp) / f"seed{s}.json"
             subprocess.run([launch, "--defenders", str(args.defenders), "--policy", args.policy, "--seed",
-                            str(s), "--timeout", str(args.timeout), "--result-file", str(result)],
+                            str(s), "--timeout", str(args.timeout), "--result-file", str(result),
+                            *args.launch_arg],
                            capture_output=True, timeout=args.timeout + 90, check=False)
             d = json.loads(result.read_text()) if result.is_file() else {"state": "missing"}
             ros.append((d["state"], float(d.get("time_s") or np.nan)))
