@@ -287,7 +287,7 @@ def run_isolated(args: argparse.Namespace, argv: Sequence[str]) -> int:
     flag = _Flag()
     old = {s: signal.signal(s, flag) for s in (signal.SIGINT, signal.SIGTERM)}
     log_dir = Path(tempfile.mkdtemp(prefix="formpursuit_roslog_"))
-    env = loopback_env(log_dir=log_dir)
+    env = loopback_env(log_dir=log_dir, domain_id=args.domain_id or None)
     inner = [sys.executable, "-m", "formpursuit_nodes.launch", *argv, INNER_FLAG]
     probe = probe_netns()
     if args.no_netns or not probe.available:
@@ -359,10 +359,17 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
                     help="rclpy executor of every node: events (C++, default) or single (pure Python)")
     ap.add_argument("--grace", type=float, default=3.0, help="time each stop signal is given [s]")
     ap.add_argument("--no-netns", action="store_true", help="do not use a network namespace")
+    ap.add_argument("--domain-id", type=int, default=0,
+                    help="ROS_DOMAIN_ID of the run, 1..101 (default: a free one); with --no-netns it lets "
+                         "other processes of this machine's loopback join the run (tests, tools)")
     ap.add_argument(INNER_FLAG, dest="inner", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.defenders < 1:
         ap.error("--defenders must be >= 1")
+    if args.domain_id and not 1 <= args.domain_id <= 101:
+        ap.error("--domain-id must lie in 1..101")
+    if args.real and args.domain_id:
+        ap.error("--real uses this shell's ROS_DOMAIN_ID; drop --domain-id")
     if args.real and args.no_netns:
         ap.error("--real never uses a network namespace; drop --no-netns")
     if args.no_referee and not args.real:

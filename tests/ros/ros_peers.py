@@ -8,7 +8,14 @@ messages arrived or at ``--max-seconds``.
 ``/vrpn_mocap/<robot>/pose``, best effort) and record every ``cmd_vel`` of the robots in ``--listen`` for
 ``--seconds``; writes the commands to ``--out``.
 
-Both handle SIGINT/SIGTERM themselves and every loop is bounded.
+``jam``: publish malformed shape estimates (wrong length, wrong layout version, a NaN, an unknown sender)
+on ``--topics`` at 15 Hz for ``--seconds``; writes how many of each it sent to ``--out``.
+
+``far``: fake vrpn_mocap (as ``mocap``) plus a fake defender ``--sender`` that broadcasts the shape estimate
+``--theta`` on its topic from ``--far`` for ``--far-seconds``, then from ``--near`` for ``--near-seconds``;
+records the shape estimates of ``--listen`` with their phase and writes them to ``--out``.
+
+All handle SIGINT/SIGTERM themselves and every loop is bounded.
 """
 
 from __future__ import annotations
@@ -100,11 +107,7 @@ def run_mocap(args: argparse.Namespace) -> int:
 
     rclpy, flag = _init()
     node = rclpy.create_node("fake_vrpn_mocap")
-    robots: dict[str, tuple[float, float, float]] = {}
-    for item in args.robots.split(";"):
-        name, values = item.split("=")
-        x, y, yaw = (float(v) for v in values.split(","))
-        robots[name] = (x, y, yaw)
+    robots = _poses(args.robots)
     pubs = {r: node.create_publisher(PoseStamped, f"/vrpn_mocap/{r}/pose", POSE_QOS) for r in robots}
     cmds: list[list[Any]] = []
     t0 = time.monotonic()
@@ -129,6 +132,109 @@ def run_mocap(args: argparse.Namespace) -> int:
     return 0
 
 
+def _poses(spec: str) -> dict[str, tuple[float, float, float]]:
+    robots: dict[str, tuple[float, float, float]] = {}
+    for item in spec.split(";"):
+        name, values = item.split("=")
+        x, y, yaw = (float(v) for v in values.split(","))
+        robots[name] = (x, y, yaw)
+    return robots
+
+
+def run_jam(args: argparse.Namespace) -> int:
+    from std_msgs.msg import Float64MultiArray
+
+    from formpursuit_msgs_py import SHAPE_ESTIMATE_QOS, encode_shape_estimate
+
+    rclpy, flag = _init()
+    node = rclpy.create_node("shape_jammer")
+    topics = args.topics.split(",")
+    pubs = [node.create_publisher(Float64MultiArray, t, SHAPE_ESTIMATE_QOS) for t in topics]
+    sent = {"length": 0, "version": 0, "nan": 0, "unknown_sender": 0}
+    kinds = list(sent)
+    t0, t_pub, k = time.monotonic(), 0.0, 0
+    try:
+        while not flag.stop and time.monotonic() - t0 < args.seconds:
+            rclpy.spin_once(node, timeout_sec=0.005)
+            now = time.monotonic()
+            if now - t_pub < 1 / 15:
+                continue
+            t_pub = now
+            stamp = node.get_clock().now().nanoseconds * 1e-9
+            for pub in pubs:
+                kind = kinds[k % len(kinds)]
+                k += 1
+                msg = encode_shape_estimate(99 if kind == "unknown_sender" else 1, stamp, [0.0, 0.0],
+                                            [50.0, 50.0, 1.0, 2.0, 0.5])
+                data = list(msg.data)
+                if kind == "length":
+                    data = data[:-1]
+                elif kind == "version":
+                    data[0] = 7.0
+                elif kind == "nan":
+                    data[-3] = float("nan")
+                msg.data = data
+                pub.publish(msg)
+                sent[kind] += 1
+    finally:
+        _write(args.out, {"sent": sent})
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+def run_far(args: argparse.Namespace) -> int:
+    from geometry_msgs.msg import PoseStamped
+    from std_msgs.msg import Float64MultiArray
+
+    from formpursuit_msgs_py import (
+        POSE_QOS,
+        SHAPE_ESTIMATE_QOS,
+        decode_shape_estimate,
+        encode_pose,
+        encode_shape_estimate,
+    )
+
+    rclpy, flag = _init()
+    node = rclpy.create_node("far_defender")
+    robots = _poses(args.robots)
+    pose_pubs = {r: node.create_publisher(PoseStamped, f"/vrpn_mocap/{r}/pose", POSE_QOS) for r in robots}
+    sender = int(args.sender)
+    shape_pub = node.create_publisher(Float64MultiArray, f"/d{sender}/shape_estimate", SHAPE_ESTIMATE_QOS)
+    theta = [float(v) for v in args.theta.split(",")]
+    far = [float(v) for v in args.far.split(",")]
+    near = [float(v) for v in args.near.split(",")]
+    got: list[list[Any]] = []
+    t0 = time.monotonic()
+    phase = ["far"]
+    for r in args.listen.split(","):
+        node.create_subscription(
+            Float64MultiArray, f"/{r}/shape_estimate",
+            lambda m, r=r: got.append([time.monotonic() - t0, phase[0], r,
+                                       *decode_shape_estimate(m).theta.tolist()]), SHAPE_ESTIMATE_QOS)
+    t_pose = t_shape = 0.0
+    total = args.far_seconds + args.near_seconds
+    try:
+        while not flag.stop and time.monotonic() - t0 < total:
+            rclpy.spin_once(node, timeout_sec=0.005)
+            now = time.monotonic()
+            phase[0] = "far" if now - t0 < args.far_seconds else "near"
+            stamp = node.get_clock().now().nanoseconds * 1e-9
+            if now - t_pose >= 1 / 30:
+                t_pose = now
+                for r, (x, y, yaw) in robots.items():
+                    pose_pubs[r].publish(encode_pose(stamp, x, y, yaw))
+            if now - t_shape >= 1 / 15:
+                t_shape = now
+                where = far if phase[0] == "far" else near
+                shape_pub.publish(encode_shape_estimate(sender, stamp, where, theta))
+    finally:
+        _write(args.out, {"estimates": got})
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
 def main() -> int:
     parser = argparse.ArgumentParser()
     sub = parser.add_subparsers(dest="mode", required=True)
@@ -143,8 +249,23 @@ def main() -> int:
     mocap.add_argument("--listen", required=True, help="robots whose cmd_vel to record")
     mocap.add_argument("--out", type=Path, required=True)
     mocap.add_argument("--seconds", type=float, default=10.0)
+    jam = sub.add_parser("jam")
+    jam.add_argument("--topics", required=True)
+    jam.add_argument("--out", type=Path, required=True)
+    jam.add_argument("--seconds", type=float, default=10.0)
+    far = sub.add_parser("far")
+    far.add_argument("--robots", required=True, help="name=x,y,yaw;name=x,y,yaw")
+    far.add_argument("--sender", required=True)
+    far.add_argument("--theta", required=True)
+    far.add_argument("--far", required=True, help="x,y of the fake defender in the first phase")
+    far.add_argument("--near", required=True, help="x,y of the fake defender in the second phase")
+    far.add_argument("--far-seconds", type=float, default=4.0)
+    far.add_argument("--near-seconds", type=float, default=3.0)
+    far.add_argument("--listen", required=True, help="robots whose shape estimates to record")
+    far.add_argument("--out", type=Path, required=True)
     args = parser.parse_args()
-    return run_listen(args) if args.mode == "listen" else run_mocap(args)
+    run = {"listen": run_listen, "mocap": run_mocap, "jam": run_jam, "far": run_far}[args.mode]
+    return run(args)
 
 
 if __name__ == "__main__":
