@@ -140,8 +140,12 @@ def split_executor_arg(args: Sequence[str]) -> tuple[str, list[str]]:
 def make_executor(name: str) -> Executor:
     """The executor named ``name`` (see :data:`EXECUTORS`) on the default context."""
     if name == "events":
-        from rclpy.experimental import EventsExecutor
-
+        try:
+            from rclpy.experimental import EventsExecutor
+        except ImportError:  # an older rclpy (an early Jazzy sync on a robot): the Python one still works
+            print("formpursuit: this rclpy has no rclpy.experimental.EventsExecutor; using the "
+                  "SingleThreadedExecutor", file=sys.stderr)
+            return SingleThreadedExecutor()
         return EventsExecutor()
     if name == "single":
         return SingleThreadedExecutor()
