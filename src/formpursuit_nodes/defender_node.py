@@ -300,9 +300,10 @@ class DefenderNode(Node):
         res = self.agent.tick(pos, self.own_vel.velocity, s_a, nbs, self.dt, self.rng)
         v, omega = self.controller.command(res.v_des, own.yaw)
         self.publish_command(v, omega)
+        latency = self._now() - own.stamp  # the pose's stamp to the command it caused
         self._broadcast(now, pos)
         self.ticks += 1
-        return self._now() - own.stamp
+        return latency
 
     def _broadcast(self, now: float, pos: np.ndarray) -> None:
         if self.agent is not None:
