@@ -1,7 +1,8 @@
 # Extra node parameters for the lab: the paper's experiment (Sec. V, NOTES 10), TurtleBot3 robots in a
 # 4 m x 5 m arena (config/lab.yaml holds the arena and the lab-scale algorithm), commands at 15 Hz, defenders
 # v <= 0.1 m/s and omega <= 1.2 rad/s, attacker v <= 0.15 m/s and omega <= 2.4 rad/s. Given after the
-# per-node files. Sections match the launcher's node names (defender, attacker, sim_bridge) in any namespace.
+# per-node files. Sections match the launcher's node names (defender, attacker, sim_bridge, referee) in any
+# namespace.
 #
 # Simulated lab:  formpursuit-launch --config config/lab.yaml --params-file config/ros_lab.yaml
 # Real robots:    formpursuit-launch --real --config config/lab.yaml --params-file config/ros_lab.yaml
@@ -35,3 +36,9 @@
     defender_omega_max: 1.2
     attacker_v_max: 0.15
     attacker_omega_max: 2.4
+/**/referee:
+  ros__parameters:
+    stamped_cmd: true
+    pose_topic_template: "/vrpn_mocap/{robot}/pose"
+    command_topic_template: "/{robot}/cmd_vel"
+    frame_id: "world"

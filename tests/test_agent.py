@@ -198,3 +198,21 @@ def test_tick_scheduler_stop_ends_all_ticks_and_rejects_a_bad_period() -> None:
     assert ticks and max(ticks) < 2.0
     with pytest.raises(ValueError, match="dt"):
         TickScheduler(0.0)
+
+
+def test_tick_scheduler_slow_poses_never_tick_twice_in_half_a_period() -> None:
+    dt = 1 / 15
+    ticks, by_pose = _schedule_run(dt, np.arange(0.0, 10.0, 1 / 10), end=10.0)  # 10 Hz poses
+    assert min(np.diff(ticks)) >= 0.5 * dt - 1e-9
+    assert any(by_pose) and not all(by_pose)  # poses and the timer share the work
+    assert 10.0 <= len(ticks) / 10.0 <= 15.5
+
+
+def test_tick_scheduler_survives_a_clock_that_steps_back() -> None:
+    dt = 1 / 15
+    sched = TickScheduler(dt)
+    assert sched.on_pose(100.0, 100.0)
+    # the clock restarts at 0 (a restarted /clock): the very next timer call ticks, and poses go on from there
+    assert sched.on_timer(0.01)
+    ticks = [t for t in np.arange(0.02, 2.0, 1 / 30) if sched.on_pose(t, t)]
+    assert abs(len(ticks) - 2.0 / dt) <= 2

@@ -261,7 +261,8 @@ class TickScheduler:
     timer calling :meth:`on_timer` every ``dt / 2`` steps in when poses stop (then at ``1/dt`` Hz, half a
     period late), so a robot whose poses went stale still gets its zero commands.
 
-    Times are seconds on one clock (the node's).  ``stop()`` makes every later call answer ``False``.
+    Times are seconds on one clock (the node's); a clock that steps back (a restarted ``/clock``) restarts
+    the schedule at once.  ``stop()`` makes every later call answer ``False``.
     """
 
     def __init__(self, dt: float) -> None:
@@ -269,6 +270,7 @@ class TickScheduler:
             raise ValueError(f"dt must be > 0, got {dt}")
         self.dt = dt
         self.next_due: float | None = None
+        self.last_tick: float | None = None
         self.pose_gap: float | None = None
         self._last_stamp: float | None = None
         self.stopped = False
@@ -283,7 +285,9 @@ class TickScheduler:
             self.pose_gap = gap if self.pose_gap is None else 0.8 * self.pose_gap + 0.2 * gap
         self._last_stamp = stamp
         early = 0.5 * min(self.pose_gap or 0.0, self.dt)
-        return self._maybe(now, self.next_due is None or now >= self.next_due - early)
+        # never two ticks within half a period (poses at or below the tick rate, after a fallback tick)
+        spaced = self.last_tick is None or now - self.last_tick >= 0.5 * self.dt
+        return self._maybe(now, spaced and (self.next_due is None or now >= self.next_due - early))
 
     def on_timer(self, now: float) -> bool:
         """The fallback timer fired at ``now``: whether to tick (no pose has run the due tick)."""
@@ -293,12 +297,17 @@ class TickScheduler:
         self.stopped = True
 
     def _maybe(self, now: float, due: bool) -> bool:
-        if self.stopped or not due:
+        if self.stopped:
             return False
-        if self.next_due is None or now - self.next_due > self.dt:  # far behind: restart the grid
+        if self.next_due is not None and self.next_due - now > 2 * self.dt:  # the clock stepped back
+            self.next_due, due = None, True
+        if not due:
+            return False
+        if self.next_due is None or abs(now - self.next_due) > self.dt:  # far behind: restart the grid
             self.next_due = now + self.dt
         else:
             self.next_due += self.dt
+        self.last_tick = now
         return True
 
 

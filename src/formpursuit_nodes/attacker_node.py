@@ -1,8 +1,9 @@
 """The attacker robot: eq. 1 (``formpursuit.attacker.attacker_input``) from mocap poses, as a unicycle.
 
-At ``rate_hz`` the node takes its own pose and the defenders' poses, computes the attacker input ``u_a``
-against the nearest defender, and steers its base toward the velocity the damped double integrator relaxes
-to, ``u_a / C_a`` (at most ``v_a_max``), with ``formpursuit.unicycle.HeadingController``.
+At ``rate_hz`` (by default on the own pose that makes a tick due) the node takes its own pose and the
+defenders' poses, computes the attacker input ``u_a`` against the nearest defender, and steers its base
+toward the velocity the damped double integrator relaxes to, ``u_a / C_a`` (at most ``v_a_max``), with
+``formpursuit.unicycle.HeadingController``.
 
 Safety as for the defenders: a stale own pose, no fresh defender pose, an episode not started
 (``wait_for_start``) or finished gives a zero command; SIGINT/SIGTERM publish a final zero command.
@@ -18,7 +19,7 @@ from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
 from rclpy.node import Node
 from std_msgs.msg import String
 
-from formpursuit.agent import VelocityEstimator
+from formpursuit.agent import TickScheduler, VelocityEstimator
 from formpursuit.attacker import AttackerParams, attacker_input, nearest_defender
 from formpursuit.unicycle import HeadingController, UnicycleLimits
 from formpursuit_msgs_py import (
@@ -54,6 +55,8 @@ PARAMS: list[ParamSpec] = [
     ParamSpec("k_w", 6.0, "heading gain of the unicycle conversion [1/s]", 0.01, 100.0),
     ParamSpec("allow_reverse", False, "drive backward toward a target behind the robot"),
     ParamSpec("wait_for_start", True, "hold still until the episode status says 'running'"),
+    ParamSpec("tick_on_pose", True, "run a due tick as soon as the own pose arrives (the simulator publishes "
+              "it after the defenders' of the same frame); false: ticks on the timer alone"),
     *pose_param_specs(),
 ]
 
@@ -88,7 +91,9 @@ class AttackerNode(Node):
         cmd_type = TwistStamped if p["stamped_cmd"] else Twist
         self.cmd_pub = self.create_publisher(cmd_type, command_topic(p["robot"], p["command_topic_template"]),
                                              COMMAND_QOS)
-        self.create_timer(1.0 / p["rate_hz"], self._on_tick)
+        self.schedule = TickScheduler(1.0 / p["rate_hz"])  # stopped by on_stop
+        self.create_timer(self.schedule.timer_period if p["tick_on_pose"] else 1.0 / p["rate_hz"],
+                          self._on_timer)
         log.info(f"attacker {p['robot']} vs {p['team_size']} defenders, k_ap {self.params.k_ap:g}")
 
     def _now(self) -> float:
@@ -99,6 +104,15 @@ class AttackerNode(Node):
         if pose is not None:
             self.own = pose
             self.own_vel.update(pose.stamp, [pose.x, pose.y])
+            if self.p["tick_on_pose"] and self.schedule.on_pose(self._now(), pose.stamp):
+                self._on_tick()
+
+    def _on_timer(self) -> None:
+        if self.p["tick_on_pose"]:  # poses drive the ticks; the timer steps in when they stop
+            if self.schedule.on_timer(self._now()):
+                self._on_tick()
+        elif not self.schedule.stopped:
+            self._on_tick()
 
     def _on_defender(self, j: int, msg: PoseStamped) -> None:
         pose = self._dec_pose(msg)
@@ -116,6 +130,7 @@ class AttackerNode(Node):
 
     def on_stop(self, reason: str) -> None:
         """The process is ending: the final zero command (timers are already cancelled)."""
+        self.schedule.stop()
         self.get_logger().info(f"stopping ({reason}): final zero command")
         self.publish_command(0.0, 0.0)
 

@@ -169,22 +169,31 @@ def run_nodes(make: Callable[[], Sequence[Node]], args: Sequence[str] | None, *,
     reason = "done"
     try:
         executor = make_executor(kind)
+        # an executor may install signal handlers of its own (early EventsExecutor releases did): ours rule
+        signal.signal(signal.SIGINT, flag)
+        signal.signal(signal.SIGTERM, flag)
         nodes = list(make())
         for node in nodes:
             executor.add_node(node)
         dones = [done for node in nodes if callable(done := getattr(node, "done", None))]
-        while not flag.stop and not any(done() for done in dones):
+        while not flag.stop and rclpy.ok() and not any(done() for done in dones):
             executor.spin_once(timeout_sec=period_s)
-        reason = flag.signal_name or "done"
+        reason = flag.signal_name or ("done" if rclpy.ok() else "ROS shutdown")
         return 0
+    except BaseException as exc:
+        reason = f"error ({type(exc).__name__})"
+        raise
     finally:
         for node in nodes:
             for timer in list(node.timers):  # no callback of ours may follow the final messages
                 timer.cancel()
-        for node in nodes:
+        for node in nodes:  # every node gets its final message, whatever another one's hook raised
             on_stop = getattr(node, "on_stop", None)
             if callable(on_stop):
-                on_stop(reason)
+                try:
+                    on_stop(reason)
+                except Exception as exc:
+                    print(f"formpursuit: {node.get_name()}.on_stop failed: {exc!r}", file=sys.stderr)
         if executor is not None and nodes:
             end = time.monotonic() + flush_s
             while time.monotonic() < end:

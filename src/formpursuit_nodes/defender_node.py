@@ -1,9 +1,11 @@
 """One defender robot: mocap poses + neighbours' shape estimates in, ``cmd_vel`` + own estimate out.
 
-At ``rate_hz`` (15 Hz) the node runs ``formpursuit.agent.DefenderAgent.tick`` on its own pose and velocity
-estimate, the attacker's state and the latest estimates of the neighbours (senders within ``r_com`` only,
-ids outside the team dropped), converts the tracking law's desired velocity to ``(v, omega)`` with
-``formpursuit.unicycle.HeadingController`` and publishes the command and its new ``theta_i``.
+At ``rate_hz`` (15 Hz; by default as soon as the own and the attacker's pose of a new mocap frame are in,
+``formpursuit.agent.TickScheduler``) the node runs ``formpursuit.agent.DefenderAgent.tick`` on its own pose
+and velocity estimate, the attacker's state and the latest estimates of the neighbours (senders within
+``r_com`` only, ids outside the team dropped), converts the tracking law's desired velocity to
+``(v, omega)`` with ``formpursuit.unicycle.HeadingController`` and publishes the command and its new
+``theta_i``.
 
 Safety: a stale own or attacker pose (older than ``stale_timeout``), a missing attacker, an episode not yet
 started (``wait_for_start``) or already finished gives a zero command; SIGINT/SIGTERM publish a final zero
@@ -15,6 +17,7 @@ Run: ``python -m formpursuit_nodes.defender_node --ros-args --params-file config
 from __future__ import annotations
 
 import json
+import math
 import time
 from collections.abc import Sequence
 from typing import Any
@@ -84,8 +87,9 @@ PARAMS: list[ParamSpec] = [
     ParamSpec("k_w", 4.0, "heading gain of the unicycle conversion [1/s]", 0.01, 100.0),
     ParamSpec("allow_reverse", False, "drive backward toward a target behind the robot"),
     ParamSpec("wait_for_start", True, "hold still until the episode status says 'running'"),
-    ParamSpec("tick_on_pose", True, "run a due tick as soon as the own pose arrives (latency = compute "
-              "time); the timer then only covers missing poses. false: ticks on the timer alone"),
+    ParamSpec("tick_on_pose", True, "run a due tick as soon as the own and the attacker's pose of a new "
+              "mocap frame are in (latency = compute time); the timer then only covers missing poses. "
+              "false: ticks on the timer alone"),
     ParamSpec("debug_timing", False, "log tick periods, compute times and pose-to-command latencies at exit"),
     ParamSpec("initial_theta", Parameter.Type.DOUBLE_ARRAY, "initial estimate [p_cx, p_cy, phi, zeta, beta] "
               "(unset: centred on the robot, facing the attacker)"),
@@ -166,6 +170,7 @@ class DefenderNode(Node):
             Float64MultiArray, shape_estimate_topic(self.robot, p["shape_topic_template"]), SHAPE_ESTIMATE_QOS
         )
         self.schedule = TickScheduler(self.dt)  # stopped by on_stop: no tick follows the final zero
+        self._used_stamps = (-math.inf, -math.inf)  # own and attacker pose stamps of the last tick
         self.create_timer(self.schedule.timer_period if p["tick_on_pose"] else self.dt, self._on_timer)
         log.info(f"defender {self.robot} (slot {self.id} of {self.n}), policy {p['policy']}, "
                  f"{p['rate_hz']:g} Hz, limits v {p['v_max']:g} m/s omega {p['omega_max']:g} rad/s")
@@ -180,14 +185,25 @@ class DefenderNode(Node):
             return
         self.own = pose
         self.own_vel.update(pose.stamp, [pose.x, pose.y])
-        if self.p["tick_on_pose"] and self.schedule.on_pose(self._now(), pose.stamp):
-            self._on_tick()
+        self._tick_if_frame_complete()
 
     def _on_attacker_pose(self, msg: PoseStamped) -> None:
         pose = self._dec_att(msg)
         if pose is not None:
             self.attacker = pose
             self.att_vel.update(pose.stamp, [pose.x, pose.y])
+            self._tick_if_frame_complete()
+
+    def _tick_if_frame_complete(self) -> None:
+        """``tick_on_pose``: once both the own and the attacker's pose are newer than those of the last tick
+        (a mocap frame has fully arrived, whichever body came first), a due tick runs at once."""
+        own, att = self.own, self.attacker
+        if not self.p["tick_on_pose"] or own is None or att is None:
+            return
+        if own.stamp <= self._used_stamps[0] or att.stamp <= self._used_stamps[1]:
+            return
+        if self.schedule.on_pose(self._now(), max(own.stamp, att.stamp)):
+            self._on_tick()
 
     def _on_shape(self, msg: Float64MultiArray) -> None:
         est = self._dec_shape(msg)
@@ -239,6 +255,8 @@ class DefenderNode(Node):
             self.get_logger().info(f"timing {summary}")
 
     def _on_tick(self) -> None:
+        own, att = self.own, self.attacker
+        self._used_stamps = (own.stamp if own else -math.inf, att.stamp if att else -math.inf)
         if self.timing is None:
             self._tick()
             return

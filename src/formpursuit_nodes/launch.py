@@ -142,7 +142,8 @@ def build_children(args: argparse.Namespace, result_file: Path, workdir: Path | 
     start = {"wait_for_start": False} if args.real and args.no_referee else {}
     if args.real and not args.no_referee:
         ref_params = {**common, "team_size": n, "robot_prefix": dp, "attacker_robot": att,
-                      "result_file": str(result_file), "ready_timeout": STARTUP_MARGIN_S}
+                      "result_file": str(result_file), "ready_timeout": STARTUP_MARGIN_S,
+                      "attacker_commands": not args.no_attacker}
         if args.timeout:
             ref_params["episode_timeout"] = float(args.timeout)
         children.append(Child(REFEREE, [py, "-m", "formpursuit_nodes.referee_node", *ex,
@@ -345,7 +346,8 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
     ap.add_argument("--real", action="store_true",
                     help="real robots: no simulator, no network namespace or loopback profile (the nodes use "
                          "this shell's ROS environment); poses from vrpn_mocap, commands to the TurtleBot3 "
-                         "bases; robots start at once and run until Ctrl-C or --timeout")
+                         "bases; the referee node starts the episode once every robot is ready and judges "
+                         "it (--no-referee: robots start at once and run until Ctrl-C or --timeout)")
     ap.add_argument("--no-referee", action="store_true",
                     help="--real without the referee node: nobody judges the episode, the robots start at "
                          "once and run until Ctrl-C or --timeout (exit status 0)")
@@ -411,7 +413,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     else:
         status = run_isolated(args, [a for a in raw if a != INNER_FLAG])
     if args.plot:
-        plot_recording(Path(args.record), Path(args.plot))
+        try:
+            plot_recording(Path(args.record), Path(args.plot))
+        except Exception as exc:  # the run's outcome (the exit status) matters more than its figure
+            print(f"formpursuit-launch: could not plot {args.record}: {exc!r}", file=sys.stderr)
     return status
 
 

@@ -3,10 +3,11 @@
 With real robots (``formpursuit-launch --real``) no simulator decides the episode; this node does, from
 the mocap poses (``/vrpn_mocap/<robot>/pose``) of every defender and the attacker, with the rule of the
 batched simulator and the simulator node (``formpursuit_nodes.referee.Referee``).  It announces the start
-once every robot's pose is fresh (plus ``start_delay``: the defenders and the attacker hold still until
-then), judges capture (``r_cap``), breach (``rho_p``) and timeout at ``rate_hz`` from the fresh poses,
-publishes the status (the robots stop on the end), writes the outcome to ``result_file`` and exits
-``linger`` s later.
+once every robot's pose is fresh and every robot's node is up (it has published on its ``cmd_vel``: the
+nodes send zero commands while they wait), plus ``start_delay`` (the robots hold still until then);
+judges capture (``r_cap``), breach (``rho_p``) and timeout at ``rate_hz`` from the fresh poses; publishes
+the status (the robots stop at the end), writes the outcome to ``result_file`` and exits ``linger`` s
+later.
 
 Run: ``python -m formpursuit_nodes.referee_node --ros-args -p team_size:=6 -p config:=config/lab.yaml``.
 """
@@ -16,11 +17,12 @@ from __future__ import annotations
 import functools
 from collections.abc import Sequence
 
-from geometry_msgs.msg import PoseStamped
+from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
 from rclpy.node import Node
 from std_msgs.msg import String
 
 from formpursuit_msgs_py import (
+    COMMAND_QOS,
     EPISODE_STATUS_TOPIC,
     POSE_QOS,
     STATUS_QOS,
@@ -28,6 +30,7 @@ from formpursuit_msgs_py import (
     PlanarPose,
     SafeDecoder,
     ThrottledWarner,
+    command_topic,
     decode_pose,
     encode_status,
     pose_topic,
@@ -43,7 +46,11 @@ PARAMS: list[ParamSpec] = [
     ParamSpec("scenario", "paper", "formpursuit scenario name (r_cap, rho_p, timeout)"),
     ParamSpec("rate_hz", 30.0, "judging rate [Hz]", 1.0, 1000.0),
     ParamSpec("stale_timeout", 0.5, "a pose older than this is not judged [s]", 0.01, 10.0),
-    ParamSpec("start_delay", 1.0, "wait after every pose is fresh before starting [s]", 0.0, 60.0),
+    ParamSpec("start_delay", 1.0, "wait after every robot is ready before starting [s]", 0.0, 60.0),
+    ParamSpec("wait_for_commands", True, "a robot is ready once its node has published on its cmd_vel too"),
+    ParamSpec("attacker_commands", True, "wait for the attacker's commands as well (false: a driver the "
+              "referee does not hear, e.g. a human with a joystick)"),
+    ParamSpec("stamped_cmd", True, "the robots' cmd_vel type: TwistStamped (true) or Twist (false)"),
     ParamSpec("ready_timeout", 120.0, "abort if not every pose is fresh after this long [s]", 1.0, 3600.0),
     ParamSpec("episode_timeout", 0.0, "episode length [s] (0: world.timeout_s of the config)", 0.0, 1e6),
     ParamSpec("episode", 0, "episode number in the status messages", 0, 2**31 - 1),
@@ -71,6 +78,15 @@ class RefereeNode(Node):
         for k, name in enumerate(self.names):
             self.create_subscription(PoseStamped, pose_topic(name, p["pose_topic_template"]),
                                      functools.partial(self._on_pose, k), POSE_QOS)
+        # which nodes are up: the first message on each cmd_vel (the attacker's only if asked)
+        self.commanded = [not p["wait_for_commands"]] * (n + 1)
+        if not p["attacker_commands"]:
+            self.commanded[-1] = True
+        cmd_type = TwistStamped if p["stamped_cmd"] else Twist
+        for k, name in enumerate(self.names):
+            if not self.commanded[k]:
+                self.create_subscription(cmd_type, command_topic(name, p["command_topic_template"]),
+                                         functools.partial(self._on_cmd, k), COMMAND_QOS)
         self.status_pub = self.create_publisher(String, EPISODE_STATUS_TOPIC, STATUS_QOS)
         timeout = p["episode_timeout"] or cfg.world.timeout_s
         self.referee = Referee(cfg.world, timeout, self.names[:-1], p["episode"],
@@ -91,6 +107,9 @@ class RefereeNode(Node):
         if pose is not None:
             self.poses[k] = pose
 
+    def _on_cmd(self, k: int, msg: TwistStamped | Twist) -> None:
+        self.commanded[k] = True
+
     def _fresh(self, now: float) -> list[bool]:
         return [q is not None and now - q.stamp <= self.p["stale_timeout"] for q in self.poses]
 
@@ -99,15 +118,17 @@ class RefereeNode(Node):
         fresh = self._fresh(now)
         ref = self.referee
         if ref.state is None:
-            if not all(fresh):
+            ready = [f and c for f, c in zip(fresh, self.commanded, strict=True)]
+            if not all(ready):
                 self.t_ready = None
                 if now - self.t_created > self.p["ready_timeout"]:
-                    missing = [nm for nm, f in zip(self.names, fresh, strict=True) if not f]
-                    ref.end(EpisodeState.ABORTED, f"no fresh pose of {', '.join(missing)}")
+                    missing = [f"{nm} ({'no fresh pose' if not f else 'node not up'})"
+                               for nm, f, r in zip(self.names, fresh, ready, strict=True) if not r]
+                    ref.end(EpisodeState.ABORTED, f"not ready: {', '.join(missing)}")
                 return
             if self.t_ready is None:
                 self.t_ready = now
-                self.get_logger().info("every robot's pose is fresh")
+                self.get_logger().info("every robot is ready (fresh pose, node up)")
             if now - self.t_ready >= self.p["start_delay"]:
                 self.t_start = now
                 ref.start()

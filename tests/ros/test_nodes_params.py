@@ -13,7 +13,7 @@ pytest.importorskip("rclpy")
 
 from formpursuit.config import Config, config_dir, load_config
 from formpursuit.sim import episode_rngs, initial_state
-from formpursuit_nodes import attacker_node, defender_node, launch
+from formpursuit_nodes import attacker_node, defender_node, launch, referee_node
 from formpursuit_nodes.common import ParamSpec, build_policy
 
 pytestmark = pytest.mark.ros
@@ -64,7 +64,8 @@ def test_lab_files_load() -> None:
     _check_file(config_dir() / "ros_lab.yaml", defender_node.PARAMS, "/**/defender")
     _check_file(config_dir() / "ros_lab.yaml", attacker_node.PARAMS, "/**/attacker")
     _check_file(config_dir() / "ros_lab.yaml", _sim_params(), "/**/sim_bridge")
-    assert set(data) == {"/**/defender", "/**/attacker", "/**/sim_bridge"}
+    _check_file(config_dir() / "ros_lab.yaml", referee_node.PARAMS, "/**/referee")
+    assert set(data) == {"/**/defender", "/**/attacker", "/**/sim_bridge", "/**/referee"}
 
 
 def test_ranges_become_descriptors() -> None:

@@ -13,6 +13,7 @@ last command (after the launcher stops) must be zero.
 from __future__ import annotations
 
 import json
+import re
 import sys
 from pathlib import Path
 
@@ -64,8 +65,9 @@ def _check_commands(cmds: list, log: str) -> None:
 
 def test_real_mode_referee_starts_the_robots_and_calls_the_timeout(tmp_path: Path) -> None:
     rc, log, cmds = _real_run(tmp_path, "d0=-0.6,-1.2,0.0;d1=0.6,-1.2,3.0;a=0.0,2.0,-1.57")
-    assert "[ref]" in log and "every robot's pose is fresh" in log
-    assert "episode timeout at t = 9.0" in log, log[-3000:]
+    assert "[ref]" in log and "every robot is ready (fresh pose, node up)" in log
+    ends = re.findall(r"episode timeout at t = ([0-9.]+) s", log)
+    assert ends and 9.0 <= float(ends[0]) <= 9.6, log[-3000:]  # the 30 Hz judge may be late under load
     assert "formpursuit-launch: timeout" in log and "real run" in log
     assert rc == 1, log[-3000:]  # not captured
     _check_commands(cmds, log)

@@ -35,15 +35,17 @@ N = 6
 
 
 def _pids_with(marker: str) -> list[int]:
-    """PIDs of this machine's processes whose command line mentions ``marker`` (a unique temp path)."""
+    """PIDs of this user's processes whose command line or environment mentions ``marker`` (a unique temp
+    path: every process of the run inherits ``ROS_LOG_DIR`` below it)."""
     found = []
     for entry in os.listdir("/proc"):
-        if entry.isdigit():
+        if entry.isdigit() and int(entry) != os.getpid():
             try:
-                cmdline = Path(f"/proc/{entry}/cmdline").read_bytes()
-            except OSError:
+                proc = Path("/proc", entry)
+                text = (proc / "cmdline").read_bytes() + (proc / "environ").read_bytes()
+            except OSError:  # gone, or not ours to read
                 continue
-            if marker.encode() in cmdline:
+            if marker.encode() in text:
                 found.append(int(entry))
     return found
 
