@@ -216,3 +216,11 @@ def test_tick_scheduler_survives_a_clock_that_steps_back() -> None:
     assert sched.on_timer(0.01)
     ticks = [t for t in np.arange(0.02, 2.0, 1 / 30) if sched.on_pose(t, t)]
     assert abs(len(ticks) - 2.0 / dt) <= 2
+
+
+def test_tick_scheduler_as_a_plain_timer() -> None:
+    sched = TickScheduler(0.1, pose_driven=False)
+    assert sched.timer_period == 0.1
+    assert not sched.on_pose(0.0, 0.0) and sched.on_timer(0.1) and sched.on_timer(0.2)
+    sched.stop()
+    assert not sched.on_timer(0.3)

@@ -265,10 +265,12 @@ class TickScheduler:
     the schedule at once.  ``stop()`` makes every later call answer ``False``.
     """
 
-    def __init__(self, dt: float) -> None:
+    def __init__(self, dt: float, pose_driven: bool = True) -> None:
+        """``pose_driven=False``: a plain timer (every :meth:`on_timer` call every ``dt`` ticks)."""
         if not dt > 0:
             raise ValueError(f"dt must be > 0, got {dt}")
         self.dt = dt
+        self.pose_driven = pose_driven
         self.next_due: float | None = None
         self.last_tick: float | None = None
         self.pose_gap: float | None = None
@@ -277,10 +279,12 @@ class TickScheduler:
 
     @property
     def timer_period(self) -> float:
-        return self.dt / 2
+        return self.dt / 2 if self.pose_driven else self.dt
 
     def on_pose(self, now: float, stamp: float) -> bool:
         """A pose stamped ``stamp`` arrived at ``now``: whether to tick now."""
+        if not self.pose_driven:
+            return False
         if self._last_stamp is not None and 0.0 < (gap := stamp - self._last_stamp) < 1.0:
             self.pose_gap = gap if self.pose_gap is None else 0.8 * self.pose_gap + 0.2 * gap
         self._last_stamp = stamp
@@ -291,6 +295,8 @@ class TickScheduler:
 
     def on_timer(self, now: float) -> bool:
         """The fallback timer fired at ``now``: whether to tick (no pose has run the due tick)."""
+        if not self.pose_driven:
+            return not self.stopped
         return self._maybe(now, self.next_due is None or now >= self.next_due + 0.5 * self.dt)
 
     def stop(self) -> None:

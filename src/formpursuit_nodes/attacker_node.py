@@ -91,9 +91,8 @@ class AttackerNode(Node):
         cmd_type = TwistStamped if p["stamped_cmd"] else Twist
         self.cmd_pub = self.create_publisher(cmd_type, command_topic(p["robot"], p["command_topic_template"]),
                                              COMMAND_QOS)
-        self.schedule = TickScheduler(1.0 / p["rate_hz"])  # stopped by on_stop
-        self.create_timer(self.schedule.timer_period if p["tick_on_pose"] else 1.0 / p["rate_hz"],
-                          self._on_timer)
+        self.schedule = TickScheduler(1.0 / p["rate_hz"], pose_driven=p["tick_on_pose"])  # stopped by on_stop
+        self.create_timer(self.schedule.timer_period, self._on_timer)
         log.info(f"attacker {p['robot']} vs {p['team_size']} defenders, k_ap {self.params.k_ap:g}")
 
     def _now(self) -> float:
@@ -104,14 +103,11 @@ class AttackerNode(Node):
         if pose is not None:
             self.own = pose
             self.own_vel.update(pose.stamp, [pose.x, pose.y])
-            if self.p["tick_on_pose"] and self.schedule.on_pose(self._now(), pose.stamp):
+            if self.schedule.on_pose(self._now(), pose.stamp):
                 self._on_tick()
 
     def _on_timer(self) -> None:
-        if self.p["tick_on_pose"]:  # poses drive the ticks; the timer steps in when they stop
-            if self.schedule.on_timer(self._now()):
-                self._on_tick()
-        elif not self.schedule.stopped:
+        if self.schedule.on_timer(self._now()):  # pose-driven: only when the poses stop
             self._on_tick()
 
     def _on_defender(self, j: int, msg: PoseStamped) -> None:

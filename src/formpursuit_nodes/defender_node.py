@@ -169,9 +169,10 @@ class DefenderNode(Node):
         self.shape_pub = self.create_publisher(
             Float64MultiArray, shape_estimate_topic(self.robot, p["shape_topic_template"]), SHAPE_ESTIMATE_QOS
         )
-        self.schedule = TickScheduler(self.dt)  # stopped by on_stop: no tick follows the final zero
+        # stopped by on_stop: no tick follows the final zero
+        self.schedule = TickScheduler(self.dt, pose_driven=p["tick_on_pose"])
         self._used_stamps = (-math.inf, -math.inf)  # own and attacker pose stamps of the last tick
-        self.create_timer(self.schedule.timer_period if p["tick_on_pose"] else self.dt, self._on_timer)
+        self.create_timer(self.schedule.timer_period, self._on_timer)
         log.info(f"defender {self.robot} (slot {self.id} of {self.n}), policy {p['policy']}, "
                  f"{p['rate_hz']:g} Hz, limits v {p['v_max']:g} m/s omega {p['omega_max']:g} rad/s")
 
@@ -198,7 +199,7 @@ class DefenderNode(Node):
         """``tick_on_pose``: once both the own and the attacker's pose are newer than those of the last tick
         (a mocap frame has fully arrived, whichever body came first), a due tick runs at once."""
         own, att = self.own, self.attacker
-        if not self.p["tick_on_pose"] or own is None or att is None:
+        if own is None or att is None:
             return
         if own.stamp <= self._used_stamps[0] or att.stamp <= self._used_stamps[1]:
             return
@@ -237,10 +238,7 @@ class DefenderNode(Node):
         return pose is not None and now - pose.stamp <= self.p["stale_timeout"]
 
     def _on_timer(self) -> None:
-        if self.p["tick_on_pose"]:  # poses drive the ticks; the timer steps in when they stop
-            if self.schedule.on_timer(self._now()):
-                self._on_tick()
-        elif not self.schedule.stopped:
+        if self.schedule.on_timer(self._now()):  # pose-driven: only when the poses stop
             self._on_tick()
 
     def on_stop(self, reason: str) -> None:

@@ -5,7 +5,8 @@ the loopback profile alone where namespaces are unavailable); robots are paper-s
 2 m/s, 4 rad/s; attacker 2.5 m/s, 6 rad/s) from the seeded initial state of the batched simulator.  The same
 seed in the batched simulator (double integrators) captures too; both times are printed for the record.
 The defenders run one process per robot (rclpy's C++ events executor, the default, or the Python
-single-threaded one) or all in one process (``--single-process``).
+single-threaded one) or all in one process (``--single-process``), ticking on their poses (default) or on
+their timers alone (``tick_on_pose: false``).
 """
 
 from __future__ import annotations
@@ -44,8 +45,12 @@ def _batched_outcome(cfg: Config) -> tuple[Outcome, float]:
     return Outcome(int(state.outcome[0])), float(state.end_step[0]) * cfg.world.dt
 
 
-@pytest.mark.parametrize("mode", [[], ["--executor", "single"], ["--single-process"]],
-                         ids=["per-process", "python-executor", "single-process"])
+TIMER_TICKS = str(Path(__file__).with_name("timer_ticks.yaml"))
+
+
+@pytest.mark.parametrize("mode", [[], ["--executor", "single"], ["--single-process"],
+                                  ["--params-file", TIMER_TICKS]],
+                         ids=["per-process", "python-executor", "single-process", "timer-ticks"])
 def test_six_defenders_capture_over_ros(tmp_path: Path, cfg: Config, mode: list[str]) -> None:
     result_file = tmp_path / "result.json"
     argv = [sys.executable, "-m", "formpursuit_nodes.launch", "--defenders", str(N), "--policy", "schedule",
