@@ -175,3 +175,23 @@ def test_python_dash_m_runs_the_same_command() -> None:
 def test_help_exits_zero(capsys: pytest.CaptureFixture[str]) -> None:
     status, out, _ = run(capsys, "evaluate", "--help")
     assert status == 0 and "--trajectories" in out
+
+
+def test_trajectories_carry_their_config_and_plot_uses_it(capsys: pytest.CaptureFixture[str],
+                                                           tmp_path: Path) -> None:
+    npz = tmp_path / "arena.npz"
+    status, _, err = run(capsys, "evaluate", "--policy", "direct", "--episodes", "2", "--seed", "1",
+                         "--scenario", "arena", "--trajectories", str(npz), "--set", "world.r_cap=0.75",
+                         *FAST)
+    assert status == 0, err
+    traj = Trajectories.load(str(npz))
+    stored = traj.config()
+    assert stored is not None and stored.world.walls and stored.world.r_cap == 0.75
+    status, out, err = run(capsys, "plot", "--trajectories", str(npz), "--episode", "1",
+                           "--out", str(tmp_path))
+    assert status == 0, err
+    assert "using the configuration stored in" in out
+    assert (tmp_path / "episode0001_trajectories.png").is_file()
+    status, out, err = run(capsys, "plot", "--trajectories", str(npz), "--out", str(tmp_path),
+                           "--set", "world.rho_p=3.0")
+    assert status == 0 and "not the one stored" in out, err

@@ -171,6 +171,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         print(f"wrote {args.json}")
     if args.trajectories is not None and result.trajectories is not None:
         path = _npz_path(args.trajectories)
+        result.trajectories.config_json = json.dumps(cfg.to_dict())
         result.trajectories.save(path)
         print(f"wrote {path}")
     return EXIT_OK
@@ -250,6 +251,13 @@ def cmd_plot(args: argparse.Namespace) -> int:
     batch = traj.outcome.shape[0]
     if not 0 <= args.episode < batch:
         raise UsageError(f"--episode {args.episode}: out of range, the file holds episodes 0..{batch - 1}")
+    stored = traj.config()
+    explicit = bool(args.config or args.overrides or args.scenario != "paper")
+    if stored is not None and not explicit:
+        cfg = stored  # the field, disk and radii the episodes ran with
+        print(f"using the configuration stored in {path}")
+    elif stored is not None and stored.to_dict() != cfg.to_dict():
+        print(f"note: plotting with the configuration given here, not the one stored in {path}")
     for written in plot_episode(traj, args.episode, cfg, args.out):
         print(f"wrote {written}")
     return EXIT_OK
@@ -291,6 +299,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
     )
     assert shown.trajectories is not None
     traj_path = str(out / "demo_trajectories.npz")
+    shown.trajectories.config_json = json.dumps(cfgs[scenarios[0]].to_dict())
     shown.trajectories.save(traj_path)
     figures = plot_episode(shown.trajectories, args.episode, cfgs[scenarios[0]], out, prefix=f"{policy}_")
     print()

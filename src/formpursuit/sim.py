@@ -11,6 +11,7 @@ active batch, so long episodes do not pay for short ones.
 from __future__ import annotations
 
 import enum
+import json
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
@@ -241,16 +242,31 @@ class Trajectories:
     theta: Array  # [B, T, n, 5]
     outcome: np.ndarray  # [B]
     end_step: np.ndarray  # [B]
+    config_json: str = ""
+    """The configuration the episodes ran with (``Config.to_dict`` as JSON; empty: not recorded), so that a
+    file is plotted with its own field, disk and radii (key ``config`` in the file)."""
 
     def save(self, path: str) -> None:
-        np.savez_compressed(path, **self.__dict__)
+        arrays = {k: v for k, v in self.__dict__.items() if k != "config_json"}
+        if self.config_json:
+            arrays["config"] = np.array(self.config_json)
+        np.savez_compressed(path, **arrays)
 
     @classmethod
     def load(cls, path: str) -> Trajectories:
-        with np.load(path) as data:
+        with np.load(path, allow_pickle=False) as data:
             kw = {k: data[k] for k in data.files}
         kw["dt"] = float(kw["dt"])
-        return cls(**kw)
+        config = kw.pop("config", None)
+        return cls(**kw, config_json=str(config) if config is not None else "")
+
+    def config(self) -> Config | None:
+        """The recorded configuration, if the file has one."""
+        if not self.config_json:
+            return None
+        from formpursuit.config import from_dict
+
+        return from_dict(json.loads(self.config_json))
 
 
 @dataclass
