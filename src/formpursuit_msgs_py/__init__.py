@@ -48,6 +48,7 @@ from formpursuit_msgs_py.qos import (
 from formpursuit_msgs_py.topics import (
     CLOCK_TOPIC,
     EPISODE_STATUS_TOPIC,
+    RECORDER_READY_TOPIC,
     SHAPE_RATE_COMMAND_TOPIC,
     command_topic,
     pose_topic,
@@ -63,6 +64,7 @@ __all__ = [
     "COMMAND_QOS",
     "EPISODE_STATUS_TOPIC",
     "POSE_QOS",
+    "RECORDER_READY_TOPIC",
     "SHAPE_ESTIMATE_QOS",
     "SHAPE_LAYOUT_LABEL",
     "SHAPE_LAYOUT_VERSION",

@@ -31,6 +31,7 @@ __all__ = [
     "DEFAULT_SHAPE_ESTIMATE_TOPIC_TEMPLATE",
     "DEFAULT_SHAPE_RATE_COMMAND_TOPIC_TEMPLATE",
     "EPISODE_STATUS_TOPIC",
+    "RECORDER_READY_TOPIC",
     "SHAPE_RATE_COMMAND_TOPIC",
     "command_topic",
     "pose_topic",
@@ -56,6 +57,10 @@ SHAPE_RATE_COMMAND_TOPIC: Final = "/formpursuit/shape_rate_cmd"
 
 EPISODE_STATUS_TOPIC: Final = "/formpursuit/episode_status"
 """Episode status (running / captured / breached / timeout / aborted) as JSON in ``std_msgs/String``."""
+
+RECORDER_READY_TOPIC: Final = "/formpursuit/recorder_ready"
+"""The recorder's ``std_msgs/String`` ``"ready"`` (with ``STATUS_QOS``) once it hears every robot's
+topics: the simulator (or referee) waits for it before the start, so that a recording misses nothing."""
 
 CLOCK_TOPIC: Final = "/clock"
 """Simulation time published by the simulator node; nodes follow it when ``use_sim_time`` is true."""

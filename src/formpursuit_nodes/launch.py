@@ -120,7 +120,7 @@ def build_children(args: argparse.Namespace, result_file: Path, workdir: Path | 
     ex = ["--executor", args.executor]
     dp, att = args.robot_prefix, args.attacker_robot
     sim_params = {**common, "n_defenders": n, "seed": args.seed, "episode": args.episode,
-                  "result_file": str(result_file)}
+                  "result_file": str(result_file), "wait_for_recorder": bool(args.record)}
     if args.timeout:
         sim_params["episode_timeout"] = float(args.timeout)
     children: list[Child] = []  # the commander and the recorder (if any) first: they wait for the start
@@ -143,7 +143,7 @@ def build_children(args: argparse.Namespace, result_file: Path, workdir: Path | 
     if args.real and not args.no_referee:
         ref_params = {**common, "team_size": n, "robot_prefix": dp, "attacker_robot": att,
                       "result_file": str(result_file), "ready_timeout": STARTUP_MARGIN_S,
-                      "attacker_commands": not args.no_attacker}
+                      "attacker_commands": not args.no_attacker, "wait_for_recorder": bool(args.record)}
         if args.timeout:
             ref_params["episode_timeout"] = float(args.timeout)
         children.append(Child(REFEREE, [py, "-m", "formpursuit_nodes.referee_node", *ex,

@@ -5,7 +5,10 @@ estimates, shape-rate commands, episode status, ``/clock``), each with its contr
 also to any other topic of a contract message type that discovery shows.  Subscriptions are raw: the CDR
 bytes are written as they arrived (what ``rclpy.serialization.serialize_message`` of the message gives), so
 the recorder never deserialises.  Schemas (``ros2msg``) and channels are registered on a topic's first
-message; the file is finished (summary, index) on SIGINT/SIGTERM.
+message; the file is finished (summary, index) on SIGINT/SIGTERM.  Once every robot's pose, command and
+shape topic and the episode status have a matched publisher it publishes ``ready`` on
+``RECORDER_READY_TOPIC``; the simulator (``wait_for_recorder``, set by ``formpursuit-launch --record``)
+starts the episode only then, so a recording holds the whole episode of every robot.
 
 Run: ``python -m formpursuit_nodes.recorder_node --ros-args -p output:=run.mcap -p team_size:=6``
 (``formpursuit-launch --record run.mcap`` starts it for you).
@@ -22,7 +25,9 @@ from pathlib import Path
 from typing import IO, Any
 
 from rclpy.node import Node
+from std_msgs.msg import String
 
+from formpursuit_msgs_py import RECORDER_READY_TOPIC, STATUS_QOS
 from formpursuit_msgs_py.msgdefs import message_definition, type_name
 from formpursuit_nodes.common import (
     ParamSpec,
@@ -45,7 +50,9 @@ PARAMS: list[ParamSpec] = [
     *pose_param_specs(),
 ]
 
-_IGNORED_TOPICS = frozenset({"/rosout", "/parameter_events"})
+_IGNORED_TOPICS = frozenset({"/rosout", "/parameter_events", RECORDER_READY_TOPIC})
+READY_KINDS = frozenset({"pose", "cmd", "shape", "status"})
+"""Kinds of topic that must have a matched publisher before the recorder says ``ready``."""
 
 
 class RecorderNode(Node):
@@ -80,17 +87,33 @@ class RecorderNode(Node):
                            command_template=p["command_topic_template"],
                            shape_template=p["shape_topic_template"], stamped_cmd=p["stamped_cmd"],
                            clock=p["record_clock"])
+        self._required: dict[str, Any] = {}  # topic -> subscription that must hear a publisher
         for spec in specs:
-            self._subscribe(spec)
+            sub = self._subscribe(spec)
+            if spec.kind in READY_KINDS:
+                self._required[spec.topic] = sub
+        self.ready_pub = self.create_publisher(String, RECORDER_READY_TOPIC, STATUS_QOS)
+        self._ready = False
+        self.create_timer(0.1, self._check_ready)
         self._known = {type_name(t): t for t in KNOWN_TYPES}
         if p["discover"]:
             self.create_timer(1.0, self._discover)
         self.get_logger().info(f"recording {len(specs)} topics to {self.path}")
 
-    def _subscribe(self, spec: TopicSpec) -> None:
+    def _subscribe(self, spec: TopicSpec) -> Any:
         self._specs[spec.topic] = spec
-        self.create_subscription(spec.msg_type, spec.topic, functools.partial(self._on_message, spec),
-                                 spec.qos, raw=True)
+        return self.create_subscription(spec.msg_type, spec.topic, functools.partial(self._on_message, spec),
+                                        spec.qos, raw=True)
+
+    def _check_ready(self) -> None:
+        """Say ``ready`` once every robot's pose, command and shape topic and the status have a matched
+        publisher: from then on nothing of theirs is lost (the simulator waits for this to start)."""
+        if self._ready:
+            return
+        if all(sub.get_publisher_count() > 0 for sub in self._required.values()):
+            self._ready = True
+            self.ready_pub.publish(String(data="ready"))
+            self.get_logger().info(f"every robot's topics are matched ({len(self._required)} topics): ready")
 
     def _discover(self) -> None:
         for topic, types in self.get_topic_names_and_types():

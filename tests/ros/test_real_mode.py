@@ -77,7 +77,10 @@ def test_real_mode_referee_starts_the_robots_and_calls_the_timeout(tmp_path: Pat
 
 def test_real_mode_referee_decides_a_capture_and_the_exit_status(tmp_path: Path) -> None:
     # the attacker stands 0.15 m from d1 (r_cap 0.2 m at lab scale): captured as soon as the episode starts
-    rc, log, cmds = _real_run(tmp_path, "d0=-0.6,-1.2,0.0;d1=0.6,-1.2,3.0;a=0.6,-1.05,-1.57")
+    slow_start = tmp_path / "slow_start.yaml"  # time for the fake mocap to hear every cmd_vel before the end
+    slow_start.write_text("/**/referee:\n  ros__parameters:\n    start_delay: 3.0\n")
+    rc, log, cmds = _real_run(tmp_path, "d0=-0.6,-1.2,0.0;d1=0.6,-1.2,3.0;a=0.6,-1.05,-1.57",
+                              "--params-file", str(slow_start))
     assert "episode captured at t = " in log and "d1 within 0.150 m" in log, log[-3000:]
     assert "formpursuit-launch: captured" in log and "capturer 1" in log
     assert rc == 0, log[-3000:]

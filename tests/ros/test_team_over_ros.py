@@ -100,6 +100,7 @@ def test_team_captures_through_bad_messages_agrees_and_stops_clean(tmp_path: Pat
         cmds = [(m.log_time_ns, decode_command(m.decode())) for m in msgs if m.topic == f"/{robot}/cmd_vel"]
         assert cmds, robot
         assert cmds[-1][1].v == 0.0 and cmds[-1][1].omega == 0.0, (robot, cmds[-1])
+        assert cmds[0][0] < t_run, (robot, "the recording misses the start")  # the recorder said ready
         rates[robot] = sum(t_run <= t <= t_end for t, _ in cmds) / span
     assert all(11.0 <= rates[f"d{i}"] <= 17.0 for i in range(N)), rates
     # consensus: the defenders' (own) estimates, as broadcast (the jammer's were never decodable as theirs)
