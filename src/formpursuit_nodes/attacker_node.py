@@ -137,11 +137,11 @@ class AttackerNode(Node):
         now = self._now()
         stale = self.p["stale_timeout"]
         own = self.own
-        if own is None or now - own.stamp > stale:
+        if own is None or abs(now - own.stamp) > stale:  # far in the future: clocks out of sync
             self.warn.warn("own", "no fresh own pose: zero command")
             self.publish_command(0.0, 0.0)
             return
-        fresh = [(d.x, d.y) for d in self.defenders.values() if now - d.stamp <= stale]
+        fresh = [(d.x, d.y) for d in self.defenders.values() if abs(now - d.stamp) <= stale]
         if not fresh or not self.started or self.finished:
             if not fresh:
                 self.warn.warn("defenders", "no fresh defender pose: zero command")

@@ -7,7 +7,8 @@ and velocity estimate, the attacker's state and the latest estimates of the neig
 ``(v, omega)`` with ``formpursuit.unicycle.HeadingController`` and publishes the command and its new
 ``theta_i``.
 
-Safety: a stale own or attacker pose (older than ``stale_timeout``), a missing attacker, an episode not yet
+Safety: a stale own or attacker pose (older than ``stale_timeout``, or stamped that far in the future: the
+clocks disagree), a missing attacker, an episode not yet
 started (``wait_for_start``) or already finished gives a zero command; SIGINT/SIGTERM publish a final zero
 command before the node exits.
 
@@ -78,7 +79,8 @@ PARAMS: list[ParamSpec] = [
     ParamSpec("weights", "", "exported actor .npz for policy 'actor'"),
     ParamSpec("seed", 0, "seed of the policy's random generator", 0, 2**31 - 1),
     ParamSpec("rate_hz", 15.0, "tick rate [Hz]; theta integrates over 1/rate_hz per tick", 1.0, 200.0),
-    ParamSpec("stale_timeout", 0.5, "a pose older than this gives a zero command [s]", 0.01, 10.0),
+    ParamSpec("stale_timeout", 0.5, "a pose older than this (or stamped this far ahead) gives a zero command "
+              "[s]", 0.01, 10.0),
     ParamSpec("neighbour_timeout", 0.5, "neighbour estimates older than this are ignored [s]", 0.01, 10.0),
     ParamSpec("velocity_tau", 0.05, "smoothing time constant of the velocity estimate [s]", 0.0, 2.0),
     ParamSpec("stamped_cmd", True, "publish TwistStamped (true, TurtleBot3 on Jazzy) or Twist (false)"),
@@ -235,7 +237,9 @@ class DefenderNode(Node):
         self.cmd_pub.publish(encode_command(v, omega, stamped=self.p["stamped_cmd"], stamp=self._now()))
 
     def _fresh(self, pose: PlanarPose | None, now: float) -> bool:
-        return pose is not None and now - pose.stamp <= self.p["stale_timeout"]
+        # a stamp as far in the future as a stale one is in the past: the clocks disagree (a mocap host
+        # out of sync), and such a pose cannot be trusted either
+        return pose is not None and abs(now - pose.stamp) <= self.p["stale_timeout"]
 
     def _on_timer(self) -> None:
         if self.schedule.on_timer(self._now()):  # pose-driven: only when the poses stop
@@ -308,7 +312,7 @@ class DefenderNode(Node):
             self._broadcast(now, pos)
             return None
         timeout = self.p["neighbour_timeout"]
-        nbs = [(e.position, e.theta) for e in self.neighbours.values() if now - e.stamp <= timeout]
+        nbs = [(e.position, e.theta) for e in self.neighbours.values() if abs(now - e.stamp) <= timeout]
         s_a = np.concatenate([[att.x, att.y], self.att_vel.velocity])
         if self.commanded is not None:
             fresh = self.rate_cmd is not None and now - self.rate_cmd[0] <= self.p["command_timeout"]

@@ -121,7 +121,8 @@ class RefereeNode(Node):
         self.commanded[k] = True
 
     def _fresh(self, now: float) -> list[bool]:
-        return [q is not None and now - q.stamp <= self.p["stale_timeout"] for q in self.poses]
+        # a stamp far in the future (clocks out of sync) is as untrustworthy as an old one
+        return [q is not None and abs(now - q.stamp) <= self.p["stale_timeout"] for q in self.poses]
 
     def _on_timer(self) -> None:
         now = self._now()

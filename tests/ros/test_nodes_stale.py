@@ -1,4 +1,5 @@
-"""A defender node gives a zero command when its own or the attacker's pose is stale, and on SIGINT.
+"""A defender node gives a zero command when its own or the attacker's pose is stale (or stamped far in the
+future), and on SIGINT.
 
 One process (this file run as a script, ``peer`` mode) starts a defender node as its child inside the same
 ``unshare -n`` namespace, plays motion capture for it (own pose and attacker pose, switched off in phases)
@@ -22,8 +23,10 @@ import pytest
 
 STALE_S = 0.5
 PHASES = (("warm", 2.0, True, True), ("both", 2.0, True, True), ("no_attacker", 1.5, True, False),
-          ("again", 1.5, True, True), ("no_own", 1.5, False, True), ("end", 1.0, True, True))
-"""(name, duration [s], publish own pose, publish attacker pose)."""
+          ("again", 1.5, True, True), ("no_own", 1.5, False, True), ("future", 1.5, True, True),
+          ("end", 1.0, True, True))
+"""(name, duration [s], publish own pose, publish attacker pose); in ``future`` the own pose is stamped 2 s
+ahead of the clock (a mocap host out of sync)."""
 
 
 def run_peer(out: Path, node_log: Path) -> int:
@@ -73,7 +76,8 @@ def run_peer(out: Path, node_log: Path) -> int:
                     t_pub = now
                     stamp = node.get_clock().now().nanoseconds * 1e-9
                     if own_on:
-                        own_pub.publish(encode_pose(stamp, 0.0, 0.0, 0.0))
+                        ahead = 2.0 if name == "future" else 0.0
+                        own_pub.publish(encode_pose(stamp + ahead, 0.0, 0.0, 0.0))
                     if att_on:
                         att_pub.publish(encode_pose(stamp, 8.0, 0.5, 3.0))
             phases[name] = (start, time.monotonic() - t0)
@@ -121,7 +125,7 @@ def test_stale_pose_gives_zero_command_and_sigint_a_final_zero(tmp_path: Path) -
     for name in ("both", "again", "end"):
         moving = window(name, 0.4)
         assert moving and max(abs(c[1]) + abs(c[2]) for c in moving) > 0.05, (name, moving, logs)
-    for name in ("no_attacker", "no_own"):
+    for name in ("no_attacker", "no_own", "future"):
         held = window(name, margin)
         assert len(held) >= 5, (name, held)
         assert all(c[1] == 0.0 and c[2] == 0.0 for c in held), (name, held)
