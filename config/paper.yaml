@@ -75,12 +75,29 @@ expert:
   #   keeps phi on the attacker.  k_pro barely matters with speed_ratio: the six wide cones nearly
   #   always cover the protected window, so phi_pro is ~0 (capture_disk with these weights: 0.63, seed 0).
 
+# The shipped actor (src/formpursuit/shipped/actor.npz, model.npz = runs/train_v3d/{actor,model}.npz) was trained by
+#   formpursuit train --out runs/train_v3d --seed 0 --set train.steps=18000 --set train.actor_updates=40
+#     --set train.model_updates=10 --set train.actor_minibatch=128
+#     --set "train.scenarios=[paper,evasive,cautious,arena]"
+#     --set "train.validate_scenarios=[paper,evasive,cautious,arena]" --set "train.validate_defenders=[4,5,8,10]"
+#     --set train.validate_every=500 --set train.validate_episodes=300 --set train.lr_actor_final=0.1
+#     --set train.actor_ema=0.999
+#   (1317 s on the 2-core machine, one thread; best validation mean 0.948 at step 7500).  Measured with
+#   `formpursuit evaluate --policy actor --episodes 1000 --seed 0` (timeout 120 s), success / mean capture time:
+#   paper 0.984 / 8.01 s, evasive 0.937 / 10.67 s, cautious 0.852 / 15.31 s, arena 0.988 / 8.06 s;
+#   paper with 4 / 5 / 8 / 10 defenders 0.884 / 0.979 / 0.984 / 0.931.  The previous actor (paper scenario only,
+#   minibatch 16, 6000 steps, 200 validation episodes of one part): 0.972 / 7.21 s, 0.614, 0.303, 0.983;
+#   0.743 / 0.927 / 0.973 / 0.965.  Same run without train.actor_ema (runs/train_v3c, 1520 s, best at step
+#   7500 too): 0.971, 0.948, 0.874, 0.973; 0.876 / 0.972 / 0.969 / 0.899.  With train.actor_minibatch 0 (16),
+#   lr_actor_final 0.2, 12000 steps, validation on 5 / 8 only (runs/train_v3a, 983 s): 0.993 / 8.79 s, 0.899,
+#   0.634, 0.993; 0.912 / 0.979 / 0.962 / 0.805.
 train:                        # imitation learning (Section III-C); `formpursuit train`
   defenders: 6                # paper Sec. IV: trained with 6 defenders
   parallel_episodes: 32       # chosen: episodes stepped together (batched); finished ones restart at once
   steps: 3000                 # chosen: execution steps of the whole batch
   train_every: 10             # paper Sec. IV: both networks trained every 10 execution steps
   minibatch: 16               # paper Sec. IV
+  actor_minibatch: 0          # chosen: the actor's mini-batch; 0 uses `minibatch` (the paper's 16)
   model_updates: 64           # chosen: model gradient steps per round (~1 ms each). With 32 episodes a round
                               #   brings 320 transitions: 10 updates reach 5% on all 4 numbers only after 5120
                               #   transitions, 64 after 960-1600 (seeds 0-3; target <= 2000). The shipped
@@ -96,4 +113,14 @@ train:                        # imitation learning (Section III-C); `formpursuit
   actor_input: raw            # paper: (theta, s_a), 9 numbers; "phi_sincos" feeds phi as (cos, sin)
   validate_every: 250         # chosen: the actor's quality wanders between rounds (measured: 0.966 after 3000
                               #   steps, 0.914 after 6000); keep the best on validation episodes
-  validate_episodes: 200      # chosen: ~1 s of numpy per validation
+  validate_episodes: 200      # chosen: episodes per validation part (~1 s of numpy each)
+  validate_scenarios: []      # chosen: [] validates on the run's configuration only; a list of scenarios
+                              #   (config/scenarios) validates on each, with `defenders`
+  validate_defenders: []      # chosen: further team sizes validated on the first validation scenario;
+                              #   the kept actor has the best mean success over all parts (ties: time)
+  scenarios: []               # chosen: [] trains against the run's attacker; a list of scenarios splits the
+                              #   batch into groups, each with its own expert and online model (one actor)
+  team_sizes: []              # chosen: [] trains with `defenders`; a list makes a group per (scenario, size)
+  actor_ema: 0.0              # chosen: > 0 validates and exports a moving average of the actor's weights
+                              #   (decay per update); 0 the latest weights
+  lr_actor_final: 1.0         # chosen: actor learning rate decays linearly to lr_actor * this (1: constant)

@@ -62,11 +62,35 @@ def test_to_dict_round_trip(cfg: Config) -> None:
         ("world.timeout_s=.nan", "world.timeout_s"),
         ("attacker.r_avo=0.5", "attacker.r_avo"),
         ("defender.drag=5", "defender.drag"),
+        ("train.scenarios=[paper,moon]", "train.scenarios"),
+        ("train.scenarios=paper", "train.scenarios"),
+        ("train.validate_scenarios=[paper,paper]", "train.validate_scenarios"),
+        ("train.team_sizes=[5,0]", "train.team_sizes"),
+        ("train.validate_defenders=[5,x]", r"train.validate_defenders\[1\]"),
+        ("train.lr_actor_final=0", "train.lr_actor_final"),
+        ("train.actor_minibatch=-1", "train.actor_minibatch"),
+        ("train.parallel_episodes=3", "train.parallel_episodes"),
     ],
 )
 def test_bad_values_name_the_key(override: str, key: str) -> None:
+    extra = ["train.scenarios=[paper,evasive]", "train.team_sizes=[5,6]"] if "parallel" in key else []
     with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
-        load_config(overrides=[override])
+        load_config(overrides=[*extra, override])
+
+
+def test_training_lists_and_with_scenario(cfg: Config) -> None:
+    from formpursuit.config import with_scenario
+
+    assert cfg.train.scenarios == () and cfg.train.team_sizes == () and cfg.train.lr_actor_final == 1.0
+    c = load_config(overrides=["train.scenarios=[evasive, arena]", "train.validate_defenders=[5, 8]",
+                               "attacker.k_ad=7"])
+    assert c.train.scenarios == ("evasive", "arena") and c.train.validate_defenders == (5, 8)
+    ev, ar = with_scenario(c, "evasive"), with_scenario(c, "arena")
+    assert ev.attacker.k_ap == 8.0 and not ev.world.walls and ev.attacker.k_ad == 7  # merged over c
+    assert ar.world.walls and ar.attacker.k_ap == c.attacker.k_ap
+    assert with_scenario(c, "paper").train == c.train
+    with pytest.raises(ConfigError, match="scenario 'moon'"):
+        with_scenario(c, "moon")
 
 
 def test_unknown_key_in_file_is_an_error(tmp_path: Path) -> None:

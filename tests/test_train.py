@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -181,3 +182,120 @@ def test_model_learns_the_attacker_within_2000_transitions(cfg: Config, tmp_path
     within = loss["transitions"][err < 0.05]
     assert within.size and within[0] <= 2000, (within[:3], err[:10])
     assert err[0] > 0.05  # it started off (the initial guess is perturbed by up to 30%)
+
+
+def test_split_episodes_and_the_actor_learning_rate(cfg: Config) -> None:
+    from formpursuit.train import actor_lr, split_episodes
+
+    assert split_episodes(32, 4) == [8, 8, 8, 8]
+    assert split_episodes(10, 4) == [3, 3, 2, 2] and sum(split_episodes(31, 6)) == 31
+    c = cfg.replace(**{"train.steps": "1000", "train.lr_actor": "0.001", "train.lr_actor_final": "0.2"})
+    assert actor_lr(c, 0) == pytest.approx(1e-3)
+    assert actor_lr(c, 500) == pytest.approx(6e-4)
+    assert actor_lr(c, 1000) == pytest.approx(2e-4) and actor_lr(c, 5000) == pytest.approx(2e-4)
+    assert actor_lr(cfg, 10**6) == cfg.train.lr_actor  # the default keeps it constant
+
+
+def test_validation_parts_cover_the_suite(cfg: Config) -> None:
+    from formpursuit.train import aggregate_score, validation_parts
+
+    [only] = validation_parts(cfg)
+    assert only.label == "run_n6" and only.cfg == cfg and only.n == 6
+    c = cfg.replace(**{"train.validate_scenarios": "[cautious, arena]",
+                       "train.validate_defenders": "[5, 6, 8]"})
+    parts = validation_parts(c)
+    assert [p.label for p in parts] == ["cautious_n6", "arena_n6", "cautious_n5", "cautious_n8"]
+    assert [p.n for p in parts] == [6, 6, 5, 8]
+    assert parts[0].cfg.attacker.k_ap == 5.0 and not parts[0].cfg.world.walls and parts[1].cfg.world.walls
+    assert aggregate_score([(1.0, 6.0), (0.5, 10.0)]) == (0.75, 8.0)
+    assert aggregate_score([(1.0, 6.0), (0.0, math.inf)])[1] == math.inf
+
+
+MULTI = {
+    "train.scenarios": "[paper, cautious]",
+    "train.team_sizes": "[5, 6]",
+    "train.validate_scenarios": "[paper, arena]",
+    "train.validate_defenders": "[8]",
+    "train.model_updates": "32",
+    "train.actor_minibatch": "64",
+    "train.lr_actor_final": "0.5",
+    "train.actor_ema": "0.9",
+}
+
+
+def test_groups_learn_their_own_attackers_and_log_every_part(cfg: Config, tmp_path: Path) -> None:
+    c = short_cfg(cfg, **MULTI)
+    t = Trainer(c, tmp_path, seed=5)
+    assert [(g.label, g.n, g.episodes) for g in t.groups] == [
+        ("paper_n5", 5, 2), ("paper_n6", 6, 2), ("cautious_n5", 5, 2), ("cautious_n6", 6, 2)]
+    assert [g.cfg.attacker.k_ap for g in t.groups] == [17.5, 17.5, 5.0, 5.0]
+    assert len({g.episode_seed for g in t.groups}) == 4
+    t.run(progress_bar=False)
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    for label, k_ap in (("paper_n5", 17.5), ("cautious_n6", 5.0)):
+        learned = summary["groups"][label]["model_params"]["k_ap"]
+        assert abs(learned - k_ap) < 0.1 * k_ap, (label, learned)  # each model learns its own attacker
+    assert summary["model_params"] == summary["groups"]["paper_n5"]["model_params"]
+    assert (tmp_path / "model_cautious_n6.npz").stat().st_size > 0
+    loss = read_losses(tmp_path / "losses.csv")
+    parts = ["paper_n6", "arena_n6", "paper_n8"]
+    rows = np.flatnonzero(np.isfinite(loss["val_success"]))
+    assert loss["step"][rows].tolist() == [60, 120]
+    per = np.array([loss[f"val_{p}_success"][rows] for p in parts])
+    assert np.all((per >= 0) & (per <= 1))
+    np.testing.assert_allclose(loss["val_success"][rows], per.mean(axis=0))  # the score is the mean
+    assert summary["progress"]["best_val"][0] == pytest.approx(loss["val_success"][rows].max())
+    # actor samples come from every group: 2 episodes x (5 + 6 + 5 + 6) deciders per step, plus augment
+    assert t.actor_buf.total_added >= 120 * 2 * (5 + 6 + 5 + 6)
+
+
+def test_groups_resume_where_they_stopped(cfg: Config, tmp_path: Path) -> None:
+    c = short_cfg(cfg, **{**MULTI, "train.steps": "60", "train.checkpoint_every": "50",
+                          "train.validate_every": "30", "train.validate_episodes": "4"})
+    Trainer(c, tmp_path / "whole", seed=6).run(progress_bar=False)
+    t = Trainer(c, tmp_path / "split", seed=6)
+
+    def interrupt(row: dict[str, float]) -> None:
+        if row["step"] >= 30:
+            t._request_stop(2, None)
+
+    t.run(progress_bar=False, on_round=interrupt)
+    assert t.progress.step == 30
+    Trainer(c, tmp_path / "split", seed=6).run(progress_bar=False)
+    a = read_losses(tmp_path / "whole" / "losses.csv")
+    b = read_losses(tmp_path / "split" / "losses.csv")
+    for k in ("step", "captures", "episodes", "val_paper_n8_success"):
+        np.testing.assert_array_equal(b[k], a[k])
+    np.testing.assert_allclose(b["actor_loss"], a["actor_loss"], rtol=1e-9)
+    np.testing.assert_allclose(b["k_ap"], a["k_ap"], rtol=1e-9)
+
+
+def test_moving_average_of_the_actor(cfg: Config) -> None:
+    from formpursuit import nets
+    from formpursuit.train import update_average
+
+    avg = nets.ActorNet.from_config(cfg, seed=0)
+    live = nets.ActorNet.from_config(cfg, seed=1)
+    a0 = [p.detach().clone() for p in avg.parameters()]
+    lv = [p.detach().clone() for p in live.parameters()]
+    update_average(avg, live, 0.75)
+    for p, x, y in zip(avg.parameters(), a0, lv, strict=True):
+        torch.testing.assert_close(p.detach(), 0.75 * x + 0.25 * y)
+    for _ in range(200):
+        update_average(avg, live, 0.75)
+    for p, y in zip(avg.parameters(), lv, strict=True):
+        torch.testing.assert_close(p.detach(), y)  # converges to a fixed actor
+    assert all(p.requires_grad for p in avg.parameters())
+
+
+def test_the_averaged_actor_is_the_one_exported(cfg: Config, tmp_path: Path) -> None:
+    c = short_cfg(cfg, **{"train.steps": "40", "train.checkpoint_every": "40", "train.validate_every": "0",
+                          "train.actor_ema": "0.95"})
+    t = Trainer(c, tmp_path, seed=2)
+    t.run(progress_bar=False)
+    assert t.actor_avg is not None and t.policy_actor is t.actor_avg
+    theta = np.tile([1.0, -2.0, 0.5, 1.5, -1.0], (4, 1))
+    s_a = np.array([[6.0, 8.0, -1.0, -2.0]] * 4)
+    exported = NumpyActor.load(tmp_path / "actor.npz")(theta, s_a)
+    np.testing.assert_allclose(exported, t.actor_avg.act(theta, s_a), atol=1e-10)
+    assert np.abs(exported - t.actor.act(theta, s_a)).max() > 1e-6  # not the latest weights

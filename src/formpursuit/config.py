@@ -220,6 +220,9 @@ class TrainConfig:
     train_every: int
     """Execution steps between training rounds."""
     minibatch: int
+    """Mini-batch of the model network (and of the actor unless ``actor_minibatch`` is set)."""
+    actor_minibatch: int
+    """Mini-batch of the actor (0: ``minibatch``)."""
     model_updates: int
     """Gradient steps of the model network per round."""
     actor_updates: int
@@ -235,18 +238,33 @@ class TrainConfig:
     fc_compare: bool
     """Also train a fully connected model on the same data, for the Fig. 4a comparison."""
     actor_input: ActorInput
+    """The actor's input: the paper's raw 9 numbers, or phi as (cos, sin) (10 numbers, no jump at +-pi)."""
     validate_every: int
     """Execution steps between validations of the actor (0: none); ``actor.npz`` keeps the best one."""
     validate_episodes: int
-    """Episodes of each validation (their own seed stream, disjoint from training's and evaluation's)."""
-    """The actor's input: the paper's raw 9 numbers, or phi as (cos, sin) (10 numbers, no jump at +-pi)."""
+    """Episodes of each validation part (their own seed stream, disjoint from training's and evaluation's)."""
+    validate_scenarios: tuple[str, ...]
+    """Scenarios the actor is validated on, each with ``defenders`` (empty: the run's configuration)."""
+    validate_defenders: tuple[int, ...]
+    """Further team sizes validated on the first validation scenario; the score is the mean over parts."""
+    scenarios: tuple[str, ...]
+    """Attackers trained against: the batch is split into one group per (scenario, team size), each with
+    its own expert and online model, all feeding one actor (empty: the run's configuration)."""
+    team_sizes: tuple[int, ...]
+    """Team sizes of the training groups (empty: ``defenders``)."""
+    actor_ema: float
+    """Decay per actor update of an exponential moving average of the actor's weights; when > 0 the average
+    is what is validated and exported (0: the latest weights)."""
+    lr_actor_final: float
+    """The actor's learning rate decays linearly to ``lr_actor * lr_actor_final`` at ``steps``
+    (1: constant)."""
 
     def validate(self) -> None:
         for key in ("defenders", "parallel_episodes", "steps", "train_every", "minibatch", "buffer_capacity",
                     "checkpoint_every"):
             if getattr(self, key) < 1:
                 raise ConfigError(f"train.{key}: must be >= 1")
-        for key in ("model_updates", "actor_updates", "augment", "validate_every"):
+        for key in ("model_updates", "actor_updates", "augment", "validate_every", "actor_minibatch"):
             if getattr(self, key) < 0:
                 raise ConfigError(f"train.{key}: must be >= 0")
         _positive("train", self, ("lr_model", "lr_actor"))
@@ -254,6 +272,28 @@ class TrainConfig:
             raise ConfigError("train.validate_episodes: must be >= 1 when train.validate_every > 0")
         if not 0 <= self.model_init_error < 1:
             raise ConfigError("train.model_init_error: must be in [0, 1)")
+        if not (math.isfinite(self.actor_ema) and 0 <= self.actor_ema < 1):
+            raise ConfigError("train.actor_ema: must be in [0, 1)")
+        if not (math.isfinite(self.lr_actor_final) and 0 < self.lr_actor_final <= 1):
+            raise ConfigError("train.lr_actor_final: must be in (0, 1]")
+        known = scenario_names()
+        for key in ("scenarios", "validate_scenarios"):
+            names = getattr(self, key)
+            for name in names:
+                if name not in known:
+                    raise ConfigError(f"train.{key}: unknown scenario {name!r} (known: {', '.join(known)})")
+            if len(set(names)) != len(names):
+                raise ConfigError(f"train.{key}: a scenario is listed twice")
+        for key in ("team_sizes", "validate_defenders"):
+            sizes = getattr(self, key)
+            if any(k < 1 for k in sizes):
+                raise ConfigError(f"train.{key}: every team size must be >= 1")
+            if len(set(sizes)) != len(sizes):
+                raise ConfigError(f"train.{key}: a team size is listed twice")
+        groups = max(1, len(self.scenarios)) * max(1, len(self.team_sizes))
+        if self.parallel_episodes < groups:
+            raise ConfigError(f"train.parallel_episodes: {self.parallel_episodes} cannot fill {groups} "
+                              "training groups (train.scenarios x train.team_sizes)")
 
 
 @dataclass(frozen=True)
@@ -344,7 +384,15 @@ def _coerce(key: str, hint: Any, value: Any) -> Any:
         except ValueError:
             choices = ", ".join(str(m.value) for m in hint)
             raise ConfigError(f"{key}: expected one of {choices}, got {value!r}") from None
+    if hint is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"{key}: expected a string, got {value!r}")
+        return value
     origin = getattr(hint, "__origin__", None)
+    if origin is tuple and len(hint.__args__) == 2 and hint.__args__[1] is Ellipsis:
+        if not isinstance(value, list | tuple):
+            raise ConfigError(f"{key}: expected a list, got {value!r}")
+        return tuple(_coerce(f"{key}[{i}]", hint.__args__[0], v) for i, v in enumerate(value))
     if origin is tuple:
         args = hint.__args__
         if not isinstance(value, list | tuple) or len(value) != len(args):
@@ -455,6 +503,16 @@ def _read_yaml(path: Path) -> dict[str, Any]:
     if not isinstance(data, dict):
         raise ConfigError(f"{path}: expected a mapping at the top level")
     return data
+
+
+def with_scenario(cfg: Config, scenario: str) -> Config:
+    """``cfg`` with the scenario file ``scenario`` merged over it (the training and validation groups)."""
+    scen = config_dir() / "scenarios" / f"{scenario}.yaml"
+    if not scen.is_file():
+        raise ConfigError(f"scenario {scenario!r}: unknown (known: {', '.join(scenario_names())})")
+    data = cfg.to_dict()
+    _merge(data, _read_yaml(scen), f"scenario {scenario}")
+    return from_dict(data)
 
 
 def load_config(

@@ -12,6 +12,12 @@ and every ``train.train_every`` steps it trains both networks on mini-batches of
 adds ``train.augment`` virtual problems (random shape parameters and attacker states solved by PSO).
 Finished episodes restart at once, so the batch stays full.  ``out/`` receives ``losses.csv``, ``losses.png``
 (as Fig. 4), ``checkpoint.pt`` (resumable), and the exported ``actor.npz`` and ``model.npz``.
+
+Several attackers: ``train.scenarios`` x ``train.team_sizes`` split the batch into groups, each with its
+scenario's configuration, its own expert and its own online structured model (the paper's online model
+learning, once per attacker), all feeding one actor buffer.  Validation runs the actor on a suite
+(``train.validate_scenarios`` with ``train.defenders``, the first of them with ``train.validate_defenders``)
+and keeps the actor of the best mean success (ties: mean capture time); ``losses.csv`` logs every part.
 """
 
 from __future__ import annotations
@@ -36,7 +42,7 @@ from tqdm import tqdm
 from formpursuit import nets
 from formpursuit.attacker import AttackerParams
 from formpursuit.buffers import ReplayBuffer, actor_buffer, model_buffer
-from formpursuit.config import Config
+from formpursuit.config import Config, with_scenario
 from formpursuit.expert import ExpertPolicy
 from formpursuit.progress import progress_wanted
 from formpursuit.sim import Outcome, State, episode_rngs, initial_state, run_batch, step
@@ -54,7 +60,8 @@ class Progress:
 
     step: int = 0
     round: int = 0
-    next_episode: int = 0
+    next_episode: list[int] = dataclasses.field(default_factory=list)
+    """Next episode id of each training group."""
     episodes: int = 0
     captures: int = 0
     breaches: int = 0
@@ -85,6 +92,65 @@ def training_episode_seed(seed: int) -> int:
 def validation_episode_seed(seed: int) -> int:
     """Episode seed of training run ``seed``'s validation episodes (neither training's nor evaluation's)."""
     return int(np.random.SeedSequence([seed, VALIDATION_STREAM]).generate_state(1)[0])
+
+
+def group_episode_seed(seed: int, group: int) -> int:
+    """Episode seed of training group ``group`` (group 0 is :func:`training_episode_seed`)."""
+    if group == 0:
+        return training_episode_seed(seed)
+    return int(np.random.SeedSequence([seed, TRAIN_STREAM, group]).generate_state(1)[0])
+
+
+def split_episodes(total: int, groups: int) -> list[int]:
+    """``total`` parallel episodes shared out over ``groups`` groups (the first ones get the remainder)."""
+    return [total // groups + (g < total % groups) for g in range(groups)]
+
+
+def actor_lr(cfg: Config, step: int) -> float:
+    """The actor's learning rate at execution step ``step``: linear from ``lr_actor`` to
+    ``lr_actor * lr_actor_final`` at ``train.steps``, constant afterwards."""
+    t = cfg.train
+    frac = min(1.0, max(0.0, step / t.steps))
+    return t.lr_actor * (1.0 - (1.0 - t.lr_actor_final) * frac)
+
+
+@dataclass(frozen=True)
+class ValidationPart:
+    """One scenario and team size the actor is validated on."""
+
+    label: str
+    cfg: Config
+    n: int
+
+
+def validation_parts(cfg: Config) -> list[ValidationPart]:
+    """Every ``train.validate_scenarios`` with ``train.defenders``, then the first one with each of
+    ``train.validate_defenders`` (the run's own configuration when no scenario is listed)."""
+    t = cfg.train
+    scenarios: list[tuple[str, Config]] = (
+        [(name, with_scenario(cfg, name)) for name in t.validate_scenarios] or [("run", cfg)]
+    )
+    parts = [ValidationPart(f"{name}_n{t.defenders}", c, t.defenders) for name, c in scenarios]
+    name, c = scenarios[0]
+    parts += [ValidationPart(f"{name}_n{k}", c, k) for k in t.validate_defenders if k != t.defenders]
+    return parts
+
+
+def aggregate_score(results: list[tuple[float, float]]) -> tuple[float, float]:
+    """Mean success rate and mean of the mean capture times [s] over validation parts ``(success, time)``
+    (infinite when a part captured nothing)."""
+    success = float(np.mean([r[0] for r in results]))
+    mean_t = float(np.mean([r[1] for r in results]))
+    return success, mean_t
+
+
+def update_average(avg: torch.nn.Module, live: torch.nn.Module, decay: float) -> None:
+    """``avg <- decay * avg + (1 - decay) * live`` for every parameter (buffers are copied)."""
+    with torch.no_grad():
+        for pa, pl in zip(avg.parameters(), live.parameters(), strict=True):
+            pa.mul_(decay).add_(pl, alpha=1.0 - decay)
+        for ba, bl in zip(avg.buffers(), live.buffers(), strict=True):
+            ba.copy_(bl)
 
 
 def restart_finished(cfg: Config, state: State, seed: int, first_id: int) -> tuple[State, int]:
@@ -141,48 +207,122 @@ def virtual_problems(cfg: Config, real_theta: np.ndarray, real_sa: np.ndarray, k
     return theta, sa
 
 
+class Group:
+    """One training group: a scenario and team size with its own episodes, expert and online model."""
+
+    def __init__(self, cfg: Config, label: str, n: int, episodes: int, episode_seed: int,
+                 rng: np.random.Generator, guess_fn: Callable[[np.ndarray, np.ndarray], np.ndarray]) -> None:
+        t = cfg.train
+        self.cfg = cfg
+        self.label = label
+        self.n = n
+        self.episodes = episodes
+        self.episode_seed = episode_seed
+        self.true_params = AttackerParams.from_config(cfg.attacker)
+        init = nets.perturbed_params(self.true_params, t.model_init_error, rng)
+        self.model = nets.StructuredModel.from_config(cfg.attacker, cfg.world.dt, init=init)
+        self.model_opt = nets.model_optimizer(self.model, lr=t.lr_model)
+        self.expert = ExpertPolicy(cfg, model=self.model.to_analytic(), guess_fn=guess_fn)
+        self.model_buf: ReplayBuffer = model_buffer(t.buffer_capacity)
+        self.state = initial_state(cfg, n, episode_rngs(episode_seed, episodes))
+        self.expert.reset(episodes, n, rng)
+
+    def expert_uses_model(self) -> None:
+        """The expert predicts the attacker with the model's current numbers."""
+        self.expert.set_model(self.model.to_analytic())
+
+    def state_dict(self) -> dict[str, Any]:
+        return {
+            "model": self.model.state_dict(),
+            "model_opt": self.model_opt.state_dict(),
+            "model_buf": self.model_buf.state_dict(),
+            "state": {f.name: getattr(self.state, f.name) for f in dataclasses.fields(self.state)},
+            "expert_memory": (self.expert.memory, self.expert.valid),
+        }
+
+    def load_state_dict(self, blob: dict[str, Any]) -> None:
+        self.model.load_state_dict(blob["model"])
+        self.model_opt.load_state_dict(blob["model_opt"])
+        self.model_buf = ReplayBuffer.from_state_dict(blob["model_buf"])
+        self.state = State(**blob["state"])
+        self.expert.memory, self.expert.valid = blob["expert_memory"]
+        self.expert_uses_model()
+
+
 class Trainer:
-    """The learning loop; :meth:`run` trains until ``train.steps`` and can resume from ``out/``."""
+    """The learning loop; :meth:`run` trains until ``train.steps`` and can resume from ``out/``.
+
+    The batch of ``train.parallel_episodes`` is split into groups, one per (``train.scenarios``,
+    ``train.team_sizes``) pair; group 0 is the run's reference (its model is ``model.npz``, its numbers are
+    logged and compared with a fully connected network).  With both lists empty there is one group, the
+    run's configuration with ``train.defenders``.
+    """
 
     def __init__(self, cfg: Config, out: Path, seed: int) -> None:
+        torch.set_num_threads(1)  # training is single-process and single-threaded (the other core is free)
         self.cfg = cfg
         self.out = out
         self.seed = seed
         t = cfg.train
         self.n = t.defenders
-        self.true_params = AttackerParams.from_config(cfg.attacker)
-        self.episode_seed = training_episode_seed(seed)
         torch.manual_seed(seed)
         self.rng = np.random.default_rng(np.random.SeedSequence([seed, 77]))
-        init = nets.perturbed_params(self.true_params, t.model_init_error, self.rng)
-        self.model = nets.StructuredModel.from_config(cfg.attacker, cfg.world.dt, init=init)
-        self.model_opt = nets.model_optimizer(self.model, lr=t.lr_model)
+        scen: list[tuple[str, Config]] = [(name, with_scenario(cfg, name)) for name in t.scenarios] or [
+            ("run", cfg)
+        ]
+        sizes = list(t.team_sizes) or [t.defenders]
+        combos = [(name, c, k) for name, c in scen for k in sizes]
+        counts = split_episodes(t.parallel_episodes, len(combos))
+        self.actor = nets.ActorNet.from_config(cfg, seed=seed, input_transform=str(t.actor_input))
+        self.groups = [
+            Group(c, f"{name}_n{k}", k, m, group_episode_seed(seed, g), self.rng, self._guess)
+            for g, ((name, c, k), m) in enumerate(zip(combos, counts, strict=True))
+        ]
+        g0 = self.groups[0]
+        self.true_params = g0.true_params
+        self.model = g0.model
         self.fc: nets.FCModel | None = None
         self.fc_opt: torch.optim.Optimizer | None = None
         if t.fc_compare:
             self.fc = nets.FCModel.from_config(cfg.attacker, cfg.world.dt, seed=seed)
             self.fc_opt = nets.model_optimizer(self.fc, lr=t.lr_model)
-        self.actor = nets.ActorNet.from_config(cfg, seed=seed, input_transform=str(t.actor_input))
         self.actor_opt = nets.actor_optimizer(self.actor, lr=t.lr_actor)
-        self.expert = ExpertPolicy(cfg, model=self.model.to_analytic(), guess_fn=self._guess)
-        self.model_buf: ReplayBuffer = model_buffer(t.buffer_capacity)
+        self.actor_avg: nets.ActorNet | None = None
+        """The moving average of the actor's weights (``train.actor_ema > 0``)."""
+        if t.actor_ema:
+            self.actor_avg = nets.ActorNet.from_config(cfg, seed=seed, input_transform=str(t.actor_input))
+            self.actor_avg.load_state_dict(self.actor.state_dict())
         self.actor_buf: ReplayBuffer = actor_buffer(t.buffer_capacity)
-        self.progress = Progress(next_episode=t.parallel_episodes)
-        self.state = initial_state(cfg, self.n, episode_rngs(self.episode_seed, t.parallel_episodes))
-        self.expert.reset(t.parallel_episodes, self.n, self.rng)
+        self.progress = Progress(next_episode=list(counts))
+        self.parts = validation_parts(cfg) if t.validate_every else []
+        self.csv_fields = CSV_FIELDS + (
+            tuple(f"val_{p.label}_{k}" for p in self.parts for k in ("success", "capture_s"))
+            if len(self.parts) > 1 else ()
+        )
         self._stop = False
 
     # ---- pieces of one step -------------------------------------------------------------------------
 
-    def _expert_uses_model(self) -> None:
-        """The expert predicts the attacker with the model's current numbers."""
-        self.expert.set_model(self.model.to_analytic())
+    @property
+    def expert(self) -> ExpertPolicy:
+        """Group 0's expert."""
+        return self.groups[0].expert
+
+    @property
+    def model_buf(self) -> ReplayBuffer:
+        """Group 0's model samples."""
+        return self.groups[0].model_buf
+
+    @property
+    def state(self) -> State:
+        """Group 0's episodes."""
+        return self.groups[0].state
 
     def _guess(self, theta: np.ndarray, s_a: np.ndarray) -> np.ndarray:
         return self.actor.act(theta, np.repeat(s_a[:, None, :], theta.shape[1], axis=1))
 
-    def _collect(self, prev: State, new: State, theta_dot: np.ndarray | None, active: np.ndarray,
-                 nearest: np.ndarray | None) -> None:
+    def _collect(self, group: Group, prev: State, new: State, theta_dot: np.ndarray | None,
+                 active: np.ndarray, nearest: np.ndarray | None) -> None:
         if active.size == 0 or nearest is None:
             return
         s_a = np.concatenate([prev.attacker_pos[active], prev.attacker_vel[active]], axis=-1)
@@ -194,12 +334,12 @@ class Trainer:
             axis=-1,
         )
         keep = np.ones(active.size, dtype=bool)
-        w = self.cfg.world
+        w = group.cfg.world
         if w.walls:  # a wall holds the attacker: eq. 1 does not describe that transition
             lim = np.array([w.field_x / 2, w.field_y / 2]) - 1e-6
             keep = np.all(np.abs(s_a_next[:, :2]) < lim, axis=-1)
         if keep.any():
-            self.model_buf.add(s_a=s_a[keep], s_d=s_d[keep], s_a_next=s_a_next[keep])
+            group.model_buf.add(s_a=s_a[keep], s_d=s_d[keep], s_a_next=s_a_next[keep])
         if theta_dot is not None:
             n = prev.n
             self.actor_buf.add(
@@ -211,31 +351,42 @@ class Trainer:
     def _train_round(self) -> dict[str, float]:
         t = self.cfg.train
         row: dict[str, float] = {}
-        if len(self.model_buf) >= t.minibatch and t.model_updates:
+        for gi, group in enumerate(self.groups):
+            if len(group.model_buf) < t.minibatch or not t.model_updates:
+                continue
             stats, fc_stats = [], []
             for _ in range(t.model_updates):
-                b = self.model_buf.sample(t.minibatch, self.rng)
-                stats.append(self._model_step(self.model, self.model_opt, b))
-                if self.fc is not None and self.fc_opt is not None:
+                b = group.model_buf.sample(t.minibatch, self.rng)
+                stats.append(self._model_step(group.model, group.model_opt, b))
+                if gi == 0 and self.fc is not None and self.fc_opt is not None:
                     fc_stats.append(self._model_step(self.fc, self.fc_opt, b))
-            # the loss of the round's first mini-batch, before that round's updates
-            row["model_loss"], row["model_loss_std"] = stats[0]
-            if fc_stats:
-                row["fc_loss"], row["fc_loss_std"] = fc_stats[0]
-            self._expert_uses_model()
-            for k, v in zip(nets.PARAM_NAMES, self.model.phi().detach().tolist(), strict=True):
-                row[k] = v
+            group.expert_uses_model()
+            if gi == 0:
+                # the loss of the round's first mini-batch, before that round's updates
+                row["model_loss"], row["model_loss_std"] = stats[0]
+                if fc_stats:
+                    row["fc_loss"], row["fc_loss_std"] = fc_stats[0]
+                for k, v in zip(nets.PARAM_NAMES, self.model.phi().detach().tolist(), strict=True):
+                    row[k] = v
         if t.augment and len(self.actor_buf):
+            # one group's expert (its model, its team size) solves the round's virtual problems, in turn
+            group = self.groups[self.progress.round % len(self.groups)]
             data = self.actor_buf.latest(min(len(self.actor_buf), 4096))
-            theta, sa = virtual_problems(self.cfg, data["theta"], data["s_a"], t.augment, self.rng)
+            theta, sa = virtual_problems(group.cfg, data["theta"], data["s_a"], t.augment, self.rng)
             guess = self.actor.act(theta, sa)
-            best, _ = self.expert.solve(theta, sa, self.n, self.rng, guess=guess)
+            best, _ = group.expert.solve(theta, sa, group.n, self.rng, guess=guess)
             self.actor_buf.add(theta=theta, s_a=sa, theta_dot=best[:, 0, :])
-        if len(self.actor_buf) >= t.minibatch and t.actor_updates:
+        batch = t.actor_minibatch or t.minibatch
+        if len(self.actor_buf) >= batch and t.actor_updates:
+            lr = actor_lr(self.cfg, self.progress.step)
+            for pg in self.actor_opt.param_groups:
+                pg["lr"] = lr
             stats = []
             for _ in range(t.actor_updates):
-                b = self.actor_buf.sample(t.minibatch, self.rng)
+                b = self.actor_buf.sample(batch, self.rng)
                 stats.append(self._actor_step(b))
+                if self.actor_avg is not None:
+                    update_average(self.actor_avg, self.actor, t.actor_ema)
             self.progress.actor_updates += t.actor_updates
             row["actor_loss"], row["actor_loss_std"] = stats[0]
         return row
@@ -255,6 +406,11 @@ class Trainer:
         self.actor_opt.step()
         return _mean_std(per)
 
+    @property
+    def policy_actor(self) -> nets.ActorNet:
+        """The actor that is validated and exported: the moving average if there is one."""
+        return self.actor if self.actor_avg is None else self.actor_avg
+
     # ---- checkpoints --------------------------------------------------------------------------------
 
     @property
@@ -265,16 +421,13 @@ class Trainer:
         self.out.mkdir(parents=True, exist_ok=True)
         blob: dict[str, Any] = {
             "progress": dataclasses.asdict(self.progress),
-            "model": self.model.state_dict(),
-            "model_opt": self.model_opt.state_dict(),
+            "groups": [g.state_dict() for g in self.groups],
             "actor": self.actor.state_dict(),
             "actor_opt": self.actor_opt.state_dict(),
+            "actor_avg": None if self.actor_avg is None else self.actor_avg.state_dict(),
             "fc": None if self.fc is None else self.fc.state_dict(),
             "fc_opt": None if self.fc_opt is None else self.fc_opt.state_dict(),
-            "model_buf": self.model_buf.state_dict(),
             "actor_buf": self.actor_buf.state_dict(),
-            "state": {f.name: getattr(self.state, f.name) for f in dataclasses.fields(self.state)},
-            "expert_memory": (self.expert.memory, self.expert.valid),
             "rng": self.rng.bit_generator.state,
             "torch_rng": torch.get_rng_state(),
             "config": self.cfg.to_dict(),
@@ -289,7 +442,8 @@ class Trainer:
         if not self.checkpoint_path.is_file():
             return False
         blob = torch.load(self.checkpoint_path, weights_only=False)
-        if _resumable(blob["config"]) != _resumable(self.cfg.to_dict()) or blob["seed"] != self.seed:
+        if (_resumable(blob["config"]) != _resumable(self.cfg.to_dict()) or blob["seed"] != self.seed
+                or "groups" not in blob):
             raise ValueError(
                 f"{self.checkpoint_path}: written with another configuration or seed; "
                 "use a new --out folder or the same settings"
@@ -297,41 +451,49 @@ class Trainer:
         prog = dict(blob["progress"])
         prog["best_val"] = tuple(prog["best_val"])
         self.progress = Progress(**prog)
-        self.model.load_state_dict(blob["model"])
-        self.model_opt.load_state_dict(blob["model_opt"])
+        for group, gblob in zip(self.groups, blob["groups"], strict=True):
+            group.load_state_dict(gblob)
         self.actor.load_state_dict(blob["actor"])
         self.actor_opt.load_state_dict(blob["actor_opt"])
+        if self.actor_avg is not None:
+            self.actor_avg.load_state_dict(blob["actor_avg"])
         if self.fc is not None and blob["fc"] is not None and self.fc_opt is not None:
             self.fc.load_state_dict(blob["fc"])
             self.fc_opt.load_state_dict(blob["fc_opt"])
-        self.model_buf = ReplayBuffer.from_state_dict(blob["model_buf"])
         self.actor_buf = ReplayBuffer.from_state_dict(blob["actor_buf"])
-        self.state = State(**blob["state"])
-        self.expert.memory, self.expert.valid = blob["expert_memory"]
-        self._expert_uses_model()
         self.rng.bit_generator.state = blob["rng"]
         torch.set_rng_state(blob["torch_rng"])
         return True
 
-    def validate(self) -> tuple[float, float]:
-        """Success rate and mean capture time [s] of the current actor on the validation episodes."""
+    def validate_parts(self) -> list[tuple[float, float]]:
+        """Success rate and mean capture time [s] of the current actor on each validation part."""
         from formpursuit.actor_numpy import ActorPolicy, NumpyActor
 
         t = self.cfg.train
-        policy = ActorPolicy(NumpyActor(nets.actor_to_dict(self.actor)))
-        res = run_batch(self.cfg, policy, self.n, validation_episode_seed(self.seed), t.validate_episodes)
-        cap = res.outcome == Outcome.CAPTURE
-        mean_t = float(res.end_step[cap].mean() * self.cfg.world.dt) if cap.any() else math.inf
-        return float(cap.mean()), mean_t
+        policy = ActorPolicy(NumpyActor(nets.actor_to_dict(self.policy_actor)))
+        out = []
+        for part in self.parts or validation_parts(self.cfg):
+            res = run_batch(part.cfg, policy, part.n, validation_episode_seed(self.seed), t.validate_episodes)
+            cap = res.outcome == Outcome.CAPTURE
+            mean_t = float(res.end_step[cap].mean() * part.cfg.world.dt) if cap.any() else math.inf
+            out.append((float(cap.mean()), mean_t))
+        return out
+
+    def validate(self) -> tuple[float, float]:
+        """Mean success rate and capture time [s] of the current actor over the validation parts."""
+        return aggregate_score(self.validate_parts())
 
     def export(self) -> None:
         """Write the numpy-only artefacts (robots need no torch): ``actor_last.npz`` (latest actor) and
-        ``model.npz``; ``actor.npz`` is the best actor on the validation episodes (the latest without
-        validation)."""
-        nets.save_actor(self.actor, self.out / "actor_last.npz")
+        ``model.npz`` (group 0's model; ``model_<group>.npz`` for the others); ``actor.npz`` is the best
+        actor on the validation episodes (the latest without validation); with ``train.actor_ema`` the
+        exported actors are the moving average."""
+        nets.save_actor(self.policy_actor, self.out / "actor_last.npz")
         if self.cfg.train.validate_every == 0 or not (self.out / "actor.npz").is_file():
-            nets.save_actor(self.actor, self.out / "actor.npz")
+            nets.save_actor(self.policy_actor, self.out / "actor.npz")
         nets.save_structured_params(self.model, self.out / "model.npz")
+        for group in self.groups[1:]:
+            nets.save_structured_params(group.model, self.out / f"model_{group.label}.npz")
 
     # ---- the loop -----------------------------------------------------------------------------------
 
@@ -347,7 +509,7 @@ class Trainer:
         csv_path = self.out / "losses.csv"
         if not resumed or not csv_path.is_file():
             with csv_path.open("w", newline="") as fh:
-                csv.writer(fh).writerow(CSV_FIELDS)
+                csv.writer(fh).writerow(self.csv_fields)
         else:
             _truncate_csv(csv_path, self.progress.step)
         old_int = signal.signal(signal.SIGINT, self._request_stop)
@@ -357,7 +519,7 @@ class Trainer:
         start = time.perf_counter() - self.progress.wall_s
         try:
             with csv_path.open("a", newline="") as fh:
-                writer = csv.DictWriter(fh, fieldnames=CSV_FIELDS)
+                writer = csv.DictWriter(fh, fieldnames=self.csv_fields)
                 while self.progress.step < t.steps and not self._stop:
                     self._one_step(writer, fh, start, on_round)
                     bar.update(1)
@@ -373,50 +535,66 @@ class Trainer:
             self._write_summary()
         return self.progress
 
-    def _one_step(self, writer: csv.DictWriter, fh: Any, start: float,
-                  on_round: Callable[[dict[str, float]], None] | None) -> None:
-        t = self.cfg.train
-        prev = self.state
-        new, info = step(self.cfg, prev, self.expert, self.rng)
-        self._collect(prev, new, info.theta_dot_policy, info.active, info.nearest)
-        ended = prev.active & ~new.active
+    def _step_group(self, gi: int, group: Group) -> None:
         p = self.progress
+        prev = group.state
+        new, info = step(group.cfg, prev, group.expert, self.rng)
+        self._collect(group, prev, new, info.theta_dot_policy, info.active, info.nearest)
+        ended = prev.active & ~new.active
         p.episodes += int(ended.sum())
         p.captures += int((ended & (new.outcome == Outcome.CAPTURE)).sum())
         p.breaches += int((ended & (new.outcome == Outcome.BREACH)).sum())
         p.timeouts += int((ended & (new.outcome == Outcome.TIMEOUT)).sum())
         if ended.any():
-            self.expert.valid[np.flatnonzero(ended)] = False  # a new episode has no warm start
-        self.state, p.next_episode = restart_finished(self.cfg, new, self.episode_seed, p.next_episode)
+            group.expert.valid[np.flatnonzero(ended)] = False  # a new episode has no warm start
+        group.state, p.next_episode[gi] = restart_finished(group.cfg, new, group.episode_seed,
+                                                           p.next_episode[gi])
+
+    def _one_step(self, writer: csv.DictWriter, fh: Any, start: float,
+                  on_round: Callable[[dict[str, float]], None] | None) -> None:
+        t = self.cfg.train
+        p = self.progress
+        for gi, group in enumerate(self.groups):
+            self._step_group(gi, group)
         p.step += 1
         if p.step % t.train_every == 0:
             row = self._train_round()
             p.round += 1
             if t.validate_every and p.step % t.validate_every == 0:
-                success, mean_t = self.validate()
+                parts = self.validate_parts()
+                success, mean_t = aggregate_score(parts)
                 row["val_success"], row["val_capture_s"] = success, mean_t
+                if len(self.parts) > 1:
+                    for part, (ps, pt) in zip(self.parts, parts, strict=True):
+                        row[f"val_{part.label}_success"], row[f"val_{part.label}_capture_s"] = ps, pt
                 score = (success, -mean_t)
                 if score > tuple(p.best_val):
                     p.best_val, p.best_step = score, p.step
                     self.out.mkdir(parents=True, exist_ok=True)
-                    nets.save_actor(self.actor, self.out / "actor.npz")
+                    nets.save_actor(self.policy_actor, self.out / "actor.npz")
             row.update(step=p.step, round=p.round, transitions=self.model_buf.total_added,
                        episodes=p.episodes, captures=p.captures, breaches=p.breaches, timeouts=p.timeouts,
                        wall_s=round(time.perf_counter() - start, 3))
-            writer.writerow({k: row.get(k, "") for k in CSV_FIELDS})
+            writer.writerow({k: row.get(k, "") for k in self.csv_fields})
             fh.flush()
             if on_round is not None:
                 on_round(row)
 
     def _write_summary(self) -> None:
         p = self.progress
-        phi = dict(zip(nets.PARAM_NAMES, self.model.phi().detach().tolist(), strict=True))
-        true = dataclasses.asdict(self.true_params)
+        groups = {}
+        for group in self.groups:
+            phi = dict(zip(nets.PARAM_NAMES, group.model.phi().detach().tolist(), strict=True))
+            true = dataclasses.asdict(group.true_params)
+            groups[group.label] = {
+                "model_params": phi,
+                "true_params": true,
+                "model_rel_error": {k: abs(phi[k] - true[k]) / abs(true[k]) for k in phi},
+            }
         summary = {
             "progress": dataclasses.asdict(p),
-            "model_params": phi,
-            "true_params": true,
-            "model_rel_error": {k: abs(phi[k] - true[k]) / abs(true[k]) for k in phi},
+            **groups[self.groups[0].label],
+            "groups": groups,
             "seed": self.seed,
         }
         (self.out / "summary.json").write_text(json.dumps(summary, indent=2))
@@ -438,12 +616,14 @@ def _truncate_csv(path: Path, step: int) -> None:
 
 
 def read_losses(path: Path) -> dict[str, np.ndarray]:
-    """``losses.csv`` as float columns (missing values are NaN)."""
+    """``losses.csv`` as float columns (missing values are NaN), including per-part validation columns."""
     with path.open(newline="") as fh:
-        rows = list(csv.DictReader(fh))
+        reader = csv.DictReader(fh)
+        rows = list(reader)
+        names = list(reader.fieldnames or CSV_FIELDS)
     return {
         k: np.array([float(r[k]) if r.get(k) not in (None, "") else math.nan for r in rows])
-        for k in CSV_FIELDS
+        for k in dict.fromkeys([*CSV_FIELDS, *names])
     }
 
 
