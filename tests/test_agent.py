@@ -224,3 +224,11 @@ def test_tick_scheduler_as_a_plain_timer() -> None:
     assert not sched.on_pose(0.0, 0.0) and sched.on_timer(0.1) and sched.on_timer(0.2)
     sched.stop()
     assert not sched.on_timer(0.3)
+
+
+def test_tick_scheduler_same_frame_uses_the_pose_interval() -> None:
+    sched = TickScheduler(1 / 15)
+    assert sched.same_frame(1.0, 1.01) and not sched.same_frame(1.0, 1.02)  # dt/4 = 16.7 ms before poses
+    for k in range(5):
+        sched.on_pose(k / 30, k / 30)  # poses at 30 Hz: half an interval is 16.7 ms
+    assert sched.same_frame(2.0, 2.016) and not sched.same_frame(2.0, 2.0 + 1 / 30)

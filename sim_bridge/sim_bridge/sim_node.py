@@ -207,7 +207,10 @@ class SimNode(Node):
         stamp = self._stamp()
         now = time.monotonic()
         noise, drop, delay = self.p["pose_noise_std"], self.p["pose_drop_prob"], self.p["pose_delay"]
-        for k, q in enumerate(self.poses):
+        # the attacker's pose first: a defender's frame (own + attacker) is complete on its own pose, so each
+        # defender can tick while the later poses are still going out
+        for k in (len(self.poses) - 1, *range(len(self.poses) - 1)):
+            q = self.poses[k]
             if drop > 0 and self.rng.uniform() < drop:
                 continue
             x, y = q.x, q.y

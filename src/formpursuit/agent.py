@@ -299,6 +299,12 @@ class TickScheduler:
             return not self.stopped
         return self._maybe(now, self.next_due is None or now >= self.next_due + 0.5 * self.dt)
 
+    def same_frame(self, stamp_a: float, stamp_b: float) -> bool:
+        """Whether two bodies' pose stamps belong to one mocap frame: closer than half the pose interval
+        (a quarter of ``dt`` until the interval is known)."""
+        tol = 0.5 * min(self.pose_gap, self.dt) if self.pose_gap else 0.25 * self.dt
+        return abs(stamp_a - stamp_b) < tol
+
     def stop(self) -> None:
         self.stopped = True
 

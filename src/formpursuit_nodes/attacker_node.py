@@ -12,6 +12,7 @@ Safety as for the defenders: a stale own pose, no fresh defender pose, an episod
 from __future__ import annotations
 
 import functools
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -91,6 +92,7 @@ class AttackerNode(Node):
         cmd_type = TwistStamped if p["stamped_cmd"] else Twist
         self.cmd_pub = self.create_publisher(cmd_type, command_topic(p["robot"], p["command_topic_template"]),
                                              COMMAND_QOS)
+        self._used_stamp = -math.inf  # own pose stamp of the last tick
         self.schedule = TickScheduler(1.0 / p["rate_hz"], pose_driven=p["tick_on_pose"])  # stopped by on_stop
         self.create_timer(self.schedule.timer_period, self._on_timer)
         log.info(f"attacker {p['robot']} vs {p['team_size']} defenders, k_ap {self.params.k_ap:g}")
@@ -103,8 +105,7 @@ class AttackerNode(Node):
         if pose is not None:
             self.own = pose
             self.own_vel.update(pose.stamp, [pose.x, pose.y])
-            if self.schedule.on_pose(self._now(), pose.stamp):
-                self._on_tick()
+            self._tick_if_frame_complete()
 
     def _on_timer(self) -> None:
         if self.schedule.on_timer(self._now()):  # pose-driven: only when the poses stop
@@ -114,6 +115,20 @@ class AttackerNode(Node):
         pose = self._dec_pose(msg)
         if pose is not None:
             self.defenders[j] = pose
+            self._tick_if_frame_complete()
+
+    def _tick_if_frame_complete(self) -> None:
+        """A due tick runs once the own pose and every defender's pose (of those heard from) are newer than
+        at the last tick: a whole mocap frame is in, whichever body came first."""
+        own = self.own
+        if own is None or own.stamp <= self._used_stamp:
+            return
+        now = self._now()
+        fresh = [d.stamp for d in self.defenders.values() if abs(now - d.stamp) <= self.p["stale_timeout"]]
+        if not fresh or not all(self.schedule.same_frame(s, own.stamp) for s in fresh):
+            return  # some defender's pose of this frame is still to come
+        if self.schedule.on_pose(now, own.stamp):
+            self._on_tick()
 
     def _on_status(self, msg: String) -> None:
         status = self._dec_status(msg)
@@ -135,6 +150,7 @@ class AttackerNode(Node):
 
     def _on_tick(self) -> None:
         now = self._now()
+        self._used_stamp = self.own.stamp if self.own is not None else -math.inf
         stale = self.p["stale_timeout"]
         own = self.own
         if own is None or abs(now - own.stamp) > stale:  # far in the future: clocks out of sync

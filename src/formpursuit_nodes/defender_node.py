@@ -198,12 +198,14 @@ class DefenderNode(Node):
             self._tick_if_frame_complete()
 
     def _tick_if_frame_complete(self) -> None:
-        """``tick_on_pose``: once both the own and the attacker's pose are newer than those of the last tick
-        (a mocap frame has fully arrived, whichever body came first), a due tick runs at once."""
+        """``tick_on_pose``: once the own and the attacker's pose of one new mocap frame are both in (newer
+        than at the last tick, and stamped together), a due tick runs at once, whichever came first."""
         own, att = self.own, self.attacker
         if own is None or att is None:
             return
         if own.stamp <= self._used_stamps[0] or att.stamp <= self._used_stamps[1]:
+            return
+        if not self.schedule.same_frame(own.stamp, att.stamp):  # the other body's pose of this frame is due
             return
         if self.schedule.on_pose(self._now(), max(own.stamp, att.stamp)):
             self._on_tick()
