@@ -77,3 +77,16 @@ def test_plot_command_writes_both_pngs(
     assert all(_is_png(p) for p in written)
     status = main(["plot", "--trajectories", str(npz), "--episode", "6", "--out", str(tmp_path)])
     assert status == 2 and "--episode 6" in capsys.readouterr().err
+
+
+def test_display_phi_puts_the_team_on_one_branch() -> None:
+    import numpy as np
+
+    from formpursuit.plots import display_phi
+
+    t = np.linspace(0.0, 1.0, 11)[:, None]
+    phi = np.concatenate([np.pi - 0.01 + 0.02 * t, -np.pi + 0.01 + 0.0 * t], axis=1)  # both near pi
+    phi = (phi + np.pi) % (2 * np.pi) - np.pi  # as the simulator stores it: in [-pi, pi)
+    shown = display_phi(phi)
+    assert np.abs(shown[:, 0] - shown[:, 1]).max() < 0.05  # not 2 pi apart
+    assert np.all(np.diff(shown[:, 0]) > 0)  # the first defender's phi rises smoothly through pi

@@ -114,16 +114,25 @@ def plot_trajectories(traj: Trajectories, episode: int, cfg: Config, path: str |
     return out
 
 
+def display_phi(phi: np.ndarray) -> np.ndarray:
+    """``phi [T, n]`` for display: unwrapped along time, every defender on defender 1's branch at the first
+    step (the same angle at +pi and -pi would otherwise look like a disagreement of 2 pi)."""
+    out = np.unwrap(np.asarray(phi, dtype=np.float64), axis=0)
+    shift = np.round((out[0] - out[0, 0]) / (2 * np.pi)) * 2 * np.pi
+    return np.asarray(out - shift)
+
+
 def plot_shape_parameters(traj: Trajectories, episode: int, path: str | Path) -> Path:
     """Each defender's shape estimate over time (Fig. 6): 5 stacked subplots; writes a PNG to ``path``.
 
-    ``phi`` is unwrapped along time for display (the simulator keeps it in ``[-pi, pi)``).
+    ``phi`` is unwrapped along time and put on defender 1's branch for display (the simulator keeps it in
+    ``[-pi, pi)``).
     """
     end = _check_episode(traj, episode)
     theta = np.asarray(traj.theta[episode, : end + 1], dtype=np.float64)  # [T, n, 5]
     t = traj.t[: end + 1]
     n = theta.shape[1]
-    theta[..., 2] = np.unwrap(theta[..., 2], axis=0)
+    theta[..., 2] = display_phi(theta[..., 2])
     colours = _colours(n)
     fig = Figure(figsize=(7.0, 9.0), layout="constrained")
     FigureCanvasAgg(fig)
