@@ -195,3 +195,15 @@ def test_trajectories_carry_their_config_and_plot_uses_it(capsys: pytest.Capture
     status, out, err = run(capsys, "plot", "--trajectories", str(npz), "--out", str(tmp_path),
                            "--set", "world.rho_p=3.0")
     assert status == 0 and "not the one stored" in out, err
+
+
+def test_table_warns_when_overrides_make_scenarios_identical(capsys: pytest.CaptureFixture[str],
+                                                             tmp_path: Path) -> None:
+    same = tmp_path / "same.yaml"  # sets every key in which the scenarios paper and evasive differ
+    same.write_text("attacker:\n  k_ap: 17.5\n")
+    status, _, err = run(capsys, "table", "--policies", "direct", "--scenarios", "paper,evasive",
+                         "--episodes", "2", "--config", str(same), *FAST)
+    assert status == 0 and "scenarios paper and evasive give the same configuration" in err, err
+    status, _, err = run(capsys, "table", "--policies", "direct", "--scenarios", "paper,evasive",
+                         "--episodes", "2", *FAST)
+    assert status == 0 and "same configuration" not in err

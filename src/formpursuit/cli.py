@@ -189,6 +189,13 @@ def cmd_table(args: argparse.Namespace) -> int:
     scenarios = _table_scenarios(args)
     policies: list[str] = args.policies
     cfgs = {s: _load(args, s) for s in scenarios}  # every configuration is checked before any work
+    seen: dict[str, str] = {}
+    for name, cfg in cfgs.items():  # a --config file or --set merged after the scenarios can erase them
+        key = json.dumps(cfg.to_dict(), sort_keys=True)
+        if key in seen:
+            print(f"warning: scenarios {seen[key]} and {name} give the same configuration here (--config / "
+                  "--set override every key they differ in): their rows will be the same", file=sys.stderr)
+        seen.setdefault(key, name)
     for p in policies:
         _check_policy(p, cfgs[scenarios[0]], args)
     _check_writable("--out", args.out)
