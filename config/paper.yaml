@@ -75,22 +75,22 @@ expert:
   #   keeps phi on the attacker.  k_pro barely matters with speed_ratio: the six wide cones nearly
   #   always cover the protected window, so phi_pro is ~0 (capture_disk with these weights: 0.63, seed 0).
 
-# The shipped actor (src/formpursuit/shipped/actor.npz, model.npz = runs/train_v3d/{actor,model}.npz) was trained by
-#   formpursuit train --out runs/train_v3d --seed 0 --set train.steps=18000 --set train.actor_updates=40
+# The shipped actor (src/formpursuit/shipped/actor.npz, model.npz = runs/train_v4_sizes/{actor,model}.npz) was trained by
+#   formpursuit train --out runs/train_v4_sizes --seed 0 --set train.steps=9000 --set train.actor_updates=40
 #     --set train.model_updates=10 --set train.actor_minibatch=128
-#     --set "train.scenarios=[paper,evasive,cautious,arena]"
+#     --set "train.scenarios=[paper,evasive,cautious,arena]" --set "train.team_sizes=[5,6,8]"
+#     --set train.parallel_episodes=48
 #     --set "train.validate_scenarios=[paper,evasive,cautious,arena]" --set "train.validate_defenders=[4,5,8,10]"
 #     --set train.validate_every=500 --set train.validate_episodes=300 --set train.lr_actor_final=0.1
 #     --set train.actor_ema=0.999
-#   (1317 s on the 2-core machine, one thread; best validation mean 0.948 at step 7500).  Measured with
+#   (1041 s on the 2-core machine, one thread; best validation mean 0.944 at the last step, 9000).  Measured with
 #   `formpursuit evaluate --policy actor --episodes 1000 --seed 0` (timeout 120 s), success / mean capture time:
-#   paper 0.984 / 8.01 s, evasive 0.937 / 10.67 s, cautious 0.852 / 15.31 s, arena 0.988 / 8.06 s;
-#   paper with 4 / 5 / 8 / 10 defenders 0.884 / 0.979 / 0.984 / 0.931.  The previous actor (paper scenario only,
-#   minibatch 16, 6000 steps, 200 validation episodes of one part): 0.972 / 7.21 s, 0.614, 0.303, 0.983;
-#   0.743 / 0.927 / 0.973 / 0.965.  Same run without train.actor_ema (runs/train_v3c, 1520 s, best at step
-#   7500 too): 0.971, 0.948, 0.874, 0.973; 0.876 / 0.972 / 0.969 / 0.899.  With train.actor_minibatch 0 (16),
-#   lr_actor_final 0.2, 12000 steps, validation on 5 / 8 only (runs/train_v3a, 983 s): 0.993 / 8.79 s, 0.899,
-#   0.634, 0.993; 0.912 / 0.979 / 0.962 / 0.805.
+#   paper 0.972 / 6.84 s, evasive 0.956 / 11.59 s, cautious 0.959 / 17.79 s, arena 0.977 / 6.80 s;
+#   paper with 4 / 5 / 8 / 10 defenders 0.838 / 0.952 / 0.964 / 0.902.  The same without team_sizes and
+#   parallel_episodes, 18000 steps (runs/train_v3d, 1317 s, best at step 7500; shipped before): 0.984 / 8.01 s,
+#   0.937, 0.852, 0.988; 0.884 / 0.979 / 0.984 / 0.931.  The first actor (paper scenario only, minibatch 16,
+#   6000 steps, 200 validation episodes of one part): 0.972 / 7.21 s, 0.614, 0.303, 0.983;
+#   0.743 / 0.927 / 0.973 / 0.965.
 train:                        # imitation learning (Section III-C); `formpursuit train`
   defenders: 6                # paper Sec. IV: trained with 6 defenders
   parallel_episodes: 32       # chosen: episodes stepped together (batched); finished ones restart at once
