@@ -35,7 +35,6 @@ from formpursuit_msgs_py import (
     COMMAND_QOS,
     EPISODE_STATUS_TOPIC,
     POSE_QOS,
-    RECORDER_READY_TOPIC,
     STATUS_QOS,
     EpisodeState,
     SafeDecoder,
@@ -48,7 +47,9 @@ from formpursuit_msgs_py import (
 )
 from formpursuit_nodes.common import (
     ParamSpec,
+    RecorderGate,
     declare_all,
+    episode_param_specs,
     load_node_config,
     pose_param_specs,
     run_nodes,
@@ -77,12 +78,8 @@ PARAMS: list[ParamSpec] = [
     ParamSpec("pose_drop_prob", 0.0, "probability that a pose message is dropped", 0.0, 1.0),
     ParamSpec("noise_seed", 0, "seed of the noise and loss generator", 0, 2**31 - 1),
     ParamSpec("start_delay", 1.0, "wait after every robot is up before starting [s]", 0.0, 60.0),
-    ParamSpec("wait_for_recorder", False, "also wait for the recorder's 'ready' (it hears every robot)"),
     ParamSpec("ready_timeout", 60.0, "abort if not every robot is up after this long [s]", 1.0, 3600.0),
-    ParamSpec("episode_timeout", 0.0, "episode length [s] (0: world.timeout_s of the config)", 0.0, 1e6),
-    ParamSpec("exit_on_end", True, "exit (status 0) shortly after the episode ends"),
-    ParamSpec("linger", 1.0, "keep publishing this long after the end before exiting [s]", 0.0, 60.0),
-    ParamSpec("result_file", "", "write the outcome as JSON here (empty: do not)"),
+    *episode_param_specs(),
     *pose_param_specs(),
 ]
 
@@ -104,9 +101,7 @@ class SimNode(Node):
         self.limits.append(UnicycleLimits(p["attacker_v_max"], p["attacker_omega_max"]))
         self.cmds: list[tuple[float, float, float]] = [(0.0, 0.0, -math.inf)] * (n + 1)  # v, omega, t_recv
         self.seen = [False] * (n + 1)
-        self.recorder_ready = not p["wait_for_recorder"]
-        if p["wait_for_recorder"]:
-            self.create_subscription(String, RECORDER_READY_TOPIC, self._on_recorder_ready, STATUS_QOS)
+        self.recorder = RecorderGate(self, p["wait_for_recorder"])
         self.rng = np.random.default_rng(p["noise_seed"])
         self.timeout = p["episode_timeout"] or self.cfg.world.timeout_s
         self.sim_time = 0.0
@@ -144,10 +139,6 @@ class SimNode(Node):
         return self.get_clock().now().nanoseconds * 1e-9
 
     # -- inputs ---------------------------------------------------------------------------------------
-    def _on_recorder_ready(self, msg: String) -> None:
-        if msg.data == "ready" and not self.recorder_ready:
-            self.recorder_ready = True
-            self.get_logger().info("the recorder is ready")
 
     def _on_cmd(self, k: int, msg: TwistStamped | Twist) -> None:
         cmd = self._dec_cmd(msg)
@@ -185,12 +176,12 @@ class SimNode(Node):
 
     def _maybe_start(self, now: float) -> None:
         if self.t_ready is None:
-            if all(self.seen) and self.recorder_ready:
+            if all(self.seen) and self.recorder.ready:
                 self.t_ready = now
                 self.get_logger().info("every robot is up")
             elif now - self.t_created > self.p["ready_timeout"]:
                 missing = [nm for nm, s in zip(self.names, self.seen, strict=True) if not s]
-                missing += [] if self.recorder_ready else ["the recorder"]
+                missing += [] if self.recorder.ready else ["the recorder"]
                 self.referee.end(EpisodeState.ABORTED, f"robots never came up: {', '.join(missing)}")
             return
         if now - self.t_ready >= self.p["start_delay"]:

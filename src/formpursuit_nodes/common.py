@@ -36,9 +36,11 @@ from formpursuit.policy import Policy
 __all__ = [
     "EXECUTORS",
     "ParamSpec",
+    "RecorderGate",
     "StopFlag",
     "build_policy",
     "declare_all",
+    "episode_param_specs",
     "init_ros",
     "load_node_config",
     "make_executor",
@@ -228,6 +230,39 @@ def build_policy(name: str, cfg: Config, weights: str) -> Policy:
 
     kwargs = {"weights": weights} if weights and name in ("actor", "expert+actor") else {}
     return make_policy(name, cfg, **kwargs)
+
+
+def episode_param_specs() -> list[ParamSpec]:
+    """The episode's end and the recorder gate, shared by the nodes that judge an episode (simulator,
+    referee)."""
+    return [
+        ParamSpec("wait_for_recorder", False, "also wait for the recorder's 'ready' (it hears every robot)"),
+        ParamSpec("episode_timeout", 0.0, "episode length [s] (0: world.timeout_s of the config)", 0.0, 1e6),
+        ParamSpec("exit_on_end", True, "exit (status 0) shortly after the episode ends"),
+        ParamSpec("linger", 1.0, "keep running (and publishing) this long after the end before exiting [s]",
+                  0.0, 60.0),
+        ParamSpec("result_file", "", "write the outcome as JSON here (empty: do not)"),
+    ]
+
+
+class RecorderGate:
+    """Whether the recorder has said ``ready`` (always true when not ``wanted``): an episode's start waits
+    for it, so that a recording holds every robot's whole episode."""
+
+    def __init__(self, node: Node, wanted: bool) -> None:
+        from std_msgs.msg import String
+
+        from formpursuit_msgs_py import RECORDER_READY_TOPIC, STATUS_QOS
+
+        self._node = node
+        self.ready = not wanted
+        if wanted:
+            node.create_subscription(String, RECORDER_READY_TOPIC, self._on_ready, STATUS_QOS)
+
+    def _on_ready(self, msg: object) -> None:
+        if getattr(msg, "data", None) == "ready" and not self.ready:
+            self.ready = True
+            self._node.get_logger().info("the recorder is ready")
 
 
 def pose_param_specs() -> list[ParamSpec]:

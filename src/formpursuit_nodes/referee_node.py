@@ -25,7 +25,6 @@ from formpursuit_msgs_py import (
     COMMAND_QOS,
     EPISODE_STATUS_TOPIC,
     POSE_QOS,
-    RECORDER_READY_TOPIC,
     STATUS_QOS,
     EpisodeState,
     PlanarPose,
@@ -36,7 +35,15 @@ from formpursuit_msgs_py import (
     encode_status,
     pose_topic,
 )
-from formpursuit_nodes.common import ParamSpec, declare_all, load_node_config, pose_param_specs, run_nodes
+from formpursuit_nodes.common import (
+    ParamSpec,
+    RecorderGate,
+    declare_all,
+    episode_param_specs,
+    load_node_config,
+    pose_param_specs,
+    run_nodes,
+)
 from formpursuit_nodes.referee import Referee
 
 PARAMS: list[ParamSpec] = [
@@ -51,14 +58,10 @@ PARAMS: list[ParamSpec] = [
     ParamSpec("wait_for_commands", True, "a robot is ready once its node has published on its cmd_vel too"),
     ParamSpec("attacker_commands", True, "wait for the attacker's commands as well (false: a driver the "
               "referee does not hear, e.g. a human with a joystick)"),
-    ParamSpec("wait_for_recorder", False, "also wait for the recorder's 'ready' (it hears every robot)"),
     ParamSpec("stamped_cmd", True, "the robots' cmd_vel type: TwistStamped (true) or Twist (false)"),
     ParamSpec("ready_timeout", 120.0, "abort if not every pose is fresh after this long [s]", 1.0, 3600.0),
-    ParamSpec("episode_timeout", 0.0, "episode length [s] (0: world.timeout_s of the config)", 0.0, 1e6),
     ParamSpec("episode", 0, "episode number in the status messages", 0, 2**31 - 1),
-    ParamSpec("exit_on_end", True, "exit (status 0) shortly after the episode ends"),
-    ParamSpec("linger", 1.0, "keep running this long after the end before exiting [s]", 0.0, 60.0),
-    ParamSpec("result_file", "", "write the outcome as JSON here (empty: do not)"),
+    *episode_param_specs(),
     *pose_param_specs(),
 ]
 
@@ -84,9 +87,7 @@ class RefereeNode(Node):
         self.commanded = [not p["wait_for_commands"]] * (n + 1)
         if not p["attacker_commands"]:
             self.commanded[-1] = True
-        self.recorder_ready = not p["wait_for_recorder"]
-        if p["wait_for_recorder"]:
-            self.create_subscription(String, RECORDER_READY_TOPIC, self._on_recorder_ready, STATUS_QOS)
+        self.recorder = RecorderGate(self, p["wait_for_recorder"])
         cmd_type = TwistStamped if p["stamped_cmd"] else Twist
         for k, name in enumerate(self.names):
             if not self.commanded[k]:
@@ -112,11 +113,6 @@ class RefereeNode(Node):
         if pose is not None:
             self.poses[k] = pose
 
-    def _on_recorder_ready(self, msg: String) -> None:
-        if msg.data == "ready" and not self.recorder_ready:
-            self.recorder_ready = True
-            self.get_logger().info("the recorder is ready")
-
     def _on_cmd(self, k: int, msg: TwistStamped | Twist) -> None:
         self.commanded[k] = True
 
@@ -130,12 +126,12 @@ class RefereeNode(Node):
         ref = self.referee
         if ref.state is None:
             ready = [f and c for f, c in zip(fresh, self.commanded, strict=True)]
-            if not all(ready) or not self.recorder_ready:
+            if not all(ready) or not self.recorder.ready:
                 self.t_ready = None
                 if now - self.t_created > self.p["ready_timeout"]:
                     missing = [f"{nm} ({'no fresh pose' if not f else 'node not up'})"
                                for nm, f, r in zip(self.names, fresh, ready, strict=True) if not r]
-                    missing += [] if self.recorder_ready else ["the recorder"]
+                    missing += [] if self.recorder.ready else ["the recorder"]
                     ref.end(EpisodeState.ABORTED, f"not ready: {', '.join(missing)}")
                 return
             if self.t_ready is None:
