@@ -124,3 +124,9 @@ train:                        # imitation learning (Section III-C); `formpursuit
   actor_ema: 0.0              # chosen: > 0 validates and exports a moving average of the actor's weights
                               #   (decay per update); 0 the latest weights
   lr_actor_final: 1.0         # chosen: actor learning rate decays linearly to lr_actor * this (1: constant)
+  actor_drives: 0.0           # chosen: fraction of episode slots the actor drives while PSO labels every step
+                              #   (DAgger-style: the actor meets its own mistakes); 0 = the paper, PSO drives
+  mirror_augment: false       # chosen: mirror each actor sample about x, y, both or neither (the expert's
+                              #   problem is symmetric under both mirrors); false = the paper's samples only
+  validate_select: mean       # chosen: "mean" or "min" success over the parts below picks actor.npz
+  validate_select_parts: []   # chosen: labels <scenario>_n<size> of the validation parts scored ([] = all)

@@ -114,3 +114,15 @@ def test_unknown_scenario_and_missing_file(tmp_path: Path) -> None:
 def test_malformed_set() -> None:
     with pytest.raises(ConfigError, match=r"expected section\.key=value"):
         load_config(overrides=["walls"])
+
+
+def test_a_stored_configuration_of_an_older_version_loads_with_the_new_defaults(cfg: Config) -> None:
+    from formpursuit.config import from_stored
+
+    old = cfg.replace(**{"attacker.k_ap": "8.0"}).to_dict()
+    del old["train"]["mirror_augment"]  # a key added after that file was written
+    loaded = from_stored(old)
+    assert loaded.attacker.k_ap == 8.0 and loaded.train.mirror_augment is False
+    old["train"]["no_such_key"] = 1
+    with pytest.raises(ConfigError, match="no_such_key"):
+        from_stored(old)

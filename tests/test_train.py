@@ -299,3 +299,165 @@ def test_the_averaged_actor_is_the_one_exported(cfg: Config, tmp_path: Path) -> 
     exported = NumpyActor.load(tmp_path / "actor.npz")(theta, s_a)
     np.testing.assert_allclose(exported, t.actor_avg.act(theta, s_a), atol=1e-10)
     assert np.abs(exported - t.actor.act(theta, s_a)).max() > 1e-6  # not the latest weights
+
+
+def test_selection_score_mean_or_min_over_chosen_parts(cfg: Config) -> None:
+    from formpursuit.config import ConfigError
+    from formpursuit.train import selection_score, validation_parts
+
+    suite = {"train.validate_scenarios": "[paper, evasive]", "train.validate_defenders": "[5, 8]"}
+    c = cfg.replace(**suite)
+    parts = validation_parts(c)
+    assert [p.label for p in parts] == c.train.validation_labels() == ["paper_n6", "evasive_n6", "paper_n5",
+                                                                         "paper_n8"]
+    res = [(0.9, 6.0), (0.5, 10.0), (1.0, 8.0), (0.7, 4.0)]
+    assert selection_score(c, parts, res) == pytest.approx((0.775, 7.0))
+    lowest = c.replace(**{"train.validate_select": "min"})
+    assert selection_score(lowest, parts, res) == pytest.approx((0.5, 7.0))
+    some = lowest.replace(**{"train.validate_select_parts": "[paper_n6, paper_n8]"})
+    assert selection_score(some, parts, res) == pytest.approx((0.7, 5.0))
+    with pytest.raises(ConfigError, match=r"validate_select_parts.*arena_n6"):
+        cfg.replace(**suite, **{"train.validate_select_parts": "[arena_n6]"})
+    with pytest.raises(ConfigError, match="validate_select"):
+        cfg.replace(**{"train.validate_select": "median"})
+    with pytest.raises(ConfigError, match="actor_drives"):
+        cfg.replace(**{"train.actor_drives": "1.5"})
+
+
+def test_the_min_score_picks_the_kept_actor_and_every_validation_is_kept(cfg: Config, tmp_path: Path) -> None:
+    c = short_cfg(cfg, **{"train.validate_scenarios": "[paper, arena]", "train.validate_select": "min",
+                          "train.validate_select_parts": "[paper_n6, arena_n6]"})
+    Trainer(c, tmp_path, seed=4).run(progress_bar=False)
+    loss = read_losses(tmp_path / "losses.csv")
+    rows = np.flatnonzero(np.isfinite(loss["val_score"]))
+    assert loss["step"][rows].tolist() == [60, 120]
+    low = np.minimum(loss["val_paper_n6_success"][rows], loss["val_arena_n6_success"][rows])
+    np.testing.assert_allclose(loss["val_score"][rows], low)
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["progress"]["best_val"][0] == pytest.approx(low.max())
+    best_step = summary["progress"]["best_step"]
+    snaps = sorted(p.name for p in (tmp_path / "snapshots").iterdir())
+    assert snaps == ["actor_000060.npz", "actor_000120.npz"]
+    theta = np.tile([1.0, -2.0, 0.5, 1.5, -1.0], (4, 1))
+    s_a = np.array([[6.0, 8.0, -1.0, -2.0]] * 4)
+    kept = NumpyActor.load(tmp_path / "actor.npz")(theta, s_a)
+    snap = NumpyActor.load(tmp_path / "snapshots" / f"actor_{best_step:06d}.npz")
+    np.testing.assert_array_equal(kept, snap(theta, s_a))
+    np.testing.assert_array_equal(NumpyActor.load(tmp_path / "actor_last.npz")(theta, s_a),
+                                  NumpyActor.load(tmp_path / "snapshots" / "actor_000120.npz")(theta, s_a))
+
+    # re-validation on the very episodes of training reproduces the training-time scores ...
+    from formpursuit.cli import main
+    from formpursuit.train import reselect
+
+    same = reselect(tmp_path, episodes=8, top=5, progress_bar=False)
+    assert sorted(c.step for c in same) == [60, 120]
+    for cand in same:
+        assert cand.score[0] == pytest.approx(cand.train_score)
+    # ... and on more episodes keeps the best of them as actor.npz, with a table of every candidate
+    assert main(["select", str(tmp_path), "--episodes", "24", "--top", "2", "--no-progress"]) == 0
+    rows = (tmp_path / "selection.csv").read_text().splitlines()
+    assert len(rows) == 3 and rows[0].startswith("step,train_score,score")
+    kept_step, _, kept_score = rows[1].split(",")[:3]
+    assert float(kept_score) >= float(rows[2].split(",")[2])
+    np.testing.assert_array_equal(
+        NumpyActor.load(tmp_path / "actor.npz")(theta, s_a),
+        NumpyActor.load(tmp_path / "snapshots" / f"actor_{int(kept_step):06d}.npz")(theta, s_a))
+    assert main(["select", str(tmp_path / "snapshots"), "--no-progress"]) == 2  # not a run folder
+
+
+def test_driven_slots_spread_the_fraction() -> None:
+    from formpursuit.train import driven_slots
+
+    assert driven_slots(4, 0.5).tolist() == [False, True, False, True]
+    assert driven_slots(8, 0.0).sum() == 0 and driven_slots(8, 1.0).all()
+    assert driven_slots(5, 0.4).sum() == 2 and driven_slots(10, 0.3).sum() == 3
+    assert driven_slots(3, 0.5).sum() == 1
+
+
+def test_actor_driven_episodes_follow_the_actor_and_learn_the_experts_labels(cfg: Config,
+                                                                             tmp_path: Path) -> None:
+    from formpursuit.expert import ExpertPolicy
+    from formpursuit.policy import Observation, Policy, PolicyAction
+    from formpursuit.sim import step
+    from formpursuit.train import ActorDrivenExpert, driven_slots
+
+    # the wrapper: the expert's labels for every episode, the actor's rates executed in the driven slots
+    state = initial_state(cfg, 6, episode_rngs(3, 4))
+    s_a = np.concatenate([state.attacker_pos, state.attacker_vel], -1)
+    obs = Observation(theta=state.theta, attacker=s_a, defender_pos=state.defender_pos,
+                      defender_vel=state.defender_vel, episode=np.arange(4), step=0)
+    const = 0.1 * np.asarray(cfg.rates.a_max)
+    wrapped = ActorDrivenExpert(ExpertPolicy(cfg), lambda th, sa: np.broadcast_to(const, th.shape).copy(),
+                                driven_slots(4, 0.5))
+    wrapped.reset(4, 6, np.random.default_rng(0))
+    out = wrapped.act(obs, np.random.default_rng(9)).theta_dot
+    alone = ExpertPolicy(cfg)
+    alone.reset(4, 6, np.random.default_rng(0))
+    expert_rates = alone.act(obs, np.random.default_rng(9)).theta_dot
+    assert out is not None and expert_rates is not None and wrapped.labels is not None
+    np.testing.assert_array_equal(wrapped.labels, expert_rates)
+    np.testing.assert_array_equal(out[[0, 2]], expert_rates[[0, 2]])
+    np.testing.assert_array_equal(out[[1, 3]], np.broadcast_to(const, out[[1, 3]].shape))
+
+    # in the trainer: a fully driven group moves exactly as the exported actor would, the buffer gets PSO's
+    c = short_cfg(cfg, **{"train.actor_drives": "1.0"})
+    t = Trainer(c, tmp_path, seed=8)
+    g = t.groups[0]
+    assert isinstance(g.policy, ActorDrivenExpert) and g.policy.driven.all()
+
+    class Actor(Policy):
+        def act(self, obs: Observation, rng: np.random.Generator) -> PolicyAction:
+            s_a = np.repeat(obs.attacker[:, None, :], obs.theta.shape[1], axis=1)
+            return PolicyAction(theta_dot=t.policy_actor.act(obs.theta, s_a), u=None)
+
+    prev = g.state
+    want, _ = step(g.cfg, prev, Actor(), np.random.default_rng(0))
+    t._step_group(0, g)
+    np.testing.assert_allclose(g.state.defender_pos, want.defender_pos, atol=1e-12)
+    np.testing.assert_allclose(g.state.theta, want.theta, atol=1e-12)
+    labels = t.actor_buf.latest(8 * 6)["theta_dot"]
+    assert g.policy.labels is not None
+    np.testing.assert_allclose(labels, np.clip(g.policy.labels, -np.asarray(c.rates.a_max),
+                                               np.asarray(c.rates.a_max)).reshape(-1, 5))
+    assert not np.allclose(labels, t.policy_actor.act(prev.theta, np.repeat(
+        np.concatenate([prev.attacker_pos, prev.attacker_vel], -1)[:, None], 6, axis=1)).reshape(-1, 5))
+
+
+def test_mirrored_samples_solve_the_mirrored_problem(cfg: Config) -> None:
+    from formpursuit.cost import rollout_cost
+    from formpursuit.formation import formation
+    from formpursuit.train import mirror_samples
+
+    rng = np.random.default_rng(21)
+    B, n = 64, 6
+    a_max = np.asarray(cfg.rates.a_max)
+    theta = np.column_stack([rng.uniform(-6, 6, (B, 2)), rng.uniform(-np.pi, np.pi, B),
+                             rng.uniform(0.3, 3, B), rng.uniform(-5, 5, B)])
+    s_a = np.column_stack([rng.uniform(-10, 10, B), rng.uniform(-15, 15, B),
+                           rng.uniform(-1.7, 1.7, (B, 2))])
+    actions = rng.uniform(-1, 1, (B, cfg.expert.n_p, 5)) * a_max
+    base = rollout_cost(theta, s_a, actions, n, None, cfg)
+    for mx, my in ((True, False), (False, True), (True, True)):
+        fx, fy = np.full(B, mx), np.full(B, my)
+        th, sa, _ = mirror_samples(theta, s_a, actions[:, 0], fx, fy)
+        acts = np.stack([mirror_samples(theta, s_a, actions[:, k], fx, fy)[2]
+                         for k in range(cfg.expert.n_p)], axis=1)
+        # the mirrored arc is the mirror image of the arc, slots in reverse order (one mirror) or in the same
+        # order (both: a half turn)
+        sign = np.array([-1.0 if mx else 1.0, -1.0 if my else 1.0])
+        image = formation(theta, n) * sign
+        np.testing.assert_allclose(formation(th, n), image if mx and my else image[:, ::-1], atol=1e-12)
+        np.testing.assert_allclose(rollout_cost(th, sa, acts, n, None, cfg), base, rtol=1e-9, atol=1e-9)
+        assert np.all(np.abs(th[:, 2]) <= np.pi)
+        back = mirror_samples(th, sa, acts[:, 0], fx, fy)
+        for got, want in zip(back, (theta, s_a, actions[:, 0]), strict=True):
+            np.testing.assert_allclose(got, want, atol=1e-12)  # a mirror is its own inverse
+
+
+def test_a_mirrored_run_learns(cfg: Config, tmp_path: Path) -> None:
+    c = short_cfg(cfg, **{"train.steps": "80", "train.validate_every": "0", "train.checkpoint_every": "80",
+                          "train.mirror_augment": "true"})
+    Trainer(c, tmp_path, seed=3).run(progress_bar=False)
+    loss = read_losses(tmp_path / "losses.csv")["actor_loss"]
+    assert np.all(np.isfinite(loss)) and loss[-2:].mean() < 0.8 * loss[:2].mean()

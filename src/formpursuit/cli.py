@@ -1,4 +1,5 @@
-"""The ``formpursuit`` command: ``evaluate``, ``table``, ``plot``, ``demo``, ``train`` and ``figures``.
+"""The ``formpursuit`` command: ``evaluate``, ``table``, ``plot``, ``demo``, ``train``, ``select`` and
+``figures``.
 
 Every subcommand takes ``--config FILE`` (merged over the scenario), repeated ``--set section.key=value``
 and ``--scenario NAME`` (default ``paper``), applied in that order over ``config/paper.yaml``.  A bad
@@ -347,6 +348,26 @@ def cmd_train(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_select(args: argparse.Namespace) -> int:
+    """Re-validate a run's best snapshots on more validation episodes; the best becomes its ``actor.npz``."""
+    try:
+        from formpursuit.train import reselect
+    except ImportError as exc:
+        raise UsageError(f"select needs torch (pip install -e '.[train]'): {exc}") from None
+    run = Path(args.run)
+    try:
+        cands = reselect(run, args.episodes, args.top, progress_bar=not args.no_progress)
+    except (ValueError, FileNotFoundError) as exc:
+        raise UsageError(str(exc)) from None
+    for c in cands:
+        parts = " ".join(f"{s:.4f}" for s, _ in c.parts)
+        print(f"step {c.step:6d}: training score {c.train_score:.4f} -> {c.score[0]:.4f} "
+              f"({c.score[1]:.2f} s; parts {parts})")
+    best = cands[0]
+    print(f"kept step {best.step}: wrote {run / 'actor.npz'} and {run / 'selection.csv'}")
+    return EXIT_OK
+
+
 def cmd_figures(args: argparse.Namespace) -> int:
     """The paper's figures from a trained policy: Fig. 4 (losses), 5 (expert vs actor), 6 (shapes), 7 (n)."""
     from formpursuit.plots import plot_episode
@@ -514,6 +535,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=_int, default=0, metavar="S", help="seed of the whole run (default 0)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_train)
+
+    p = sub.add_parser(
+        "select", help="re-validate a training run's best snapshots on more episodes, keep the best one"
+    )
+    p.add_argument("run", metavar="DIR", help="a 'train --out' folder")
+    p.add_argument("--episodes", type=_positive_int, default=2000, metavar="E",
+                   help="validation episodes per scored part (default 2000)")
+    p.add_argument("--top", type=_positive_int, default=8, metavar="K",
+                   help="snapshots re-validated: the K best by their training score (default 8)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_select)
 
     p = sub.add_parser("figures", parents=[common], help="the paper's Figs. 4-7 for a trained actor (PNG)")
     p.add_argument("--weights", metavar="FILE.npz", default=None, help="actor (default: the shipped one)")

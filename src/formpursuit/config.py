@@ -258,6 +258,23 @@ class TrainConfig:
     lr_actor_final: float
     """The actor's learning rate decays linearly to ``lr_actor * lr_actor_final`` at ``steps``
     (1: constant)."""
+    actor_drives: float
+    """Fraction of each group's episode slots driven by the actor's own rates (PSO still labels every
+    step, DAgger-style), so the actor meets the states it leads to; 0: the expert drives (the paper)."""
+    mirror_augment: bool
+    """Each actor mini-batch sample is mirrored about the x axis, the y axis, both or neither (at random):
+    the expert's problem is symmetric under both mirrors (:func:`formpursuit.train.mirror_samples`)."""
+    validate_select: str
+    """How the validation parts make the score that picks ``actor.npz``: ``mean`` or ``min`` success."""
+    validate_select_parts: tuple[str, ...]
+    """Labels (``<scenario>_n<size>``) of the parts in that score (empty: every part)."""
+
+    def validation_labels(self) -> list[str]:
+        """Labels of the validation parts, in order: every ``validate_scenarios`` with ``defenders``, then
+        the first one with each of ``validate_defenders`` (``run`` when no scenario is listed)."""
+        names = list(self.validate_scenarios) or ["run"]
+        labels = [f"{name}_n{self.defenders}" for name in names]
+        return labels + [f"{names[0]}_n{k}" for k in self.validate_defenders if k != self.defenders]
 
     def validate(self) -> None:
         for key in ("defenders", "parallel_episodes", "steps", "train_every", "minibatch", "buffer_capacity",
@@ -276,6 +293,15 @@ class TrainConfig:
             raise ConfigError("train.actor_ema: must be in [0, 1)")
         if not (math.isfinite(self.lr_actor_final) and 0 < self.lr_actor_final <= 1):
             raise ConfigError("train.lr_actor_final: must be in (0, 1]")
+        if not (math.isfinite(self.actor_drives) and 0 <= self.actor_drives <= 1):
+            raise ConfigError("train.actor_drives: must be in [0, 1]")
+        if self.validate_select not in ("mean", "min"):
+            raise ConfigError(f"train.validate_select: {self.validate_select!r} is neither 'mean' nor 'min'")
+        labels = self.validation_labels()
+        for label in self.validate_select_parts:
+            if label not in labels:
+                raise ConfigError(f"train.validate_select_parts: no validation part {label!r} "
+                                  f"(parts: {', '.join(labels)})")
         known = scenario_names()
         for key in ("scenarios", "validate_scenarios"):
             names = getattr(self, key)
@@ -513,6 +539,14 @@ def with_scenario(cfg: Config, scenario: str) -> Config:
     data = cfg.to_dict()
     _merge(data, _read_yaml(scen), f"scenario {scenario}")
     return from_dict(data)
+
+
+def from_stored(data: Mapping[str, Any]) -> Config:
+    """A configuration stored by an earlier version (a checkpoint, a trajectory file): merged over the base
+    file, so keys added since then take their defaults (the defaults keep the old behaviour)."""
+    base = _read_yaml(config_dir() / "paper.yaml")
+    _merge(base, data, "the stored configuration")
+    return from_dict(base)
 
 
 def load_config(

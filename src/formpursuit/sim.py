@@ -264,9 +264,9 @@ class Trajectories:
         """The recorded configuration, if the file has one."""
         if not self.config_json:
             return None
-        from formpursuit.config import from_dict
+        from formpursuit.config import from_stored
 
-        return from_dict(json.loads(self.config_json))
+        return from_stored(json.loads(self.config_json))
 
 
 @dataclass

@@ -17,7 +17,11 @@ Several attackers: ``train.scenarios`` x ``train.team_sizes`` split the batch in
 scenario's configuration, its own expert and its own online structured model (the paper's online model
 learning, once per attacker), all feeding one actor buffer.  Validation runs the actor on a suite
 (``train.validate_scenarios`` with ``train.defenders``, the first of them with ``train.validate_defenders``)
-and keeps the actor of the best mean success (ties: mean capture time); ``losses.csv`` logs every part.
+and keeps the actor of the best score (mean or minimum success over chosen parts, ties: mean capture time;
+:func:`selection_score`); ``losses.csv`` logs every part and ``snapshots/`` keeps the actor of every
+validation.  ``train.actor_drives`` lets the actor drive some episodes while PSO still labels every step
+(DAgger-style: the actor also learns the expert's answer in the states its own mistakes lead to);
+``train.mirror_augment`` mirrors actor samples about the axes (the problem is symmetric).
 """
 
 from __future__ import annotations
@@ -42,15 +46,16 @@ from tqdm import tqdm
 from formpursuit import nets
 from formpursuit.attacker import AttackerParams
 from formpursuit.buffers import ReplayBuffer, actor_buffer, model_buffer
-from formpursuit.config import Config, with_scenario
+from formpursuit.config import Config, from_stored, with_scenario
 from formpursuit.expert import ExpertPolicy
+from formpursuit.policy import Observation, Policy, PolicyAction
 from formpursuit.progress import progress_wanted
-from formpursuit.sim import Outcome, State, episode_rngs, initial_state, run_batch, step
+from formpursuit.sim import Outcome, State, clip_rates, episode_rngs, initial_state, run_batch, step
 
 CSV_FIELDS = (
     "step", "round", "transitions", "episodes", "captures", "breaches", "timeouts",
     "model_loss", "model_loss_std", "fc_loss", "fc_loss_std", "actor_loss", "actor_loss_std",
-    "k_ap", "k_ad", "r_safe", "r_avo", "val_success", "val_capture_s", "wall_s",
+    "k_ap", "k_ad", "r_safe", "r_avo", "val_success", "val_capture_s", "val_score", "wall_s",
 )
 
 
@@ -69,7 +74,7 @@ class Progress:
     actor_updates: int = 0
     wall_s: float = 0.0
     best_val: tuple[float, float] = (-1.0, 0.0)
-    """Best (success rate, -mean capture time) of the actor on the validation episodes so far."""
+    """Best selection score (success, -mean capture time; :func:`selection_score`) so far."""
     best_step: int = 0
 
 
@@ -130,10 +135,9 @@ def validation_parts(cfg: Config) -> list[ValidationPart]:
     scenarios: list[tuple[str, Config]] = (
         [(name, with_scenario(cfg, name)) for name in t.validate_scenarios] or [("run", cfg)]
     )
-    parts = [ValidationPart(f"{name}_n{t.defenders}", c, t.defenders) for name, c in scenarios]
-    name, c = scenarios[0]
-    parts += [ValidationPart(f"{name}_n{k}", c, k) for k in t.validate_defenders if k != t.defenders]
-    return parts
+    specs = [(c, t.defenders) for _, c in scenarios]
+    specs += [(scenarios[0][1], k) for k in t.validate_defenders if k != t.defenders]
+    return [ValidationPart(label, c, k) for label, (c, k) in zip(t.validation_labels(), specs, strict=True)]
 
 
 def aggregate_score(results: list[tuple[float, float]]) -> tuple[float, float]:
@@ -142,6 +146,58 @@ def aggregate_score(results: list[tuple[float, float]]) -> tuple[float, float]:
     success = float(np.mean([r[0] for r in results]))
     mean_t = float(np.mean([r[1] for r in results]))
     return success, mean_t
+
+
+def selection_score(cfg: Config, parts: list[ValidationPart], results: list[tuple[float, float]]
+                    ) -> tuple[float, float]:
+    """The score that picks ``actor.npz``: ``(success, mean capture time [s])`` over the parts named by
+    ``train.validate_select_parts`` (all when empty), success their mean or (``validate_select: min``)
+    their minimum, time their mean."""
+    t = cfg.train
+    chosen = [r for part, r in zip(parts, results, strict=True)
+              if not t.validate_select_parts or part.label in t.validate_select_parts]
+    success, mean_t = aggregate_score(chosen)
+    if t.validate_select == "min":
+        success = float(min(r[0] for r in chosen))
+    return success, mean_t
+
+
+def driven_slots(episodes: int, fraction: float) -> np.ndarray:
+    """Which of ``episodes`` batch slots the actor drives: ``floor(episodes * fraction)`` of them, spread
+    evenly (slot ``i`` when ``floor((i + 1) f) > floor(i f)``)."""
+    i = np.arange(episodes)
+    return np.floor((i + 1) * fraction + 1e-9) > np.floor(i * fraction + 1e-9)
+
+
+class ActorDrivenExpert(Policy):
+    """The expert labels every decision; the episodes of ``driven`` (batch slots) execute the actor's own
+    rates instead (DAgger-style data: the states the actor leads to, with the expert's answer).
+    :attr:`labels` holds the last step's expert rates ``[B, n, 5]`` for all active episodes."""
+
+    name = "expert/actor"
+
+    def __init__(self, expert: ExpertPolicy, actor: Callable[[np.ndarray, np.ndarray], np.ndarray],
+                 driven: np.ndarray) -> None:
+        self.expert = expert
+        self.actor = actor
+        self.driven = driven
+        self.labels: np.ndarray | None = None
+
+    def reset(self, batch: int, n: int, rng: np.random.Generator) -> None:
+        self.expert.reset(batch, n, rng)
+
+    def act(self, obs: Observation, rng: np.random.Generator) -> PolicyAction:
+        action = self.expert.act(obs, rng)
+        assert action.theta_dot is not None
+        self.labels = action.theta_dot
+        drive = self.driven[obs.episode]
+        if not drive.any():
+            return action
+        rates = action.theta_dot.copy()
+        theta = obs.theta[drive]
+        s_a = np.repeat(obs.attacker[drive][:, None, :], theta.shape[1], axis=1)
+        rates[drive] = self.actor(theta, s_a)
+        return PolicyAction(theta_dot=rates, u=None)
 
 
 def update_average(avg: torch.nn.Module, live: torch.nn.Module, decay: float) -> None:
@@ -207,11 +263,36 @@ def virtual_problems(cfg: Config, real_theta: np.ndarray, real_sa: np.ndarray, k
     return theta, sa
 
 
+def mirror_samples(theta: np.ndarray, s_a: np.ndarray, theta_dot: np.ndarray, mirror_x: np.ndarray,
+                   mirror_y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Actor samples ``theta [B, 5]``, ``s_a [B, 4]``, ``theta_dot [B, 5]`` mirrored about the y axis
+    (``x -> -x``) where ``mirror_x [B]`` and about the x axis where ``mirror_y``.
+
+    A mirror maps the arc ``F(theta, n)`` onto the arc with the mirrored centroid and direction (``phi ->
+    pi - phi`` for ``x -> -x``, ``-phi`` for ``y -> -y``), the same spacing and opening, the slots in reverse
+    order; the cost of the expert (slot sets, bearings, distances, per-axis rate bounds), the attacker
+    (eq. 1, protected disk at the origin) and the field are symmetric, so the mirrored rates solve the
+    mirrored problem: ``p_c'`` mirrored, ``phi' -> -phi'`` for either mirror, ``zeta'`` and ``beta'`` kept.
+    """
+    sx = np.where(mirror_x, -1.0, 1.0)
+    sy = np.where(mirror_y, -1.0, 1.0)
+    th = theta.copy()
+    th[:, 0] *= sx
+    th[:, 1] *= sy
+    phi = np.where(mirror_x, np.pi - th[:, 2], th[:, 2])
+    phi = np.where(mirror_y, -phi, phi)
+    th[:, 2] = np.mod(phi + np.pi, 2 * np.pi) - np.pi
+    sa = s_a * np.stack([sx, sy, sx, sy], axis=-1)
+    td = theta_dot * np.stack([sx, sy, sx * sy, np.ones_like(sx), np.ones_like(sx)], axis=-1)
+    return th, sa, td
+
+
 class Group:
     """One training group: a scenario and team size with its own episodes, expert and online model."""
 
     def __init__(self, cfg: Config, label: str, n: int, episodes: int, episode_seed: int,
-                 rng: np.random.Generator, guess_fn: Callable[[np.ndarray, np.ndarray], np.ndarray]) -> None:
+                 rng: np.random.Generator, guess_fn: Callable[[np.ndarray, np.ndarray], np.ndarray],
+                 drive_fn: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None) -> None:
         t = cfg.train
         self.cfg = cfg
         self.label = label
@@ -223,6 +304,11 @@ class Group:
         self.model = nets.StructuredModel.from_config(cfg.attacker, cfg.world.dt, init=init)
         self.model_opt = nets.model_optimizer(self.model, lr=t.lr_model)
         self.expert = ExpertPolicy(cfg, model=self.model.to_analytic(), guess_fn=guess_fn)
+        self.policy: Policy = self.expert
+        """The executed policy: the expert, or (``train.actor_drives``) the expert with some slots driven by
+        the actor (``drive_fn``)."""
+        if t.actor_drives and drive_fn is not None:
+            self.policy = ActorDrivenExpert(self.expert, drive_fn, driven_slots(episodes, t.actor_drives))
         self.model_buf: ReplayBuffer = model_buffer(t.buffer_capacity)
         self.state = initial_state(cfg, n, episode_rngs(episode_seed, episodes))
         self.expert.reset(episodes, n, rng)
@@ -275,7 +361,7 @@ class Trainer:
         counts = split_episodes(t.parallel_episodes, len(combos))
         self.actor = nets.ActorNet.from_config(cfg, seed=seed, input_transform=str(t.actor_input))
         self.groups = [
-            Group(c, f"{name}_n{k}", k, m, group_episode_seed(seed, g), self.rng, self._guess)
+            Group(c, f"{name}_n{k}", k, m, group_episode_seed(seed, g), self.rng, self._guess, self._drive)
             for g, ((name, c, k), m) in enumerate(zip(combos, counts, strict=True))
         ]
         g0 = self.groups[0]
@@ -320,6 +406,10 @@ class Trainer:
 
     def _guess(self, theta: np.ndarray, s_a: np.ndarray) -> np.ndarray:
         return self.actor.act(theta, np.repeat(s_a[:, None, :], theta.shape[1], axis=1))
+
+    def _drive(self, theta: np.ndarray, s_a: np.ndarray) -> np.ndarray:
+        """The rates of the actor that is validated and shipped, for the episodes it drives."""
+        return self.policy_actor.act(theta, s_a)
 
     def _collect(self, group: Group, prev: State, new: State, theta_dot: np.ndarray | None,
                  active: np.ndarray, nearest: np.ndarray | None) -> None:
@@ -384,6 +474,10 @@ class Trainer:
             stats = []
             for _ in range(t.actor_updates):
                 b = self.actor_buf.sample(batch, self.rng)
+                if t.mirror_augment:
+                    flip = self.rng.random((2, len(b["theta"]))) < 0.5
+                    b["theta"], b["s_a"], b["theta_dot"] = mirror_samples(
+                        b["theta"], b["s_a"], b["theta_dot"], flip[0], flip[1])
                 stats.append(self._actor_step(b))
                 if self.actor_avg is not None:
                     update_average(self.actor_avg, self.actor, t.actor_ema)
@@ -538,8 +632,11 @@ class Trainer:
     def _step_group(self, gi: int, group: Group) -> None:
         p = self.progress
         prev = group.state
-        new, info = step(group.cfg, prev, group.expert, self.rng)
-        self._collect(group, prev, new, info.theta_dot_policy, info.active, info.nearest)
+        new, info = step(group.cfg, prev, group.policy, self.rng)
+        labels = info.theta_dot_policy
+        if isinstance(group.policy, ActorDrivenExpert) and group.policy.labels is not None:
+            labels = clip_rates(group.policy.labels, np.asarray(group.cfg.rates.a_max))
+        self._collect(group, prev, new, labels, info.active, info.nearest)
         ended = prev.active & ~new.active
         p.episodes += int(ended.sum())
         p.captures += int((ended & (new.outcome == Outcome.CAPTURE)).sum())
@@ -567,10 +664,14 @@ class Trainer:
                 if len(self.parts) > 1:
                     for part, (ps, pt) in zip(self.parts, parts, strict=True):
                         row[f"val_{part.label}_success"], row[f"val_{part.label}_capture_s"] = ps, pt
-                score = (success, -mean_t)
+                sel_success, sel_t = selection_score(self.cfg, self.parts, parts)
+                row["val_score"] = sel_success
+                score = (sel_success, -sel_t)
+                snapshots = self.out / "snapshots"
+                snapshots.mkdir(parents=True, exist_ok=True)
+                nets.save_actor(self.policy_actor, snapshots / f"actor_{p.step:06d}.npz")
                 if score > tuple(p.best_val):
                     p.best_val, p.best_step = score, p.step
-                    self.out.mkdir(parents=True, exist_ok=True)
                     nets.save_actor(self.policy_actor, self.out / "actor.npz")
             row.update(step=p.step, round=p.round, transitions=self.model_buf.total_added,
                        episodes=p.episodes, captures=p.captures, breaches=p.breaches, timeouts=p.timeouts,
@@ -598,6 +699,79 @@ class Trainer:
             "seed": self.seed,
         }
         (self.out / "summary.json").write_text(json.dumps(summary, indent=2))
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """One validation snapshot re-validated by :func:`reselect`."""
+
+    step: int
+    train_score: float
+    """Its selection score during training (``val_score``)."""
+    parts: list[tuple[float, float]]
+    """``(success, mean capture time)`` on each scored part."""
+    score: tuple[float, float]
+    """:func:`selection_score` of ``parts``."""
+
+
+def run_config(run: Path) -> tuple[Config, int]:
+    """The configuration and seed a ``train --out`` folder was trained with (from its checkpoint)."""
+    path = run / "checkpoint.pt"
+    if not path.is_file():
+        raise ValueError(f"{path}: no checkpoint (is {run} a 'formpursuit train --out' folder?)")
+    blob = torch.load(path, weights_only=False, map_location="cpu")
+    return from_stored(blob["config"]), int(blob["seed"])
+
+
+def reselect(run: Path, episodes: int, top: int, progress_bar: bool = True) -> list[Candidate]:
+    """Re-validate the ``top`` snapshots of a run (by their training-time ``val_score``) on ``episodes``
+    validation episodes of each scored part, and copy the best (:func:`selection_score`) to ``actor.npz``.
+
+    The training-time validation (a few hundred episodes a part, dozens of snapshots) picks its maximum
+    partly by chance; this runs more episodes, still of the validation stream (disjoint from the episodes
+    of ``evaluate``).  Writes ``selection.csv``; returns the candidates, best first.
+    """
+    from formpursuit.actor_numpy import ActorPolicy, NumpyActor
+
+    cfg, seed = run_config(run)
+    losses = read_losses(run / "losses.csv")
+    if "val_score" not in losses:
+        raise ValueError(f"{run / 'losses.csv'}: no val_score column (trained before snapshots were kept)")
+    rows = np.flatnonzero(np.isfinite(losses["val_score"]))
+    steps = [int(losses["step"][i]) for i in rows]
+    have = [(float(losses["val_score"][i]), st) for i, st in zip(rows, steps, strict=True)
+            if (run / "snapshots" / f"actor_{st:06d}.npz").is_file()]
+    if not have:
+        raise ValueError(f"{run / 'snapshots'}: no validation snapshots")
+    chosen = sorted(have, key=lambda x: (x[0], x[1]), reverse=True)[:top]
+    parts = [p for p in validation_parts(cfg)
+             if not cfg.train.validate_select_parts or p.label in cfg.train.validate_select_parts]
+    out: list[Candidate] = []
+    bar = tqdm(total=len(chosen) * len(parts), desc="select", unit="part", file=sys.stderr,
+               disable=not progress_wanted(progress_bar))
+    for train_score, st in chosen:
+        policy = ActorPolicy(NumpyActor.load(run / "snapshots" / f"actor_{st:06d}.npz"))
+        res_parts = []
+        for part in parts:
+            res = run_batch(part.cfg, policy, part.n, validation_episode_seed(seed), episodes)
+            cap = res.outcome == Outcome.CAPTURE
+            mean_t = float(res.end_step[cap].mean() * part.cfg.world.dt) if cap.any() else math.inf
+            res_parts.append((float(cap.mean()), mean_t))
+            bar.update(1)
+        sel = selection_score(cfg, parts, res_parts)
+        out.append(Candidate(st, train_score, res_parts, sel))
+    bar.close()
+    out.sort(key=lambda c: (c.score[0], -c.score[1]), reverse=True)
+    best = out[0]
+    (run / "actor.npz").write_bytes((run / "snapshots" / f"actor_{best.step:06d}.npz").read_bytes())
+    with (run / "selection.csv").open("w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["step", "train_score", "score", "mean_capture_s", "episodes"]
+                   + [f"{p.label}_{k}" for p in parts for k in ("success", "capture_s")])
+        for c in out:
+            w.writerow([c.step, c.train_score, c.score[0], c.score[1], episodes]
+                       + [x for r in c.parts for x in r])
+    return out
 
 
 def _resumable(cfg: dict[str, Any]) -> dict[str, Any]:
