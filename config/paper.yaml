@@ -75,22 +75,23 @@ expert:
   #   keeps phi on the attacker.  k_pro barely matters with speed_ratio: the six wide cones nearly
   #   always cover the protected window, so phi_pro is ~0 (capture_disk with these weights: 0.63, seed 0).
 
-# The shipped actor (src/formpursuit/shipped/actor.npz, model.npz = runs/train_v4_sizes/{actor,model}.npz) was trained by
-#   formpursuit train --out runs/train_v4_sizes --seed 0 --set train.steps=9000 --set train.actor_updates=40
+# The shipped actor (src/formpursuit/shipped/actor.npz, model.npz = runs/train_v5b/{actor,model}.npz) was trained by
+#   formpursuit train --out runs/train_v5b --seed 0 --set train.steps=18000 --set train.actor_updates=40
 #     --set train.model_updates=10 --set train.actor_minibatch=128
 #     --set "train.scenarios=[paper,evasive,cautious,arena]" --set "train.team_sizes=[5,6,8]"
 #     --set train.parallel_episodes=48
 #     --set "train.validate_scenarios=[paper,evasive,cautious,arena]" --set "train.validate_defenders=[4,5,8,10]"
 #     --set train.validate_every=500 --set train.validate_episodes=300 --set train.lr_actor_final=0.1
-#     --set train.actor_ema=0.999
-#   (1041 s on the 2-core machine, one thread; best validation mean 0.944 at the last step, 9000).  Measured with
+#     --set train.actor_ema=0.999 --set train.validate_select=min
+#     --set "train.validate_select_parts=[paper_n6,evasive_n6,arena_n6,paper_n5,paper_n8]"
+#     --set train.actor_drives=0.5
+#   formpursuit select runs/train_v5b --episodes 2000 --top 8      (kept step 13500, min over the parts 0.999)
+#   (2224 s of training beside another run on the second core, one thread, + 79 s of select).  Measured with
 #   `formpursuit evaluate --policy actor --episodes 1000 --seed 0` (timeout 120 s), success / mean capture time:
-#   paper 0.972 / 6.84 s, evasive 0.956 / 11.59 s, cautious 0.959 / 17.79 s, arena 0.977 / 6.80 s;
-#   paper with 4 / 5 / 8 / 10 defenders 0.838 / 0.952 / 0.964 / 0.902.  The same without team_sizes and
-#   parallel_episodes, 18000 steps (runs/train_v3d, 1317 s, best at step 7500; shipped before): 0.984 / 8.01 s,
-#   0.937, 0.852, 0.988; 0.884 / 0.979 / 0.984 / 0.931.  The first actor (paper scenario only, minibatch 16,
-#   6000 steps, 200 validation episodes of one part): 0.972 / 7.21 s, 0.614, 0.303, 0.983;
-#   0.743 / 0.927 / 0.973 / 0.965.
+#   paper 1.000 / 5.44 s, evasive 1.000 / 7.10 s, cautious 1.000 / 8.35 s, arena 1.000 / 5.43 s;
+#   paper with 4 / 5 / 8 / 10 defenders 0.908 / 0.999 / 0.998 / 0.984.  The same with the expert driving every
+#   episode (actor_drives 0), 9000 steps, mean score (shipped before): 0.972 / 6.84 s, 0.956, 0.959, 0.977;
+#   0.838 / 0.952 / 0.964 / 0.902.
 train:                        # imitation learning (Section III-C); `formpursuit train`
   defenders: 6                # paper Sec. IV: trained with 6 defenders
   parallel_episodes: 32       # chosen: episodes stepped together (batched); finished ones restart at once

@@ -190,8 +190,9 @@ _REGISTRY: dict[str, PolicySpec] = {spec.name: spec for spec in _builtin_specs()
 
 BEST_ORDER: tuple[str, ...] = ("schedule", "actor", "expert+actor", "expert", "static_arc", "direct")
 """Preference of :func:`best_policy`, best first, by measurement (6 defenders, 1000 episodes, seed 0, paper
-scenario): schedule 1.000 / 4.8 s, the shipped actor 0.972 / 7.2 s, the PSO expert 0.96 / 9.1 s (and the
-schedule leads on every scenario of the suite).  Re-rank when measurements say otherwise."""
+scenario): schedule 1.000 / 4.8 s, the shipped actor 1.000 / 5.4 s, the PSO expert 0.95 / 9.0 s (the
+actor also captures every episode of the other scenarios, the schedule 0.998 on cautious, but more slowly
+than the schedule everywhere).  Re-rank when measurements say otherwise."""
 
 
 def register_policy(spec: PolicySpec, replace: bool = False) -> None:
