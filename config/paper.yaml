@@ -118,7 +118,7 @@ train:                        # imitation learning (Section III-C); `formpursuit
   validate_scenarios: []      # chosen: [] validates on the run's configuration only; a list of scenarios
                               #   (config/scenarios) validates on each, with `defenders`
   validate_defenders: []      # chosen: further team sizes validated on the first validation scenario;
-                              #   the kept actor has the best mean success over all parts (ties: time)
+                              #   the kept actor has the best validate_select score (ties: time)
   scenarios: []               # chosen: [] trains against the run's attacker; a list of scenarios splits the
                               #   batch into groups, each with its own expert and online model (one actor)
   team_sizes: []              # chosen: [] trains with `defenders`; a list makes a group per (scenario, size)

@@ -325,16 +325,18 @@ def test_selection_score_mean_or_min_over_chosen_parts(cfg: Config) -> None:
 
 
 def test_the_min_score_picks_the_kept_actor_and_every_validation_is_kept(cfg: Config, tmp_path: Path) -> None:
-    c = short_cfg(cfg, **{"train.validate_scenarios": "[paper, arena]", "train.validate_select": "min",
-                          "train.validate_select_parts": "[paper_n6, arena_n6]"})
+    suite = {"train.validate_scenarios": "[paper, arena]", "train.validate_defenders": "[4]",
+             "train.validate_select": "min", "train.validate_select_parts": "[paper_n6, paper_n4]"}
+    c = short_cfg(cfg, **suite)
     Trainer(c, tmp_path, seed=4).run(progress_bar=False)
     loss = read_losses(tmp_path / "losses.csv")
     rows = np.flatnonzero(np.isfinite(loss["val_score"]))
     assert loss["step"][rows].tolist() == [60, 120]
-    low = np.minimum(loss["val_paper_n6_success"][rows], loss["val_arena_n6_success"][rows])
-    np.testing.assert_allclose(loss["val_score"][rows], low)
+    six, four = loss["val_paper_n6_success"][rows], loss["val_paper_n4_success"][rows]
+    assert np.any(six != four)  # the parts differ, so min and mean differ
+    np.testing.assert_allclose(loss["val_score"][rows], np.minimum(six, four))
     summary = json.loads((tmp_path / "summary.json").read_text())
-    assert summary["progress"]["best_val"][0] == pytest.approx(low.max())
+    assert summary["progress"]["best_val"][0] == pytest.approx(np.minimum(six, four).max())
     best_step = summary["progress"]["best_step"]
     snaps = sorted(p.name for p in (tmp_path / "snapshots").iterdir())
     assert snaps == ["actor_000060.npz", "actor_000120.npz"]
@@ -346,23 +348,35 @@ def test_the_min_score_picks_the_kept_actor_and_every_validation_is_kept(cfg: Co
     np.testing.assert_array_equal(NumpyActor.load(tmp_path / "actor_last.npz")(theta, s_a),
                                   NumpyActor.load(tmp_path / "snapshots" / "actor_000120.npz")(theta, s_a))
 
-    # re-validation on the very episodes of training reproduces the training-time scores ...
+    # select re-validates on the validation episodes after training's: the same run validated on twice as
+    # many episodes (validation does not change training) scored the mean of both halves
     from formpursuit.cli import main
     from formpursuit.train import reselect
 
-    same = reselect(tmp_path, episodes=8, top=5, progress_bar=False)
-    assert sorted(c.step for c in same) == [60, 120]
-    for cand in same:
-        assert cand.score[0] == pytest.approx(cand.train_score)
-    # ... and on more episodes keeps the best of them as actor.npz, with a table of every candidate
-    assert main(["select", str(tmp_path), "--episodes", "24", "--top", "2", "--no-progress"]) == 0
-    rows = (tmp_path / "selection.csv").read_text().splitlines()
-    assert len(rows) == 3 and rows[0].startswith("step,train_score,score")
-    kept_step, _, kept_score = rows[1].split(",")[:3]
-    assert float(kept_score) >= float(rows[2].split(",")[2])
+    fresh = reselect(tmp_path, episodes=8, top=5, progress_bar=False)
+    assert sorted(cand.step for cand in fresh) == [60, 120]
+    Trainer(short_cfg(cfg, **suite, **{"train.validate_episodes": "16"}), tmp_path / "long", seed=4).run(
+        progress_bar=False)
+    both = read_losses(tmp_path / "long" / "losses.csv")
+    for cand in fresh:
+        i = int(np.flatnonzero(both["step"] == cand.step)[0])
+        j = int(np.flatnonzero(loss["step"] == cand.step)[0])
+        for label, (success, _) in zip(("paper_n6", "paper_n4"), cand.parts, strict=True):
+            mean = (loss[f"val_{label}_success"][j] + success) / 2
+            assert both[f"val_{label}_success"][i] == pytest.approx(mean)
+    # on more episodes it keeps the best candidate as actor.npz, with a table and the choice in summary.json
+    assert main(["select", str(tmp_path), "--episodes", "24", "--top", "1", "--no-progress"]) == 0
+    table = (tmp_path / "selection.csv").read_text().splitlines()
+    assert table[0].startswith("step,train_score,score")
+    listed = [int(r.split(",")[0]) for r in table[1:]]
+    assert best_step in listed  # training's own pick is always compared
+    scores = [float(r.split(",")[2]) for r in table[1:]]
+    assert scores == sorted(scores, reverse=True)
+    chosen = json.loads((tmp_path / "summary.json").read_text())["selection"]
+    assert chosen["step"] == listed[0] and chosen["first_episode"] == 8 and chosen["episodes"] == 24
     np.testing.assert_array_equal(
         NumpyActor.load(tmp_path / "actor.npz")(theta, s_a),
-        NumpyActor.load(tmp_path / "snapshots" / f"actor_{int(kept_step):06d}.npz")(theta, s_a))
+        NumpyActor.load(tmp_path / "snapshots" / f"actor_{listed[0]:06d}.npz")(theta, s_a))
     assert main(["select", str(tmp_path / "snapshots"), "--no-progress"]) == 2  # not a run folder
 
 
@@ -399,6 +413,15 @@ def test_actor_driven_episodes_follow_the_actor_and_learn_the_experts_labels(cfg
     np.testing.assert_array_equal(wrapped.labels, expert_rates)
     np.testing.assert_array_equal(out[[0, 2]], expert_rates[[0, 2]])
     np.testing.assert_array_equal(out[[1, 3]], np.broadcast_to(const, out[[1, 3]].shape))
+    # with only some episodes active, the driven ones are found by their batch slot (obs.episode)
+    sl = [1, 2]
+    part = Observation(theta=state.theta[sl], attacker=s_a[sl], defender_pos=state.defender_pos[sl],
+                       defender_vel=state.defender_vel[sl], episode=np.array(sl), step=0)
+    rates = wrapped.act(part, np.random.default_rng(9)).theta_dot
+    assert rates is not None and wrapped.labels is not None
+    np.testing.assert_array_equal(rates[0], np.broadcast_to(const, rates[0].shape))  # slot 1: driven
+    np.testing.assert_array_equal(rates[1], wrapped.labels[1])  # slot 2: the expert's
+    assert not np.allclose(wrapped.labels[0], const)
 
     # in the trainer: a fully driven group moves exactly as the exported actor would, the buffer gets PSO's
     c = short_cfg(cfg, **{"train.actor_drives": "1.0"})
@@ -416,6 +439,15 @@ def test_actor_driven_episodes_follow_the_actor_and_learn_the_experts_labels(cfg
     t._step_group(0, g)
     np.testing.assert_allclose(g.state.defender_pos, want.defender_pos, atol=1e-12)
     np.testing.assert_allclose(g.state.theta, want.theta, atol=1e-12)
+    half = Trainer(short_cfg(cfg, **{"train.actor_drives": "0.5"}), tmp_path / "half", seed=8)
+    gh = half.groups[0]
+    assert isinstance(gh.policy, ActorDrivenExpert) and gh.policy.driven.sum() == 4
+    before = gh.state
+    half._step_group(0, gh)
+    drove = gh.policy.driven
+    by_actor, _ = step(gh.cfg, before, Actor(), np.random.default_rng(0))
+    np.testing.assert_allclose(gh.state.theta[drove], by_actor.theta[drove], atol=1e-12)
+    assert not np.allclose(gh.state.theta[~drove], want.theta[~drove])  # the expert drove the others
     labels = t.actor_buf.latest(8 * 6)["theta_dot"]
     assert g.policy.labels is not None
     np.testing.assert_allclose(labels, np.clip(g.policy.labels, -np.asarray(c.rates.a_max),
@@ -455,9 +487,35 @@ def test_mirrored_samples_solve_the_mirrored_problem(cfg: Config) -> None:
             np.testing.assert_allclose(got, want, atol=1e-12)  # a mirror is its own inverse
 
 
-def test_a_mirrored_run_learns(cfg: Config, tmp_path: Path) -> None:
+def test_a_mirrored_run_learns(cfg: Config, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import formpursuit.train as train_mod
+
+    flips: list[np.ndarray] = []
+    real = train_mod.mirror_samples
+
+    def spy(theta, s_a, theta_dot, mirror_x, mirror_y):  # type: ignore[no-untyped-def]
+        flips.append(np.stack([mirror_x, mirror_y]))
+        return real(theta, s_a, theta_dot, mirror_x, mirror_y)
+
+    monkeypatch.setattr(train_mod, "mirror_samples", spy)
     c = short_cfg(cfg, **{"train.steps": "80", "train.validate_every": "0", "train.checkpoint_every": "80",
                           "train.mirror_augment": "true"})
-    Trainer(c, tmp_path, seed=3).run(progress_bar=False)
+    t = Trainer(c, tmp_path, seed=3)
+    t.run(progress_bar=False)
     loss = read_losses(tmp_path / "losses.csv")["actor_loss"]
     assert np.all(np.isfinite(loss)) and loss[-2:].mean() < 0.8 * loss[:2].mean()
+    assert len(flips) == t.progress.actor_updates  # every actor mini-batch went through the mirror
+    share = np.concatenate(flips, axis=1).mean(axis=1)
+    assert np.all((share > 0.4) & (share < 0.6))  # about half of the samples mirrored about each axis
+
+
+def test_a_checkpoint_of_an_older_version_resumes(cfg: Config, tmp_path: Path) -> None:
+    c = short_cfg(cfg, **{"train.steps": "20", "train.checkpoint_every": "20", "train.validate_every": "0"})
+    Trainer(c, tmp_path, seed=2).run(progress_bar=False)
+    blob = torch.load(tmp_path / "checkpoint.pt", weights_only=False)
+    del blob["config"]["train"]["mirror_augment"]  # written before that key existed
+    torch.save(blob, tmp_path / "checkpoint.pt")
+    t = Trainer(c.replace(**{"train.steps": "30"}), tmp_path, seed=2)
+    assert t.load_checkpoint() and t.progress.step == 20
+    with pytest.raises(ValueError, match="another configuration"):
+        Trainer(c.replace(**{"train.mirror_augment": "true"}), tmp_path, seed=2).load_checkpoint()

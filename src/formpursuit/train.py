@@ -1,8 +1,9 @@
 """Imitation learning (Section III-C): a model network learns the attacker online, an actor imitates PSO.
 
 The loop runs ``train.parallel_episodes`` episodes in one batch with the expert of :mod:`formpursuit.expert`
-as the executed policy, its particles seeded by the actor (actor output, previous solution, Gaussians around
-the actor, uniform) and its prediction made by the model network being learned.  Every step it stores
+as the executed policy (the actor in ``train.actor_drives`` slots, below), its particles seeded by the actor
+(actor output, previous solution, Gaussians around the actor, uniform) and its prediction made by the model
+network being learned.  Every step it stores
 
 - model samples ``(s_a, s_d nearest, s_a next)`` from every active episode (not while the attacker is
   held by a wall, where eq. 1 does not describe its motion);
@@ -55,7 +56,8 @@ from formpursuit.sim import Outcome, State, clip_rates, episode_rngs, initial_st
 CSV_FIELDS = (
     "step", "round", "transitions", "episodes", "captures", "breaches", "timeouts",
     "model_loss", "model_loss_std", "fc_loss", "fc_loss_std", "actor_loss", "actor_loss_std",
-    "k_ap", "k_ad", "r_safe", "r_avo", "val_success", "val_capture_s", "val_score", "wall_s",
+    "k_ap", "k_ad", "r_safe", "r_avo", "val_success", "val_capture_s", "val_score", "val_score_capture_s",
+    "wall_s",
 )
 
 
@@ -164,7 +166,8 @@ def selection_score(cfg: Config, parts: list[ValidationPart], results: list[tupl
 
 def driven_slots(episodes: int, fraction: float) -> np.ndarray:
     """Which of ``episodes`` batch slots the actor drives: ``floor(episodes * fraction)`` of them, spread
-    evenly (slot ``i`` when ``floor((i + 1) f) > floor(i f)``)."""
+    evenly (slot ``i`` when ``floor((i + 1) f) > floor(i f)``).  Applied per training group, so small
+    groups round down (4 slots at 0.5: 2; 3 slots at 0.3: none)."""
     i = np.arange(episodes)
     return np.floor((i + 1) * fraction + 1e-9) > np.floor(i * fraction + 1e-9)
 
@@ -536,7 +539,8 @@ class Trainer:
         if not self.checkpoint_path.is_file():
             return False
         blob = torch.load(self.checkpoint_path, weights_only=False)
-        if (_resumable(blob["config"]) != _resumable(self.cfg.to_dict()) or blob["seed"] != self.seed
+        stored = from_stored(blob["config"]).to_dict()  # keys added since then take their defaults
+        if (_resumable(stored) != _resumable(self.cfg.to_dict()) or blob["seed"] != self.seed
                 or "groups" not in blob):
             raise ValueError(
                 f"{self.checkpoint_path}: written with another configuration or seed; "
@@ -665,7 +669,7 @@ class Trainer:
                     for part, (ps, pt) in zip(self.parts, parts, strict=True):
                         row[f"val_{part.label}_success"], row[f"val_{part.label}_capture_s"] = ps, pt
                 sel_success, sel_t = selection_score(self.cfg, self.parts, parts)
-                row["val_score"] = sel_success
+                row["val_score"], row["val_score_capture_s"] = sel_success, sel_t
                 score = (sel_success, -sel_t)
                 snapshots = self.out / "snapshots"
                 snapshots.mkdir(parents=True, exist_ok=True)
@@ -724,53 +728,70 @@ def run_config(run: Path) -> tuple[Config, int]:
 
 
 def reselect(run: Path, episodes: int, top: int, progress_bar: bool = True) -> list[Candidate]:
-    """Re-validate the ``top`` snapshots of a run (by their training-time ``val_score``) on ``episodes``
-    validation episodes of each scored part, and copy the best (:func:`selection_score`) to ``actor.npz``.
+    """Re-validate the ``top`` snapshots of a run (by their training-time score; training's own pick is
+    always among them) on ``episodes`` fresh validation episodes of each scored part, and copy the best
+    (:func:`selection_score`; exact ties: the earliest step, as training keeps) to ``actor.npz``.
 
     The training-time validation (a few hundred episodes a part, dozens of snapshots) picks its maximum
-    partly by chance; this runs more episodes, still of the validation stream (disjoint from the episodes
-    of ``evaluate``).  Writes ``selection.csv``; returns the candidates, best first.
+    partly by chance.  These episodes follow the training-time ones in the validation stream (ids from
+    ``train.validate_episodes`` on), so they are new to every snapshot and still disjoint from the
+    episodes of ``evaluate``.  Writes ``selection.csv`` and the choice into ``summary.json``; returns the
+    candidates, best first.
     """
     from formpursuit.actor_numpy import ActorPolicy, NumpyActor
 
     cfg, seed = run_config(run)
     losses = read_losses(run / "losses.csv")
-    if "val_score" not in losses:
-        raise ValueError(f"{run / 'losses.csv'}: no val_score column (trained before snapshots were kept)")
     rows = np.flatnonzero(np.isfinite(losses["val_score"]))
-    steps = [int(losses["step"][i]) for i in rows]
-    have = [(float(losses["val_score"][i]), st) for i, st in zip(rows, steps, strict=True)
-            if (run / "snapshots" / f"actor_{st:06d}.npz").is_file()]
-    if not have:
+    if rows.size == 0:
+        raise ValueError(f"{run / 'losses.csv'}: no validation scores (trained without validation, or by a "
+                         "version that kept no snapshots)")
+    summary_path = run / "summary.json"
+    summary = json.loads(summary_path.read_text()) if summary_path.is_file() else {}
+    train_best = int(summary.get("progress", {}).get("best_step", -1))
+    ranked = []
+    for i in rows:
+        st = int(losses["step"][i])
+        if (run / "snapshots" / f"actor_{st:06d}.npz").is_file():
+            t_sel = losses["val_score_capture_s"][i]
+            ranked.append((float(losses["val_score"][i]), -float(t_sel) if np.isfinite(t_sel) else 0.0, -st))
+    if not ranked:
         raise ValueError(f"{run / 'snapshots'}: no validation snapshots")
-    chosen = sorted(have, key=lambda x: (x[0], x[1]), reverse=True)[:top]
+    ranked.sort(reverse=True)
+    chosen = ranked[:top]
+    if train_best > 0 and all(-c[2] != train_best for c in chosen):
+        chosen += [c for c in ranked if -c[2] == train_best]
     parts = [p for p in validation_parts(cfg)
              if not cfg.train.validate_select_parts or p.label in cfg.train.validate_select_parts]
+    offset = cfg.train.validate_episodes
     out: list[Candidate] = []
     bar = tqdm(total=len(chosen) * len(parts), desc="select", unit="part", file=sys.stderr,
                disable=not progress_wanted(progress_bar))
-    for train_score, st in chosen:
+    for train_score, _, neg_step in chosen:
+        st = -neg_step
         policy = ActorPolicy(NumpyActor.load(run / "snapshots" / f"actor_{st:06d}.npz"))
         res_parts = []
         for part in parts:
-            res = run_batch(part.cfg, policy, part.n, validation_episode_seed(seed), episodes)
+            res = run_batch(part.cfg, policy, part.n, validation_episode_seed(seed), episodes, offset=offset)
             cap = res.outcome == Outcome.CAPTURE
             mean_t = float(res.end_step[cap].mean() * part.cfg.world.dt) if cap.any() else math.inf
             res_parts.append((float(cap.mean()), mean_t))
             bar.update(1)
-        sel = selection_score(cfg, parts, res_parts)
-        out.append(Candidate(st, train_score, res_parts, sel))
+        out.append(Candidate(st, train_score, res_parts, selection_score(cfg, parts, res_parts)))
     bar.close()
-    out.sort(key=lambda c: (c.score[0], -c.score[1]), reverse=True)
+    out.sort(key=lambda c: (-c.score[0], c.score[1], c.step))
     best = out[0]
     (run / "actor.npz").write_bytes((run / "snapshots" / f"actor_{best.step:06d}.npz").read_bytes())
     with (run / "selection.csv").open("w", newline="") as fh:
         w = csv.writer(fh)
-        w.writerow(["step", "train_score", "score", "mean_capture_s", "episodes"]
+        w.writerow(["step", "train_score", "score", "mean_capture_s", "episodes", "first_episode"]
                    + [f"{p.label}_{k}" for p in parts for k in ("success", "capture_s")])
         for c in out:
-            w.writerow([c.step, c.train_score, c.score[0], c.score[1], episodes]
+            w.writerow([c.step, c.train_score, c.score[0], c.score[1], episodes, offset]
                        + [x for r in c.parts for x in r])
+    summary["selection"] = {"step": best.step, "score": list(best.score), "episodes": episodes,
+                            "first_episode": offset, "candidates": [c.step for c in out]}
+    summary_path.write_text(json.dumps(summary, indent=2))
     return out
 
 
