@@ -531,13 +531,18 @@ def _read_yaml(path: Path) -> dict[str, Any]:
     return data
 
 
+def scenario_path(scenario: str) -> Path:
+    """The file of scenario ``scenario`` (``config/scenarios/<name>.yaml``); unknown names are errors."""
+    path = config_dir() / "scenarios" / f"{scenario}.yaml"
+    if not path.is_file():
+        raise ConfigError(f"scenario {scenario!r}: unknown (known: {', '.join(scenario_names())})")
+    return path
+
+
 def with_scenario(cfg: Config, scenario: str) -> Config:
     """``cfg`` with the scenario file ``scenario`` merged over it (the training and validation groups)."""
-    scen = config_dir() / "scenarios" / f"{scenario}.yaml"
-    if not scen.is_file():
-        raise ConfigError(f"scenario {scenario!r}: unknown (known: {', '.join(scenario_names())})")
     data = cfg.to_dict()
-    _merge(data, _read_yaml(scen), f"scenario {scenario}")
+    _merge(data, _read_yaml(scenario_path(scenario)), f"scenario {scenario}")
     return from_dict(data)
 
 
@@ -561,10 +566,7 @@ def load_config(
     """
     base = _read_yaml(config_dir() / "paper.yaml")
     if scenario is not None:
-        scen = config_dir() / "scenarios" / f"{scenario}.yaml"
-        if not scen.is_file():
-            raise ConfigError(f"scenario {scenario!r}: unknown (known: {', '.join(scenario_names())})")
-        _merge(base, _read_yaml(scen), f"scenario {scenario}")
+        _merge(base, _read_yaml(scenario_path(scenario)), f"scenario {scenario}")
     if path is not None:
         _merge(base, _read_yaml(Path(path)), str(path))
     apply_overrides(base, overrides)

@@ -142,6 +142,16 @@ def validation_parts(cfg: Config) -> list[ValidationPart]:
     return [ValidationPart(label, c, k) for label, (c, k) in zip(t.validation_labels(), specs, strict=True)]
 
 
+def part_result(part: ValidationPart, policy: Policy, seed: int, episodes: int, offset: int = 0
+                ) -> tuple[float, float]:
+    """Success rate and mean capture time [s] (infinite when nothing was captured) of ``policy`` on
+    validation episodes ``offset .. offset + episodes - 1`` of ``part`` (validation stream of ``seed``)."""
+    res = run_batch(part.cfg, policy, part.n, validation_episode_seed(seed), episodes, offset=offset)
+    cap = res.outcome == Outcome.CAPTURE
+    mean_t = float(res.end_step[cap].mean() * part.cfg.world.dt) if cap.any() else math.inf
+    return float(cap.mean()), mean_t
+
+
 def aggregate_score(results: list[tuple[float, float]]) -> tuple[float, float]:
     """Mean success rate and mean of the mean capture times [s] over validation parts ``(success, time)``
     (infinite when a part captured nothing)."""
@@ -569,17 +579,8 @@ class Trainer:
 
         t = self.cfg.train
         policy = ActorPolicy(NumpyActor(nets.actor_to_dict(self.policy_actor)))
-        out = []
-        for part in self.parts or validation_parts(self.cfg):
-            res = run_batch(part.cfg, policy, part.n, validation_episode_seed(self.seed), t.validate_episodes)
-            cap = res.outcome == Outcome.CAPTURE
-            mean_t = float(res.end_step[cap].mean() * part.cfg.world.dt) if cap.any() else math.inf
-            out.append((float(cap.mean()), mean_t))
-        return out
-
-    def validate(self) -> tuple[float, float]:
-        """Mean success rate and capture time [s] of the current actor over the validation parts."""
-        return aggregate_score(self.validate_parts())
+        return [part_result(part, policy, self.seed, t.validate_episodes)
+                for part in self.parts or validation_parts(self.cfg)]
 
     def export(self) -> None:
         """Write the numpy-only artefacts (robots need no torch): ``actor_last.npz`` (latest actor) and
@@ -772,10 +773,7 @@ def reselect(run: Path, episodes: int, top: int, progress_bar: bool = True) -> l
         policy = ActorPolicy(NumpyActor.load(run / "snapshots" / f"actor_{st:06d}.npz"))
         res_parts = []
         for part in parts:
-            res = run_batch(part.cfg, policy, part.n, validation_episode_seed(seed), episodes, offset=offset)
-            cap = res.outcome == Outcome.CAPTURE
-            mean_t = float(res.end_step[cap].mean() * part.cfg.world.dt) if cap.any() else math.inf
-            res_parts.append((float(cap.mean()), mean_t))
+            res_parts.append(part_result(part, policy, seed, episodes, offset))
             bar.update(1)
         out.append(Candidate(st, train_score, res_parts, selection_score(cfg, parts, res_parts)))
     bar.close()
