@@ -1,9 +1,13 @@
-# Lab scale (paper Sec. V, NOTES 10): TurtleBot3 robots in a 4 m x 5 m arena, commands at 15 Hz,
+# Lab scale (paper Sec. V): TurtleBot3 robots in a 4 m x 5 m arena under motion capture, commands at 15 Hz,
 # defenders v <= 0.1 m/s, attacker v <= 0.15 m/s. Merged over a scenario: load_config("config/lab.yaml").
-# Derived from the paper scale by lengths x 0.2 and speeds x 0.05 (so times x 4, rates x 0.25,
-# accelerations x 0.0125); values marked "chosen" are not from the paper.
-# NOT yet validated by a capture run: the baseline "schedule" policy uses fixed distances in metres
-# (ScheduleParams: zeta_line 1.6 m, wrap_far 5 m, ...) meant for the paper scale.
+# Derived from the paper's simulated field by lengths x 0.2 and the defenders' speeds x 0.05 (so times x 4,
+# rates x 0.25, accelerations x 0.0125): in the characteristic units of formpursuit.scaling (length r_cap,
+# speed v_d_max, time r_cap / v_d_max) it is the paper's world, and every policy made there serves it.
+# Where it is not (tests/test_scaling.py names each exception; docs/scaling.md says what each one does):
+#   world.dt       1/15 s, as the paper's lab commands at 15 Hz (similar would be 4/15 s): finer steps
+#   world.field_y  the 4 m x 5 m arena (similar would be 6 m), with walls (as the `arena` scenario)
+#   attacker       0.15 m/s as in Sec. V: 1.5 x the defenders' speed, where the simulation has 1.25 x
+#                  (similar would be 0.125 m/s)
 world:
   timeout_s: 480.0            # s; 120 s x 4
   field_x: 4.0                # m; paper Sec. V arena
@@ -19,15 +23,17 @@ defender:
   spawn_r_min: 0.5            # m
   spawn_r_max: 0.9            # m
 attacker:
-  u_max: 0.2625               # m/s^2; v_max = 0.15 m/s
+  u_max: 0.2625               # m/s^2; v_max = u_max / drag = 0.15 m/s (paper Sec. V; not similar, see above)
   drag: 1.75                  # 1/s; 7 x 0.25
-  k_ap: 0.2625                # m/s^2; = u_max (NOTES 1)
+  k_ap: 0.2625                # m/s^2; = u_max: full speed when unthreatened, as in the paper scenario
   k_ad: 0.02                  # m^2/s^2; 8 x 0.0025 (k_ad g is an acceleration, g ~ 1/m: speed^2 scale)
   r_safe: 0.2                 # m
   r_avo: 2.0                  # m
   spawn_margin: 0.4           # m
 formation:
-  zeta_min: 0.25              # m; chosen: a Burger is 0.18 m wide
+  zeta_min: 0.06              # m; 0.3 x 0.2. Slots may come closer than two Burgers' bodies (0.14 x 0.18 m)
+                              #   only once the ring closes on the attacker, where a capture (0.2 m) comes
+                              #   first; 0.25 m keeps a closed ring of 6 wider than r_cap (README: what breaks)
   zeta_max: 0.6               # m
   zeta_init: 0.3              # m
   init_noise: [0.1, 0.1, 0.3, 0.04, 0.2]
@@ -38,3 +44,5 @@ rates:
   beta_rate_max: 0.5          # rad/s
 negotiation:
   c_neg: 0.375                # 1/s
+expert:
+  step_s: 0.26666666666666667 # s; 4 x the paper's 1/15 s: the expert's horizon in the paper's time units

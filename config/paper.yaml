@@ -63,9 +63,11 @@ expert:
                               #   founded) or "capture_disk" (half-width asin(r_cap / r))
   k_cap: 0.035                # cost weights (NOTES 6, not in the paper): capture angle [rad^2]
   k_pro: 8.64                 #   uncovered protected angle [rad^2]
-  k_dis: 0.0112               #   mean defender-attacker distance [m^2]
+  k_dis: 0.0112               #   mean defender-attacker distance, in units of r_cap, squared
   k_ali: 1.37                 #   alignment phi - phi_da [rad^2]
   k_ene: 0.0121               #   energy |a / a_max|^2 (rates normalised by cfg.rates.a_max)
+                              #   k_dis multiplies (distance / r_cap)^2, so every weight is scale-free
+  step_s: 0.0                 # s; 0 = world.dt (NOTES 5: the step length is the decision period)
   # How the weights and inertia were chosen (paper scenario, 6 defenders, timeout 120 s, 5 x 5 PSO):
   #   bench/bench_pso.py --search 40 --episodes 100 (seed 0; log-uniform weights, inertia in [0.5, 1],
   #   either capture model) then one-at-a-time x0.5 / x2 steps around the best; held-out check with

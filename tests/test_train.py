@@ -519,3 +519,33 @@ def test_a_checkpoint_of_an_older_version_resumes(cfg: Config, tmp_path: Path) -
     assert t.load_checkpoint() and t.progress.step == 20
     with pytest.raises(ValueError, match="another configuration"):
         Trainer(c.replace(**{"train.mirror_augment": "true"}), tmp_path, seed=2).load_checkpoint()
+
+
+def test_training_in_a_similar_world_learns_the_same_policy(cfg: Config, tmp_path: Path) -> None:
+    """Training at lab scale (lengths x 0.2, speeds x 0.05) learns the paper-scale actor and model, up to
+    rescaling: the exported files carry their units, and the actor serves the other world unchanged."""
+    from formpursuit.scaling import Conversion, scale_of, similar_config
+
+    c = short_cfg(cfg, **{"train.steps": "40", "train.checkpoint_every": "40", "train.validate_every": "0",
+                          "train.fc_compare": "false"})
+    small = similar_config(c, 0.2, 0.05)
+    Trainer(c, tmp_path / "paper", seed=2).run(progress_bar=False)
+    Trainer(small, tmp_path / "lab", seed=2).run(progress_bar=False)
+    big_actor = NumpyActor.load(tmp_path / "paper" / "actor.npz")
+    lab_actor = NumpyActor.load(tmp_path / "lab" / "actor.npz")
+    assert lab_actor.scale == scale_of(small) and big_actor.scale == scale_of(c)
+    rng = np.random.default_rng(0)
+    theta = np.column_stack([rng.uniform(-4, 4, (64, 2)), rng.uniform(-3, 3, 64), rng.uniform(0.3, 3, 64),
+                             rng.uniform(-5, 0, 64)])
+    s_a = np.column_stack([rng.uniform(-10, 10, (64, 2)), rng.uniform(-2.5, 2.5, (64, 2))])
+    to_lab = Conversion.between(scale_of(c), scale_of(small))
+    got = to_lab.rates_back(lab_actor(to_lab.theta(theta), to_lab.state(s_a)))
+    # float-level agreement: rounding differs in the two worlds and Adam amplifies it a little (measured
+    # 1.4e-6 relative after 40 steps); a non-covariant piece of training shows as percent-level differences
+    np.testing.assert_allclose(got, big_actor(theta, s_a), rtol=1e-4, atol=1e-6)
+    model_paper = np.load(tmp_path / "paper" / "model.npz")
+    model_lab = np.load(tmp_path / "lab" / "model.npz")
+    assert float(model_lab["scale_length"]) == 0.2
+    k_ap_lab = float(model_paper["k_ap"]) * 0.05**2 / 0.2
+    np.testing.assert_allclose(float(model_lab["k_ap"]), k_ap_lab, rtol=1e-4)
+    np.testing.assert_allclose(float(model_lab["r_avo"]), float(model_paper["r_avo"]) * 0.2, rtol=1e-4)

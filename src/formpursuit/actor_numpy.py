@@ -15,13 +15,22 @@ small ``.npz`` file of numpy arrays, and :class:`NumpyActor` evaluates it.  The 
 ``W{i}``, ``b{i}``  layer ``i``: ``[d_i, d_{i+1}]`` and ``[d_{i+1}]``, ``h_{i+1} = h_i @ W{i} + b{i}``
 ``bounded``         1: output ``out_scale * tanh(h_L)`` (within ``+-out_scale``); 0: ``out_scale * h_L``
 ``out_scale``       ``[5]``: usually the rate bounds ``a_max`` [m/s, m/s, rad/s, m/s, rad/s]
+``scale_length``    optional: the characteristic length [m] of the world the actor was trained in
+``scale_speed``     optional: its characteristic speed [m/s] (:mod:`formpursuit.scaling`); without
+                    both, the paper's field (1 m, 2 m/s)
+``made_for``        optional: JSON of the similarity numbers of its training worlds
+                    (:func:`formpursuit.scaling.reference_of`); without it, the scenario suite
 ==================  =========================================================================
+
+The network works in the units of its training world; :mod:`formpursuit.scaling` serves it to any similar
+world (``make_policy("actor", cfg)`` does this).
 
 The actor never sees the number of defenders ``n``: each defender applies it to its own ``theta_i``.
 """
 
 from __future__ import annotations
 
+import json
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -32,6 +41,7 @@ from numpy.typing import NDArray
 from formpursuit.dynamics import Array
 from formpursuit.formation import PHI, THETA_DIM
 from formpursuit.policy import Observation, Policy, PolicyAction
+from formpursuit.scaling import REFERENCE, Scale
 
 ACTOR_FORMAT = "formpursuit.actor"
 ACTOR_FORMAT_VERSION = 1
@@ -107,6 +117,23 @@ class NumpyActor:
         if np.any(self.in_scale <= 0) or self.out_scale.shape != (THETA_DIM,):
             raise ValueError("in_scale must be positive and out_scale must have shape (5,)")
         self.dims = tuple(dims)
+        if ("scale_length" in params) != ("scale_speed" in params):
+            raise ValueError("scale_length and scale_speed go together")
+        if "scale_length" in params:
+            length = float(np.asarray(params["scale_length"]))
+            speed = float(np.asarray(params["scale_speed"]))
+        else:
+            length, speed = REFERENCE.length, REFERENCE.speed
+        self.scale = Scale(length, speed)
+        """The characteristic units of the world the actor was trained in."""
+        self.made_for: dict[str, list[float]] | None = None
+        """The similarity numbers of its training worlds (``None``: unknown, take the scenario suite)."""
+        if "made_for" in params:
+            try:
+                made = json.loads(str(np.asarray(params["made_for"])))
+                self.made_for = {str(k): [float(x) for x in v] for k, v in made.items()}
+            except (ValueError, TypeError, AttributeError) as exc:
+                raise ValueError(f"made_for is not a JSON table of similarity numbers ({exc})") from None
 
     @classmethod
     def load(cls, path: str | Path) -> NumpyActor:
@@ -129,7 +156,11 @@ class NumpyActor:
 
 
 class ActorPolicy(Policy):
-    """The learned actor as a shape policy: defender ``i`` gets ``pi(theta_i, s_a)`` (it never sees ``n``)."""
+    """The learned actor as a shape policy: defender ``i`` gets ``pi(theta_i, s_a)`` (it never sees ``n``).
+
+    In the actor's own units (:attr:`NumpyActor.scale`); ``make_policy("actor", cfg)`` wraps it for the
+    units of ``cfg``.
+    """
 
     name = "actor"
 

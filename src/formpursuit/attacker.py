@@ -4,7 +4,8 @@
 
 with ``p_d'`` the defender nearest to the attacker and ``g(r) = (1 + cos(pi (r - r1)/(r2 - r1))) / (r - r1)``
 on ``(r1, r2]``, 0 beyond.  ``g`` is undefined for ``r <= r1`` (the attacker is captured there); this code
-evaluates it at ``r1 + 1e-3`` so the input stays finite, and the result is saturated at ``u_a_max``.
+evaluates it at ``r1 (1 + 1e-3)`` so the input stays finite, and the result is saturated at ``u_a_max``.
+The floor is relative to ``r1`` so that eq. 1 is the same in every dynamically similar world.
 The protected disk is centred at the origin.
 """
 
@@ -19,14 +20,14 @@ from formpursuit.config import AttackerConfig
 from formpursuit.dynamics import EPS, Array, integrate, saturate
 
 G_FLOOR = 1e-3
-"""How far above ``r1`` the avoidance weight ``g`` is evaluated when ``r <= r1`` [m]."""
+"""How far above ``r1``, as a fraction of ``r1``, the avoidance weight ``g`` is evaluated when ``r <= r1``."""
 
 
 def avoidance_weight(r: Array, r1: float | Array, r2: float | Array) -> Array:
-    """``g(r, r1, r2)`` of eq. 1, finite for every ``r`` (``r <= r1`` is treated as ``r1 + G_FLOOR``)."""
+    """``g(r, r1, r2)`` of eq. 1, finite for every ``r`` (``r <= r1`` is treated as ``r1 (1 + G_FLOOR)``)."""
     r1 = np.asarray(r1)
     r2 = np.asarray(r2)
-    x = np.maximum(r - r1, G_FLOOR)
+    x = np.maximum(r - r1, G_FLOOR * r1)
     span = np.maximum(r2 - r1, EPS)
     g = (1.0 + np.cos(np.pi * np.minimum(x / span, 1.0))) / x
     return np.where(r > r2, 0.0, g)

@@ -192,6 +192,14 @@ class ExpertConfig:
     k_dis: float
     k_ali: float
     k_ene: float
+    step_s: float
+    """Length of one prediction step [s]; 0: the decision period ``world.dt`` (the paper).  A world whose
+    control runs faster, in its own time unit, than the one the expert was tuned in keeps the tuned
+    horizon with this (see ``config/lab.yaml``)."""
+
+    def prediction_step(self, dt: float) -> float:
+        """The prediction step [s] for decision period ``dt``."""
+        return self.step_s if self.step_s > 0 else dt
 
     def validate(self) -> None:
         for key in ("n_p", "n_c", "particles"):
@@ -205,7 +213,7 @@ class ExpertConfig:
             "expert",
             self,
             ("c1", "c2", "inertia", "init_velocity_frac", "init_sigma_frac", "k_cap", "k_pro", "k_dis",
-             "k_ali", "k_ene"),
+             "k_ali", "k_ene", "step_s"),
         )
 
 
@@ -540,10 +548,18 @@ def scenario_path(scenario: str) -> Path:
 
 
 def with_scenario(cfg: Config, scenario: str) -> Config:
-    """``cfg`` with the scenario file ``scenario`` merged over it (the training and validation groups)."""
-    data = cfg.to_dict()
+    """``cfg`` with the scenario file ``scenario`` merged over it (the training and validation groups).
+
+    Scenario files state their values in the paper's units; they are merged in those units and the result
+    is brought back to the units of ``cfg`` (:mod:`formpursuit.scaling`), so ``evasive`` means the same
+    attacker at lab scale as in the paper's field.
+    """
+    from formpursuit.scaling import REFERENCE, in_units, scale_of
+
+    own = scale_of(cfg)
+    data = in_units(cfg, REFERENCE).to_dict()
     _merge(data, _read_yaml(scenario_path(scenario)), f"scenario {scenario}")
-    return from_dict(data)
+    return in_units(from_dict(data), own)
 
 
 def from_stored(data: Mapping[str, Any]) -> Config:

@@ -19,10 +19,14 @@ Geometry (every function is vectorised over any leading batch shape; bearings ar
 Step cost, with the rates normalised by their bounds ``a_max = cfg.rates.a_max`` so that the energy term is
 dimensionless and treats the five rates alike:
 
-    f = -k_cap phi_cap^2 + k_pro phi_pro^2 + k_dis (mean_i r_ai)^2 + k_ali wrap(phi - phi_da)^2
+    f = -k_cap phi_cap^2 + k_pro phi_pro^2 + k_dis (mean_i r_ai / r_cap)^2 + k_ali wrap(phi - phi_da)^2
         + k_ene |a / a_max|^2
 
-Rollout (:class:`Rollout`, :func:`rollout_cost`): ``theta_{m+1} = project(theta_m + a_m dt)``; the predicted
+Every term is scale-free (angles, distances in units of ``r_cap``, rates in units of their bounds), so the
+expert behaves alike in dynamically similar worlds (:mod:`formpursuit.scaling`).
+
+Rollout (:class:`Rollout`, :func:`rollout_cost`): ``theta_{m+1} = project(theta_m + a_m h)`` with the
+prediction step ``h`` (``expert.step_s``, by default the decision period ``dt``); the predicted
 defenders sit at the slots ``F(theta_m, n)`` (perfect tracking); the attacker steps from ``s_a,m`` to
 ``s_a,m+1`` with ``model.predict(s_a,m, s_d,m)`` against the slot nearest to it at step ``m`` (the simulator's
 order: the attacker reacts to the defenders' positions at the start of the step), the slot's velocity is
@@ -35,6 +39,7 @@ time is numpy's per-call overhead, not arithmetic.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import NamedTuple
 
@@ -211,7 +216,7 @@ def step_cost(p_a: Array, p_d: Array, phi: Array, action: Array, cfg: Config) ->
     return (
         -e.k_cap * t.phi_cap**2
         + e.k_pro * t.phi_pro**2
-        + e.k_dis * t.mean_dist**2
+        + e.k_dis * (t.mean_dist / cfg.world.r_cap) ** 2
         + e.k_ali * ali**2
         + e.k_ene * ene
     )
@@ -243,10 +248,13 @@ class Rollout:
             raise ValueError(f"need at least one defender, got n={n}")
         self.cfg = cfg
         self.n = n
-        self.model: AttackerModel = model or AnalyticAttackerModel.from_config(cfg.attacker, cfg.world.dt)
         e, f, w = cfg.expert, cfg.formation, cfg.world
+        step = e.prediction_step(w.dt)
+        if isinstance(model, AnalyticAttackerModel) and model.dt != step:
+            model = dataclasses.replace(model, dt=step)  # its 4 numbers, predicted over the expert's step
+        self.model: AttackerModel = model or AnalyticAttackerModel.from_config(cfg.attacker, step)
         self.n_p, self.n_c = e.n_p, e.n_c
-        self.dt = w.dt
+        self.dt = step
         self.hold = np.minimum(np.arange(e.n_p), e.n_c - 1)
         self.a_max = np.asarray(cfg.rates.a_max, dtype=np.float64)
         self.k_ene_a2 = e.k_ene / self.a_max**2
@@ -256,7 +264,7 @@ class Rollout:
         self.zb_half = (self.zb_hi - self.zb_lo) / 2
         self.r_cap, self.rho_p = w.r_cap, w.rho_p
         self.add = _half_width_add(cfg)
-        self.k = (e.k_cap, e.k_pro, e.k_dis, e.k_ali)
+        self.k = (e.k_cap, e.k_pro, e.k_dis / w.r_cap**2, e.k_ali)  # distances in units of r_cap
         if n > 1:
             # F(theta, n) of formation.py (tested equal): segment k = 2..n turns by c_k beta,
             # c_k = (2k - n - 2) / (2 (n - 1)); slot i = p_c + sum_{k < i} seg_k - mean over slots.
@@ -349,7 +357,7 @@ class Rollout:
             else:
                 away = away.ravel()[np.abs(away).argmin(axis=-1) + base]
             r = np.abs(away)
-            x = np.maximum(r - r1, G_FLOOR)
+            x = np.maximum(r - r1, G_FLOOR * r1)
             # (1 + cos(pi min(x / span, 1))) is exactly 0 beyond r_avo, where eq. 1 sets g = 0.
             g = (np.cos(np.minimum(x * c_pi, PI)) + 1.0) * (k_ad / (x * np.maximum(r, EPS)))
             u = away * g - pa * (k_ap / (np.abs(pa) + TINY))  # pa = 0 gives no pull, as in eq. 1's code

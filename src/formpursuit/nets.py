@@ -22,6 +22,7 @@ the robots do not: they use :mod:`formpursuit.actor_numpy` and
 from __future__ import annotations
 
 import itertools
+import json
 import math
 from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
@@ -44,6 +45,7 @@ from formpursuit.attacker import G_FLOOR, AnalyticAttackerModel, AttackerParams
 from formpursuit.config import AttackerConfig, Config
 from formpursuit.dynamics import EPS, Array
 from formpursuit.formation import PHI, THETA_DIM
+from formpursuit.scaling import Scale
 
 ALPHA_M = 0.01
 """Learning rate of the model network (NOTES 7: the paper's text swaps the two names)."""
@@ -83,10 +85,10 @@ def as_tensor(x: Array | Tensor, dtype: torch.dtype) -> Tensor:
 def avoidance_weight_t(r: Tensor, r1: Tensor, r2: Tensor) -> Tensor:
     """``g(r, r1, r2)`` of eq. 1 (as :func:`formpursuit.attacker.avoidance_weight`), differentiable.
 
-    Every branch is finite (``x >= G_FLOOR``), so ``torch.where`` never mixes a NaN gradient in.  The
+    Every branch is finite (``x >= G_FLOOR r1``), so ``torch.where`` never mixes a NaN gradient in.  The
     cos-window makes ``g`` and its derivative vanish at ``r = r2``, so ``g`` is C1 in ``r``, ``r1``, ``r2``.
     """
-    x = torch.clamp(r - r1, min=G_FLOOR)
+    x = torch.maximum(r - r1, G_FLOOR * r1.to(r.dtype))
     span = torch.clamp(r2 - r1, min=EPS)
     z = torch.clamp(x / span, max=1.0)
     g = (1.0 + torch.cos(math.pi * z)) / x
@@ -577,9 +579,19 @@ def actor_from_dict(params: Mapping[str, Any], dtype: torch.dtype = torch.float6
     return actor
 
 
-def save_actor(actor: ActorNet, path: str | Path) -> None:
-    """Write the exported actor to ``path`` (``.npz``; a few kB, no pickles)."""
-    data: dict[str, Any] = actor_to_dict(actor)
+def units_dict(scale: Scale, made_for: Mapping[str, Any] | None = None) -> dict[str, NDArray[Any]]:
+    """The optional keys that say which world an exported actor or model was made in
+    (:mod:`formpursuit.scaling`): its characteristic units and, for an actor, its similarity numbers."""
+    out = {"scale_length": np.array(scale.length), "scale_speed": np.array(scale.speed)}
+    if made_for is not None:
+        out["made_for"] = np.array(json.dumps({k: list(v) for k, v in made_for.items()}))
+    return out
+
+
+def save_actor(actor: ActorNet, path: str | Path, units: Mapping[str, NDArray[Any]] | None = None) -> None:
+    """Write the exported actor to ``path`` (``.npz``; a few kB, no pickles), with ``units``
+    (:func:`units_dict`) when given."""
+    data: dict[str, Any] = {**actor_to_dict(actor), **(units or {})}
     np.savez_compressed(path, **data)
 
 
@@ -599,8 +611,9 @@ def structured_params_dict(model: StructuredModel) -> dict[str, NDArray[Any]]:
     }
 
 
-def save_structured_params(model: StructuredModel, path: str | Path) -> None:
-    data: dict[str, Any] = structured_params_dict(model)
+def save_structured_params(model: StructuredModel, path: str | Path,
+                           units: Mapping[str, NDArray[Any]] | None = None) -> None:
+    data: dict[str, Any] = {**structured_params_dict(model), **(units or {})}
     np.savez(path, **data)
 
 

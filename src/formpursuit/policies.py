@@ -72,27 +72,36 @@ def _module_check(module: str, attr: str) -> Callable[[], str | None]:
     return check
 
 
-def _direct(cfg: Config, **kw: Any) -> Policy:
-    from formpursuit.baselines import DirectPursuit
+def _hand_designed(cls_name: str, cfg: Config, kw: dict[str, Any], warn: bool = True) -> Policy:
+    """A baseline of :mod:`formpursuit.baselines`, whose constants are stated in the paper's units
+    (:data:`formpursuit.scaling.REFERENCE`), served to the units of ``cfg``."""
+    from formpursuit import baselines
+    from formpursuit.scaling import REFERENCE, run_in_native_units, suite_reference, warn_if_not_similar
 
-    return DirectPursuit(cfg, **kw)
+    cls = getattr(baselines, cls_name)
+    if warn:
+        warn_if_not_similar(f"policy {cls.name!r}", cfg, suite_reference())
+    return run_in_native_units(lambda native: cls(native, **kw), cfg, REFERENCE)
+
+
+def _direct(cfg: Config, **kw: Any) -> Policy:
+    return _hand_designed("DirectPursuit", cfg, kw, warn=False)  # no constants of its own
 
 
 def _static_arc(cfg: Config, **kw: Any) -> Policy:
-    from formpursuit.baselines import StaticArc
-
-    return StaticArc(cfg, **kw)
+    return _hand_designed("StaticArc", cfg, kw)
 
 
 def _schedule(cfg: Config, **kw: Any) -> Policy:
-    from formpursuit.baselines import ShapeSchedule
-
-    return ShapeSchedule(cfg, **kw)
+    return _hand_designed("ShapeSchedule", cfg, kw)
 
 
 def _expert(cfg: Config, **kw: Any) -> Policy:
+    from formpursuit.scaling import suite_reference, warn_if_not_similar
+
     module = importlib.import_module("formpursuit.expert")  # lazy: the expert is optional and heavy
-    policy: Policy = module.ExpertPolicy(cfg, **kw)
+    warn_if_not_similar("policy 'expert'", cfg, suite_reference())
+    policy: Policy = module.ExpertPolicy(cfg, **kw)  # scale-free by construction (formpursuit.cost)
     return policy
 
 
@@ -117,38 +126,71 @@ def _shipped_check(weights: str | None = None, **_: Any) -> str | None:
     return None
 
 
+def _load_actor(weights: str | None) -> Any:
+    from formpursuit.actor_numpy import NumpyActor
+
+    path = weights or shipped_actor_path()
+    try:
+        return NumpyActor.load(path)
+    except (ValueError, KeyError, OSError) as exc:  # not an exported actor
+        raise PolicyError(f"cannot load actor {path}: {exc}") from None
+
+
+def _actor_reference(actor: Any) -> Any:
+    from formpursuit.scaling import suite_reference
+
+    return actor.made_for if actor.made_for is not None else suite_reference()
+
+
 def _actor(cfg: Config, weights: str | None = None, **kw: Any) -> Policy:
     from formpursuit.actor_numpy import ActorPolicy
+    from formpursuit.scaling import run_in_native_units, warn_if_not_similar
 
-    try:
-        return ActorPolicy.from_file(weights or shipped_actor_path())
-    except (ValueError, KeyError, OSError) as exc:  # not an exported actor
-        raise PolicyError(f"cannot load actor {weights or shipped_actor_path()}: {exc}") from None
+    actor = _load_actor(weights)
+    warn_if_not_similar("the actor", cfg, _actor_reference(actor))
+    return run_in_native_units(lambda _native: ActorPolicy(actor), cfg, actor.scale)
 
 
 def learned_attacker_model(cfg: Config, path: str | Path | None = None) -> Any:
-    """The shipped structured model's numbers around the attacker's known dynamics (numpy, no torch)."""
+    """A learned structured model's 4 numbers, brought from the units of the world it learned in to those
+    of ``cfg``, around the attacker's known dynamics of ``cfg`` (numpy, no torch).  The numbers do not
+    depend on the step the model learned with: the expert predicts over its own step."""
     from formpursuit.attacker import AnalyticAttackerModel, AttackerParams
+    from formpursuit.scaling import REFERENCE, Scale, scale_of
 
-    with np.load(path or shipped_model_path(), allow_pickle=False) as f:
+    path = path or shipped_model_path()
+    with np.load(path, allow_pickle=False) as f:
         data = {k: f[k] for k in f.files}
     if str(data.get("format", "")) != "formpursuit.structured_model":
         raise PolicyError(f"{path}: not an exported structured model")
-    if abs(float(data["dt"]) - cfg.world.dt) > 1e-9:
-        learned_dt = float(data["dt"])
-        raise PolicyError(f"{path}: learned at dt = {learned_dt} s, the configuration has {cfg.world.dt} s")
-    phi = {k: float(data[k]) for k in ("k_ap", "k_ad", "r_safe", "r_avo")}
-    return AnalyticAttackerModel(AttackerParams(**phi), cfg.attacker.u_max, cfg.attacker.drag, cfg.world.dt)
+    try:
+        learned = (Scale(float(data["scale_length"]), float(data["scale_speed"]))
+                   if "scale_length" in data else REFERENCE)
+        phi = {k: float(data[k]) for k in ("k_ap", "k_ad", "r_safe", "r_avo")}
+    except (KeyError, ValueError, TypeError) as exc:
+        raise PolicyError(f"{path}: not an exported structured model ({exc})") from None
+    run = scale_of(cfg)
+    k_len, k_speed = run.length / learned.length, run.speed / learned.speed
+    phi["k_ap"] *= k_speed * k_speed / k_len  # an acceleration
+    phi["k_ad"] *= k_speed * k_speed  # a speed squared (k_ad g, g ~ 1 / length)
+    phi["r_safe"] *= k_len
+    phi["r_avo"] *= k_len
+    step = cfg.expert.prediction_step(cfg.world.dt)
+    return AnalyticAttackerModel(AttackerParams(**phi), cfg.attacker.u_max, cfg.attacker.drag, step)
 
 
 def _expert_actor(cfg: Config, weights: str | None = None, model: str | None = None, **kw: Any) -> Policy:
-    from formpursuit.actor_numpy import NumpyActor
+    from formpursuit.scaling import Conversion, scale_of, warn_if_not_similar
 
-    actor = NumpyActor.load(weights or shipped_actor_path())
+    actor = _load_actor(weights)
     module = importlib.import_module("formpursuit.expert")
+    warn_if_not_similar("the actor", cfg, _actor_reference(actor))
+    units = Conversion.between(scale_of(cfg), actor.scale)
 
     def guess(theta: Any, s_a: Any) -> Any:
-        return actor(theta, s_a[:, None, :])
+        if units.identity:
+            return actor(theta, s_a[:, None, :])
+        return units.rates_back(actor(units.theta(theta), units.state(s_a)[:, None, :]))
 
     model_path = Path(model) if model else Path(weights).with_name("model.npz") if weights else None
     model_path = model_path or shipped_model_path()

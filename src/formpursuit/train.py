@@ -51,6 +51,7 @@ from formpursuit.config import Config, from_stored, with_scenario
 from formpursuit.expert import ExpertPolicy
 from formpursuit.policy import Observation, Policy, PolicyAction
 from formpursuit.progress import progress_wanted
+from formpursuit.scaling import REFERENCE, reference_of, scale_of
 from formpursuit.sim import Outcome, State, clip_rates, episode_rngs, initial_state, run_batch, step
 
 CSV_FIELDS = (
@@ -248,13 +249,15 @@ def virtual_problems(cfg: Config, real_theta: np.ndarray, real_sa: np.ndarray, k
     """
     w, f = cfg.world, cfg.formation
     hx, hy = w.field_x / 2, w.field_y / 2
+    units = scale_of(cfg)  # the spreads below are in the paper's units: scale-free training
+    k_len, k_speed = units.length / REFERENCE.length, units.speed / REFERENCE.speed
     theta = np.empty((k, 5))
     sa = np.empty((k, 4))
     m = k // 2 if len(real_theta) else 0
     if m:
         idx = rng.integers(0, len(real_theta), size=m)
-        theta[:m] = real_theta[idx] + rng.normal(size=(m, 5)) * [1.0, 1.0, 0.3, 0.2, 0.5]
-        sa[:m] = real_sa[idx] + rng.normal(size=(m, 4)) * [1.0, 1.0, 0.5, 0.5]
+        theta[:m] = real_theta[idx] + rng.normal(size=(m, 5)) * [k_len, k_len, 0.3, 0.2 * k_len, 0.5]
+        sa[:m] = real_sa[idx] + rng.normal(size=(m, 4)) * [k_len, k_len, 0.5 * k_speed, 0.5 * k_speed]
     r = k - m
     sa[m:, 0] = rng.uniform(-hx, hx, r)
     sa[m:, 1] = rng.uniform(-hy, hy, r)
@@ -263,7 +266,7 @@ def virtual_problems(cfg: Config, real_theta: np.ndarray, real_sa: np.ndarray, k
     sa[m:, 2] = speed * np.cos(head)
     sa[m:, 3] = speed * np.sin(head)
     along = rng.uniform(0.0, 1.0, r)  # p_c between the protected disk and the attacker, scattered
-    theta[m:, 0:2] = along[:, None] * sa[m:, 0:2] + rng.normal(size=(r, 2)) * 2.0
+    theta[m:, 0:2] = along[:, None] * sa[m:, 0:2] + rng.normal(size=(r, 2)) * (2.0 * k_len)
     theta[m:, 2] = rng.uniform(-np.pi, np.pi, r)
     theta[m:, 3] = rng.uniform(f.zeta_min, f.zeta_max, r)
     theta[m:, 4] = rng.uniform(-f.beta_max, f.beta_max, r)
@@ -587,12 +590,18 @@ class Trainer:
         ``model.npz`` (group 0's model; ``model_<group>.npz`` for the others); ``actor.npz`` is the best
         actor on the validation episodes (the latest without validation); with ``train.actor_ema`` the
         exported actors are the moving average."""
-        nets.save_actor(self.policy_actor, self.out / "actor_last.npz")
+        nets.save_actor(self.policy_actor, self.out / "actor_last.npz", self.actor_units)
         if self.cfg.train.validate_every == 0 or not (self.out / "actor.npz").is_file():
-            nets.save_actor(self.policy_actor, self.out / "actor.npz")
-        nets.save_structured_params(self.model, self.out / "model.npz")
+            nets.save_actor(self.policy_actor, self.out / "actor.npz", self.actor_units)
+        model_units = nets.units_dict(scale_of(self.cfg))
+        nets.save_structured_params(self.model, self.out / "model.npz", model_units)
         for group in self.groups[1:]:
-            nets.save_structured_params(group.model, self.out / f"model_{group.label}.npz")
+            nets.save_structured_params(group.model, self.out / f"model_{group.label}.npz", model_units)
+
+    @property
+    def actor_units(self) -> dict[str, np.ndarray]:
+        """The exported actor's world: the run's units and the similarity numbers of its groups."""
+        return nets.units_dict(scale_of(self.cfg), reference_of(group.cfg for group in self.groups))
 
     # ---- the loop -----------------------------------------------------------------------------------
 
@@ -674,10 +683,10 @@ class Trainer:
                 score = (sel_success, -sel_t)
                 snapshots = self.out / "snapshots"
                 snapshots.mkdir(parents=True, exist_ok=True)
-                nets.save_actor(self.policy_actor, snapshots / f"actor_{p.step:06d}.npz")
+                nets.save_actor(self.policy_actor, snapshots / f"actor_{p.step:06d}.npz", self.actor_units)
                 if score > tuple(p.best_val):
                     p.best_val, p.best_step = score, p.step
-                    nets.save_actor(self.policy_actor, self.out / "actor.npz")
+                    nets.save_actor(self.policy_actor, self.out / "actor.npz", self.actor_units)
             row.update(step=p.step, round=p.round, transitions=self.model_buf.total_added,
                        episodes=p.episodes, captures=p.captures, breaches=p.breaches, timeouts=p.timeouts,
                        wall_s=round(time.perf_counter() - start, 3))

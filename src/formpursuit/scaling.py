@@ -1,0 +1,347 @@
+"""Characteristic units, dynamically similar worlds, and policies that serve any of them.
+
+Every quantity of a configuration is a length ``L``, a speed ``V``, or a combination of the two (a time
+``L / V``, an acceleration ``V^2 / L``, a rate ``V / L``).  Two configurations are *dynamically similar*
+when every such quantity, measured in the units of a characteristic length and speed of its own world,
+has the same value: then the equations of motion, eq. 1, the formation, the tracking law and negotiation
+give the same trajectories after rescaling lengths by ``L`` and times by ``L / V``.
+
+The characteristic units taken from a configuration (:func:`scale_of`):
+
+- length: the capture distance ``world.r_cap``.  It defines the task (a capture is a distance), it is the
+  one length the paper states both in simulation (1 m) and implicitly in its lab, and every other length
+  (``rho_p = 2 r_cap``, ``r_com = 4 r_cap``, the spawn regions) is a fixed multiple of it in both.
+- speed: the defenders' top speed ``defender.v_max = u_max / C_d``.  It is what a lab sets when it chooses
+  its robots' limits; the attacker's top speed is then a similarity number (``1.25`` in the paper).
+- time ``T = L / V``: the time a defender needs to cover one capture distance (0.5 s in the paper's field,
+  2 s in its lab).
+
+A policy is written, tuned or trained in some world, its *native* units.  :class:`ScaledPolicy` presents a
+run's observation to it in those units (positions and ``p_c``, ``zeta`` x ``L_native / L``, velocities x
+``V_native / V``) and brings its rates back (``p_c'``, ``zeta'`` x ``V / V_native``; ``phi'``, ``beta'`` x
+``T_native / T``; planar inputs x ``A / A_native``), so one policy serves every similar world.  The factors
+are exactly 1 in the native world, where the policy runs unwrapped.  :func:`similarity_report` names the
+numbers in which a configuration differs from the ones a policy was made for.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from functools import cache
+from typing import Any
+
+import numpy as np
+
+from formpursuit.config import Config, from_dict, load_config, scenario_names
+from formpursuit.dynamics import Array
+from formpursuit.formation import BETA, PHI, ZETA
+from formpursuit.policy import Observation, Policy, PolicyAction
+
+
+@dataclass(frozen=True)
+class Scale:
+    """A world's characteristic length [m] and speed [m/s]."""
+
+    length: float
+    speed: float
+
+    def __post_init__(self) -> None:
+        for name in ("length", "speed"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"scale {name} must be a finite number > 0, got {value!r}")
+
+    @property
+    def time(self) -> float:
+        """``L / V`` [s]."""
+        return self.length / self.speed
+
+    @property
+    def accel(self) -> float:
+        """``V^2 / L`` [m/s^2]."""
+        return self.speed * self.speed / self.length
+
+    def as_dict(self) -> dict[str, float]:
+        return {"length": self.length, "speed": self.speed}
+
+
+REFERENCE = Scale(1.0, 2.0)
+"""The paper's simulated field (``r_cap = 1 m``, ``v_d_max = 2 m/s``): the native units of the hand-designed
+policies, of the expert's tuned weights and of the shipped actor."""
+
+
+def scale_of(cfg: Config) -> Scale:
+    """The characteristic units of a configuration (module doc): ``r_cap`` and the defenders' top speed."""
+    return Scale(cfg.world.r_cap, cfg.defender.v_max)
+
+
+DIMENSIONS: dict[str, tuple[int, int]] = {
+    "world.dt": (1, -1),
+    "world.timeout_s": (1, -1),
+    "world.field_x": (1, 0),
+    "world.field_y": (1, 0),
+    "world.rho_p": (1, 0),
+    "world.r_cap": (1, 0),
+    "world.r_com": (1, 0),
+    "defender.u_max": (-1, 2),
+    "defender.drag": (-1, 1),
+    "defender.k_p": (-1, 1),
+    "defender.spawn_r_min": (1, 0),
+    "defender.spawn_r_max": (1, 0),
+    "attacker.u_max": (-1, 2),
+    "attacker.drag": (-1, 1),
+    "attacker.k_ap": (-1, 2),
+    "attacker.k_ad": (0, 2),
+    "attacker.r_safe": (1, 0),
+    "attacker.r_avo": (1, 0),
+    "attacker.spawn_margin": (1, 0),
+    "formation.zeta_min": (1, 0),
+    "formation.zeta_max": (1, 0),
+    "formation.zeta_init": (1, 0),
+    "rates.v_c_max": (0, 1),
+    "rates.phi_rate_max": (-1, 1),
+    "rates.zeta_rate_max": (0, 1),
+    "rates.beta_rate_max": (-1, 1),
+    "negotiation.c_neg": (-1, 1),
+    "expert.step_s": (1, -1),
+}
+"""Dotted key -> exponents ``(a, b)``: the quantity is measured in units of ``L^a V^b``.  Keys not listed are
+dimensionless (angles, counts, PSO settings, cost weights, which act on scale-free terms)."""
+
+INIT_NOISE_DIMENSIONS = ((1, 0), (1, 0), (0, 0), (1, 0), (0, 0))
+"""``formation.init_noise`` is the std of ``[p_cx, p_cy, phi, zeta, beta]``."""
+
+WORLD_SECTIONS = ("world", "defender", "attacker", "formation", "rates", "negotiation")
+"""The sections that describe the world (similarity is judged on them); ``expert`` and ``train`` describe
+a policy and its training."""
+
+
+def _unit(a: int, b: int, length: float, speed: float) -> float:
+    return float(length**a * speed**b)
+
+
+def similar_config(cfg: Config, length: float, speed: float) -> Config:
+    """The dynamically similar configuration: lengths x ``length``, speeds x ``speed``, so times x
+    ``length / speed``, accelerations x ``speed^2 / length`` (every key of :data:`DIMENSIONS`)."""
+    scale = Scale(length, speed)  # validates the factors
+    data = cfg.to_dict()
+    for key, (a, b) in DIMENSIONS.items():
+        section, name = key.split(".")
+        data[section][name] = data[section][name] * _unit(a, b, scale.length, scale.speed)
+    data["formation"]["init_noise"] = [
+        v * _unit(a, b, scale.length, scale.speed)
+        for v, (a, b) in zip(data["formation"]["init_noise"], INIT_NOISE_DIMENSIONS, strict=True)
+    ]
+    return from_dict(data)
+
+
+def in_units(cfg: Config, target: Scale) -> Config:
+    """``cfg`` expressed in a world of characteristic units ``target`` (the similar configuration whose
+    :func:`scale_of` is ``target``).  Exactly ``cfg`` when its units already are ``target``."""
+    own = scale_of(cfg)
+    if own == target:
+        return cfg
+    return similar_config(cfg, target.length / own.length, target.speed / own.speed)
+
+
+def similarity_groups(cfg: Config) -> dict[str, float]:
+    """The dimensionless numbers that describe a configuration's world (:data:`WORLD_SECTIONS`), each
+    named ``key/unit`` (``world.dt/T``, ``attacker.u_max/A``): equal numbers mean similar worlds."""
+    s = scale_of(cfg)
+    data = cfg.to_dict()
+    unit_names = {(1, 0): "L", (0, 1): "V", (1, -1): "T", (-1, 1): "1/T", (-1, 2): "A", (0, 2): "V^2"}
+    out: dict[str, float] = {}
+    for section in WORLD_SECTIONS:
+        for name, value in data[section].items():
+            key = f"{section}.{name}"
+            if key in ("world.r_cap", "world.timeout_s"):
+                continue  # the unit itself; how long an episode may last is the evaluation's bound
+            if key == "formation.init_noise":
+                for i, (v, (a, b)) in enumerate(zip(value, INIT_NOISE_DIMENSIONS, strict=True)):
+                    unit = unit_names.get((a, b), "")
+                    label = f"{key}[{i}]" + (f"/{unit}" if unit else "")
+                    out[label] = float(v) / _unit(a, b, s.length, s.speed)
+                continue
+            if isinstance(value, bool):
+                out[key] = float(value)
+                continue
+            if not isinstance(value, int | float):
+                continue
+            if key in DIMENSIONS:
+                a, b = DIMENSIONS[key]
+                out[f"{key}/{unit_names[(a, b)]}"] = float(value) / _unit(a, b, s.length, s.speed)
+            else:
+                out[key] = float(value)
+    return out
+
+
+Reference = Mapping[str, Sequence[float]]
+"""Each similarity number -> the values a policy was made for (several when it was made for a suite)."""
+
+
+def reference_of(configs: Iterable[Config]) -> dict[str, list[float]]:
+    """The :data:`Reference` of a set of configurations (a training run's groups, a suite)."""
+    out: dict[str, list[float]] = {}
+    for cfg in configs:
+        for key, value in similarity_groups(cfg).items():
+            seen = out.setdefault(key, [])
+            if not any(math.isclose(value, v, rel_tol=1e-9, abs_tol=1e-12) for v in seen):
+                seen.append(value)
+    return out
+
+
+@cache
+def suite_reference() -> dict[str, list[float]]:
+    """The worlds of the scenario suite (``config/paper.yaml`` with each ``config/scenarios`` file): where
+    the hand-designed policies and the expert's weights were tuned and measured."""
+    return reference_of([load_config(scenario=name) for name in scenario_names()])
+
+
+def similarity_report(cfg: Config, reference: Reference, rel_tol: float = 1e-6) -> list[str]:
+    """One line for every similarity number of ``cfg`` that matches none of the values in ``reference``
+    (``world.dt/T = 0.0333 (made for 0.133)``); empty when ``cfg`` is similar to a world of it."""
+    lines = []
+    for key, value in similarity_groups(cfg).items():
+        known = reference.get(key)
+        if known is None:
+            continue
+        if not any(math.isclose(value, v, rel_tol=rel_tol, abs_tol=1e-12) for v in known):
+            made = ", ".join(f"{v:.4g}" for v in known)
+            lines.append(f"{key} = {value:.4g} (made for {made})")
+    return lines
+
+
+class SimilarityWarning(UserWarning):
+    """A policy runs in a world that is not similar to the one it was made for."""
+
+
+def warn_if_not_similar(what: str, cfg: Config, reference: Reference) -> list[str]:
+    """Warn (once per message) when ``cfg`` is not similar to ``reference``; returns the differences."""
+    import warnings
+
+    lines = similarity_report(cfg, reference)
+    if lines:
+        warnings.warn(
+            f"{what} runs in a world that is not similar to the one it was made for: " + "; ".join(lines),
+            SimilarityWarning,
+            stacklevel=3,
+        )
+    return lines
+
+
+# ---------------------------------------------------------------------------------------------------------
+# Conversions between a run's units and a policy's native units
+# ---------------------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Conversion:
+    """From a run's world to a policy's native world: lengths x ``k_len``, speeds x ``k_speed``."""
+
+    k_len: float
+    k_speed: float
+
+    @classmethod
+    def between(cls, run: Scale, native: Scale) -> Conversion:
+        return cls(native.length / run.length, native.speed / run.speed)
+
+    @property
+    def identity(self) -> bool:
+        return self.k_len == 1.0 and self.k_speed == 1.0
+
+    @property
+    def k_time(self) -> float:
+        return self.k_len / self.k_speed
+
+    def theta(self, theta: Array) -> Array:
+        """Shape parameters ``[..., 5]`` into native units (``p_c``, ``zeta`` are lengths)."""
+        out = np.array(theta, dtype=np.float64, copy=True)
+        out[..., :2] *= self.k_len
+        out[..., ZETA] *= self.k_len
+        return out
+
+    def state(self, s: Array) -> Array:
+        """``[p, v]`` ``[..., 4]`` into native units."""
+        out = np.array(s, dtype=np.float64, copy=True)
+        out[..., :2] *= self.k_len
+        out[..., 2:] *= self.k_speed
+        return out
+
+    def rates_back(self, theta_dot: Array) -> Array:
+        """Native shape rates ``[..., 5]`` into the run's units."""
+        out = np.array(theta_dot, dtype=np.float64, copy=True)
+        out[..., :2] /= self.k_speed
+        out[..., ZETA] /= self.k_speed
+        out[..., PHI] *= self.k_time
+        out[..., BETA] *= self.k_time
+        return out
+
+    def accel_back(self, u: Array) -> Array:
+        """Native planar inputs [m/s^2] into the run's units (x ``k_len / k_speed^2``)."""
+        return np.asarray(u, dtype=np.float64) * (self.k_len / (self.k_speed * self.k_speed))
+
+
+class ScaledPolicy(Policy):
+    """A policy made in another (similar) world, run in this one (module doc)."""
+
+    def __init__(self, inner: Policy, conversion: Conversion) -> None:
+        self.inner = inner
+        self.conversion = conversion
+        self.name = inner.name
+
+    def reset(self, batch: int, n: int, rng: np.random.Generator) -> None:
+        self.inner.reset(batch, n, rng)
+
+    def act(self, obs: Observation, rng: np.random.Generator) -> PolicyAction:
+        c = self.conversion
+        native = Observation(
+            theta=c.theta(obs.theta),
+            attacker=c.state(obs.attacker),
+            defender_pos=np.asarray(obs.defender_pos, dtype=np.float64) * c.k_len,
+            defender_vel=np.asarray(obs.defender_vel, dtype=np.float64) * c.k_speed,
+            episode=obs.episode,
+            step=obs.step,
+            n_team=obs.n_team,
+        )
+        action = self.inner.act(native, rng)
+        return PolicyAction(
+            theta_dot=None if action.theta_dot is None else c.rates_back(action.theta_dot),
+            u=None if action.u is None else c.accel_back(action.u),
+        )
+
+    def __getattr__(self, name: str) -> Any:  # the inner policy's statistics (e.g. the expert's last cost)
+        if name == "inner":
+            raise AttributeError(name)
+        return getattr(self.inner, name)
+
+
+def run_in_native_units(make: Any, cfg: Config, native: Scale) -> Policy:
+    """``make(cfg_native)`` built in its native world and wrapped to serve ``cfg`` (unwrapped when the
+    units agree)."""
+    conversion = Conversion.between(scale_of(cfg), native)
+    inner: Policy = make(in_units(cfg, native))
+    if conversion.identity:
+        return inner
+    return ScaledPolicy(inner, conversion)
+
+
+__all__ = [
+    "DIMENSIONS",
+    "REFERENCE",
+    "Conversion",
+    "Reference",
+    "Scale",
+    "ScaledPolicy",
+    "SimilarityWarning",
+    "in_units",
+    "reference_of",
+    "run_in_native_units",
+    "scale_of",
+    "similar_config",
+    "similarity_groups",
+    "similarity_report",
+    "suite_reference",
+    "warn_if_not_similar",
+]
