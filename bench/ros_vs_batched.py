@@ -1,10 +1,13 @@
 """ROS 2 episodes with the shipped actor against the batched simulator on the same seeds (figures only).
 
     .venv/bin/python bench/ros_vs_batched.py --episodes 20 --policy actor [--launch-arg=--single-process]
+    .venv/bin/python bench/ros_vs_batched.py --episodes 20 --config config/lab.yaml \
+        --params-file config/ros_lab.yaml --timeout 240          # the simulated lab
 
 Runs ``formpursuit-launch --defenders 6 --policy P --seed S`` for S = 0..E-1 (each in its own network
 namespace on loopback), reads each run's JSON outcome, runs the batched simulator on the same initial states
-(``episode_rngs(S, 1)``), and prints both side by side with the capture count and mean capture time.
+(``episode_rngs(S, 1)``), and prints both side by side with the capture count and mean capture time, and the
+largest command each robot sent (as the simulator received it) against the command limits.
 """
 
 from __future__ import annotations
@@ -31,10 +34,15 @@ def main() -> int:
     ap.add_argument("--policy", default="actor")
     ap.add_argument("--defenders", type=int, default=6)
     ap.add_argument("--timeout", type=float, default=60.0)
+    ap.add_argument("--config", default=None, help="formpursuit YAML merged over the scenario (both worlds)")
+    ap.add_argument("--params-file", action="append", default=[], help="node parameters (repeatable)")
     ap.add_argument("--launch-arg", action="append", default=[],
                     help="extra formpursuit-launch argument, e.g. --launch-arg=--single-process (repeatable)")
     args = ap.parse_args()
-    cfg = load_config(overrides=[f"world.timeout_s={args.timeout}"])
+    cfg = load_config(args.config, overrides=[f"world.timeout_s={args.timeout}"])
+    extra = [*(["--config", args.config] if args.config else []),
+             *(a for f in args.params_file for a in ("--params-file", f))]
+    peaks: list[dict[str, list[float]]] = []
     launch = str(Path(sys.executable).with_name("formpursuit-launch"))
     ros: list[tuple[str, float]] = []
     batched: list[tuple[str, float]] = []
@@ -43,10 +51,11 @@ def main() -> int:
             result = Path(tmp) / f"seed{s}.json"
             subprocess.run([launch, "--defenders", str(args.defenders), "--policy", args.policy, "--seed",
                             str(s), "--timeout", str(args.timeout), "--result-file", str(result),
-                            *args.launch_arg],
+                            *extra, *args.launch_arg],
                            capture_output=True, timeout=args.timeout + 90, check=False)
             d = json.loads(result.read_text()) if result.is_file() else {"state": "missing"}
             ros.append((d["state"], float(d.get("time_s") or np.nan)))
+            peaks.append(d.get("command_peaks", {}))
             r = run_batch(cfg, make_policy(args.policy, cfg), args.defenders, seed=s, episodes=1)
             batched.append((NAMES[Outcome(int(r.outcome[0]))], float(r.end_step[0] * cfg.world.dt)))
             print(f"seed {s:2d}: ros {ros[-1][0]:9s} {ros[-1][1]:6.2f} s | batched {batched[-1][0]:9s} "
@@ -55,6 +64,13 @@ def main() -> int:
         t = [x for st, x in rows if st == "captured"]
         mean = np.mean(t) if t else np.nan
         print(f"{label}: {len(t)}/{len(rows)} captured, mean capture time {mean:.2f} s")
+    if any(peaks):
+        robots = sorted({r for p in peaks for r in p})
+        for r in robots:
+            v = max(p[r][0] for p in peaks if r in p)
+            w = max(p[r][1] for p in peaks if r in p)
+            lim = next(p[r][2:] for p in peaks if r in p)
+            print(f"{r}: largest command |v| {v:.4f} m/s, |omega| {w:.4f} rad/s (limits {lim[0]:g}, {lim[1]:g})")
     both = [(a[1], b[1]) for a, b in zip(ros, batched, strict=True) if a[0] == b[0] == "captured"]
     if both:
         r_mean, b_mean = np.mean([a for a, _ in both]), np.mean([b for _, b in both])
