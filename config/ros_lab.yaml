@@ -30,12 +30,28 @@
     pose_topic_template: "/vrpn_mocap/{robot}/pose"
     command_topic_template: "/{robot}/cmd_vel"
     frame_id: "world"
+# Simulated lab: the simulator behaves like TurtleBot3 Burgers under vrpn_mocap (docs/lab_models.md).
 /**/sim_bridge:
   ros__parameters:
-    defender_v_max: 0.1
-    defender_omega_max: 1.2
+    base_model: "burger"      # turtlebot3_node + OpenCR firmware: 0.01 steps truncated toward zero, the
+                              # Burger's own limits 0.2108 m/s / 2.635 rad/s, integer wheel speeds at 20 ms ticks
+    defender_v_max: 0.1       # commanded limits (paper Sec. V): the robot nodes clamp to them, the base
+    defender_omega_max: 1.2   # does not; the simulator logs a command beyond them
     attacker_v_max: 0.15
     attacker_omega_max: 2.4
+    cmd_timeout: 0.0          # none: a real base keeps driving its last command
+    cmd_resolution_v: 0.01    # m/s; turtlebot3_node writes int32(v * 100)
+    cmd_resolution_omega: 0.01  # rad/s
+    cmd_latency: 0.02         # s; chosen: Wi-Fi DDS hop + driver + USB (the 20 ms firmware tick is extra)
+    accel_v: 0.0              # none: the firmware does not ramp and motors.profile_acceleration is 0
+    accel_omega: 0.0
+    physics_rate: 200.0       # Hz; > pose_rate, so that every mocap frame shows a fresh pose
+    pose_rate: 100.0          # Hz; vrpn_mocap's default update_freq
+    pose_noise_std: 0.002     # m; chosen (a calibrated optical system is sub-mm; 2 mm is conservative)
+    pose_yaw_noise_std: 0.005 # rad; chosen (~0.3 deg)
+    pose_drop_prob: 0.01      # chosen: 1 % of pose messages lost (occlusion, best-effort Wi-Fi)
+    pose_drop_burst: 3.0      # frames; chosen: losses come in runs of 3 frames (30 ms) on average
+    noise_seed: 0
 /**/referee:
   ros__parameters:
     stamped_cmd: true

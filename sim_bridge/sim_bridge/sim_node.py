@@ -1,11 +1,24 @@
 """Simulator node standing in for motion capture and TurtleBot3 bases.
 
 Integrates one unicycle base per robot (``formpursuit.unicycle.integrate_pose``, exact arcs) from each
-robot's ``cmd_vel`` (clamped to the base's limits; a command older than ``cmd_timeout`` counts as zero),
-publishes every robot's pose as ``geometry_msgs/PoseStamped`` on the mocap topic with the vrpn_mocap QoS
-(``POSE_QOS``) at ``pose_rate``, optionally ``/clock``, decides capture (``r_cap``), breach (``rho_p``) and
-timeout, and publishes the episode status (transient local).  Pose noise, delay and loss can be switched on
-for tests.
+robot's ``cmd_vel``, publishes every robot's pose as ``geometry_msgs/PoseStamped`` on the mocap topic with
+the vrpn_mocap QoS (``POSE_QOS``) at ``pose_rate``, optionally ``/clock``, decides capture (``r_cap``), breach
+(``rho_p``) and timeout, and publishes the episode status (transient local).
+
+Bases (``base_model``):
+
+- ``ideal`` (the default, paper scale): the command, clamped to ``defender_*``/``attacker_*`` limits, is
+  the velocity at once; a command older than ``cmd_timeout`` counts as zero (0: never).
+- ``burger`` / ``waffle_pi``: a TurtleBot3 as its ROS 2 driver and OpenCR firmware treat a command
+  (``formpursuit.lab_models.TurtleBot3Base``): truncated to ``cmd_resolution_*`` steps, clamped to the
+  firmware's own limits, applied after ``cmd_latency`` at the firmware's 20 ms motor ticks as integer wheel
+  speeds, optionally ramped (``accel_*``).  The base keeps driving its last command (set ``cmd_timeout`` 0:
+  a real base has no timeout).  The ``defender_*``/``attacker_*`` limits are then the lab's *commanded*
+  limits: the base does not clamp to them (the robot nodes do), and a command beyond them is logged.
+
+Motion capture (``formpursuit.lab_models.MocapModel``): Gaussian position and yaw noise, independent or
+bursty message loss, and a delay can be switched on; stamps are the publication time, as vrpn_mocap does.
+The result file also holds each robot's largest received |v| and |omega| (``command_peaks``).
 
 Initial positions come from ``formpursuit.sim.initial_state`` for episode ``episode`` of ``seed``, so a run
 starts where the batched simulator's episode starts (defenders face the attacker, the attacker faces the
@@ -20,6 +33,7 @@ import math
 import time
 from collections import deque
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
@@ -27,6 +41,7 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 
+from formpursuit.lab_models import MocapModel, TurtleBot3Base, drive
 from formpursuit.sim import episode_rngs, initial_state
 from formpursuit.unicycle import Pose2D, UnicycleLimits, clamp_command, integrate_pose
 from formpursuit_msgs_py import (
@@ -67,15 +82,30 @@ PARAMS: list[ParamSpec] = [
     ParamSpec("physics_rate", 60.0, "integration rate [Hz]", 1.0, 1000.0),
     ParamSpec("pose_rate", 30.0, "mocap pose rate [Hz]", 1.0, 1000.0),
     ParamSpec("publish_clock", False, "publish /clock; stamps then use simulation time"),
-    ParamSpec("defender_v_max", 2.0, "defender base speed limit [m/s] (TurtleBot3 Burger: 0.22)", 0.0, 10.0),
-    ParamSpec("defender_omega_max", 4.0, "defender turn-rate limit [rad/s] (Burger: 2.84)", 0.0, 20.0),
-    ParamSpec("attacker_v_max", 2.5, "attacker base speed limit [m/s]", 0.0, 10.0),
-    ParamSpec("attacker_omega_max", 6.0, "attacker turn-rate limit [rad/s]", 0.0, 20.0),
-    ParamSpec("cmd_timeout", 0.5, "a command older than this counts as zero [s]", 0.01, 10.0),
+    ParamSpec("base_model", "ideal", "'ideal' (clamped exact unicycle), 'burger' or 'waffle_pi' (TurtleBot3: "
+              "driver steps, firmware limits and wheel units, latency; formpursuit.lab_models)"),
+    ParamSpec("defender_v_max", 2.0, "defender speed limit [m/s]: ideal: the base's; TurtleBot3: the "
+              "commanded limit (logged if exceeded; the Burger's own is 0.2108)", 0.0, 10.0),
+    ParamSpec("defender_omega_max", 4.0, "defender turn-rate limit [rad/s] (as defender_v_max; Burger 2.635)",
+              0.0, 20.0),
+    ParamSpec("attacker_v_max", 2.5, "attacker speed limit [m/s] (as defender_v_max)", 0.0, 10.0),
+    ParamSpec("attacker_omega_max", 6.0, "attacker turn-rate limit [rad/s] (as defender_v_max)", 0.0, 20.0),
+    ParamSpec("cmd_timeout", 0.5, "a command older than this counts as zero [s] (0: never; a real TurtleBot3 "
+              "has none)", 0.0, 10.0),
+    ParamSpec("cmd_resolution_v", 0.01, "TurtleBot3: driver step of v [m/s] (turtlebot3_node: int(v * 100))",
+              1e-6, 1.0),
+    ParamSpec("cmd_resolution_omega", 0.01, "TurtleBot3: driver step of omega [rad/s]", 1e-6, 1.0),
+    ParamSpec("cmd_latency", 0.0, "TurtleBot3: a command takes effect this long after it arrives [s]",
+              0.0, 2.0),
+    ParamSpec("accel_v", 0.0, "TurtleBot3: ramp of v [m/s^2] (0: none, as the firmware)", 0.0, 100.0),
+    ParamSpec("accel_omega", 0.0, "TurtleBot3: ramp of omega [rad/s^2] (0: none)", 0.0, 1000.0),
     ParamSpec("stamped_cmd", True, "subscribe TwistStamped (true) or Twist (false)"),
     ParamSpec("pose_noise_std", 0.0, "std of Gaussian noise on published x, y [m]", 0.0, 10.0),
+    ParamSpec("pose_yaw_noise_std", 0.0, "std of Gaussian noise on the published yaw [rad]", 0.0, 3.0),
     ParamSpec("pose_delay", 0.0, "delay of published poses [s]", 0.0, 5.0),
-    ParamSpec("pose_drop_prob", 0.0, "probability that a pose message is dropped", 0.0, 1.0),
+    ParamSpec("pose_drop_prob", 0.0, "probability that a pose message is dropped", 0.0, 0.99),
+    ParamSpec("pose_drop_burst", 0.0, "mean length of a run of dropped poses [frames] (0: independent drops)",
+              0.0, 1000.0),
     ParamSpec("noise_seed", 0, "seed of the noise and loss generator", 0, 2**31 - 1),
     ParamSpec("start_delay", 1.0, "wait after every robot is up before starting [s]", 0.0, 60.0),
     ParamSpec("ready_timeout", 60.0, "abort if not every robot is up after this long [s]", 1.0, 3600.0),
@@ -100,9 +130,16 @@ class SimNode(Node):
         self.limits = [UnicycleLimits(p["defender_v_max"], p["defender_omega_max"])] * n
         self.limits.append(UnicycleLimits(p["attacker_v_max"], p["attacker_omega_max"]))
         self.cmds: list[tuple[float, float, float]] = [(0.0, 0.0, -math.inf)] * (n + 1)  # v, omega, t_recv
+        self.bases = self._make_bases(p, n + 1)
+        self.over_limit = [0] * (n + 1)
+        self.peaks = [(0.0, 0.0)] * (n + 1)  # largest |v|, |omega| received while running
+        self._t_cmd = -math.inf
         self.seen = [False] * (n + 1)
         self.recorder = RecorderGate(self, p["wait_for_recorder"])
         self.rng = np.random.default_rng(p["noise_seed"])
+        self.mocap = MocapModel(rng=self.rng, rate=p["pose_rate"], pos_std=p["pose_noise_std"],
+                                yaw_std=p["pose_yaw_noise_std"], drop_prob=p["pose_drop_prob"],
+                                burst_mean=p["pose_drop_burst"] or None)
         self.timeout = p["episode_timeout"] or self.cfg.world.timeout_s
         self.sim_time = 0.0
         self.t_created = time.monotonic()
@@ -116,7 +153,8 @@ class SimNode(Node):
             publish=lambda st: self.status_pub.publish(encode_status(st)), stamp=self._stamp,
             log=lambda text: log.info(text), result_file=p["result_file"],
             result_extra=lambda: {"seed": p["seed"], "attacker_pose": list(self.poses[-1]),
-                                  "defender_poses": [list(q) for q in self.poses[:-1]]})
+                                  "defender_poses": [list(q) for q in self.poses[:-1]],
+                                  "command_peaks": self._command_peaks()})
         cmd_type = TwistStamped if p["stamped_cmd"] else Twist
         self._dec_cmd = SafeDecoder(decode_command, log, what="cmd_vel")
         self.pose_pubs = []
@@ -130,6 +168,27 @@ class SimNode(Node):
         self.create_timer(1.0 / p["pose_rate"], self._on_pose_timer)
         log.info(f"simulating {n} defenders + attacker, seed {p['seed']} episode {p['episode']}, "
                  f"attacker at ({ap[0]:.2f}, {ap[1]:.2f}), timeout {self.timeout:g} s")
+        if self.bases is not None:
+            b = self.bases[0]
+            log.info(f"base model {p['base_model']}: limits {b.v_max:.4g} m/s {b.omega_max:.4g} rad/s, steps "
+                     f"{b.resolution_v:g}/{b.resolution_omega:g}, latency {b.latency:g} s, timeout "
+                     f"{'none' if b.cmd_timeout is None else f'{b.cmd_timeout:g} s'}")
+            if b.cmd_timeout is not None:
+                log.warning("cmd_timeout > 0 with a TurtleBot3 model: a real base has no command timeout")
+
+    @staticmethod
+    def _make_bases(p: dict[str, Any], count: int) -> list[TurtleBot3Base] | None:
+        """One ``TurtleBot3Base`` per robot for ``base_model`` burger/waffle_pi; ``None`` for ideal."""
+        model = p["base_model"]
+        presets = {"burger": TurtleBot3Base.burger, "waffle_pi": TurtleBot3Base.waffle_pi}
+        if model == "ideal":
+            return None
+        if model not in presets:
+            raise ValueError(f"base_model must be 'ideal', 'burger' or 'waffle_pi', got {model!r}")
+        kw = {"resolution_v": p["cmd_resolution_v"], "resolution_omega": p["cmd_resolution_omega"],
+              "latency": p["cmd_latency"], "accel_v": p["accel_v"] or None,
+              "accel_omega": p["accel_omega"] or None, "cmd_timeout": p["cmd_timeout"] or None}
+        return [presets[model](**kw) for _ in range(count)]
 
     # -- time -----------------------------------------------------------------------------------------
     def _stamp(self) -> float:
@@ -145,9 +204,35 @@ class SimNode(Node):
         if cmd is None:
             return
         self.seen[k] = True
-        if self.referee.running:
+        if not self.referee.running:
+            return
+        self.peaks[k] = (max(self.peaks[k][0], abs(cmd.v)), max(self.peaks[k][1], abs(cmd.omega)))
+        if self.bases is None:
             v, omega = clamp_command(cmd.v, cmd.omega, self.limits[k])
             self.cmds[k] = (v, omega, time.monotonic())
+            return
+        lim = self.limits[k]
+        if abs(cmd.v) > lim.v_max + 1e-9 or abs(cmd.omega) > lim.omega_max + 1e-9:
+            self.over_limit[k] += 1
+            if self.over_limit[k] == 1:
+                self.get_logger().warning(
+                    f"{self.names[k]}: command ({cmd.v:g}, {cmd.omega:g}) beyond the commanded limits "
+                    f"({lim.v_max:g}, {lim.omega_max:g}); the base takes it (logged once)")
+        self._t_cmd = max(self._t_cmd, self._base_time())
+        self.bases[k].receive(self._t_cmd, cmd.v, cmd.omega)
+
+    def _command_peaks(self) -> dict[str, list[float]]:
+        """Per robot: the largest |v| and |omega| received during the episode (before any clamp), and the
+        robot's ``v_max``, ``omega_max`` parameters."""
+        return {name: [*peak, lim.v_max, lim.omega_max]
+                for name, peak, lim in zip(self.names, self.peaks, self.limits, strict=True)}
+
+    def _base_time(self) -> float:
+        """Arrival time of a command on the simulation's time axis: the last physics tick plus the wall time
+        since (as the next physics step measures it), or the tick itself under ``/clock``."""
+        if self.clock_pub is not None:
+            return self.sim_time
+        return self.sim_time + min(max(time.monotonic() - self._last_phys, 0.0), 0.1)
 
     # -- physics --------------------------------------------------------------------------------------
     def _on_physics(self) -> None:
@@ -155,6 +240,7 @@ class SimNode(Node):
         h_nominal = 1.0 / self.p["physics_rate"]
         h = h_nominal if self.clock_pub is not None else min(max(now - self._last_phys, 0.0), 0.1)
         self._last_phys = now
+        t_prev = self.sim_time
         self.sim_time += h
         if self.clock_pub is not None:
             self.clock_pub.publish(encode_clock(self.sim_time))
@@ -163,11 +249,15 @@ class SimNode(Node):
             return
         if not self.referee.running:
             return
-        stale = self.p["cmd_timeout"]
-        for k, (v, omega, t_recv) in enumerate(self.cmds):
-            if now - t_recv > stale:
-                v, omega = 0.0, 0.0
-            self.poses[k] = integrate_pose(self.poses[k], v, omega, h)
+        if self.bases is not None:
+            for k, base in enumerate(self.bases):
+                self.poses[k] = drive(self.poses[k], base.advance(t_prev, h))
+        else:
+            stale = self.p["cmd_timeout"]
+            for k, (v, omega, t_recv) in enumerate(self.cmds):
+                if stale > 0 and now - t_recv > stale:
+                    v, omega = 0.0, 0.0
+                self.poses[k] = integrate_pose(self.poses[k], v, omega, h)
         if self.cfg.world.walls:
             hx, hy = self.cfg.world.field_x / 2, self.cfg.world.field_y / 2
             self.poses = [Pose2D(min(hx, max(-hx, q.x)), min(hy, max(-hy, q.y)), q.yaw) for q in self.poses]
@@ -189,6 +279,12 @@ class SimNode(Node):
 
     def on_stop(self, reason: str) -> None:
         self.referee.abort(f"stopped by {reason}")
+        if self.bases is not None:
+            rejected = sum(b.rejected for b in self.bases)
+            self.get_logger().info(
+                f"bases: {sum(b.accepted for b in self.bases)} commands taken, {rejected} rejected, "
+                f"{sum(self.over_limit)} beyond the commanded limits; mocap: {self.mocap.published} poses "
+                f"published, {self.mocap.dropped} dropped")
 
     def done(self) -> bool:
         return bool(self.p["exit_on_end"]) and self.referee.done(self.p["linger"])
@@ -197,17 +293,15 @@ class SimNode(Node):
     def _on_pose_timer(self) -> None:
         stamp = self._stamp()
         now = time.monotonic()
-        noise, drop, delay = self.p["pose_noise_std"], self.p["pose_drop_prob"], self.p["pose_delay"]
+        delay = self.p["pose_delay"]
         # the attacker's pose first: a defender's frame (own + attacker) is complete on its own pose, so each
         # defender can tick while the later poses are still going out
-        for k in (len(self.poses) - 1, *range(len(self.poses) - 1)):
-            q = self.poses[k]
-            if drop > 0 and self.rng.uniform() < drop:
+        order = (len(self.poses) - 1, *range(len(self.poses) - 1))
+        frame = self.mocap.observe([self.poses[k] for k in order], self.sim_time)
+        for k, q in zip(order, frame, strict=True):
+            if q is None:
                 continue
-            x, y = q.x, q.y
-            if noise > 0:
-                x, y = x + self.rng.normal() * noise, y + self.rng.normal() * noise
-            msg = encode_pose(stamp, x, y, q.yaw, frame_id=self.p["frame_id"] or "world")
+            msg = encode_pose(stamp, q.x, q.y, q.yaw, frame_id=self.p["frame_id"] or "world")
             if delay > 0:
                 self._delayed.append((now + delay, k, msg))
             else:
