@@ -70,8 +70,9 @@ def main() -> int:
             v = max(p[r][0] for p in peaks if r in p)
             w = max(p[r][1] for p in peaks if r in p)
             lim = next(p[r][2:] for p in peaks if r in p)
-            print(f"{r}: largest command |v| {v:.4f} m/s, |omega| {w:.4f} rad/s "
-                  f"(limits {lim[0]:g}, {lim[1]:g})")
+            verdict = "within" if v <= lim[0] and w <= lim[1] else "BEYOND"
+            print(f"{r}: largest command |v| {v:.9g} m/s, |omega| {w:.9g} rad/s, {verdict} the limits "
+                  f"({lim[0]:g}, {lim[1]:g})")
     both = [(a[1], b[1]) for a, b in zip(ros, batched, strict=True) if a[0] == b[0] == "captured"]
     if both:
         r_mean, b_mean = np.mean([a for a, _ in both]), np.mean([b for _, b in both])

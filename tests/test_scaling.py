@@ -11,7 +11,7 @@ import pytest
 
 from formpursuit.actor_numpy import ACTOR_FORMAT, ACTOR_FORMAT_VERSION, NumpyActor
 from formpursuit.config import Config, config_dir, load_config, with_scenario
-from formpursuit.policies import learned_attacker_model, make_policy, shipped_model_path
+from formpursuit.policies import PolicyError, learned_attacker_model, make_policy, shipped_model_path
 from formpursuit.policy import Observation
 from formpursuit.scaling import (
     Conversion,
@@ -108,7 +108,7 @@ def test_lab_profile_differs_from_the_paper_only_where_named() -> None:
     assert names == ["attacker.k_ap/A", "attacker.u_max/A", "world.dt/T", "world.field_y/L"]
     groups = similarity_groups(lab)
     assert groups["world.dt/T"] == pytest.approx((1 / 15) / 2.0)
-    assert groups["attacker.u_max/A"] / groups["attacker.drag/1/T"] == pytest.approx(1.5)  # speed ratio
+    assert groups["attacker.u_max/A"] / groups["attacker.drag*T"] == pytest.approx(1.5)  # speed ratio
     assert groups["world.field_y/L"] == pytest.approx(25.0)
     # the expert keeps the paper's horizon in the lab's time unit
     assert lab.expert.prediction_step(lab.world.dt) / scale_of(lab).time == pytest.approx((1 / 15) / 0.5)
@@ -121,11 +121,64 @@ def test_not_similar_world_warns_naming_the_numbers() -> None:
             make_policy(name, lab)
 
 
-def test_scenarios_are_merged_in_the_papers_units() -> None:
+def test_scenarios_are_merged_in_the_papers_units(tmp_path: Path) -> None:
     small = similar_config(load_config(), K_LEN, K_SPEED)
     evasive = with_scenario(small, "evasive")
     assert evasive.attacker.k_ap == pytest.approx(8.0 * K_SPEED**2 / K_LEN)
     assert similarity_report(evasive, reference_of([load_config(scenario="evasive")])) == []
+    lab = load_config(config_dir() / "lab.yaml")
+    changed = {k for k, v in with_scenario(lab, "evasive").to_dict()["attacker"].items()
+               if v != lab.to_dict()["attacker"][k]}
+    assert changed == {"k_ap"}  # nothing else moves, not even by a rounding
+    assert with_scenario(lab, "arena") == lab  # the lab already has walls
+    # load_config brings the scenario to the units of the profile: a lab profile that leaves the
+    # attacker's pull to the scenario gets the scenario's attacker at lab scale
+    profile = (config_dir() / "lab.yaml").read_text().replace("  k_ap: 0.2625", "  # k_ap from the scenario")
+    (tmp_path / "lab_no_kap.yaml").write_text(profile)
+    assert "k_ap" not in profile.split("attacker:")[1].split("formation:")[0].replace("# k_ap", "")
+    cautious = load_config(tmp_path / "lab_no_kap.yaml", scenario="cautious")
+    assert cautious.attacker.k_ap == pytest.approx(5.0 * 0.05**2 / 0.2)
+    assert load_config(tmp_path / "lab_no_kap.yaml", scenario="cautious",
+                       overrides=["world.r_cap=0.4"]).attacker.k_ap == pytest.approx(5.0 * 0.05**2 / 0.4)
+
+
+DIMENSIONLESS = {
+    "world.walls", "formation.beta_max", "expert.n_p", "expert.n_c", "expert.particles", "expert.iterations",
+    "expert.c1", "expert.c2", "expert.inertia", "expert.init_velocity_frac", "expert.init_sigma_frac",
+    "expert.capture_model", "expert.k_cap", "expert.k_pro", "expert.k_dis", "expert.k_ali", "expert.k_ene",
+}
+"""Every key that is not in DIMENSIONS, with the reason it is a pure number: a flag, an angle, a count,
+PSO settings, and cost weights of scale-free terms (formpursuit.cost)."""
+
+
+def test_every_config_key_has_a_dimension() -> None:
+    """A key added to the world or the expert must be listed in DIMENSIONS or here, else similar worlds
+    would silently keep it unscaled."""
+    from formpursuit.scaling import DIMENSIONS
+
+    data = load_config().to_dict()
+    keys = {f"{section}.{name}" for section in ("world", "defender", "attacker", "formation", "rates",
+                                                  "negotiation", "expert") for name in data[section]}
+    keys.discard("formation.init_noise")  # per component: INIT_NOISE_DIMENSIONS
+    assert keys - set(DIMENSIONS) == DIMENSIONLESS
+    assert set(DIMENSIONS) <= keys
+
+
+def test_corrupt_units_in_an_actor_file_are_clear_errors(tmp_path: Path) -> None:
+    from formpursuit.nets import units_dict
+
+    rng = np.random.default_rng(1)
+    good = _actor_params(rng, units_dict(Scale(0.2, 0.1), {"world.dt/T": [0.1]}))
+    for key, bad in (("scale_length", np.zeros(2)), ("scale_speed", np.array(-1.0)),
+                     ("scale_length", np.array("x")), ("made_for", np.array("{}")),
+                     ("made_for", np.array('{"world.dt/T": [NaN]}')), ("made_for", np.array("[1, 2]"))):
+        np.savez(tmp_path / "a.npz", **{**good, key: bad})
+        with pytest.raises(PolicyError, match="cannot load actor"):
+            make_policy("actor", load_config(), weights=str(tmp_path / "a.npz"))
+    lone = {k: v for k, v in good.items() if k != "scale_speed"}
+    np.savez(tmp_path / "a.npz", **lone)
+    with pytest.raises(PolicyError, match="go together"):
+        make_policy("actor", load_config(), weights=str(tmp_path / "a.npz"))
 
 
 def _actor_params(rng: np.random.Generator, units: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
@@ -161,8 +214,10 @@ def test_an_actor_trained_at_lab_scale_serves_the_paper(tmp_path: Path) -> None:
     obs = Observation(theta=theta, attacker=s_a, defender_pos=np.zeros((1, 2, 2)),
                       defender_vel=np.zeros((1, 2, 2)), episode=np.array([0]), step=0)
     got = policy.act(obs, rng).theta_dot
-    c = Conversion.between(scale_of(paper), lab_scale)  # lengths x 0.2, speeds x 0.05
-    want = raw(c.theta(theta), c.state(s_a)[:, None, :])
+    assert Conversion.between(scale_of(paper), lab_scale) == Conversion(0.2, 0.05)
+    theta_lab = theta * [0.2, 0.2, 1.0, 0.2, 1.0]  # p_c and zeta are lengths, phi and beta angles
+    s_a_lab = s_a * [0.2, 0.2, 0.05, 0.05]
+    want = raw(theta_lab, s_a_lab[:, None, :])
     want[..., [0, 1, 3]] /= 0.05
     want[..., [2, 4]] *= 0.2 / 0.05
     np.testing.assert_allclose(got, want, rtol=1e-12)
@@ -187,7 +242,13 @@ def test_learned_model_is_brought_to_the_run_units(tmp_path: Path) -> None:
     np.savez(tmp_path / "model.npz", **data)
     lab_units = learned_attacker_model(paper, tmp_path / "model.npz")
     assert lab_units.params.k_ap == pytest.approx(float(data["k_ap"]) * 20.0**2 / 5.0, rel=1e-12)
+    assert lab_units.params.k_ad == pytest.approx(float(data["k_ad"]) * 20.0**2, rel=1e-12)
     assert lab_units.params.r_safe == pytest.approx(float(data["r_safe"]) * 5.0, rel=1e-12)
+    assert lab_units.params.r_avo == pytest.approx(float(data["r_avo"]) * 5.0, rel=1e-12)
+    for key, bad in (("k_ap", np.nan), ("r_safe", -1.0), ("r_avo", 0.5 * float(data["r_safe"]))):
+        np.savez(tmp_path / "bad.npz", **{**data, key: np.array(bad)})
+        with pytest.raises(PolicyError, match="not an attacker's"):
+            learned_attacker_model(paper, tmp_path / "bad.npz")
 
 
 def test_scale_rejects_bad_units() -> None:

@@ -73,6 +73,26 @@ def actor_features(theta: Array, s_a: Array, transform: str = "raw") -> Array:
     raise ValueError(f"unknown input transform {transform!r} (known: {', '.join(INPUT_TRANSFORMS)})")
 
 
+def _scalar(params: Mapping[str, Any], key: str) -> float:
+    """A finite positive number stored as a 0-d array (the units of an exported file)."""
+    value = np.asarray(params[key])
+    if value.ndim != 0 or not np.issubdtype(value.dtype, np.number) or not np.isfinite(value) or value <= 0:
+        raise ValueError(f"{key} must be one finite number > 0, got {value!r}")
+    return float(value)
+
+
+def _similarity_table(raw: Any) -> dict[str, list[float]]:
+    """``made_for``: a non-empty JSON table of similarity number -> finite values."""
+    try:
+        made = json.loads(str(np.asarray(raw)))
+        table = {str(k): [float(x) for x in v] for k, v in made.items()}
+    except (ValueError, TypeError, AttributeError) as exc:
+        raise ValueError(f"made_for is not a JSON table of similarity numbers ({exc})") from None
+    if not table or any(not values or not all(np.isfinite(values)) for values in table.values()):
+        raise ValueError("made_for must name at least one similarity number, each with finite values")
+    return table
+
+
 def _activation(name: str, x: NDArray[np.float64]) -> NDArray[np.float64]:
     if name == "tanh":
         return np.tanh(x)
@@ -120,20 +140,14 @@ class NumpyActor:
         if ("scale_length" in params) != ("scale_speed" in params):
             raise ValueError("scale_length and scale_speed go together")
         if "scale_length" in params:
-            length = float(np.asarray(params["scale_length"]))
-            speed = float(np.asarray(params["scale_speed"]))
+            self.scale = Scale(_scalar(params, "scale_length"), _scalar(params, "scale_speed"))
         else:
-            length, speed = REFERENCE.length, REFERENCE.speed
-        self.scale = Scale(length, speed)
+            self.scale = REFERENCE
         """The characteristic units of the world the actor was trained in."""
         self.made_for: dict[str, list[float]] | None = None
         """The similarity numbers of its training worlds (``None``: unknown, take the scenario suite)."""
         if "made_for" in params:
-            try:
-                made = json.loads(str(np.asarray(params["made_for"])))
-                self.made_for = {str(k): [float(x) for x in v] for k, v in made.items()}
-            except (ValueError, TypeError, AttributeError) as exc:
-                raise ValueError(f"made_for is not a JSON table of similarity numbers ({exc})") from None
+            self.made_for = _similarity_table(params["made_for"])
 
     @classmethod
     def load(cls, path: str | Path) -> NumpyActor:

@@ -7,6 +7,7 @@ to a default.  Layers apply in order: base file (``config/paper.yaml``), scenari
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
 import os
@@ -550,16 +551,16 @@ def scenario_path(scenario: str) -> Path:
 def with_scenario(cfg: Config, scenario: str) -> Config:
     """``cfg`` with the scenario file ``scenario`` merged over it (the training and validation groups).
 
-    Scenario files state their values in the paper's units; they are merged in those units and the result
-    is brought back to the units of ``cfg`` (:mod:`formpursuit.scaling`), so ``evasive`` means the same
-    attacker at lab scale as in the paper's field.
+    Scenario files state their values in the paper's units; they are brought to the units of ``cfg``
+    (:mod:`formpursuit.scaling`) before the merge, so ``evasive`` means the same attacker at lab scale as
+    in the paper's field.  Every key the scenario sets replaces the value of ``cfg``.
     """
-    from formpursuit.scaling import REFERENCE, in_units, scale_of
+    from formpursuit.scaling import scale_of, scenario_in_units
 
-    own = scale_of(cfg)
-    data = in_units(cfg, REFERENCE).to_dict()
-    _merge(data, _read_yaml(scenario_path(scenario)), f"scenario {scenario}")
-    return in_units(from_dict(data), own)
+    data = cfg.to_dict()
+    changes = scenario_in_units(_read_yaml(scenario_path(scenario)), scale_of(cfg))
+    _merge(data, changes, f"scenario {scenario}")
+    return from_dict(data)
 
 
 def from_stored(data: Mapping[str, Any]) -> Config:
@@ -578,12 +579,23 @@ def load_config(
     """Load ``config/paper.yaml``, then the scenario, then the file ``path``, then ``--set`` overrides.
 
     ``path`` may be a complete configuration or a partial one: it is merged over the scenario, so a lab
-    profile keeps only the keys it changes.
+    profile keeps only the keys it changes.  The scenario's values are stated in the paper's units and are
+    brought to the units of the run (base, file and overrides; :mod:`formpursuit.scaling`) first.
     """
+    from formpursuit.scaling import scenario_in_units, units_of_data
+
+    overrides = list(overrides)
     base = _read_yaml(config_dir() / "paper.yaml")
+    profile = _read_yaml(Path(path)) if path is not None else None
     if scenario is not None:
-        _merge(base, _read_yaml(scenario_path(scenario)), f"scenario {scenario}")
-    if path is not None:
-        _merge(base, _read_yaml(Path(path)), str(path))
+        scenario_data = _read_yaml(scenario_path(scenario))
+        # the scenario's values are in the paper's units: bring them to the run's (base, file, --set)
+        probe = copy.deepcopy(base)
+        if profile is not None:
+            _merge(probe, profile, str(path))
+        apply_overrides(probe, overrides)
+        _merge(base, scenario_in_units(scenario_data, units_of_data(probe)), f"scenario {scenario}")
+    if profile is not None:
+        _merge(base, profile, str(path))
     apply_overrides(base, overrides)
     return from_dict(base)

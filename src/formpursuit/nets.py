@@ -289,9 +289,10 @@ class FCModel(_AttackerNetBase):
     @classmethod
     def from_config(
         cls, cfg: AttackerConfig, dt: float, hidden: int = 16, seed: int | None = None,
-        dtype: torch.dtype = torch.float64,
+        dtype: torch.dtype = torch.float64, length: float = 1.0,
     ) -> FCModel:
-        return cls(cfg.u_max, cfg.drag, dt, hidden=hidden, seed=seed, dtype=dtype)
+        """``length``: the world's characteristic length (``r_cap``); positions are scaled by 10 of it."""
+        return cls(cfg.u_max, cfg.drag, dt, hidden=hidden, pos_scale=10.0 * length, seed=seed, dtype=dtype)
 
     in_scale: Tensor
     out_scale: Tensor
@@ -332,7 +333,7 @@ def default_actor_normalisation(cfg: Config, input_transform: str = "raw") -> tu
     """
     hx, hy = cfg.world.field_x / 2, cfg.world.field_y / 2
     f = cfg.formation
-    z_mid, z_half = (f.zeta_min + f.zeta_max) / 2, max((f.zeta_max - f.zeta_min) / 2, 1e-3)
+    z_mid, z_half = (f.zeta_min + f.zeta_max) / 2, max((f.zeta_max - f.zeta_min) / 2, 1e-3 * cfg.world.r_cap)
     va = cfg.attacker.v_max
     off_theta = [0.0, 0.0, 0.0, z_mid, 0.0]
     sc_theta = [hx, hy, math.pi, z_half, f.beta_max / 2]

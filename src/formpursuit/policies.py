@@ -16,6 +16,7 @@ at import time, so a policy meant for the command line belongs in ``_builtin_spe
 from __future__ import annotations
 
 import importlib
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -132,7 +133,7 @@ def _load_actor(weights: str | None) -> Any:
     path = weights or shipped_actor_path()
     try:
         return NumpyActor.load(path)
-    except (ValueError, KeyError, OSError) as exc:  # not an exported actor
+    except (ValueError, KeyError, OSError, TypeError) as exc:  # not an exported actor
         raise PolicyError(f"cannot load actor {path}: {exc}") from None
 
 
@@ -169,6 +170,10 @@ def learned_attacker_model(cfg: Config, path: str | Path | None = None) -> Any:
         phi = {k: float(data[k]) for k in ("k_ap", "k_ad", "r_safe", "r_avo")}
     except (KeyError, ValueError, TypeError) as exc:
         raise PolicyError(f"{path}: not an exported structured model ({exc})") from None
+    if not (all(math.isfinite(v) for v in phi.values()) and phi["k_ap"] >= 0 and phi["k_ad"] >= 0
+            and phi["r_avo"] > phi["r_safe"] > 0):
+        raise PolicyError(f"{path}: the model's numbers are not an attacker's (need finite k_ap, k_ad >= 0 "
+                          f"and r_avo > r_safe > 0): {phi}")
     run = scale_of(cfg)
     k_len, k_speed = run.length / learned.length, run.speed / learned.speed
     phi["k_ap"] *= k_speed * k_speed / k_len  # an acceleration

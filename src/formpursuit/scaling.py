@@ -122,19 +122,56 @@ def _unit(a: int, b: int, length: float, speed: float) -> float:
     return float(length**a * speed**b)
 
 
+def rescale_values(data: Mapping[str, Any], length: float, speed: float) -> dict[str, Any]:
+    """Nested configuration data (all of it, or the few keys of a scenario file) with every dimensional
+    value multiplied by its unit's factor (lengths x ``length``, speeds x ``speed``); other values as given.
+    Values that are not numbers are left for the configuration's own checks to reject."""
+    factors = Scale(length, speed)  # validates the factors
+    out: dict[str, Any] = {}
+    for section, values in data.items():
+        if not isinstance(values, Mapping):
+            out[section] = values
+            continue
+        out[section] = dict(values)
+        for name, value in values.items():
+            key = f"{section}.{name}"
+            if key in DIMENSIONS and _is_number(value):
+                out[section][name] = value * _unit(*DIMENSIONS[key], factors.length, factors.speed)
+            elif key == "formation.init_noise" and isinstance(value, list | tuple) and \
+                    len(value) == len(INIT_NOISE_DIMENSIONS) and all(_is_number(v) for v in value):
+                out[section][name] = [v * _unit(a, b, factors.length, factors.speed)
+                                      for v, (a, b) in zip(value, INIT_NOISE_DIMENSIONS, strict=True)]
+    return out
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
 def similar_config(cfg: Config, length: float, speed: float) -> Config:
     """The dynamically similar configuration: lengths x ``length``, speeds x ``speed``, so times x
     ``length / speed``, accelerations x ``speed^2 / length`` (every key of :data:`DIMENSIONS`)."""
-    scale = Scale(length, speed)  # validates the factors
-    data = cfg.to_dict()
-    for key, (a, b) in DIMENSIONS.items():
-        section, name = key.split(".")
-        data[section][name] = data[section][name] * _unit(a, b, scale.length, scale.speed)
-    data["formation"]["init_noise"] = [
-        v * _unit(a, b, scale.length, scale.speed)
-        for v, (a, b) in zip(data["formation"]["init_noise"], INIT_NOISE_DIMENSIONS, strict=True)
-    ]
-    return from_dict(data)
+    return from_dict(rescale_values(cfg.to_dict(), length, speed))
+
+
+def units_of_data(data: Mapping[str, Any]) -> Scale | None:
+    """The characteristic units of nested configuration data not yet validated (``None`` when its
+    ``world.r_cap``, ``defender.u_max`` or ``defender.drag`` is not a positive number)."""
+    try:
+        r_cap, u_max, drag = data["world"]["r_cap"], data["defender"]["u_max"], data["defender"]["drag"]
+        if not all(_is_number(x) for x in (r_cap, u_max, drag)):
+            return None
+        return Scale(float(r_cap), float(u_max) / float(drag))
+    except (KeyError, TypeError, ValueError, ZeroDivisionError):
+        return None
+
+
+def scenario_in_units(scenario: Mapping[str, Any], target: Scale | None) -> dict[str, Any]:
+    """A scenario file's values, stated in the paper's units (:data:`REFERENCE`), in the units ``target``
+    (unchanged when ``target`` is ``None``, an invalid configuration that its checks will reject)."""
+    if target is None or target == REFERENCE:
+        return {k: dict(v) if isinstance(v, Mapping) else v for k, v in scenario.items()}
+    return rescale_values(scenario, target.length / REFERENCE.length, target.speed / REFERENCE.speed)
 
 
 def in_units(cfg: Config, target: Scale) -> Config:
@@ -151,7 +188,7 @@ def similarity_groups(cfg: Config) -> dict[str, float]:
     named ``key/unit`` (``world.dt/T``, ``attacker.u_max/A``): equal numbers mean similar worlds."""
     s = scale_of(cfg)
     data = cfg.to_dict()
-    unit_names = {(1, 0): "L", (0, 1): "V", (1, -1): "T", (-1, 1): "1/T", (-1, 2): "A", (0, 2): "V^2"}
+    unit_names = {(1, 0): "/L", (0, 1): "/V", (1, -1): "/T", (-1, 1): "*T", (-1, 2): "/A", (0, 2): "/V^2"}
     out: dict[str, float] = {}
     for section in WORLD_SECTIONS:
         for name, value in data[section].items():
@@ -160,8 +197,7 @@ def similarity_groups(cfg: Config) -> dict[str, float]:
                 continue  # the unit itself; how long an episode may last is the evaluation's bound
             if key == "formation.init_noise":
                 for i, (v, (a, b)) in enumerate(zip(value, INIT_NOISE_DIMENSIONS, strict=True)):
-                    unit = unit_names.get((a, b), "")
-                    label = f"{key}[{i}]" + (f"/{unit}" if unit else "")
+                    label = f"{key}[{i}]" + unit_names.get((a, b), "")
                     out[label] = float(v) / _unit(a, b, s.length, s.speed)
                 continue
             if isinstance(value, bool):
@@ -171,7 +207,7 @@ def similarity_groups(cfg: Config) -> dict[str, float]:
                 continue
             if key in DIMENSIONS:
                 a, b = DIMENSIONS[key]
-                out[f"{key}/{unit_names[(a, b)]}"] = float(value) / _unit(a, b, s.length, s.speed)
+                out[f"{key}{unit_names[(a, b)]}"] = float(value) / _unit(a, b, s.length, s.speed)
             else:
                 out[key] = float(value)
     return out
@@ -192,11 +228,15 @@ def reference_of(configs: Iterable[Config]) -> dict[str, list[float]]:
     return out
 
 
-@cache
 def suite_reference() -> dict[str, list[float]]:
     """The worlds of the scenario suite (``config/paper.yaml`` with each ``config/scenarios`` file): where
-    the hand-designed policies and the expert's weights were tuned and measured."""
-    return reference_of([load_config(scenario=name) for name in scenario_names()])
+    the hand-designed policies and the expert's weights were tuned and measured (a fresh copy)."""
+    return {k: list(v) for k, v in _suite_reference(tuple(scenario_names())).items()}
+
+
+@cache
+def _suite_reference(names: tuple[str, ...]) -> dict[str, list[float]]:
+    return reference_of([load_config(scenario=name) for name in names])
 
 
 def similarity_report(cfg: Config, reference: Reference, rel_tol: float = 1e-6) -> list[str]:

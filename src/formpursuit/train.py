@@ -386,7 +386,7 @@ class Trainer:
         self.fc: nets.FCModel | None = None
         self.fc_opt: torch.optim.Optimizer | None = None
         if t.fc_compare:
-            self.fc = nets.FCModel.from_config(cfg.attacker, cfg.world.dt, seed=seed)
+            self.fc = nets.FCModel.from_config(cfg.attacker, cfg.world.dt, seed=seed, length=cfg.world.r_cap)
             self.fc_opt = nets.model_optimizer(self.fc, lr=t.lr_model)
         self.actor_opt = nets.actor_optimizer(self.actor, lr=t.lr_actor)
         self.actor_avg: nets.ActorNet | None = None
@@ -442,7 +442,7 @@ class Trainer:
         keep = np.ones(active.size, dtype=bool)
         w = group.cfg.world
         if w.walls:  # a wall holds the attacker: eq. 1 does not describe that transition
-            lim = np.array([w.field_x / 2, w.field_y / 2]) - 1e-6
+            lim = np.array([w.field_x / 2, w.field_y / 2]) - 1e-6 * w.r_cap
             keep = np.all(np.abs(s_a_next[:, :2]) < lim, axis=-1)
         if keep.any():
             group.model_buf.add(s_a=s_a[keep], s_d=s_d[keep], s_a_next=s_a_next[keep])
