@@ -257,3 +257,14 @@ def test_scale_rejects_bad_units() -> None:
             Scale(*bad)
     with pytest.raises(ValueError):
         similar_config(load_config(), 0.0, 1.0)
+
+
+def test_command_line_says_which_numbers_differ(capsys: pytest.CaptureFixture[str]) -> None:
+    from formpursuit.cli import main
+
+    lab = str(config_dir() / "lab.yaml")
+    assert main(["evaluate", "--policy", "schedule", "--config", lab, "--episodes", "2", "--seed", "0",
+                 "--set", "world.timeout_s=2", "--no-progress"]) == 0
+    err = capsys.readouterr().err
+    assert err.count("formpursuit: warning: policy 'schedule' runs in a world that is not similar") == 1
+    assert "world.field_y/L = 25 (made for 30)" in err and "world.dt/T" in err

@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, NoReturn
@@ -25,6 +26,7 @@ from formpursuit.config import Config, ConfigError, load_config, scenario_names
 from formpursuit.evaluate import EvalResult, evaluate
 from formpursuit.policies import PolicyError, best_policy, make_policy, policy_specs
 from formpursuit.progress import ProgressCallback, episode_bar
+from formpursuit.scaling import SimilarityWarning
 
 EXIT_OK, EXIT_FAILURE, EXIT_USAGE = 0, 1, 2
 
@@ -557,9 +559,22 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+_default_showwarning = warnings.showwarning
+
+
+def _show_warning(message: Warning | str, category: type[Warning], filename: str, lineno: int,
+                  file: Any = None, line: str | None = None) -> None:
+    """Warnings of this package read as one line of the command's own output."""
+    if issubclass(category, SimilarityWarning):
+        print(f"formpursuit: warning: {message}", file=sys.stderr)
+    else:
+        _default_showwarning(message, category, filename, lineno, file, line)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``formpursuit`` console script and of ``python -m formpursuit``."""
     parser = build_parser()
+    warnings.showwarning = _show_warning
     try:
         args = parser.parse_args(argv)
         if args.command is None:

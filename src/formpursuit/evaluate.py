@@ -22,6 +22,7 @@ import math
 import multiprocessing
 import queue as queue_mod
 import time
+import warnings
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from typing import Any
@@ -32,6 +33,7 @@ from formpursuit import __version__
 from formpursuit.config import Config
 from formpursuit.policies import make_policy
 from formpursuit.progress import ProgressCallback, episode_bar
+from formpursuit.scaling import SimilarityWarning
 from formpursuit.sim import BatchResult, Outcome, Trajectories, run_batch
 
 Z95 = 1.959963984540054
@@ -232,7 +234,9 @@ class _Chunk:
 def _run_chunk(job: _Chunk, on_done: ProgressCallback | None) -> BatchResult:
     # A fresh policy per chunk: chunks are independent, so the result does not depend on which process
     # (or in what order) runs them.
-    policy = make_policy(job.policy, job.cfg, **job.policy_kwargs)
+    with warnings.catch_warnings():  # evaluate() warned once, when it checked the policy
+        warnings.simplefilter("ignore", SimilarityWarning)
+        policy = make_policy(job.policy, job.cfg, **job.policy_kwargs)
     return run_batch(
         job.cfg, policy, job.n, job.seed, job.count, offset=job.offset, record=job.record, on_done=on_done
     )

@@ -218,18 +218,29 @@ def load_node_config(path: str, scenario: str) -> Config:
     return load_config(path or None, scenario=scenario or None)
 
 
-def build_policy(name: str, cfg: Config, weights: str) -> Policy:
+def build_policy(name: str, cfg: Config, weights: str, warn: Callable[[str], None] | None = None) -> Policy:
     """The shape policy named by the node parameter ``policy``.
 
     Every name goes through ``formpursuit.policies.make_policy``: ``actor`` and ``expert+actor`` load the
     exported actor ``weights`` (an ``.npz``; empty: the one shipped with formpursuit) with numpy only, the
     baselines (``schedule``, ``static_arc``) and ``expert`` need no file.  A direct policy such as
-    ``direct`` is refused by the agent's first tick.
+    ``direct`` is refused by the agent's first tick.  ``warn`` hears the policy's start-up warnings (a
+    world not similar to the one it was made for) instead of stderr.
     """
+    import warnings
+
     from formpursuit.policies import make_policy
 
     kwargs = {"weights": weights} if weights and name in ("actor", "expert+actor") else {}
-    return make_policy(name, cfg, **kwargs)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        policy = make_policy(name, cfg, **kwargs)
+    for w in caught:
+        if warn is not None:
+            warn(str(w.message))
+        else:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    return policy
 
 
 def episode_param_specs() -> list[ParamSpec]:

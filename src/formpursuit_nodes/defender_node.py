@@ -119,7 +119,7 @@ class DefenderNode(Node):
             self.commanded = CommandedRatePolicy()
             self.policy: Policy = self.commanded
         else:
-            self.policy = build_policy(p["policy"], self.cfg, p["weights"])
+            self.policy = build_policy(p["policy"], self.cfg, p["weights"], warn=self.get_logger().warning)
         self.rate_cmd: tuple[float, np.ndarray] | None = None  # (receive time [s], rates)
         self.rng = np.random.default_rng(p["seed"])
         self.dt = 1.0 / p["rate_hz"]
