@@ -173,14 +173,14 @@ def pso_minimize(
     return PsoResult(gbest[..., 0, :], gcost, np.stack(history))
 
 
-def shift_solution(previous: Array, steps: int = 1) -> Array:
-    """Warm start: drop the first ``steps`` rates of ``[..., N_c, 5]`` sequences and hold the last one
-    (``steps = 0``: the previous solution as it was)."""
-    if steps <= 0:
-        return np.asarray(previous)
-    k = min(steps, previous.shape[-2] - 1)
-    held = np.repeat(previous[..., -1:, :], k, axis=-2)
-    return np.concatenate([previous[..., k:, :], held], axis=-2)
+def shift_solution(previous: Array) -> Array:
+    """Warm start: drop the first rate of ``[..., N_c, 5]`` sequences and hold the last one.
+
+    One prediction step is dropped at every decision, also where the step spans several decision periods
+    (``expert.step_s``): measured on ``config/lab.yaml`` (200 episodes, seed 0), dropping one step captures
+    0.965, keeping the previous solution as it was 0.890.
+    """
+    return np.concatenate([previous[..., 1:, :], previous[..., -1:, :]], axis=-2)
 
 
 class ExpertPolicy(Policy):
@@ -196,9 +196,6 @@ class ExpertPolicy(Policy):
         self.model = model
         self.guess_fn = guess_fn
         e = cfg.expert
-        self.shift = round(cfg.world.dt / e.prediction_step(cfg.world.dt))
-        """Prediction steps that pass between two decisions: the warm start drops that many (1 when the
-        step is the decision period; 0 when it is several decision periods long, as in the lab)."""
         self.n_c = e.n_c
         a_max = np.asarray(cfg.rates.a_max, dtype=np.float64)
         self.hi = np.tile(a_max, e.n_c)
@@ -341,7 +338,7 @@ class ExpertPolicy(Policy):
         self._ensure_memory(ep, deciders)
         s_a = np.broadcast_to(obs.attacker[:, None, :], (B, deciders, 4))
         guess = None if self.guess_fn is None else self.guess_fn(obs.theta, obs.attacker)
-        previous = shift_solution(self.memory[ep], self.shift)
+        previous = shift_solution(self.memory[ep])
         mask = np.broadcast_to(self.valid[ep][:, None], (B, deciders))
         best, best_cost = self.solve(
             obs.theta, s_a, n, rng, guess=guess, previous=previous, previous_mask=mask

@@ -39,7 +39,8 @@ class UnicycleLimits(NamedTuple):
 
 
 TURTLEBOT3_BURGER = UnicycleLimits(0.22, 2.84)
-"""TurtleBot3 Burger's own limits (ARCHITECTURE)."""
+"""TurtleBot3 Burger's nominal limits (its teleop's); its firmware clamps a little lower, at 0.2108 m/s and
+2.635 rad/s (:meth:`formpursuit.lab_models.TurtleBot3Base.burger`)."""
 PAPER_LAB_DEFENDER = UnicycleLimits(0.1, 1.2)
 """The paper's experiment (Sec. V): defenders."""
 PAPER_LAB_ATTACKER = UnicycleLimits(0.15, 2.4)
