@@ -1,11 +1,11 @@
 # formpursuit configuration: the paper's Table I plus every value the paper leaves open.
 # Every key is required in this base file; scenario files and --set override single keys.
-# "paper" marks a value from the paper (Table I or text); "NOTES" marks a default fixed in
-# shared/paper/NOTES.md; "chosen" marks a value the paper leaves open, with the reason.
+# "paper" marks a value from the paper (Table I or text); "docs/paper.md #n" marks a correction or default
+# explained in item n of that file; "chosen" marks a value the paper leaves open, with the reason.
 
 world:
-  dt: 0.0666666666666666667   # s; paper Sec. V: commands at 15 Hz; also the MPC step length (NOTES 5)
-  timeout_s: 120.0            # s; not in the paper (NOTES: "choose one, e.g. 120 s"); reported with every result
+  dt: 0.0666666666666666667   # s; paper Sec. V: commands at 15 Hz; also the MPC step length (docs/paper.md #5)
+  timeout_s: 120.0            # s; not in the paper (docs/paper.md #11); reported with every result
   field_x: 20.0               # m; paper Sec. IV: field 20 m x 30 m, protected area at its centre
   field_y: 30.0               # m
   walls: false                # chosen: open field, the field only bounds where robots spawn ("arena" sets true)
@@ -16,14 +16,14 @@ world:
 defender:
   u_max: 15.0                 # m/s^2; paper Table I
   drag: 7.5                   # 1/s; paper Table I (C_d), so v_max = 2 m/s
-  k_p: 3.0                    # 1/s; chosen: position gain of the tracking law (NOTES 3), settles in ~1 s
+  k_p: 3.0                    # 1/s; chosen: position gain of the tracking law (docs/paper.md #3), settles in ~1 s
   spawn_r_min: 2.5            # m; chosen: "defenders randomly placed near the protection zone" (Sec. IV):
   spawn_r_max: 4.5            # m;   uniform in the annulus [r_min, r_max] around p_p
 
 attacker:
   u_max: 17.5                 # m/s^2; paper Table I
   drag: 7.0                   # 1/s; paper Table I (C_a), so v_max = 2.5 m/s
-  k_ap: 17.5                  # m/s^2; not in the paper; NOTES 1: k_ap = u_a_max, full speed when unthreatened
+  k_ap: 17.5                  # m/s^2; not in the paper; docs/paper.md #1: k_ap = u_a_max, full speed when unthreatened
   k_ad: 8.0                   # paper Table I
   r_safe: 1.0                 # m; paper Table I (r_ad^safe)
   r_avo: 10.0                 # m; paper Table I (r_ad^avo)
@@ -36,10 +36,10 @@ formation:
   beta_max: 6.2831853071795865  # rad; chosen: |beta| <= 2 pi; a closed ring of n robots is beta = -2 pi (n-1)/n
   zeta_init: 1.5              # m; chosen: initial spacing estimate
   init_noise: [0.5, 0.5, 0.3, 0.2, 0.2]  # chosen: std of each defender's initial estimate of
-                              #   [p_cx, p_cy, phi, zeta, beta] around the common guess (NOTES 10: estimates
+                              #   [p_cx, p_cy, phi, zeta, beta] around the common guess (docs/paper.md #10: estimates
                               #   start scattered and converge by negotiation)
 
-rates:                        # a_min = -a_max, a_max: bounds of the shape-rate actions (NOTES 5)
+rates:                        # a_min = -a_max, a_max: bounds of the shape-rate actions (docs/paper.md #5)
   v_c_max: 1.6                # m/s; chosen: per-axis |p_c'| bound, below v_d_max = 2 m/s so robots keep up
   phi_rate_max: 1.5           # rad/s; chosen: slots 4 m from p_c move at 6 m/s at 1.5 rad/s: kept lower would
                               #   not let the arc follow an attacker that passes close by
@@ -47,7 +47,7 @@ rates:                        # a_min = -a_max, a_max: bounds of the shape-rate 
   beta_rate_max: 2.0          # rad/s; chosen: a full wrap (-5.2 rad for n = 6) in ~2.6 s
 
 negotiation:
-  c_neg: 1.5                  # 1/s; not in the paper (NOTES 4); stable while c_neg * dt * (n - 1) < 1 (n <= 10)
+  c_neg: 1.5                  # 1/s; not in the paper (docs/paper.md #4); stable while c_neg * dt * (n - 1) < 1 (n <= 10)
 
 expert:
   n_p: 5                      # paper Table I: prediction steps
@@ -56,18 +56,18 @@ expert:
   iterations: 5               # paper Sec. IV: PSO iterations
   c1: 0.1                     # paper Table I
   c2: 0.1                     # paper Table I
-  inertia: 0.65               # not in the paper (NOTES 5); tuned with the weights below
+  inertia: 0.65               # not in the paper (docs/paper.md #5); tuned with the weights below
   init_velocity_frac: 0.25    # chosen: initial particle velocities uniform in +-frac * (a_max - a_min)
   init_sigma_frac: 0.2        # chosen: std of the Gaussian particles around a seed guess, as frac of a_max
-  capture_model: speed_ratio  # NOTES 6: "speed_ratio" (interception cone that accounts for v_d/v_a, better
+  capture_model: speed_ratio  # docs/paper.md #6: "speed_ratio" (interception cone that accounts for v_d/v_a, better
                               #   founded) or "capture_disk" (half-width asin(r_cap / r))
-  k_cap: 0.035                # cost weights (NOTES 6, not in the paper): capture angle [rad^2]
+  k_cap: 0.035                # cost weights (docs/paper.md #6, not in the paper): capture angle [rad^2]
   k_pro: 8.64                 #   uncovered protected angle [rad^2]
   k_dis: 0.0112               #   mean defender-attacker distance, in units of r_cap, squared
   k_ali: 1.37                 #   alignment phi - phi_da [rad^2]
   k_ene: 0.0121               #   energy |a / a_max|^2 (rates normalised by cfg.rates.a_max)
                               #   k_dis multiplies (distance / r_cap)^2, so every weight is scale-free
-  step_s: 0.0                 # s; 0 = world.dt (NOTES 5: the step length is the decision period)
+  step_s: 0.0                 # s; 0 = world.dt (docs/paper.md #5: the step length is the decision period)
   # How the weights and inertia were chosen (paper scenario, 6 defenders, timeout 120 s, 5 x 5 PSO):
   #   bench/bench_pso.py --search 40 --episodes 100 (seed 0; log-uniform weights, inertia in [0.5, 1],
   #   either capture model) then one-at-a-time x0.5 / x2 steps around the best; held-out check with
@@ -106,7 +106,7 @@ train:                        # imitation learning (Section III-C); `formpursuit
                               #   transitions, 64 after 960-1600 (seeds 0-3; target <= 2000). The shipped
                               #   actor was trained with 10 (README)
   actor_updates: 10           # chosen: gradient steps of the actor per round
-  lr_model: 0.01              # paper Table I (alpha_m; NOTES 7: the text swaps the names)
+  lr_model: 0.01              # paper Table I (alpha_m; docs/paper.md #7: the text swaps the names)
   lr_actor: 0.001             # paper Table I (alpha_pi)
   model_init_error: 0.3       # chosen: the model's 4 numbers start off by up to +-30%
   buffer_capacity: 200000     # chosen: samples kept by each replay buffer

@@ -1,4 +1,4 @@
-# Extra node parameters for the lab: the paper's experiment (Sec. V, NOTES 10), TurtleBot3 robots in a
+# Extra node parameters for the lab: the paper's experiment (Sec. V, docs/paper.md #10), TurtleBot3 robots in a
 # 4 m x 5 m arena (config/lab.yaml holds the arena and the lab-scale algorithm), commands at 15 Hz, defenders
 # v <= 0.1 m/s and omega <= 1.2 rad/s, attacker v <= 0.15 m/s and omega <= 2.4 rad/s. Given after the
 # per-node files. Sections match the launcher's node names (defender, attacker, sim_bridge, referee) in any

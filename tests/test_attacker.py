@@ -29,7 +29,7 @@ def test_weight_finite_inside_safe_distance() -> None:
 
 def test_unthreatened_attacker_heads_for_protected_area() -> None:
     u = attacker_input(np.array([10.0, 0.0]), np.array([100.0, 100.0]), P, 17.5)
-    np.testing.assert_allclose(u, [-17.5, 0.0])  # toward p_p at the origin (NOTES 1 sign fix)
+    np.testing.assert_allclose(u, [-17.5, 0.0])  # toward p_p at the origin (docs/paper.md #1 sign fix)
 
 
 def test_avoidance_pushes_away_from_nearest_defender() -> None:

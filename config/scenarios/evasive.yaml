@@ -1,4 +1,4 @@
 # A more evasive attacker: a weaker pull toward the protected disk lets avoidance dominate sooner
-# (NOTES feasibility study: a hand-tuned arc captures 84.5% here).
+# (docs/paper.md, "Why the suite of scenarios": a hand-tuned arc captures 84.5% here).
 attacker:
   k_ap: 8.0

@@ -3,11 +3,11 @@
 The batched simulator (:mod:`formpursuit.sim`) steps every defender of ``B`` episodes at once; a robot only
 knows its own pose, the attacker's state and the shape estimates its neighbours broadcast.  A
 :class:`DefenderAgent` holds one defender's estimate ``theta_i`` and runs the same maths as ``sim.step``
-for that defender alone (ARCHITECTURE "Data flow of one defender tick"):
+for that defender alone (docs/architecture.md, "One defender's tick"):
 
     policy rate (clipped to a_max) + negotiation over the neighbours within r_com (eq. 3)
     -> integrate and project theta_i -> own slot reference p_i* = F_i(theta_i, n), v_i*
-    -> planar input u_i = C_d (k_p (p_i* - p_i) + v_i*) (eq. 2, NOTES 3), saturated
+    -> planar input u_i = C_d (k_p (p_i* - p_i) + v_i*) (eq. 2, docs/paper.md #3), saturated
 
 and also returns the velocity the tracking law relaxes to, ``k_p (p_i* - p_i) + v_i*``, which a
 velocity-controlled (unicycle) base follows instead of the input.  With the same neighbour sets (the

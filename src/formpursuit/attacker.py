@@ -1,4 +1,4 @@
-"""The attacker's strategy (eq. 1, corrected per NOTES 1) and a pluggable one-step attacker model.
+"""The attacker's strategy (eq. 1, corrected, docs/paper.md #1) and a pluggable one-step attacker model.
 
     u_a = k_ap (p_p - p_a)/|p_p - p_a| + k_ad (p_a - p_d')/|p_a - p_d'| g(|p_a - p_d'|, r_safe, r_avo)
 
@@ -35,7 +35,8 @@ def avoidance_weight(r: Array, r1: float | Array, r2: float | Array) -> Array:
 
 @dataclass(frozen=True)
 class AttackerParams:
-    """The four numbers of the attacker's strategy that a structured model network learns (NOTES 7)."""
+    """The four numbers of the attacker's strategy that a structured model network learns
+    (docs/paper.md #7)."""
 
     k_ap: float
     k_ad: float

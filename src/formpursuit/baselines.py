@@ -3,7 +3,7 @@
 - ``direct``: every defender heads straight for the attacker at full input (no formation).
 - ``static_arc``: an arc parked on the protected disk's rim, turned to face the attacker.
 - ``schedule``: a hand-designed shape schedule: assemble a line in front of the attacker, wrap it into a
-  closed ring around it, then shrink the ring (the feasibility study of NOTES).
+  closed ring around it, then shrink the ring (docs/paper.md, "Why the suite of scenarios").
 
 The shape baselines act on each defender's own estimate ``theta_i`` and the attacker state only, like the
 actor: ``theta_i' = K (theta_target(theta_i, s_a) - theta_i)``, bounded by the rate limits.

@@ -32,7 +32,7 @@ class ActorInput(StrEnum):
 
 
 class CaptureModel(StrEnum):
-    """How the expert's capture-angle term models one defender's interception cone (NOTES 6)."""
+    """How the expert's capture-angle term models one defender's interception cone (docs/paper.md #6)."""
 
     SPEED_RATIO = "speed_ratio"
     CAPTURE_DISK = "capture_disk"

@@ -1,4 +1,4 @@
-"""Communication graph, shape negotiation (eq. 3) and the formation-tracking law (eq. 2, NOTES 3)."""
+"""Communication graph, shape negotiation (eq. 3) and the formation-tracking law (eq. 2, docs/paper.md #3)."""
 
 from __future__ import annotations
 
@@ -73,7 +73,7 @@ def own_slots(theta: Array, theta_dot: Array) -> tuple[Array, Array]:
 
 
 def tracking_input(p: Array, p_ref: Array, v_ref: Array, k_p: float, drag: float, u_max: float) -> Array:
-    """Consistent form of eq. 2 (NOTES 3): ``u = C_d (k_p (p* - p) + v*)``, saturated at ``u_max``.
+    """Consistent form of eq. 2 (docs/paper.md #3): ``u = C_d (k_p (p* - p) + v*)``, saturated at ``u_max``.
 
     The velocity then relaxes to ``k_p e + v*``; [m/s^2], shapes ``[..., 2]``.
     """

@@ -1,4 +1,4 @@
-"""The expert's step cost (eq. 4, Fig. 3 reconstructed per NOTES 6) and its batched N_p-step rollout.
+"""The expert's step cost (eq. 4, Fig. 3 reconstructed, docs/paper.md #6) and its batched N_p-step rollout.
 
 Geometry (every function is vectorised over any leading batch shape; bearings are in the world frame):
 
@@ -294,7 +294,8 @@ class Rollout:
             )
 
     def expand(self, controls: Array) -> Array:
-        """``[..., N_c, 5]`` control rates -> ``[..., N_p, 5]`` actions (the last one held, NOTES 5)."""
+        """``[..., N_c, 5]`` control rates -> ``[..., N_p, 5]`` actions (the last one held,
+        docs/paper.md #5)."""
         return controls[..., self.hold, :]
 
     def theta_trajectory(self, theta0: Array, actions: Array) -> Array:

@@ -3,8 +3,8 @@
 Each defender ``i`` of each active episode solves its own problem from its own estimate ``theta_i`` and the
 attacker state ``s_a``, predicting the whole team at ``F(theta_i, n)`` (:mod:`formpursuit.cost`).  A particle
 is an action sequence of ``N_c x 5`` rates (``N_c = expert.n_c``), expanded to ``N_p`` steps by holding the
-last one (NOTES 5), inside ``[a_min, a_max] = [-a_max, a_max]`` (``cfg.rates.a_max``).  The PSO of the paper
-(Section III-C) runs over every ``[episode, defender, particle]`` at once:
+last one (docs/paper.md #5), inside ``[a_min, a_max] = [-a_max, a_max]`` (``cfg.rates.a_max``).  The PSO
+of the paper (Section III-C) runs over every ``[episode, defender, particle]`` at once:
 
     v <- w v + c1 r1 (gbest - x) + c2 r2 (pbest - x),   x <- clip(x + v, a_min, a_max)
 

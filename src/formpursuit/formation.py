@@ -1,4 +1,4 @@
-"""The 5-parameter arc formation ``F(theta, n)`` (Section III-A, typo fixed per NOTES 2) and its Jacobian.
+"""The 5-parameter arc formation ``F(theta, n)`` (Section III-A, typo fixed: docs/paper.md #2), its Jacobian.
 
 ``theta = [p_cx, p_cy, phi, zeta, beta]``: centroid [m], direction [rad], spacing [m], opening [rad].
 

@@ -5,16 +5,16 @@ the robots do not: they use :mod:`formpursuit.actor_numpy` and
 :class:`formpursuit.attacker.AnalyticAttackerModel`).
 
 - :class:`StructuredModel` (SN): the attacker's known dynamics around exactly four trainable numbers
-  ``phi = [k_ap, k_ad, r_safe, r_avo]`` (NOTES 7).  Parameterised as
+  ``phi = [k_ap, k_ad, r_safe, r_avo]`` (docs/paper.md #7).  Parameterised as
   ``[log k_ap, log k_ad, log r_safe, log(r_avo - r_safe)]`` so the physical values stay positive with
   ``r_avo > r_safe``, and so that one Adam step changes each by about ``lr`` *relative* (the four numbers
   differ by an order of magnitude; in log space one learning rate suits them all).
 - :class:`FCModel` (FCN): a small fully connected network predicting the state increment, the paper's
   comparison for Fig. 4a.
 - :class:`ActorNet`: ``(theta, s_a)`` (9 numbers) -> 18 -> 18 -> ``theta'`` (5), tanh, output
-  ``a_max * tanh`` so every output is within the rate bounds (NOTES 8).  It never sees ``n``.
+  ``a_max * tanh`` so every output is within the rate bounds (docs/paper.md #8).  It never sees ``n``.
 - Weighted losses ``l^m = sum ds^T W^m ds`` and ``l^pi = sum dtheta'^T W^pi dtheta'`` with diagonal weights,
-  Adam/SGD with the paper's learning rates (``alpha_m = 0.01``, ``alpha_pi = 0.001``; NOTES 7).
+  Adam/SGD with the paper's learning rates (``alpha_m = 0.01``, ``alpha_pi = 0.001``; docs/paper.md #7).
 - Export of the actor to the ``.npz`` format read by :class:`formpursuit.actor_numpy.NumpyActor`, and of the
   structured model's four numbers.
 """
@@ -48,7 +48,7 @@ from formpursuit.formation import PHI, THETA_DIM
 from formpursuit.scaling import Scale
 
 ALPHA_M = 0.01
-"""Learning rate of the model network (NOTES 7: the paper's text swaps the two names)."""
+"""Learning rate of the model network (docs/paper.md #7: the paper's text swaps the two names)."""
 ALPHA_PI = 0.001
 """Learning rate of the actor network."""
 
@@ -234,7 +234,8 @@ class StructuredModel(_AttackerNetBase):
             self.raw.copy_(StructuredModel(params, self.u_max, self.drag, self.dt, dtype=self.dtype).raw)
 
     def control(self, s_a: Tensor, s_d: Tensor) -> Tensor:
-        """Eq. 1 (corrected, NOTES 1) with the learned numbers: attacker input ``[..., 2]`` [m/s^2]."""
+        """Eq. 1 (corrected, docs/paper.md #1) with the learned numbers: attacker input ``[..., 2]``
+        [m/s^2]."""
         k_ap, k_ad, r_safe, r_avo = self.phi().unbind()
         p_a = s_a[..., :2]
         to_p = -p_a
@@ -362,7 +363,8 @@ def actor_features_t(theta: Tensor, s_a: Tensor, transform: str) -> Tensor:
 
 
 class ActorNet(nn.Module):
-    """``pi^net(theta, s_a | psi)``: MLP 9 -> 18 -> 18 -> 5 (NOTES 8); output ``a_max * tanh`` (``bounded``).
+    """``pi^net(theta, s_a | psi)``: MLP 9 -> 18 -> 18 -> 5 (docs/paper.md #8); output ``a_max * tanh``
+    (``bounded``).
 
     tanh rather than ReLU: the rate feeds the reference velocity ``dF/dtheta theta'`` of every defender, so
     a smooth policy avoids chattering references; with inputs normalised to about ``[-1, 1]`` a tanh MLP of

@@ -138,7 +138,7 @@ def judge(defender_pos: ArrayLike, attacker_pos: ArrayLike, world: WorldConfig) 
 
 
 def clip_rates(theta_dot: Array, a_max: Array) -> Array:
-    """Bound a policy's shape rates to ``[-a_max, a_max]`` (``a_min = -a_max``, NOTES 5)."""
+    """Bound a policy's shape rates to ``[-a_max, a_max]`` (``a_min = -a_max``, docs/paper.md #5)."""
     return np.clip(theta_dot, -a_max, a_max)
 
 

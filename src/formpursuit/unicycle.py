@@ -1,8 +1,8 @@
 """Differential-drive (unicycle) bases: planar velocity -> ``(v, omega)``, and the exact pose update.
 
 The paper's robots are damped double integrators; TurtleBot3 bases take a forward speed ``v`` and a turn
-rate ``omega`` (NOTES 10; the paper cites Zhao 2017 for the conversion).  The conversion used here is the
-usual heading controller: with the heading error ``e = wrap(atan2(v_des) - yaw)``,
+rate ``omega`` (docs/paper.md #10; the paper cites Zhao 2017 for the conversion).  The conversion used here
+is the usual heading controller: with the heading error ``e = wrap(atan2(v_des) - yaw)``,
 
     omega = clip(k_w e, -omega_max, omega_max)
     v     = clip(|v_des| max(0, cos e), 0, v_max)
