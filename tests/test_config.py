@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from formpursuit.config import CaptureModel, Config, ConfigError, load_config, scenario_names
+from formpursuit.config import CaptureModel, Config, ConfigError, config_dir, load_config, scenario_names
 
 
 def test_paper_values(cfg: Config) -> None:
@@ -126,3 +126,13 @@ def test_a_stored_configuration_of_an_older_version_loads_with_the_new_defaults(
     old["train"]["no_such_key"] = 1
     with pytest.raises(ConfigError, match="no_such_key"):
         from_stored(old)
+
+
+def test_robot_settings_must_fit_the_configuration(cfg: Config) -> None:
+    assert cfg.robot_settings_problems(15.0, 2.0) == []
+    problems = cfg.robot_settings_problems(10.0, 0.22)
+    assert len(problems) == 2
+    assert "tick rate 10 Hz but world.dt = 0.0666667 s (15 Hz)" in problems[0]
+    assert "speed limit 0.22 m/s but the team's top speed defender.v_max = 2 m/s" in problems[1]
+    lab = load_config(config_dir() / "lab.yaml")
+    assert lab.robot_settings_problems(15.0, 0.1) == []

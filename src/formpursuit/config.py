@@ -361,6 +361,23 @@ class Config:
         if self.attacker.spawn_margin >= half - self.world.rho_p:
             raise ConfigError("attacker.spawn_margin: the spawn band reaches the protected disk")
 
+    def robot_settings_problems(self, rate_hz: float, v_max: float) -> list[str]:
+        """Where a defender robot's own settings disagree with this configuration (empty: none).
+
+        The robot ticks at ``rate_hz`` and integrates its estimate over ``1 / rate_hz``, which must be the
+        decision period ``world.dt`` the policies and the batched simulator use; it clamps its speed at
+        ``v_max``, which must be the team's top speed ``defender.v_max`` (the formation is planned at that
+        speed: a slower robot falls behind its slot, a faster one drives beyond what the team assumes).
+        """
+        problems = []
+        if not math.isclose(rate_hz * self.world.dt, 1.0, rel_tol=1e-6):
+            problems.append(f"tick rate {rate_hz:g} Hz but world.dt = {self.world.dt:.6g} s "
+                            f"({1.0 / self.world.dt:.6g} Hz)")
+        if not math.isclose(v_max, self.defender.v_max, rel_tol=1e-6):
+            problems.append(f"speed limit {v_max:g} m/s but the team's top speed defender.v_max = "
+                            f"{self.defender.v_max:.6g} m/s (defender.u_max / defender.drag)")
+        return problems
+
     def to_dict(self) -> dict[str, Any]:
         """The fully resolved configuration as plain YAML/JSON data."""
         return _to_plain(dataclasses.asdict(self))

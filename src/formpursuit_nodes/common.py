@@ -23,6 +23,7 @@ import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from types import FrameType
 from typing import Any
 
@@ -211,6 +212,34 @@ def run_nodes(make: Callable[[], Sequence[Node]], args: Sequence[str] | None, *,
         if executor is not None:
             executor.shutdown()
         rclpy.try_shutdown()
+
+
+def params_from_files(paths: Sequence[Path | str | None], node: str) -> dict[str, Any]:
+    """The parameters that ROS 2 parameter files give the node of fully qualified name ``node``
+    (``/d0/defender``): sections ``/**``, ``/**/defender``, ``/d0/defender`` (``*`` one name, ``**`` any
+    names), later files and later sections winning, as ``--params-file`` does.  For checks before a launch."""
+    import re
+
+    import yaml
+
+    def matches(pattern: str) -> bool:
+        rx = "".join(".*" if tok == "**" else "[^/]*" if tok == "*" else re.escape(tok)
+                     for tok in re.split(r"(\*\*|\*)", pattern.strip()))
+        return re.fullmatch(rx.replace("/.*/", "(/.*)?/"), node) is not None
+
+    out: dict[str, Any] = {}
+    for path in paths:
+        if path is None:
+            continue
+        data = yaml.safe_load(Path(path).read_text()) or {}
+        if not isinstance(data, dict):
+            continue
+        for key, section in data.items():
+            if isinstance(section, dict) and matches(str(key)):
+                params = section.get("ros__parameters")
+                if isinstance(params, dict):
+                    out.update(params)
+    return out
 
 
 def load_node_config(path: str, scenario: str) -> Config:

@@ -114,6 +114,12 @@ class DefenderNode(Node):
             raise ValueError(f"id {self.id} is not a slot of a team of {self.n}")
         self.robot = f"{p['robot_prefix']}{self.id}"
         self.cfg = load_node_config(p["config"], p["scenario"])
+        problems = self.cfg.robot_settings_problems(p["rate_hz"], p["v_max"])
+        if problems:
+            raise ValueError(
+                f"the node parameters disagree with the configuration {p['config'] or '(the paper field)'}: "
+                + "; ".join(problems) + ". Give the node parameters that go with it (parameters rate_hz and "
+                "v_max; for config/lab.yaml: --params-file config/ros_lab.yaml)")
         self.commanded: CommandedRatePolicy | None = None
         if p["policy"] == "commander":
             self.commanded = CommandedRatePolicy()

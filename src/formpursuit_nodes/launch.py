@@ -380,7 +380,38 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
         ap.error("--no-attacker needs --real (the simulator waits for the attacker node)")
     if args.policy is None:
         args.policy = "commander" if args.commander else "schedule"
+    problem = robot_settings_problem(args)
+    if problem:
+        ap.error(problem)
     return args
+
+
+def robot_settings_problem(args: argparse.Namespace) -> str:
+    """Why the defenders' node parameters (their files, as ``d0`` would read them) do not fit the core
+    configuration of the run (empty: they do).  Checked before anything starts, so that a lab
+    configuration without the lab's node parameters is an error at once, not robots at the wrong speed."""
+    from formpursuit.config import ConfigError
+    from formpursuit_nodes.common import params_from_files
+    from formpursuit_nodes.defender_node import PARAMS as DEFENDER_PARAMS
+
+    try:
+        cfg = load_config(args.config, scenario=args.scenario)
+    except ConfigError as exc:
+        return f"--config/--scenario: {exc}"
+    pdir = Path(args.params_dir) if args.params_dir else config_dir()
+    files = [pdir / "ros_defender.yaml", *(Path(f) for f in args.params_file)]
+    missing = [str(f) for f in files if not f.is_file() and f != pdir / "ros_defender.yaml"]
+    if missing:
+        return f"--params-file: no such file {missing[0]}"
+    given = params_from_files([f for f in files if f.is_file()], f"/{args.robot_prefix}0/defender")
+    defaults = {spec.name: spec.default for spec in DEFENDER_PARAMS}
+    rate_hz, v_max = (float(given.get(k, defaults[k])) for k in ("rate_hz", "v_max"))
+    problems = cfg.robot_settings_problems(rate_hz, v_max)
+    if not problems:
+        return ""
+    hint = " (for config/lab.yaml: --params-file config/ros_lab.yaml)" if args.config else ""
+    return ("the defenders' node parameters do not fit the configuration: " + "; ".join(problems)
+            + f"; give the node parameters that go with it{hint}")
 
 
 def plot_recording(recording: Path, out_dir: Path) -> None:

@@ -49,3 +49,41 @@ def test_team_node_args_file_is_checked(tmp_path: Path) -> None:
             load_node_args(tmp_path / name)
     with pytest.raises(SystemExit, match="cannot read"):
         load_node_args(tmp_path / "missing.json")
+
+
+def test_params_from_files_follows_the_ros_section_rules(tmp_path: Path) -> None:
+    from formpursuit_nodes.common import params_from_files
+
+    a = tmp_path / "a.yaml"
+    a.write_text("/**:\n  ros__parameters:\n    v_max: 2.0\n    rate_hz: 15.0\n"
+                 "/**/attacker:\n  ros__parameters:\n    v_max: 2.5\n")
+    b = tmp_path / "b.yaml"
+    b.write_text("/**/defender:\n  ros__parameters:\n    v_max: 0.1\n/d3/defender:\n  ros__parameters:\n"
+                 "    v_max: 0.05\n/*/attacker:\n  ros__parameters:\n    k_w: 1.0\n")
+    assert params_from_files([a], "/d0/defender") == {"v_max": 2.0, "rate_hz": 15.0}
+    assert params_from_files([a, b], "/d0/defender") == {"v_max": 0.1, "rate_hz": 15.0}
+    assert params_from_files([a, b], "/d3/defender")["v_max"] == 0.05
+    assert params_from_files([a, b], "/a/attacker") == {"v_max": 2.5, "rate_hz": 15.0, "k_w": 1.0}
+    assert params_from_files([b, a], "/d0/defender")["v_max"] == 2.0  # later files win
+
+
+def test_launcher_refuses_node_parameters_that_do_not_fit_the_configuration(
+        capsys: pytest.CaptureFixture[str]) -> None:
+    from formpursuit.config import config_dir
+    from formpursuit_nodes.launch import parse_args
+
+    lab = str(config_dir() / "lab.yaml")
+    with pytest.raises(SystemExit) as stop:
+        parse_args(["--config", lab])  # the lab's world with the paper's robots (2 m/s)
+    assert stop.value.code == 2
+    err = capsys.readouterr().err
+    assert "speed limit 2 m/s but the team's top speed defender.v_max = 0.1 m/s" in err
+    assert "--params-file config/ros_lab.yaml" in err
+    assert parse_args(["--config", lab, "--params-file", str(config_dir() / "ros_lab.yaml")]).config == lab
+    assert parse_args([]).config is None  # the paper field with its own parameters
+    with pytest.raises(SystemExit):
+        parse_args(["--params-file", str(config_dir() / "ros_lab.yaml")])
+    assert "defender.v_max = 2 m/s" in capsys.readouterr().err  # lab robots in the paper's field
+    with pytest.raises(SystemExit):
+        parse_args(["--params-file", "/nonexistent/params.yaml"])
+    assert "no such file" in capsys.readouterr().err
