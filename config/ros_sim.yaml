@@ -4,7 +4,7 @@
 /**:
   ros__parameters:
     robot_prefix: "d"
-    n_defenders: 6
+    team_size: 6
     attacker_robot: "a"
     scenario: "paper"
     physics_rate: 60.0

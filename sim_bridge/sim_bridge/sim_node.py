@@ -73,7 +73,7 @@ from formpursuit_nodes.referee import Referee
 
 PARAMS: list[ParamSpec] = [
     ParamSpec("robot_prefix", "d", "defender robot names are <robot_prefix><id>"),
-    ParamSpec("n_defenders", 6, "number of defenders", 1, 1024),
+    ParamSpec("team_size", 6, "number of defenders", 1, 1024),
     ParamSpec("attacker_robot", "a", "robot name of the attacker"),
     ParamSpec("config", "", "formpursuit YAML merged over the scenario (empty: none)"),
     ParamSpec("scenario", "paper", "formpursuit scenario name"),
@@ -120,7 +120,7 @@ class SimNode(Node):
         p = declare_all(self, PARAMS)
         self.p = p
         self.cfg = load_node_config(p["config"], p["scenario"])
-        n = p["n_defenders"]
+        n = p["team_size"]
         self.names = [f"{p['robot_prefix']}{i}" for i in range(n)] + [p["attacker_robot"]]
         self.n = n
         s0 = initial_state(self.cfg, n, episode_rngs(p["seed"], 1, offset=p["episode"]))

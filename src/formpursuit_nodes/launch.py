@@ -119,7 +119,7 @@ def build_children(args: argparse.Namespace, result_file: Path, workdir: Path | 
     py = sys.executable
     ex = ["--executor", args.executor]
     dp, att = args.robot_prefix, args.attacker_robot
-    sim_params = {**common, "n_defenders": n, "seed": args.seed, "episode": args.episode,
+    sim_params = {**common, "team_size": n, "seed": args.seed, "episode": args.episode,
                   "result_file": str(result_file), "wait_for_recorder": bool(args.record)}
     if args.timeout:
         sim_params["episode_timeout"] = float(args.timeout)
@@ -276,7 +276,7 @@ def run_inside(args: argparse.Namespace, env: dict[str, str]) -> int:
         return 3
     where = "real run" if args.real else f"seed {result.get('seed')}"
     print(f"formpursuit-launch: {result['state']} at t = {result['time_s']:.2f} s "
-          f"(capturer {result['capturer_id']}, {where}, {result['n_defenders']} defenders, "
+          f"(capturer {result['capturer_id']}, {where}, {result['team_size']} defenders, "
           f"policy {args.policy}); {reason}, {wall:.1f} s wall")
     return 0 if result["state"] == "captured" else 1
 

@@ -93,7 +93,7 @@ class TopicSpec:
 
 
 def run_topics(
-    n_defenders: int,
+    team_size: int,
     *,
     robot_prefix: str = "d",
     attacker_robot: str = "a",
@@ -103,9 +103,9 @@ def run_topics(
     stamped_cmd: bool = True,
     clock: bool = True,
 ) -> list[TopicSpec]:
-    """Every topic of a run with ``n_defenders`` defenders and one attacker, per the wire contract."""
+    """Every topic of a run with ``team_size`` defenders and one attacker, per the wire contract."""
     cmd_type = TwistStamped if stamped_cmd else Twist
-    defenders = [f"{robot_prefix}{i}" for i in range(n_defenders)]
+    defenders = [f"{robot_prefix}{i}" for i in range(team_size)]
     out: list[TopicSpec] = []
     for robot in [*defenders, attacker_robot]:
         out.append(TopicSpec(pose_topic(robot, pose_template), PoseStamped, "pose", robot))

@@ -100,7 +100,7 @@ class Referee:
         self._log(f"episode {state.value} at t = {self.t_episode:.2f} s: {detail}")
         if self.result_file:
             result = {"state": state.value, "time_s": self.t_episode, "capturer_id": self.capturer,
-                      "detail": detail, "episode": self.episode, "n_defenders": len(self.names),
+                      "detail": detail, "episode": self.episode, "team_size": len(self.names),
                       "min_distance": self.min_dist, **self._extra()}
             tmp = Path(self.result_file + ".tmp")
             tmp.write_text(json.dumps(result))

@@ -36,7 +36,7 @@ def test_capture_names_the_judged_defender_and_writes_the_result(cfg: Config, tm
     assert sent[-1].capturer_id == 2 and sent[-1].episode == 4 and "d2 within 0.500 m" in sent[-1].detail
     result = json.loads((tmp_path / "result.json").read_text())
     assert result == {**result, "state": "captured", "time_s": 3.0, "capturer_id": 2, "seed": 7,
-                      "n_defenders": 3, "min_distance": 0.5}
+                      "team_size": 3, "min_distance": 0.5}
     n_sent = len(sent)
     ref.decide([[0.0, 9.0]], [0.0, 0.0])  # finished: later positions change nothing
     ref.abort("stopped by SIGINT")

@@ -114,7 +114,7 @@ def test_lab_base_quantises_and_keeps_driving(tmp_path: Path) -> None:
     out = tmp_path / "peer.json"
     sim = ProcessSpec("sim", [sys.executable, "-m", "sim_bridge.sim_node", "--ros-args",
                               "-r", "__node:=sim_bridge", "-r", "__ns:=/sim",
-                              "-p", "n_defenders:=1", "-p", f"config:={REPO / 'config' / 'lab.yaml'}",
+                              "-p", "team_size:=1", "-p", f"config:={REPO / 'config' / 'lab.yaml'}",
                               "-p", "base_model:=burger", "-p", "cmd_timeout:=0.0",
                               "-p", "pose_rate:=100.0", "-p", "physics_rate:=200.0",
                               "-p", "start_delay:=0.2", "-p", f"episode_timeout:={EPISODE_S}",
