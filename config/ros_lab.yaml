@@ -45,7 +45,7 @@
     cmd_latency: 0.02         # s; chosen: Wi-Fi DDS hop + driver + USB (the 20 ms firmware tick is extra)
     accel_v: 0.0              # none: the firmware does not ramp and motors.profile_acceleration is 0
     accel_omega: 0.0
-    physics_rate: 200.0       # Hz; > pose_rate, so that every mocap frame shows a fresh pose
+    physics_rate: 200.0       # Hz; each mocap frame also brings the robots to its own instant
     pose_rate: 100.0          # Hz; vrpn_mocap's default update_freq
     pose_noise_std: 0.002     # m; chosen (a calibrated optical system is sub-mm; 2 mm is conservative)
     pose_yaw_noise_std: 0.005 # rad; chosen (~0.3 deg)

@@ -15,7 +15,7 @@
     defender_omega_max: 4.0
     attacker_v_max: 2.5
     attacker_omega_max: 6.0
-    cmd_timeout: 0.5          # s; 0: none (a real TurtleBot3 has none)
+    cmd_timeout: -1.0         # s; < 0: the base model's own (ideal 0.5 s; TurtleBot3 none, as a real base); 0: none
     stamped_cmd: true
     pose_noise_std: 0.0
     pose_yaw_noise_std: 0.0

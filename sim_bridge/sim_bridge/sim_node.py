@@ -8,13 +8,14 @@ the vrpn_mocap QoS (``POSE_QOS``) at ``pose_rate``, optionally ``/clock``, decid
 Bases (``base_model``):
 
 - ``ideal`` (the default, paper scale): the command, clamped to ``defender_*``/``attacker_*`` limits, is
-  the velocity at once; a command older than ``cmd_timeout`` counts as zero (0: never).
+  the velocity at once; a command older than ``cmd_timeout`` counts as zero (by default 0.5 s; 0: never).
 - ``burger`` / ``waffle_pi``: a TurtleBot3 as its ROS 2 driver and OpenCR firmware treat a command
   (``formpursuit.lab_models.TurtleBot3Base``): truncated to ``cmd_resolution_*`` steps, clamped to the
   firmware's own limits, applied after ``cmd_latency`` at the firmware's 20 ms motor ticks as integer wheel
-  speeds, optionally ramped (``accel_*``).  The base keeps driving its last command (set ``cmd_timeout`` 0:
-  a real base has no timeout).  The ``defender_*``/``attacker_*`` limits are then the lab's *commanded*
-  limits: the base does not clamp to them (the robot nodes do), and a command beyond them is logged.
+  speeds, optionally ramped (``accel_*``).  The base keeps driving its last command, as a real one does
+  (no timeout unless ``cmd_timeout`` > 0 asks for one, e.g. to stand in for the firmware's heartbeat stop).
+  The ``defender_*``/``attacker_*`` limits are then the lab's *commanded* limits: the base does not clamp to
+  them (the robot nodes do), and a command beyond them is logged.
 
 Motion capture (``formpursuit.lab_models.MocapModel``): Gaussian position and yaw noise, independent or
 bursty message loss, and a delay can be switched on; stamps are the publication time, as vrpn_mocap does.
@@ -71,6 +72,9 @@ from formpursuit_nodes.common import (
 )
 from formpursuit_nodes.referee import Referee
 
+IDEAL_CMD_TIMEOUT = 0.5
+"""The ideal base's command timeout [s] when ``cmd_timeout`` is left to the model (paper-scale runs)."""
+
 PARAMS: list[ParamSpec] = [
     ParamSpec("robot_prefix", "d", "defender robot names are <robot_prefix><id>"),
     ParamSpec("team_size", 6, "number of defenders", 1, 1024),
@@ -90,8 +94,8 @@ PARAMS: list[ParamSpec] = [
               0.0, 20.0),
     ParamSpec("attacker_v_max", 2.5, "attacker speed limit [m/s] (as defender_v_max)", 0.0, 10.0),
     ParamSpec("attacker_omega_max", 6.0, "attacker turn-rate limit [rad/s] (as defender_v_max)", 0.0, 20.0),
-    ParamSpec("cmd_timeout", 0.5, "a command older than this counts as zero [s] (0: never; a real TurtleBot3 "
-              "has none)", 0.0, 10.0),
+    ParamSpec("cmd_timeout", -1.0, "a command older than this counts as zero [s]; 0: never; < 0: the base "
+              "model's own (ideal: 0.5 s; TurtleBot3: never, as a real base)", -1.0, 10.0),
     ParamSpec("cmd_resolution_v", 0.01, "TurtleBot3: driver step of v [m/s] (turtlebot3_node: int(v * 100))",
               1e-6, 1.0),
     ParamSpec("cmd_resolution_omega", 0.01, "TurtleBot3: driver step of omega [rad/s]", 1e-6, 1.0),
@@ -145,6 +149,8 @@ class SimNode(Node):
         self.t_created = time.monotonic()
         self.t_ready: float | None = None
         self._last_phys = time.monotonic()
+        self._max_step = max(0.1, 2.0 / p["physics_rate"])
+        """Longest wall-clock step integrated at once [s]: a longer stall (a loaded machine) is lost time."""
         self._delayed: deque[tuple[float, int, PoseStamped]] = deque()
         log = self.get_logger()
         self.status_pub = self.create_publisher(String, EPISODE_STATUS_TOPIC, STATUS_QOS)
@@ -187,7 +193,8 @@ class SimNode(Node):
             raise ValueError(f"base_model must be 'ideal', 'burger' or 'waffle_pi', got {model!r}")
         kw = {"resolution_v": p["cmd_resolution_v"], "resolution_omega": p["cmd_resolution_omega"],
               "latency": p["cmd_latency"], "accel_v": p["accel_v"] or None,
-              "accel_omega": p["accel_omega"] or None, "cmd_timeout": p["cmd_timeout"] or None}
+              "accel_omega": p["accel_omega"] or None,
+              "cmd_timeout": p["cmd_timeout"] if p["cmd_timeout"] > 0 else None}
         return [presets[model](**kw) for _ in range(count)]
 
     # -- time -----------------------------------------------------------------------------------------
@@ -232,13 +239,13 @@ class SimNode(Node):
         since (as the next physics step measures it), or the tick itself under ``/clock``."""
         if self.clock_pub is not None:
             return self.sim_time
-        return self.sim_time + min(max(time.monotonic() - self._last_phys, 0.0), 0.1)
+        return self.sim_time + min(max(time.monotonic() - self._last_phys, 0.0), self._max_step)
 
     # -- physics --------------------------------------------------------------------------------------
     def _on_physics(self) -> None:
         now = time.monotonic()
         h_nominal = 1.0 / self.p["physics_rate"]
-        h = h_nominal if self.clock_pub is not None else min(max(now - self._last_phys, 0.0), 0.1)
+        h = h_nominal if self.clock_pub is not None else min(max(now - self._last_phys, 0.0), self._max_step)
         self._last_phys = now
         t_prev = self.sim_time
         self.sim_time += h
@@ -253,7 +260,7 @@ class SimNode(Node):
             for k, base in enumerate(self.bases):
                 self.poses[k] = drive(self.poses[k], base.advance(t_prev, h))
         else:
-            stale = self.p["cmd_timeout"]
+            stale = self.p["cmd_timeout"] if self.p["cmd_timeout"] >= 0 else IDEAL_CMD_TIMEOUT
             for k, (v, omega, t_recv) in enumerate(self.cmds):
                 if stale > 0 and now - t_recv > stale:
                     v, omega = 0.0, 0.0
@@ -291,6 +298,8 @@ class SimNode(Node):
 
     # -- mocap ----------------------------------------------------------------------------------------
     def _on_pose_timer(self) -> None:
+        if self.clock_pub is None:
+            self._on_physics()  # bring the robots to now: a frame shows the poses of its own instant
         stamp = self._stamp()
         now = time.monotonic()
         delay = self.p["pose_delay"]

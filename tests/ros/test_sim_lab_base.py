@@ -2,12 +2,12 @@
 keeps driving its last command after the commander goes silent (a real base has no command timeout).
 
 Two processes in one loopback network namespace: the simulator node (1 defender + attacker, lab scale,
-``base_model: burger``, ``cmd_timeout: 0``, 100 Hz poses) and a peer (this file run as a script) that sends
-``d0`` a forward command of 0.0999 m/s and ``a`` a turn of 0.5999 rad/s at 15 Hz for 1 s after the episode
-starts, then nothing, and records every pose.  The driver truncates those to 0.09 m/s and 0.59 rad/s and the
-wheels turn at whole Dynamixel units (0.0894 m/s; 0.5836 rad/s); a base that did not quantise would move
-about 10 % (v) and 3 % (omega) faster, and one that timed out would stop.  Rates are fitted over seconds of
-poses (by their stamps), so only generous bounds are checked.
+``base_model: burger``, no ``cmd_timeout`` given, 100 Hz poses) and a peer (this file run as a script) that
+sends ``d0`` a forward command of 0.0999 m/s and ``a`` a turn of 0.5999 rad/s at 15 Hz for 1 s after the
+episode starts, then nothing, and records every pose. The driver truncates those to 0.09 m/s and 0.59 rad/s
+and the wheels turn at whole Dynamixel units (0.0894 m/s; 0.5836 rad/s); a base that did not quantise would
+move about 10 % (v) and 3 % (omega) faster, and one that timed out would stop. Rates are fitted over seconds
+of poses (by their stamps), so only generous bounds are checked.
 """
 
 from __future__ import annotations
@@ -115,7 +115,7 @@ def test_lab_base_quantises_and_keeps_driving(tmp_path: Path) -> None:
     sim = ProcessSpec("sim", [sys.executable, "-m", "sim_bridge.sim_node", "--ros-args",
                               "-r", "__node:=sim_bridge", "-r", "__ns:=/sim",
                               "-p", "team_size:=1", "-p", f"config:={REPO / 'config' / 'lab.yaml'}",
-                              "-p", "base_model:=burger", "-p", "cmd_timeout:=0.0",
+                              "-p", "base_model:=burger",
                               "-p", "pose_rate:=100.0", "-p", "physics_rate:=200.0",
                               "-p", "start_delay:=0.2", "-p", f"episode_timeout:={EPISODE_S}",
                               "-p", "linger:=0.5", "-p", "ready_timeout:=20.0"],
