@@ -157,7 +157,7 @@ def learned_attacker_model(cfg: Config, path: str | Path | None = None) -> Any:
     of ``cfg``, around the attacker's known dynamics of ``cfg`` (numpy, no torch).  The numbers do not
     depend on the step the model learned with: the expert predicts over its own step."""
     from formpursuit.attacker import AnalyticAttackerModel, AttackerParams
-    from formpursuit.scaling import REFERENCE, Scale, scale_of
+    from formpursuit.scaling import REFERENCE, Scale, rescale_values, scale_of
 
     path = path or shipped_model_path()
     with np.load(path, allow_pickle=False) as f:
@@ -174,12 +174,9 @@ def learned_attacker_model(cfg: Config, path: str | Path | None = None) -> Any:
             and phi["r_avo"] > phi["r_safe"] > 0):
         raise PolicyError(f"{path}: the model's numbers are not an attacker's (need finite k_ap, k_ad >= 0 "
                           f"and r_avo > r_safe > 0): {phi}")
-    run = scale_of(cfg)
-    k_len, k_speed = run.length / learned.length, run.speed / learned.speed
-    phi["k_ap"] *= k_speed * k_speed / k_len  # an acceleration
-    phi["k_ad"] *= k_speed * k_speed  # a speed squared (k_ad g, g ~ 1 / length)
-    phi["r_safe"] *= k_len
-    phi["r_avo"] *= k_len
+    run = scale_of(cfg)  # the four numbers are the attacker keys of the same names: their units are known
+    factors = (run.length / learned.length, run.speed / learned.speed)
+    phi = rescale_values({"attacker": phi}, *factors)["attacker"]
     step = cfg.expert.prediction_step(cfg.world.dt)
     return AnalyticAttackerModel(AttackerParams(**phi), cfg.attacker.u_max, cfg.attacker.drag, step)
 
