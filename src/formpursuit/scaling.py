@@ -58,14 +58,6 @@ class Scale:
         """``L / V`` [s]."""
         return self.length / self.speed
 
-    @property
-    def accel(self) -> float:
-        """``V^2 / L`` [m/s^2]."""
-        return self.speed * self.speed / self.length
-
-    def as_dict(self) -> dict[str, float]:
-        return {"length": self.length, "speed": self.speed}
-
 
 REFERENCE = Scale(1.0, 2.0)
 """The paper's simulated field (``r_cap = 1 m``, ``v_d_max = 2 m/s``): the native units of the hand-designed
@@ -187,7 +179,7 @@ def similarity_groups(cfg: Config) -> dict[str, float]:
     """The dimensionless numbers that describe a configuration's world (:data:`WORLD_SECTIONS`), each
     named ``key/unit`` (``world.dt/T``, ``attacker.u_max/A``): equal numbers mean similar worlds."""
     s = scale_of(cfg)
-    data = cfg.to_dict()
+    data = rescale_values(cfg.to_dict(), 1.0 / s.length, 1.0 / s.speed)  # every value in its units
     unit_names = {(1, 0): "/L", (0, 1): "/V", (1, -1): "/T", (-1, 1): "*T", (-1, 2): "/A", (0, 2): "/V^2"}
     out: dict[str, float] = {}
     for section in WORLD_SECTIONS:
@@ -196,22 +188,11 @@ def similarity_groups(cfg: Config) -> dict[str, float]:
             if key in ("world.r_cap", "world.timeout_s"):
                 continue  # the unit itself; how long an episode may last is the evaluation's bound
             if key == "formation.init_noise":
-                for i, (v, (a, b)) in enumerate(zip(value, INIT_NOISE_DIMENSIONS, strict=True)):
-                    label = f"{key}[{i}]" + unit_names.get((a, b), "")
-                    out[label] = float(v) / _unit(a, b, s.length, s.speed)
-                continue
-            if isinstance(value, bool):
-                out[key] = float(value)
-                continue
-            if not isinstance(value, int | float):
-                continue
-            if key in DIMENSIONS:
-                a, b = DIMENSIONS[key]
-                out[f"{key}{unit_names[(a, b)]}"] = float(value) / _unit(a, b, s.length, s.speed)
-            else:
-                out[key] = float(value)
+                for i, (v, dims) in enumerate(zip(value, INIT_NOISE_DIMENSIONS, strict=True)):
+                    out[f"{key}[{i}]" + unit_names.get(dims, "")] = float(v)
+            elif isinstance(value, bool) or _is_number(value):
+                out[key + (unit_names[DIMENSIONS[key]] if key in DIMENSIONS else "")] = float(value)
     return out
-
 
 Reference = Mapping[str, Sequence[float]]
 """Each similarity number -> the values a policy was made for (several when it was made for a suite)."""
