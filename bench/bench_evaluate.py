@@ -19,7 +19,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from formpursuit.policies import available_policies
+from formpursuit.policies.registry import available_policies
 
 
 def run_one(policy: str, args: argparse.Namespace, folder: Path) -> dict[str, object]:

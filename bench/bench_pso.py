@@ -20,10 +20,10 @@ import time
 
 import numpy as np
 
-from formpursuit.config import Config, load_config
-from formpursuit.expert import ExpertPolicy
-from formpursuit.policy import Observation
-from formpursuit.sim import Outcome, episode_rngs, initial_state, run_batch
+from formpursuit.policies.base import Observation
+from formpursuit.policies.expert import ExpertPolicy
+from formpursuit.settings.config import Config, load_config
+from formpursuit.sim.batched import Outcome, episode_rngs, initial_state, run_batch
 
 
 def bench_single(cfg: Config, n: int, decisions: int, seed: int) -> None:

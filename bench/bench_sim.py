@@ -26,16 +26,17 @@ from collections.abc import Iterator
 
 import numpy as np
 
-from formpursuit import control, sim
-from formpursuit.config import Config, load_config
-from formpursuit.dynamics import Array, wrap_angle
-from formpursuit.formation import _coefficients
-from formpursuit.policies import make_policy
+from formpursuit.policies.registry import make_policy
+from formpursuit.settings.config import Config, load_config
+from formpursuit.world import control, sim
+from formpursuit.world.dynamics import Array, wrap_angle
+from formpursuit.world.formation import _coefficients
 
 TARGET_S = 30.0
 
 
-# --- proposed kernels (suggested for src/formpursuit/control.py; identical results) ----------------------
+# --- proposed kernels (suggested for src/formpursuit/world/control.py; identical results)
+# ----------------------
 
 
 def own_slots_direct(theta: Array, theta_dot: Array) -> tuple[Array, Array]:
@@ -206,7 +207,7 @@ def profile(args: argparse.Namespace, proposed: bool) -> None:
 
 
 def full_evaluation(args: argparse.Namespace) -> None:
-    from formpursuit.evaluate import evaluate
+    from formpursuit.evaluation.evaluate import evaluate
 
     cfg = load_config()
     print(f"\nfull evaluation: {args.policy}, 1000 episodes x {cfg.world.timeout_s:g} s, n = {args.n}")

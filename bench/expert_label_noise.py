@@ -15,11 +15,11 @@ import argparse
 
 import numpy as np
 
-from formpursuit.actor_numpy import NumpyActor
-from formpursuit.config import load_config
-from formpursuit.expert import ExpertPolicy
-from formpursuit.policies import shipped_actor_path
-from formpursuit.sim import run_batch
+from formpursuit.policies.actor import NumpyActor
+from formpursuit.policies.expert import ExpertPolicy
+from formpursuit.policies.registry import shipped_actor_path
+from formpursuit.settings.config import load_config
+from formpursuit.sim.batched import run_batch
 
 
 def main() -> int:

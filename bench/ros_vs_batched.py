@@ -21,9 +21,9 @@ from pathlib import Path
 
 import numpy as np
 
-from formpursuit.config import load_config
-from formpursuit.policies import make_policy
-from formpursuit.sim import Outcome, run_batch
+from formpursuit.policies.registry import make_policy
+from formpursuit.settings.config import load_config
+from formpursuit.sim.batched import Outcome, run_batch
 
 NAMES = {Outcome.TIMEOUT: "timeout", Outcome.CAPTURE: "captured", Outcome.BREACH: "breached"}
 

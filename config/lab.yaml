@@ -1,7 +1,7 @@
 # Lab scale (paper Sec. V): TurtleBot3 robots in a 4 m x 5 m arena under motion capture, commands at 15 Hz,
 # defenders v <= 0.1 m/s, attacker v <= 0.15 m/s. Merged over a scenario: load_config("config/lab.yaml").
 # Derived from the paper's simulated field by lengths x 0.2 and the defenders' speeds x 0.05 (so times x 4,
-# rates x 0.25, accelerations x 0.0125): in the characteristic units of formpursuit.scaling (length r_cap,
+# rates x 0.25, accelerations x 0.0125): in the characteristic units of formpursuit.settings.units (length r_cap,
 # speed v_d_max, time r_cap / v_d_max) it is the paper's world, and every policy made there serves it.
 # Where it is not (tests/test_scaling.py names each exception; docs/scaling.md says what each one does):
 #   world.dt       1/15 s, as the paper's lab commands at 15 Hz (similar would be 4/15 s): finer steps

@@ -1,7 +1,7 @@
 # The lab of config/lab.yaml driven at the TurtleBot3 Burger's own top speed: defenders 0.22 m/s (and the
 # attacker 1.5 x faster, 0.33 m/s, as in the paper's Sec. V ratio), every other speed, rate and gain scaled
 # with it (x 2.2, accelerations x 4.84), lengths unchanged. So, in the characteristic units of
-# formpursuit.scaling, it is config/lab.yaml's world except for its time step: commands stay at 15 Hz, which
+# formpursuit.settings.units, it is config/lab.yaml's world except for its time step: commands stay at 15 Hz, which
 # is 0.073 time units here (0.033 in config/lab.yaml, 0.133 in the paper's field).
 # Turn rates are node parameters: the Burger turns at up to 2.84 rad/s (config/ros_lab.yaml holds 1.2/2.4).
 world:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from formpursuit.config import Config, load_config
+from formpursuit.settings.config import Config, load_config
 
 
 @pytest.fixture(scope="session")

@@ -9,15 +9,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from formpursuit.actor_numpy import (
+from formpursuit.policies.actor import (
     ACTOR_FORMAT,
     ACTOR_FORMAT_VERSION,
     ActorPolicy,
     NumpyActor,
     actor_features,
 )
-from formpursuit.config import load_config
-from formpursuit.policy import Observation
+from formpursuit.policies.base import Observation
+from formpursuit.settings.config import load_config
 
 A_MAX = np.array([1.6, 1.6, 1.5, 1.0, 2.0])
 
@@ -149,7 +149,7 @@ def test_actor_policy_shapes_bounds_and_sim_step(tmp_path: Path) -> None:
             own = policy.actor(obs.theta[:, i], obs.attacker)
             np.testing.assert_allclose(act.theta_dot[:, i], own, atol=1e-14)
     # it plugs into the simulator
-    from formpursuit import sim
+    from formpursuit.sim import batched as sim
 
     cfg = load_config()
     state = sim.initial_state(cfg, 6, sim.episode_rngs(0, 4))
@@ -163,7 +163,7 @@ def test_inference_modules_do_not_import_torch() -> None:
     """Robots run without torch: importing these must not pull it in (a blocked import would fail)."""
     code = (
         "import sys; sys.modules['torch'] = None\n"
-        "import formpursuit.actor_numpy, formpursuit.buffers\n"
+        "import formpursuit.policies.actor, formpursuit.learn.buffers\n"
         "assert sys.modules['torch'] is None\n"
     )
     subprocess.run([sys.executable, "-c", code], check=True)
@@ -171,7 +171,7 @@ def test_inference_modules_do_not_import_torch() -> None:
 
 def test_torch_actor_equals_numpy_actor(tmp_path: Path) -> None:
     torch = pytest.importorskip("torch")
-    from formpursuit import nets
+    from formpursuit.learn import nets
 
     cfg = load_config()
     rng = np.random.default_rng(4)

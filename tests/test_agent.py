@@ -5,7 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from formpursuit.agent import (
+from formpursuit.policies.base import Observation, Policy, PolicyAction
+from formpursuit.policies.baselines import ShapeSchedule, StaticArc
+from formpursuit.robot.agent import (
     DefenderAgent,
     TickScheduler,
     VelocityEstimator,
@@ -14,14 +16,12 @@ from formpursuit.agent import (
     neighbours_within,
     slot_reference,
 )
-from formpursuit.attacker import AttackerParams, attacker_input, nearest_defender
-from formpursuit.baselines import ShapeSchedule, StaticArc
-from formpursuit.config import Config
-from formpursuit.control import comm_graph, negotiation_term
-from formpursuit.dynamics import integrate
-from formpursuit.formation import formation, reference_velocity
-from formpursuit.policy import Observation, Policy, PolicyAction
-from formpursuit.sim import episode_rngs, initial_state, step
+from formpursuit.settings.config import Config
+from formpursuit.sim.batched import episode_rngs, initial_state, step
+from formpursuit.world.attacker import AttackerParams, attacker_input, nearest_defender
+from formpursuit.world.control import comm_graph, negotiation_term
+from formpursuit.world.dynamics import integrate
+from formpursuit.world.formation import formation, reference_velocity
 
 
 def _run_agents_against_sim(cfg: Config, make_policy: type[Policy], n: int, seed: int, steps: int) -> int:

@@ -6,8 +6,8 @@ import math
 
 import numpy as np
 
-from formpursuit.attacker import AnalyticAttackerModel, AttackerParams, attacker_input, avoidance_weight
-from formpursuit.dynamics import integrate
+from formpursuit.world.attacker import AnalyticAttackerModel, AttackerParams, attacker_input, avoidance_weight
+from formpursuit.world.dynamics import integrate
 
 P = AttackerParams(k_ap=17.5, k_ad=8.0, r_safe=1.0, r_avo=10.0)
 

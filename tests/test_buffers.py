@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from formpursuit.buffers import ACTOR_FIELDS, MODEL_FIELDS, ReplayBuffer, actor_buffer, model_buffer
+from formpursuit.learn.buffers import ACTOR_FIELDS, MODEL_FIELDS, ReplayBuffer, actor_buffer, model_buffer
 
 
 def _batch(start: int, k: int) -> dict[str, np.ndarray]:

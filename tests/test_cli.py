@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from formpursuit.cli import main
-from formpursuit.sim import Trajectories
+from formpursuit.sim.batched import Trajectories
 
 FAST = ["--set", "world.timeout_s=6", "--no-progress"]
 

@@ -6,7 +6,14 @@ from pathlib import Path
 
 import pytest
 
-from formpursuit.config import CaptureModel, Config, ConfigError, config_dir, load_config, scenario_names
+from formpursuit.settings.config import (
+    CaptureModel,
+    Config,
+    ConfigError,
+    config_dir,
+    load_config,
+    scenario_names,
+)
 
 
 def test_paper_values(cfg: Config) -> None:
@@ -40,7 +47,7 @@ def test_set_overrides_and_file_layer(tmp_path: Path) -> None:
 
 
 def test_to_dict_round_trip(cfg: Config) -> None:
-    from formpursuit.config import from_dict
+    from formpursuit.settings.config import from_dict
 
     assert from_dict(cfg.to_dict()) == cfg
 
@@ -79,7 +86,7 @@ def test_bad_values_name_the_key(override: str, key: str) -> None:
 
 
 def test_training_lists_and_with_scenario(cfg: Config) -> None:
-    from formpursuit.config import with_scenario
+    from formpursuit.settings.config import with_scenario
 
     assert cfg.train.scenarios == () and cfg.train.team_sizes == () and cfg.train.lr_actor_final == 1.0
     c = load_config(overrides=["train.scenarios=[evasive, arena]", "train.validate_defenders=[5, 8]",
@@ -117,7 +124,7 @@ def test_malformed_set() -> None:
 
 
 def test_a_stored_configuration_of_an_older_version_loads_with_the_new_defaults(cfg: Config) -> None:
-    from formpursuit.config import from_stored
+    from formpursuit.settings.config import from_stored
 
     old = cfg.replace(**{"attacker.k_ap": "8.0"}).to_dict()
     del old["train"]["mirror_augment"]  # a key added after that file was written

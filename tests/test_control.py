@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from formpursuit.control import (
+from formpursuit.world.control import (
     comm_graph,
     disagreement,
     negotiation_term,
@@ -13,7 +13,7 @@ from formpursuit.control import (
     theta_difference,
     tracking_input,
 )
-from formpursuit.formation import formation
+from formpursuit.world.formation import formation
 
 
 def test_comm_graph_uses_strict_range_and_no_self_loops() -> None:
@@ -75,7 +75,7 @@ def test_own_slot_uses_own_estimate() -> None:
 
 def test_tracking_relaxes_velocity_to_reference() -> None:
     """With u = C (k e + v*) unsaturated, the steady velocity is k e + v* (consistent eq. 2)."""
-    from formpursuit.dynamics import integrate
+    from formpursuit.world.dynamics import integrate
 
     p = np.zeros(2)
     v = np.zeros(2)
@@ -91,7 +91,7 @@ def test_tracking_relaxes_velocity_to_reference() -> None:
 
 def test_reference_velocity_stops_at_a_bound() -> None:
     """At zeta_min a shrinking rate moves nothing, so the slots' reference velocity is zero there."""
-    from formpursuit.control import advance_estimate
+    from formpursuit.world.control import advance_estimate
 
     theta = np.array([[[0.0, 0.0, 0.0, 0.3, 0.0]] * 6])
     rate = np.zeros_like(theta)

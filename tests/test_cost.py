@@ -8,10 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
-from formpursuit.attacker import AnalyticAttackerModel, nearest_defender
-from formpursuit.config import Config, load_config
-from formpursuit.control import project_theta
-from formpursuit.cost import (
+from formpursuit.policies.cost import (
     Rollout,
     capture_half_width,
     rollout_cost,
@@ -21,7 +18,10 @@ from formpursuit.cost import (
     union_measure,
     window_measure,
 )
-from formpursuit.formation import formation, reference_velocity
+from formpursuit.settings.config import Config, load_config
+from formpursuit.world.attacker import AnalyticAttackerModel, nearest_defender
+from formpursuit.world.control import project_theta
+from formpursuit.world.formation import formation, reference_velocity
 
 PI = math.pi
 

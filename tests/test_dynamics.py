@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from formpursuit.dynamics import clamp_to_field, integrate, saturate, wrap_angle
+from formpursuit.world.dynamics import clamp_to_field, integrate, saturate, wrap_angle
 
 
 def test_exact_step_matches_closed_form() -> None:

@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from formpursuit.config import Config, from_dict
-from formpursuit.evaluate import EvalResult, chunk_bounds, evaluate, wilson_interval
-from formpursuit.policies import (
+from formpursuit.evaluation.evaluate import EvalResult, chunk_bounds, evaluate, wilson_interval
+from formpursuit.policies.base import Observation, Policy, PolicyAction
+from formpursuit.policies.registry import (
     PolicyError,
     PolicySpec,
     available_policies,
@@ -18,8 +18,8 @@ from formpursuit.policies import (
     make_policy,
     register_policy,
 )
-from formpursuit.policy import Observation, Policy, PolicyAction
-from formpursuit.sim import Outcome
+from formpursuit.settings.config import Config, from_dict
+from formpursuit.sim.batched import Outcome
 
 Z = 1.959963984540054
 
@@ -204,7 +204,7 @@ def test_learned_policies_need_their_files(short: Config, tmp_path: Path) -> Non
         make_policy("actor", short, weights=str(bad))
     import shutil
 
-    from formpursuit.policies import shipped_actor_path
+    from formpursuit.policies.registry import shipped_actor_path
 
     lone = tmp_path / "lone" / "actor.npz"  # an actor without its model.npz beside it
     lone.parent.mkdir()
@@ -229,9 +229,9 @@ def test_register_policy_extends_the_registry(short: Config) -> None:
         r = evaluate(short.replace(**{"world.timeout_s": "1"}), "test_still", 3, 2, seed=0, progress=False)
         assert r.episodes == 2
     finally:
-        from formpursuit import policies
+        from formpursuit.policies import registry
 
-        policies._REGISTRY.pop("test_still", None)
+        registry._REGISTRY.pop("test_still", None)
 
 
 def test_tiny_expert_run(short: Config) -> None:

@@ -7,12 +7,19 @@ from collections.abc import Callable
 import numpy as np
 import pytest
 
-from formpursuit.attacker import AnalyticAttackerModel
-from formpursuit.config import Config, load_config
-from formpursuit.cost import rollout_cost
-from formpursuit.expert import ExpertPolicy, Rule, init_particles, init_rules, pso_minimize, shift_solution
-from formpursuit.policy import Observation
-from formpursuit.sim import Outcome, episode_rngs, initial_state, run_batch
+from formpursuit.policies.base import Observation
+from formpursuit.policies.cost import rollout_cost
+from formpursuit.policies.expert import (
+    ExpertPolicy,
+    Rule,
+    init_particles,
+    init_rules,
+    pso_minimize,
+    shift_solution,
+)
+from formpursuit.settings.config import Config, load_config
+from formpursuit.sim.batched import Outcome, episode_rngs, initial_state, run_batch
+from formpursuit.world.attacker import AnalyticAttackerModel
 
 
 @pytest.fixture(scope="module")
@@ -260,7 +267,7 @@ def test_expert_with_a_pluggable_model_decides_the_same(cfg: Config) -> None:
 
 def test_expert_decides_for_one_robot_of_a_team(cfg: Config) -> None:
     """A robot node passes only its own estimate (``n_team``): the team is still ``F(theta_i, n)``."""
-    from formpursuit.agent import DefenderAgent
+    from formpursuit.robot.agent import DefenderAgent
 
     n = 6
     obs = observation(cfg, n, 1)
@@ -276,7 +283,7 @@ def test_expert_decides_for_one_robot_of_a_team(cfg: Config) -> None:
 
 
 def test_expert_set_model_changes_the_prediction(cfg: Config) -> None:
-    from formpursuit.attacker import AttackerParams
+    from formpursuit.world.attacker import AttackerParams
 
     obs = observation(cfg, 6, 3)
     s_a = np.broadcast_to(obs.attacker[:, None], (3, 6, 4))

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from formpursuit.formation import (
+from formpursuit.world.formation import (
     closed_ring_beta,
     formation,
     formation_jacobian,

@@ -1,4 +1,4 @@
-"""TurtleBot3 base and motion-capture models (formpursuit.lab_models): deterministic, seeded, no ROS."""
+"""TurtleBot3 base and motion-capture models (formpursuit.world.lab_models): deterministic, seeded, no ROS."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from formpursuit.lab_models import (
+from formpursuit.world.lab_models import (
     BURGER,
     VRPN_UPDATE_FREQ,
     WAFFLE,
@@ -20,7 +20,7 @@ from formpursuit.lab_models import (
     driver_steps,
     firmware_limits,
 )
-from formpursuit.unicycle import Pose2D
+from formpursuit.world.unicycle import Pose2D
 
 F32_EPS = 1e-7  # single-precision values of the firmware (0.09f = 0.0899999961...)
 

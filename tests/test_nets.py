@@ -14,12 +14,12 @@ torch = pytest.importorskip("torch")
 if TYPE_CHECKING:
     from torch import Tensor
 
-from formpursuit import nets  # noqa: E402
-from formpursuit.attacker import AnalyticAttackerModel, AttackerModel, AttackerParams, avoidance_weight  # noqa: E402
-from formpursuit.attacker import nearest_defender as nearest  # noqa: E402
-from formpursuit.buffers import model_buffer  # noqa: E402
-from formpursuit.config import load_config  # noqa: E402
-from formpursuit.dynamics import integrate  # noqa: E402
+from formpursuit.learn import nets  # noqa: E402
+from formpursuit.learn.buffers import model_buffer  # noqa: E402
+from formpursuit.settings.config import load_config  # noqa: E402
+from formpursuit.world.attacker import AnalyticAttackerModel, AttackerModel, AttackerParams, avoidance_weight  # noqa: E402
+from formpursuit.world.attacker import nearest_defender as nearest  # noqa: E402
+from formpursuit.world.dynamics import integrate  # noqa: E402
 
 DT = 1.0 / 15.0
 U_A, C_A, U_D, C_D = 17.5, 7.0, 15.0, 7.5

@@ -7,10 +7,10 @@ from pathlib import Path
 import pytest
 
 from formpursuit.cli import main
-from formpursuit.config import Config
-from formpursuit.evaluate import evaluate
-from formpursuit.plots import episode_title, plot_episode, plot_shape_parameters, plot_trajectories
-from formpursuit.sim import Outcome, Trajectories
+from formpursuit.evaluation.evaluate import evaluate
+from formpursuit.evaluation.plots import episode_title, plot_episode, plot_shape_parameters, plot_trajectories
+from formpursuit.settings.config import Config
+from formpursuit.sim.batched import Outcome, Trajectories
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
@@ -82,7 +82,7 @@ def test_plot_command_writes_both_pngs(
 def test_display_phi_puts_the_team_on_one_branch() -> None:
     import numpy as np
 
-    from formpursuit.plots import display_phi
+    from formpursuit.evaluation.plots import display_phi
 
     t = np.linspace(0.0, 1.0, 11)[:, None]
     phi = np.concatenate([np.pi - 0.01 + 0.02 * t, -np.pi + 0.01 + 0.0 * t], axis=1)  # both near pi

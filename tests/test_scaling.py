@@ -9,14 +9,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from formpursuit.actor_numpy import ACTOR_FORMAT, ACTOR_FORMAT_VERSION, NumpyActor
-from formpursuit.config import Config, config_dir, load_config, with_scenario
-from formpursuit.policies import PolicyError, learned_attacker_model, make_policy, shipped_model_path
-from formpursuit.policy import Observation
-from formpursuit.scaling import (
-    Conversion,
+from formpursuit.policies.actor import ACTOR_FORMAT, ACTOR_FORMAT_VERSION, NumpyActor
+from formpursuit.policies.base import Observation
+from formpursuit.policies.registry import PolicyError, learned_attacker_model, make_policy, shipped_model_path
+from formpursuit.policies.scaled import Conversion, ScaledPolicy
+from formpursuit.settings.config import Config, config_dir, load_config, with_scenario
+from formpursuit.settings.units import (
     Scale,
-    ScaledPolicy,
     SimilarityWarning,
     in_units,
     reference_of,
@@ -25,7 +24,7 @@ from formpursuit.scaling import (
     similarity_groups,
     similarity_report,
 )
-from formpursuit.sim import run_batch
+from formpursuit.sim.batched import run_batch
 
 K_LEN, K_SPEED = 0.2, 0.05  # the paper's lab: lengths x 0.2, the defenders' speed x 0.05
 K_TIME = K_LEN / K_SPEED
@@ -148,13 +147,13 @@ DIMENSIONLESS = {
     "expert.capture_model", "expert.k_cap", "expert.k_pro", "expert.k_dis", "expert.k_ali", "expert.k_ene",
 }
 """Every key that is not in DIMENSIONS, with the reason it is a pure number: a flag, an angle, a count,
-PSO settings, and cost weights of scale-free terms (formpursuit.cost)."""
+PSO settings, and cost weights of scale-free terms (formpursuit.policies.cost)."""
 
 
 def test_every_config_key_has_a_dimension() -> None:
     """A key added to the world or the expert must be listed in DIMENSIONS or here, else similar worlds
     would silently keep it unscaled."""
-    from formpursuit.scaling import DIMENSIONS
+    from formpursuit.settings.units import DIMENSIONS
 
     data = load_config().to_dict()
     keys = {f"{section}.{name}" for section in ("world", "defender", "attacker", "formation", "rates",
@@ -165,7 +164,7 @@ def test_every_config_key_has_a_dimension() -> None:
 
 
 def test_corrupt_units_in_an_actor_file_are_clear_errors(tmp_path: Path) -> None:
-    from formpursuit.nets import units_dict
+    from formpursuit.learn.nets import units_dict
 
     rng = np.random.default_rng(1)
     good = _actor_params(rng, units_dict(Scale(0.2, 0.1), {"world.dt/T": [0.1]}))
@@ -198,7 +197,7 @@ def _actor_params(rng: np.random.Generator, units: dict[str, np.ndarray]) -> dic
 def test_an_actor_trained_at_lab_scale_serves_the_paper(tmp_path: Path) -> None:
     """An actor file that says it was made at 0.2 m / 0.1 m/s gets lab-unit inputs at paper scale and its
     rates come back in paper units."""
-    from formpursuit.nets import units_dict
+    from formpursuit.learn.nets import units_dict
 
     rng = np.random.default_rng(7)
     lab_scale = Scale(0.2, 0.1)

@@ -8,9 +8,9 @@ import sys
 import numpy as np
 import pytest
 
-from formpursuit.config import Config
-from formpursuit.policies import make_policy, shipped_actor_path, shipped_model_path
-from formpursuit.sim import Outcome, run_batch
+from formpursuit.policies.registry import make_policy, shipped_actor_path, shipped_model_path
+from formpursuit.settings.config import Config
+from formpursuit.sim.batched import Outcome, run_batch
 
 
 def test_shipped_files_exist_and_are_small() -> None:
@@ -22,7 +22,8 @@ def test_shipped_files_exist_and_are_small() -> None:
 def test_shipped_actor_loads_without_torch() -> None:
     code = (
         "import sys; sys.modules['torch'] = None\n"  # any import of torch now fails
-        "from formpursuit.config import load_config; from formpursuit.policies import make_policy\n"
+        "from formpursuit.settings.config import load_config\n"
+        "from formpursuit.policies.registry import make_policy\n"
         "p = make_policy('actor', load_config()); print(p.name)"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
@@ -31,8 +32,8 @@ def test_shipped_actor_loads_without_torch() -> None:
 
 def test_numpy_and_torch_inference_agree_on_the_shipped_actor() -> None:
     pytest.importorskip("torch")
-    from formpursuit import nets
-    from formpursuit.actor_numpy import NumpyActor
+    from formpursuit.learn import nets
+    from formpursuit.policies.actor import NumpyActor
 
     with np.load(shipped_actor_path(), allow_pickle=False) as f:
         torch_actor = nets.actor_from_dict({k: f[k] for k in f.files})

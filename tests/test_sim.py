@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from formpursuit.baselines import DirectPursuit, ShapeSchedule, StaticArc
-from formpursuit.config import Config
-from formpursuit.policy import Observation, Policy, PolicyAction
-from formpursuit.sim import Outcome, episode_rngs, initial_state, judge, run_batch, step
+from formpursuit.policies.base import Observation, Policy, PolicyAction
+from formpursuit.policies.baselines import DirectPursuit, ShapeSchedule, StaticArc
+from formpursuit.settings.config import Config
+from formpursuit.sim.batched import Outcome, episode_rngs, initial_state, judge, run_batch, step
 
 
 def test_initial_conditions_in_spawn_regions(cfg: Config) -> None:

@@ -11,10 +11,10 @@ import pytest
 
 torch = pytest.importorskip("torch")
 
-from formpursuit.actor_numpy import NumpyActor  # noqa: E402
-from formpursuit.config import Config  # noqa: E402
-from formpursuit.sim import Outcome, episode_rngs, initial_state  # noqa: E402
-from formpursuit.train import Trainer, read_losses, restart_finished, virtual_problems  # noqa: E402
+from formpursuit.learn.train import Trainer, read_losses, restart_finished, virtual_problems  # noqa: E402
+from formpursuit.policies.actor import NumpyActor  # noqa: E402
+from formpursuit.settings.config import Config  # noqa: E402
+from formpursuit.sim.batched import Outcome, episode_rngs, initial_state  # noqa: E402
 
 SHORT = {
     "train.steps": "120",
@@ -117,8 +117,8 @@ def test_restarted_episode_times_out_from_its_own_start(cfg: Config) -> None:
     """A restarted episode gets the whole timeout, not what is left of the batch's."""
     import dataclasses
 
-    from formpursuit.policy import Observation, Policy, PolicyAction
-    from formpursuit.sim import step
+    from formpursuit.policies.base import Observation, Policy, PolicyAction
+    from formpursuit.sim.batched import step
 
     class Hold(Policy):
         def act(self, obs: Observation, rng: np.random.Generator) -> PolicyAction:
@@ -146,7 +146,7 @@ def test_restarted_episode_times_out_from_its_own_start(cfg: Config) -> None:
 
 
 def test_training_never_meets_the_evaluation_episodes(cfg: Config) -> None:
-    from formpursuit.train import training_episode_seed
+    from formpursuit.learn.train import training_episode_seed
 
     for seed in (0, 1, 7):
         evals = initial_state(cfg, 6, episode_rngs(seed, 50)).attacker_pos
@@ -156,8 +156,8 @@ def test_training_never_meets_the_evaluation_episodes(cfg: Config) -> None:
 
 
 def test_figures_command_writes_the_papers_figures(cfg: Config, tmp_path: Path) -> None:
-    from formpursuit import nets
     from formpursuit.cli import main
+    from formpursuit.learn import nets
 
     c = short_cfg(cfg, **{"train.steps": "20", "train.checkpoint_every": "20"})
     Trainer(c, tmp_path / "run", seed=0).run(progress_bar=False)
@@ -185,7 +185,7 @@ def test_model_learns_the_attacker_within_2000_transitions(cfg: Config, tmp_path
 
 
 def test_split_episodes_and_the_actor_learning_rate(cfg: Config) -> None:
-    from formpursuit.train import actor_lr, split_episodes
+    from formpursuit.learn.train import actor_lr, split_episodes
 
     assert split_episodes(32, 4) == [8, 8, 8, 8]
     assert split_episodes(10, 4) == [3, 3, 2, 2] and sum(split_episodes(31, 6)) == 31
@@ -197,7 +197,7 @@ def test_split_episodes_and_the_actor_learning_rate(cfg: Config) -> None:
 
 
 def test_validation_parts_cover_the_suite(cfg: Config) -> None:
-    from formpursuit.train import aggregate_score, validation_parts
+    from formpursuit.learn.train import aggregate_score, validation_parts
 
     [only] = validation_parts(cfg)
     assert only.label == "run_n6" and only.cfg == cfg and only.n == 6
@@ -271,8 +271,8 @@ def test_groups_resume_where_they_stopped(cfg: Config, tmp_path: Path) -> None:
 
 
 def test_moving_average_of_the_actor(cfg: Config) -> None:
-    from formpursuit import nets
-    from formpursuit.train import update_average
+    from formpursuit.learn import nets
+    from formpursuit.learn.train import update_average
 
     avg = nets.ActorNet.from_config(cfg, seed=0)
     live = nets.ActorNet.from_config(cfg, seed=1)
@@ -302,8 +302,8 @@ def test_the_averaged_actor_is_the_one_exported(cfg: Config, tmp_path: Path) -> 
 
 
 def test_selection_score_mean_or_min_over_chosen_parts(cfg: Config) -> None:
-    from formpursuit.config import ConfigError
-    from formpursuit.train import selection_score, validation_parts
+    from formpursuit.learn.train import selection_score, validation_parts
+    from formpursuit.settings.config import ConfigError
 
     suite = {"train.validate_scenarios": "[paper, evasive]", "train.validate_defenders": "[5, 8]"}
     c = cfg.replace(**suite)
@@ -351,7 +351,7 @@ def test_the_min_score_picks_the_kept_actor_and_every_validation_is_kept(cfg: Co
     # select re-validates on the validation episodes after training's: the same run validated on twice as
     # many episodes (validation does not change training) scored the mean of both halves
     from formpursuit.cli import main
-    from formpursuit.train import reselect
+    from formpursuit.learn.train import reselect
 
     fresh = reselect(tmp_path, episodes=8, top=5, progress_bar=False)
     assert sorted(cand.step for cand in fresh) == [60, 120]
@@ -381,7 +381,7 @@ def test_the_min_score_picks_the_kept_actor_and_every_validation_is_kept(cfg: Co
 
 
 def test_driven_slots_spread_the_fraction() -> None:
-    from formpursuit.train import driven_slots
+    from formpursuit.learn.train import driven_slots
 
     assert driven_slots(4, 0.5).tolist() == [False, True, False, True]
     assert driven_slots(8, 0.0).sum() == 0 and driven_slots(8, 1.0).all()
@@ -391,10 +391,10 @@ def test_driven_slots_spread_the_fraction() -> None:
 
 def test_actor_driven_episodes_follow_the_actor_and_learn_the_experts_labels(cfg: Config,
                                                                              tmp_path: Path) -> None:
-    from formpursuit.expert import ExpertPolicy
-    from formpursuit.policy import Observation, Policy, PolicyAction
-    from formpursuit.sim import step
-    from formpursuit.train import ActorDrivenExpert, driven_slots
+    from formpursuit.learn.train import ActorDrivenExpert, driven_slots
+    from formpursuit.policies.base import Observation, Policy, PolicyAction
+    from formpursuit.policies.expert import ExpertPolicy
+    from formpursuit.sim.batched import step
 
     # the wrapper: the expert's labels for every episode, the actor's rates executed in the driven slots
     state = initial_state(cfg, 6, episode_rngs(3, 4))
@@ -457,9 +457,9 @@ def test_actor_driven_episodes_follow_the_actor_and_learn_the_experts_labels(cfg
 
 
 def test_mirrored_samples_solve_the_mirrored_problem(cfg: Config) -> None:
-    from formpursuit.cost import rollout_cost
-    from formpursuit.formation import formation
-    from formpursuit.train import mirror_samples
+    from formpursuit.learn.train import mirror_samples
+    from formpursuit.policies.cost import rollout_cost
+    from formpursuit.world.formation import formation
 
     rng = np.random.default_rng(21)
     B, n = 64, 6
@@ -488,7 +488,7 @@ def test_mirrored_samples_solve_the_mirrored_problem(cfg: Config) -> None:
 
 
 def test_a_mirrored_run_learns(cfg: Config, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    import formpursuit.train as train_mod
+    import formpursuit.learn.train as train_mod
 
     flips: list[np.ndarray] = []
     real = train_mod.mirror_samples
@@ -524,7 +524,8 @@ def test_a_checkpoint_of_an_older_version_resumes(cfg: Config, tmp_path: Path) -
 def test_training_in_a_similar_world_learns_the_same_policy(cfg: Config, tmp_path: Path) -> None:
     """Training at lab scale (lengths x 0.2, speeds x 0.05) learns the paper-scale actor and model, up to
     rescaling: the exported files carry their units, and the actor serves the other world unchanged."""
-    from formpursuit.scaling import Conversion, scale_of, similar_config
+    from formpursuit.policies.scaled import Conversion
+    from formpursuit.settings.units import scale_of, similar_config
 
     c = short_cfg(cfg, **{"train.steps": "40", "train.checkpoint_every": "40", "train.validate_every": "0",
                           "train.fc_compare": "false"})

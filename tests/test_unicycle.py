@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from formpursuit.unicycle import (
+from formpursuit.world.unicycle import (
     HeadingController,
     Pose2D,
     UnicycleLimits,

@@ -1,6 +1,6 @@
 """Simulator node standing in for motion capture and TurtleBot3 bases.
 
-Integrates one unicycle base per robot (``formpursuit.unicycle.integrate_pose``, exact arcs) from each
+Integrates one unicycle base per robot (``formpursuit.world.unicycle.integrate_pose``, exact arcs) from each
 robot's ``cmd_vel``, publishes every robot's pose as ``geometry_msgs/PoseStamped`` on the mocap topic with
 the vrpn_mocap QoS (``POSE_QOS``) at ``pose_rate``, optionally ``/clock``, decides capture (``r_cap``), breach
 (``rho_p``) and timeout, and publishes the episode status (transient local).
@@ -10,19 +10,19 @@ Bases (``base_model``):
 - ``ideal`` (the default, paper scale): the command, clamped to ``defender_*``/``attacker_*`` limits, is
   the velocity at once; a command older than ``cmd_timeout`` counts as zero (by default 0.5 s; 0: never).
 - ``burger`` / ``waffle_pi``: a TurtleBot3 as its ROS 2 driver and OpenCR firmware treat a command
-  (``formpursuit.lab_models.TurtleBot3Base``): truncated to ``cmd_resolution_*`` steps, clamped to the
+  (``formpursuit.world.lab_models.TurtleBot3Base``): truncated to ``cmd_resolution_*`` steps, clamped to the
   firmware's own limits, applied after ``cmd_latency`` at the firmware's 20 ms motor ticks as integer wheel
   speeds, optionally ramped (``accel_*``).  The base keeps driving its last command, as a real one does
   (no timeout unless ``cmd_timeout`` > 0 asks for one, e.g. to stand in for the firmware's heartbeat stop).
   The ``defender_*``/``attacker_*`` limits are then the lab's *commanded* limits: the base does not clamp to
   them (the robot nodes do), and a command beyond them is logged.
 
-Motion capture (``formpursuit.lab_models.MocapModel``): Gaussian position and yaw noise, independent or
+Motion capture (``formpursuit.world.lab_models.MocapModel``): Gaussian position and yaw noise, independent or
 bursty message loss, and a delay can be switched on; stamps are the publication time, as vrpn_mocap does.
 The result file also holds each robot's largest received |v| and |omega| (``command_peaks``).
 
-Initial positions come from ``formpursuit.sim.initial_state`` for episode ``episode`` of ``seed``, so a run
-starts where the batched simulator's episode starts (defenders face the attacker, the attacker faces the
+Initial positions come from ``formpursuit.sim.batched.initial_state`` for episode ``episode`` of ``seed``, so
+a run starts where the batched simulator's episode starts (defenders face the attacker, the attacker faces the
 protected disk).  The episode starts once every robot has sent a command (its node is up), plus
 ``start_delay``; time runs at wall-clock speed.
 """
@@ -42,9 +42,9 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 
-from formpursuit.lab_models import MocapModel, TurtleBot3Base, drive
-from formpursuit.sim import episode_rngs, initial_state
-from formpursuit.unicycle import Pose2D, UnicycleLimits, clamp_command, integrate_pose
+from formpursuit.sim.batched import episode_rngs, initial_state
+from formpursuit.world.lab_models import MocapModel, TurtleBot3Base, drive
+from formpursuit.world.unicycle import Pose2D, UnicycleLimits, clamp_command, integrate_pose
 from formpursuit_msgs_py import (
     CLOCK_QOS,
     CLOCK_TOPIC,
@@ -87,7 +87,7 @@ PARAMS: list[ParamSpec] = [
     ParamSpec("pose_rate", 30.0, "mocap pose rate [Hz]", 1.0, 1000.0),
     ParamSpec("publish_clock", False, "publish /clock; stamps then use simulation time"),
     ParamSpec("base_model", "ideal", "'ideal' (clamped exact unicycle), 'burger' or 'waffle_pi' (TurtleBot3: "
-              "driver steps, firmware limits and wheel units, latency; formpursuit.lab_models)"),
+              "driver steps, firmware limits and wheel units, latency; formpursuit.world.lab_models)"),
     ParamSpec("defender_v_max", 2.0, "defender speed limit [m/s]: ideal: the base's; TurtleBot3: the "
               "commanded limit (logged if exceeded; the Burger's own is 0.2108)", 0.0, 10.0),
     ParamSpec("defender_omega_max", 4.0, "defender turn-rate limit [rad/s] (as defender_v_max; Burger 2.635)",

@@ -22,11 +22,11 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 from formpursuit import __version__
-from formpursuit.config import Config, ConfigError, load_config, scenario_names
-from formpursuit.evaluate import EvalResult, evaluate
-from formpursuit.policies import PolicyError, best_policy, make_policy, policy_specs
+from formpursuit.evaluation.evaluate import EvalResult, evaluate
+from formpursuit.policies.registry import PolicyError, best_policy, make_policy, policy_specs
 from formpursuit.progress import ProgressCallback, episode_bar
-from formpursuit.scaling import SimilarityWarning
+from formpursuit.settings.config import Config, ConfigError, load_config, scenario_names
+from formpursuit.settings.units import SimilarityWarning
 
 EXIT_OK, EXIT_FAILURE, EXIT_USAGE = 0, 1, 2
 
@@ -247,8 +247,8 @@ def _run_table(
 
 
 def cmd_plot(args: argparse.Namespace) -> int:
-    from formpursuit.plots import plot_episode
-    from formpursuit.sim import Trajectories
+    from formpursuit.evaluation.plots import plot_episode
+    from formpursuit.sim.batched import Trajectories
 
     cfg = _load(args)
     path = Path(args.trajectories)
@@ -274,7 +274,7 @@ def cmd_plot(args: argparse.Namespace) -> int:
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
-    from formpursuit.plots import plot_episode
+    from formpursuit.evaluation.plots import plot_episode
 
     policy = args.policy or best_policy()
     scenarios = _table_scenarios(args)
@@ -323,7 +323,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
 def cmd_train(args: argparse.Namespace) -> int:
     """Imitation learning (Sec. III-C): writes losses, checkpoints and the numpy actor to ``--out``."""
     try:
-        from formpursuit.train import Trainer, plot_losses
+        from formpursuit.learn.train import Trainer, plot_losses
     except ImportError as exc:  # torch is an optional extra
         raise UsageError(f"training needs torch (pip install -e '.[train]'): {exc}") from None
     cfg = _load(args)
@@ -353,7 +353,7 @@ def cmd_train(args: argparse.Namespace) -> int:
 def cmd_select(args: argparse.Namespace) -> int:
     """Re-validate a run's best snapshots on more validation episodes; the best becomes its ``actor.npz``."""
     try:
-        from formpursuit.train import reselect
+        from formpursuit.learn.train import reselect
     except ImportError as exc:
         raise UsageError(f"select needs torch (pip install -e '.[train]'): {exc}") from None
     run = Path(args.run)
@@ -372,7 +372,7 @@ def cmd_select(args: argparse.Namespace) -> int:
 
 def cmd_figures(args: argparse.Namespace) -> int:
     """The paper's figures from a trained policy: Fig. 4 (losses), 5 (expert vs actor), 6 (shapes), 7 (n)."""
-    from formpursuit.plots import plot_episode
+    from formpursuit.evaluation.plots import plot_episode
 
     cfg = _load(args)
     out = Path(args.out)
@@ -381,7 +381,7 @@ def cmd_figures(args: argparse.Namespace) -> int:
     kwargs = _policy_kwargs(args, "actor")
     _check_policy("actor", cfg, args)
     if args.train_dir:
-        from formpursuit.train import plot_losses
+        from formpursuit.learn.train import plot_losses
 
         written.append(plot_losses(Path(args.train_dir) / "losses.csv", out / "fig4_losses.png"))
     lines = []

@@ -1,9 +1,9 @@
-"""The attacker robot: eq. 1 (``formpursuit.attacker.attacker_input``) from mocap poses, as a unicycle.
+"""The attacker robot: eq. 1 (``formpursuit.world.attacker.attacker_input``) from mocap poses, as a unicycle.
 
 At ``rate_hz`` (by default on the own pose that makes a tick due) the node takes its own pose and the
 defenders' poses, computes the attacker input ``u_a`` against the nearest defender, and steers its base
 toward the velocity the damped double integrator relaxes to, ``u_a / C_a`` (at most ``v_a_max``), with
-``formpursuit.unicycle.HeadingController``.
+``formpursuit.world.unicycle.HeadingController``.
 
 Safety as for the defenders: a stale own pose, no fresh defender pose, an episode not started
 (``wait_for_start``) or finished gives a zero command; SIGINT/SIGTERM publish a final zero command.
@@ -20,9 +20,9 @@ from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
 from rclpy.node import Node
 from std_msgs.msg import String
 
-from formpursuit.agent import TickScheduler, VelocityEstimator
-from formpursuit.attacker import AttackerParams, attacker_input, nearest_defender
-from formpursuit.unicycle import HeadingController, UnicycleLimits
+from formpursuit.robot.agent import TickScheduler, VelocityEstimator
+from formpursuit.world.attacker import AttackerParams, attacker_input, nearest_defender
+from formpursuit.world.unicycle import HeadingController, UnicycleLimits
 from formpursuit_msgs_py import (
     COMMAND_QOS,
     EPISODE_STATUS_TOPIC,

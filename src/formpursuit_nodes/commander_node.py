@@ -32,7 +32,7 @@ import yaml
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray, String
 
-from formpursuit.policy import Observation, Policy, PolicyAction
+from formpursuit.policies.base import Observation, Policy, PolicyAction
 from formpursuit_msgs_py import (
     EPISODE_STATUS_TOPIC,
     SHAPE_RATE_COMMAND_QOS,

@@ -31,8 +31,8 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rclpy.executors import Executor, SingleThreadedExecutor
 from rclpy.node import Node
 
-from formpursuit.config import Config, load_config
-from formpursuit.policy import Policy
+from formpursuit.policies.base import Policy
+from formpursuit.settings.config import Config, load_config
 
 __all__ = [
     "EXECUTORS",
@@ -250,15 +250,15 @@ def load_node_config(path: str, scenario: str) -> Config:
 def build_policy(name: str, cfg: Config, weights: str, warn: Callable[[str], None] | None = None) -> Policy:
     """The shape policy named by the node parameter ``policy``.
 
-    Every name goes through ``formpursuit.policies.make_policy``: ``actor`` and ``expert+actor`` load the
-    exported actor ``weights`` (an ``.npz``; empty: the one shipped with formpursuit) with numpy only, the
-    baselines (``schedule``, ``static_arc``) and ``expert`` need no file.  A direct policy such as
+    Every name goes through ``formpursuit.policies.registry.make_policy``: ``actor`` and ``expert+actor``
+    load the exported actor ``weights`` (an ``.npz``; empty: the one shipped with formpursuit) with numpy
+    only, the baselines (``schedule``, ``static_arc``) and ``expert`` need no file.  A direct policy such as
     ``direct`` is refused by the agent's first tick.  ``warn`` hears the policy's start-up warnings (a
     world not similar to the one it was made for) instead of stderr.
     """
     import warnings
 
-    from formpursuit.policies import make_policy
+    from formpursuit.policies.registry import make_policy
 
     kwargs = {"weights": weights} if weights and name in ("actor", "expert+actor") else {}
     with warnings.catch_warnings(record=True) as caught:

@@ -1,10 +1,10 @@
 """One defender robot: mocap poses + neighbours' shape estimates in, ``cmd_vel`` + own estimate out.
 
 At ``rate_hz`` (15 Hz; by default as soon as the own and the attacker's pose of a new mocap frame are in,
-``formpursuit.agent.TickScheduler``) the node runs ``formpursuit.agent.DefenderAgent.tick`` on its own pose
-and velocity estimate, the attacker's state and the latest estimates of the neighbours (senders within
-``r_com`` only, ids outside the team dropped), converts the tracking law's desired velocity to
-``(v, omega)`` with ``formpursuit.unicycle.HeadingController`` and publishes the command and its new
+``formpursuit.robot.agent.TickScheduler``) the node runs ``formpursuit.robot.agent.DefenderAgent.tick`` on
+its own pose and velocity estimate, the attacker's state and the latest estimates of the neighbours (senders
+within ``r_com`` only, ids outside the team dropped), converts the tracking law's desired velocity to
+``(v, omega)`` with ``formpursuit.world.unicycle.HeadingController`` and publishes the command and its new
 ``theta_i``.
 
 Safety: a stale own or attacker pose (older than ``stale_timeout``, or stamped that far in the future: the
@@ -29,9 +29,9 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_msgs.msg import Float64MultiArray, String
 
-from formpursuit.agent import DefenderAgent, TickScheduler, VelocityEstimator, initial_guess
-from formpursuit.policy import Policy
-from formpursuit.unicycle import HeadingController, UnicycleLimits
+from formpursuit.policies.base import Policy
+from formpursuit.robot.agent import DefenderAgent, TickScheduler, VelocityEstimator, initial_guess
+from formpursuit.world.unicycle import HeadingController, UnicycleLimits
 from formpursuit_msgs_py import (
     COMMAND_QOS,
     EPISODE_STATUS_TOPIC,

@@ -36,7 +36,8 @@ robots move as soon as their poses are fresh and run until Ctrl-C or ``--timeout
 zero command; initial estimates are each robot's own guess (centred on itself, facing the attacker).
 
 Initial estimates (simulation): defender ``i`` starts from ``theta_i`` of episode ``--episode`` of
-``--seed`` in ``formpursuit.sim.initial_state`` (the simulator node places the robots from the same call).
+``--seed`` in ``formpursuit.sim.batched.initial_state`` (the simulator node places the robots from the same
+call).
 """
 
 from __future__ import annotations
@@ -58,8 +59,8 @@ from pathlib import Path
 from types import FrameType
 from typing import IO
 
-from formpursuit.config import config_dir, load_config
-from formpursuit.sim import episode_rngs, initial_state
+from formpursuit.settings.config import config_dir, load_config
+from formpursuit.sim.batched import episode_rngs, initial_state
 
 INNER_FLAG = "--inside-namespace"
 REFEREE = "ref"
@@ -390,7 +391,7 @@ def robot_settings_problem(args: argparse.Namespace) -> str:
     """Why the defenders' node parameters (their files, as ``d0`` would read them) do not fit the core
     configuration of the run (empty: they do).  Checked before anything starts, so that a lab
     configuration without the lab's node parameters is an error at once, not robots at the wrong speed."""
-    from formpursuit.config import ConfigError
+    from formpursuit.settings.config import ConfigError
     from formpursuit_nodes.common import params_from_files
     from formpursuit_nodes.defender_node import PARAMS as DEFENDER_PARAMS
 

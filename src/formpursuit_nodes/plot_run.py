@@ -1,8 +1,8 @@
-"""Draw a recorded ROS run like the batched simulator's episodes (``formpursuit.plots``).
+"""Draw a recorded ROS run like the batched simulator's episodes (``formpursuit.evaluation.plots``).
 
     formpursuit-plot-run run.mcap --out plots/
 
-Builds a one-episode ``formpursuit.sim.Trajectories`` from the recording: time runs from the episode's
+Builds a one-episode ``formpursuit.sim.batched.Trajectories`` from the recording: time runs from the episode's
 start (the first ``running`` status, else the first pose) to its end (the first finished status, else the
 last pose) on a grid of ``--dt`` s; positions are interpolated from the mocap poses (receive times),
 velocities are their finite differences, each defender's ``theta`` is its latest shape estimate (held), and
@@ -22,8 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
-from formpursuit.config import load_config
-from formpursuit.sim import Outcome, Trajectories
+from formpursuit.settings.config import load_config
+from formpursuit.sim.batched import Outcome, Trajectories
 from formpursuit_nodes.recording import iter_recording, read_run_info
 
 _OUTCOMES = {"captured": Outcome.CAPTURE, "breached": Outcome.BREACH, "timeout": Outcome.TIMEOUT}
@@ -101,7 +101,7 @@ def trajectories_from_recording(path: str | Path, dt: float = 1.0 / 15.0, robot_
 def plot_run(path: str | Path, out_dir: str | Path, config: str | None = None, scenario: str | None = None,
              dt: float = 1.0 / 15.0) -> list[Path]:
     """Both figures of a recording into ``out_dir``; returns the PNG paths."""
-    from formpursuit.plots import plot_episode
+    from formpursuit.evaluation.plots import plot_episode
 
     info = read_run_info(path)
     cfg = load_config(config or info.get("config") or None, scenario=scenario or info.get("scenario") or None)

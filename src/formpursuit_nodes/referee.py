@@ -2,9 +2,10 @@
 
 The simulator node judges the poses it integrates; the referee node (``referee_node``) judges the poses
 motion capture publishes for real robots.  Both hand the positions to :class:`Referee`, which decides with
-``formpursuit.sim.judge`` (the batched simulator's rule: capture within ``r_cap``, breach within ``rho_p``,
-a breach beats a capture) plus a timeout on the episode clock, publishes every change of state through the
-callback it was given and writes the outcome as JSON.  No rclpy here: the nodes pass plain callables.
+``formpursuit.sim.batched.judge`` (the batched simulator's rule: capture within ``r_cap``, breach within
+``rho_p``, a breach beats a capture) plus a timeout on the episode clock, publishes every change of state
+through the callback it was given and writes the outcome as JSON.  No rclpy here: the nodes pass plain
+callables.
 """
 
 from __future__ import annotations
@@ -19,8 +20,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from formpursuit.config import WorldConfig
-from formpursuit.sim import Outcome, judge
+from formpursuit.settings.config import WorldConfig
+from formpursuit.sim.batched import Outcome, judge
 from formpursuit_msgs_py import EpisodeState, EpisodeStatus
 
 

@@ -25,9 +25,9 @@ import pytest
 
 pytest.importorskip("rclpy")
 
-from formpursuit.baselines import ShapeSchedule
-from formpursuit.config import Config
-from formpursuit.sim import Outcome, episode_rngs, initial_state, step
+from formpursuit.policies.baselines import ShapeSchedule
+from formpursuit.settings.config import Config
+from formpursuit.sim.batched import Outcome, episode_rngs, initial_state, step
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 

@@ -11,8 +11,8 @@ import yaml
 
 pytest.importorskip("rclpy")
 
-from formpursuit.config import Config, config_dir, load_config
-from formpursuit.sim import episode_rngs, initial_state
+from formpursuit.settings.config import Config, config_dir, load_config
+from formpursuit.sim.batched import episode_rngs, initial_state
 from formpursuit_nodes import attacker_node, defender_node, launch, referee_node
 from formpursuit_nodes.common import ParamSpec, build_policy
 

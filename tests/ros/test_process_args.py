@@ -69,7 +69,7 @@ def test_params_from_files_follows_the_ros_section_rules(tmp_path: Path) -> None
 
 def test_launcher_refuses_node_parameters_that_do_not_fit_the_configuration(
         capsys: pytest.CaptureFixture[str]) -> None:
-    from formpursuit.config import config_dir
+    from formpursuit.settings.config import config_dir
     from formpursuit_nodes.launch import parse_args
 
     lab = str(config_dir() / "lab.yaml")

@@ -9,7 +9,7 @@ import pytest
 
 pytest.importorskip("rclpy")
 
-from formpursuit.config import Config
+from formpursuit.settings.config import Config
 from formpursuit_msgs_py import EpisodeState, EpisodeStatus
 from formpursuit_nodes.referee import Referee
 

@@ -24,7 +24,7 @@ import pytest
 
 pytest.importorskip("rclpy")
 
-from formpursuit.config import Config
+from formpursuit.settings.config import Config
 from formpursuit_msgs_py.loopback import ProcessSpec, loopback_env, run_isolated_group
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]

@@ -25,7 +25,7 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike
 
-from formpursuit.dynamics import wrap_angle
+from formpursuit.world.dynamics import wrap_angle
 
 OMEGA_EPS = 1e-9
 """Below this turn rate [rad/s] the arc integration uses the straight-line limit."""
@@ -40,7 +40,7 @@ class UnicycleLimits(NamedTuple):
 
 TURTLEBOT3_BURGER = UnicycleLimits(0.22, 2.84)
 """TurtleBot3 Burger's nominal limits (its teleop's); its firmware clamps a little lower, at 0.2108 m/s and
-2.635 rad/s (:meth:`formpursuit.lab_models.TurtleBot3Base.burger`)."""
+2.635 rad/s (:meth:`formpursuit.world.lab_models.TurtleBot3Base.burger`)."""
 PAPER_LAB_DEFENDER = UnicycleLimits(0.1, 1.2)
 """The paper's experiment (Sec. V): defenders."""
 PAPER_LAB_ATTACKER = UnicycleLimits(0.15, 2.4)

@@ -20,7 +20,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from formpursuit.dynamics import Array
+from formpursuit.world.dynamics import Array
 
 THETA_DIM = 5
 PC, PHI, ZETA, BETA = slice(0, 2), 2, 3, 4

@@ -1,10 +1,10 @@
 """The expert policy: MPC rolling optimisation (eq. 4) solved by particle swarm optimisation, batched.
 
 Each defender ``i`` of each active episode solves its own problem from its own estimate ``theta_i`` and the
-attacker state ``s_a``, predicting the whole team at ``F(theta_i, n)`` (:mod:`formpursuit.cost`).  A particle
-is an action sequence of ``N_c x 5`` rates (``N_c = expert.n_c``), expanded to ``N_p`` steps by holding the
-last one (docs/paper.md #5), inside ``[a_min, a_max] = [-a_max, a_max]`` (``cfg.rates.a_max``).  The PSO
-of the paper (Section III-C) runs over every ``[episode, defender, particle]`` at once:
+attacker state ``s_a``, predicting the whole team at ``F(theta_i, n)`` (:mod:`formpursuit.policies.cost`).  A
+particle is an action sequence of ``N_c x 5`` rates (``N_c = expert.n_c``), expanded to ``N_p`` steps by
+holding the last one (docs/paper.md #5), inside ``[a_min, a_max] = [-a_max, a_max]`` (``cfg.rates.a_max``).
+The PSO of the paper (Section III-C) runs over every ``[episode, defender, particle]`` at once:
 
     v <- w v + c1 r1 (gbest - x) + c2 r2 (pbest - x),   x <- clip(x + v, a_min, a_max)
 
@@ -22,11 +22,11 @@ from typing import NamedTuple
 
 import numpy as np
 
-from formpursuit.attacker import AttackerModel
-from formpursuit.config import Config
-from formpursuit.cost import Rollout
-from formpursuit.dynamics import Array
-from formpursuit.policy import Observation, Policy, PolicyAction
+from formpursuit.policies.base import Observation, Policy, PolicyAction
+from formpursuit.policies.cost import Rollout
+from formpursuit.settings.config import Config
+from formpursuit.world.attacker import AttackerModel
+from formpursuit.world.dynamics import Array
 
 CHUNK_ROLLOUTS = 1024
 """Rollouts per cost evaluation when a large batch is split (measured: ~6 us per rollout at 300-1000 of
@@ -213,7 +213,7 @@ class ExpertPolicy(Policy):
     def set_model(self, model: AttackerModel | None) -> None:
         """Predict the attacker with ``model`` from now on (``None``: the analytic model of ``cfg``).
 
-        An :class:`~formpursuit.attacker.AnalyticAttackerModel` (e.g. a learned structured model's
+        An :class:`~formpursuit.world.attacker.AnalyticAttackerModel` (e.g. a learned structured model's
         numbers) keeps the fast inlined prediction; any other model goes through its ``predict``.
         """
         self.model = model

@@ -272,7 +272,7 @@ class TrainConfig:
     step, DAgger-style), so the actor meets the states it leads to; 0: the expert drives (the paper)."""
     mirror_augment: bool
     """Each actor mini-batch sample is mirrored about the x axis, the y axis, both or neither (at random):
-    the expert's problem is symmetric under both mirrors (:func:`formpursuit.train.mirror_samples`)."""
+    the expert's problem is symmetric under both mirrors (:func:`formpursuit.learn.train.mirror_samples`)."""
     validate_select: str
     """How the validation parts make the score that picks ``actor.npz``: ``mean`` or ``min`` success."""
     validate_select_parts: tuple[str, ...]
@@ -534,7 +534,7 @@ def config_dir() -> Path:
     env = os.environ.get("FORMPURSUIT_CONFIG_DIR")
     if env:
         return Path(env)
-    return Path(__file__).resolve().parents[2] / "config"
+    return Path(__file__).resolve().parents[3] / "config"
 
 
 def scenario_names() -> list[str]:
@@ -569,10 +569,10 @@ def with_scenario(cfg: Config, scenario: str) -> Config:
     """``cfg`` with the scenario file ``scenario`` merged over it (the training and validation groups).
 
     Scenario files state their values in the paper's units; they are brought to the units of ``cfg``
-    (:mod:`formpursuit.scaling`) before the merge, so ``evasive`` means the same attacker at lab scale as
-    in the paper's field.  Every key the scenario sets replaces the value of ``cfg``.
+    (:mod:`formpursuit.settings.units`) before the merge, so ``evasive`` means the same attacker at lab scale
+    as in the paper's field.  Every key the scenario sets replaces the value of ``cfg``.
     """
-    from formpursuit.scaling import scale_of, scenario_in_units
+    from formpursuit.settings.units import scale_of, scenario_in_units
 
     data = cfg.to_dict()
     changes = scenario_in_units(_read_yaml(scenario_path(scenario)), scale_of(cfg))
@@ -597,9 +597,9 @@ def load_config(
 
     ``path`` may be a complete configuration or a partial one: it is merged over the scenario, so a lab
     profile keeps only the keys it changes.  The scenario's values are stated in the paper's units and are
-    brought to the units of the run (base, file and overrides; :mod:`formpursuit.scaling`) first.
+    brought to the units of the run (base, file and overrides; :mod:`formpursuit.settings.units`) first.
     """
-    from formpursuit.scaling import scenario_in_units, units_of_data
+    from formpursuit.settings.units import scenario_in_units, units_of_data
 
     overrides = list(overrides)
     base = _read_yaml(config_dir() / "paper.yaml")

@@ -1,6 +1,6 @@
 """Monte-Carlo evaluation of a named policy: success rate with its Wilson interval, capture times, failures.
 
-``evaluate(cfg, "schedule", n=6, episodes=1000, seed=0)`` runs :func:`formpursuit.sim.run_batch` in
+``evaluate(cfg, "schedule", n=6, episodes=1000, seed=0)`` runs :func:`formpursuit.sim.batched.run_batch` in
 chunks of ``batch_size`` episodes.  Chunk ``j`` runs the episode ids ``offset .. offset + k - 1`` of the
 seed, so every episode's initial conditions are the same under any chunking (and any number of worker
 processes).  A deterministic policy therefore gives the same outcome per episode whatever the chunking;
@@ -30,11 +30,11 @@ from typing import Any
 import numpy as np
 
 from formpursuit import __version__
-from formpursuit.config import Config
-from formpursuit.policies import make_policy
+from formpursuit.policies.registry import make_policy
 from formpursuit.progress import ProgressCallback, episode_bar
-from formpursuit.scaling import SimilarityWarning
-from formpursuit.sim import BatchResult, Outcome, Trajectories, run_batch
+from formpursuit.settings.config import Config
+from formpursuit.settings.units import SimilarityWarning
+from formpursuit.sim.batched import BatchResult, Outcome, Trajectories, run_batch
 
 Z95 = 1.959963984540054
 """Two-sided 95% standard-normal quantile."""

@@ -14,7 +14,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from formpursuit.dynamics import Array
+from formpursuit.world.dynamics import Array
 
 
 @dataclass(frozen=True)

@@ -23,7 +23,7 @@ dimensionless and treats the five rates alike:
         + k_ene |a / a_max|^2
 
 Every term is scale-free (angles, distances in units of ``r_cap``, rates in units of their bounds), so the
-expert behaves alike in dynamically similar worlds (:mod:`formpursuit.scaling`).
+expert behaves alike in dynamically similar worlds (:mod:`formpursuit.settings.units`).
 
 Rollout (:class:`Rollout`, :func:`rollout_cost`): ``theta_{m+1} = project(theta_m + a_m h)`` with the
 prediction step ``h`` (``expert.step_s``, by default the decision period ``dt``); the predicted
@@ -46,10 +46,10 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from formpursuit.attacker import G_FLOOR, AnalyticAttackerModel, AttackerModel
-from formpursuit.config import CaptureModel, Config
-from formpursuit.dynamics import EPS, Array
-from formpursuit.formation import reference_velocity
+from formpursuit.settings.config import CaptureModel, Config
+from formpursuit.world.attacker import G_FLOOR, AnalyticAttackerModel, AttackerModel
+from formpursuit.world.dynamics import EPS, Array
+from formpursuit.world.formation import reference_velocity
 
 CArray = NDArray[np.complex128]
 
@@ -202,7 +202,7 @@ def step_terms(p_a: Array, p_d: Array, cfg: Config) -> StepTerms:
 
 
 def wrap(a: Array) -> Array:
-    """Wrap to ``[-pi, pi)`` (same as :func:`formpursuit.dynamics.wrap_angle`)."""
+    """Wrap to ``[-pi, pi)`` (same as :func:`formpursuit.world.dynamics.wrap_angle`)."""
     return np.mod(a + PI, TWO_PI) - PI
 
 

@@ -15,10 +15,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from formpursuit.config import Config
-from formpursuit.dynamics import EPS, Array, wrap_angle
-from formpursuit.formation import BETA, PC, PHI, ZETA, closed_ring_beta, ring_radius
-from formpursuit.policy import Observation, Policy, PolicyAction
+from formpursuit.policies.base import Observation, Policy, PolicyAction
+from formpursuit.settings.config import Config
+from formpursuit.world.dynamics import EPS, Array, wrap_angle
+from formpursuit.world.formation import BETA, PC, PHI, ZETA, closed_ring_beta, ring_radius
 
 
 class DirectPursuit(Policy):

@@ -1,7 +1,7 @@
 """One defender's algorithm, one robot at a time: what a robot node runs at every 15 Hz tick.
 
-The batched simulator (:mod:`formpursuit.sim`) steps every defender of ``B`` episodes at once; a robot only
-knows its own pose, the attacker's state and the shape estimates its neighbours broadcast.  A
+The batched simulator (:mod:`formpursuit.sim.batched`) steps every defender of ``B`` episodes at once; a
+robot only knows its own pose, the attacker's state and the shape estimates its neighbours broadcast.  A
 :class:`DefenderAgent` holds one defender's estimate ``theta_i`` and runs the same maths as ``sim.step``
 for that defender alone (docs/architecture.md, "One defender's tick"):
 
@@ -28,12 +28,17 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike
 
-from formpursuit.config import Config
-from formpursuit.control import advance_estimate, project_theta, theta_difference, tracking_input
-from formpursuit.dynamics import Array
-from formpursuit.formation import THETA_DIM, own_slot_reference
-from formpursuit.policy import Observation, Policy
-from formpursuit.sim import clip_rates
+from formpursuit.policies.base import Observation, Policy
+from formpursuit.settings.config import Config
+from formpursuit.world.control import (
+    advance_estimate,
+    clip_rates,
+    project_theta,
+    theta_difference,
+    tracking_input,
+)
+from formpursuit.world.dynamics import Array
+from formpursuit.world.formation import THETA_DIM, own_slot_reference
 
 Neighbour = tuple[ArrayLike, ArrayLike]
 """A neighbour's ``(position [2] m, theta [5])`` as received from its broadcast."""

@@ -18,8 +18,8 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Rectangle
 
-from formpursuit.config import Config
-from formpursuit.sim import Outcome, Trajectories
+from formpursuit.settings.config import Config
+from formpursuit.sim.batched import Outcome, Trajectories
 
 SHAPE_LABELS = ("$p_{cx}$ [m]", "$p_{cy}$ [m]", r"$\varphi$ [rad]", r"$\zeta$ [m]", r"$\beta$ [rad]")
 OUTCOME_NAMES = {

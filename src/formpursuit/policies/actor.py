@@ -1,7 +1,7 @@
 """Torch-free inference of the learned actor network, and the ``actor`` policy built on it.
 
-Robots and the evaluation run without torch: the training code (``formpursuit.nets``) exports the actor to a
-small ``.npz`` file of numpy arrays, and :class:`NumpyActor` evaluates it.  The file format (version 1):
+Robots and the evaluation run without torch: the training code (``formpursuit.learn.nets``) exports the actor
+to a small ``.npz`` file of numpy arrays, and :class:`NumpyActor` evaluates it.  The file format (version 1):
 
 ==================  =========================================================================
 ``format``          the string ``"formpursuit.actor"``
@@ -16,14 +16,14 @@ small ``.npz`` file of numpy arrays, and :class:`NumpyActor` evaluates it.  The 
 ``bounded``         1: output ``out_scale * tanh(h_L)`` (within ``+-out_scale``); 0: ``out_scale * h_L``
 ``out_scale``       ``[5]``: usually the rate bounds ``a_max`` [m/s, m/s, rad/s, m/s, rad/s]
 ``scale_length``    optional: the characteristic length [m] of the world the actor was trained in
-``scale_speed``     optional: its characteristic speed [m/s] (:mod:`formpursuit.scaling`); without
+``scale_speed``     optional: its characteristic speed [m/s] (:mod:`formpursuit.settings.units`); without
                     both, the paper's field (1 m, 2 m/s)
 ``made_for``        optional: JSON of the similarity numbers of its training worlds
-                    (:func:`formpursuit.scaling.reference_of`); without it, the scenario suite
+                    (:func:`formpursuit.settings.units.reference_of`); without it, the scenario suite
 ==================  =========================================================================
 
-The network works in the units of its training world; :mod:`formpursuit.scaling` serves it to any similar
-world (``make_policy("actor", cfg)`` does this).
+The network works in the units of its training world; :mod:`formpursuit.settings.units` serves it to any
+similar world (``make_policy("actor", cfg)`` does this).
 
 The actor never sees the number of defenders ``n``: each defender applies it to its own ``theta_i``.
 """
@@ -38,10 +38,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from formpursuit.dynamics import Array
-from formpursuit.formation import PHI, THETA_DIM
-from formpursuit.policy import Observation, Policy, PolicyAction
-from formpursuit.scaling import REFERENCE, Scale
+from formpursuit.policies.base import Observation, Policy, PolicyAction
+from formpursuit.settings.units import REFERENCE, Scale
+from formpursuit.world.dynamics import Array
+from formpursuit.world.formation import PHI, THETA_DIM
 
 ACTOR_FORMAT = "formpursuit.actor"
 ACTOR_FORMAT_VERSION = 1

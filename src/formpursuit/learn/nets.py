@@ -1,8 +1,8 @@
 """Torch networks of the imitation-learning scheme (Section III-C): model networks and the actor.
 
 This is the only module of the core that imports torch (training needs it; simulation, evaluation and
-the robots do not: they use :mod:`formpursuit.actor_numpy` and
-:class:`formpursuit.attacker.AnalyticAttackerModel`).
+the robots do not: they use :mod:`formpursuit.policies.actor` and
+:class:`formpursuit.world.attacker.AnalyticAttackerModel`).
 
 - :class:`StructuredModel` (SN): the attacker's known dynamics around exactly four trainable numbers
   ``phi = [k_ap, k_ad, r_safe, r_avo]`` (docs/paper.md #7).  Parameterised as
@@ -15,7 +15,8 @@ the robots do not: they use :mod:`formpursuit.actor_numpy` and
   ``a_max * tanh`` so every output is within the rate bounds (docs/paper.md #8).  It never sees ``n``.
 - Weighted losses ``l^m = sum ds^T W^m ds`` and ``l^pi = sum dtheta'^T W^pi dtheta'`` with diagonal weights,
   Adam/SGD with the paper's learning rates (``alpha_m = 0.01``, ``alpha_pi = 0.001``; docs/paper.md #7).
-- Export of the actor to the ``.npz`` format read by :class:`formpursuit.actor_numpy.NumpyActor`, and of the
+- Export of the actor to the ``.npz`` format read by :class:`formpursuit.policies.actor.NumpyActor`, and of
+the
   structured model's four numbers.
 """
 
@@ -34,18 +35,18 @@ import torch
 from numpy.typing import NDArray
 from torch import Tensor, nn
 
-from formpursuit.actor_numpy import (
+from formpursuit.policies.actor import (
     ACTIVATIONS,
     ACTOR_FORMAT,
     ACTOR_FORMAT_VERSION,
     INPUT_TRANSFORMS,
     NumpyActor,
 )
-from formpursuit.attacker import G_FLOOR, AnalyticAttackerModel, AttackerParams
-from formpursuit.config import AttackerConfig, Config
-from formpursuit.dynamics import EPS, Array
-from formpursuit.formation import PHI, THETA_DIM
-from formpursuit.scaling import Scale
+from formpursuit.settings.config import AttackerConfig, Config
+from formpursuit.settings.units import Scale
+from formpursuit.world.attacker import G_FLOOR, AnalyticAttackerModel, AttackerParams
+from formpursuit.world.dynamics import EPS, Array
+from formpursuit.world.formation import PHI, THETA_DIM
 
 ALPHA_M = 0.01
 """Learning rate of the model network (docs/paper.md #7: the paper's text swaps the two names)."""
@@ -78,12 +79,13 @@ def as_tensor(x: Array | Tensor, dtype: torch.dtype) -> Tensor:
 
 
 # --------------------------------------------------------------------------------------------------------
-# The attacker's known structure, in torch (mirrors formpursuit.attacker and formpursuit.dynamics exactly)
+# The attacker's known structure, in torch (mirrors formpursuit.world.attacker and formpursuit.world.dynamics
+# exactly)
 # --------------------------------------------------------------------------------------------------------
 
 
 def avoidance_weight_t(r: Tensor, r1: Tensor, r2: Tensor) -> Tensor:
-    """``g(r, r1, r2)`` of eq. 1 (as :func:`formpursuit.attacker.avoidance_weight`), differentiable.
+    """``g(r, r1, r2)`` of eq. 1 (as :func:`formpursuit.world.attacker.avoidance_weight`), differentiable.
 
     Every branch is finite (``x >= G_FLOOR r1``), so ``torch.where`` never mixes a NaN gradient in.  The
     cos-window makes ``g`` and its derivative vanish at ``r = r2``, so ``g`` is C1 in ``r``, ``r1``, ``r2``.
@@ -96,14 +98,15 @@ def avoidance_weight_t(r: Tensor, r1: Tensor, r2: Tensor) -> Tensor:
 
 
 def saturate_t(u: Tensor, u_max: float) -> Tensor:
-    """Scale each 2-vector down to norm ``u_max`` if longer (as :func:`formpursuit.dynamics.saturate`)."""
+    """Scale each 2-vector down to norm ``u_max`` if longer (as
+    :func:`formpursuit.world.dynamics.saturate`)."""
     norm = torch.linalg.vector_norm(u, dim=-1, keepdim=True)
     scale = torch.clamp(u_max / torch.clamp(norm, min=EPS), max=1.0)
     return u * scale
 
 
 def integrate_t(p: Tensor, v: Tensor, u: Tensor, drag: float, dt: float) -> tuple[Tensor, Tensor]:
-    """Exact step of ``p' = v, v' = u - C v`` (as :func:`formpursuit.dynamics.integrate`)."""
+    """Exact step of ``p' = v, v' = u - C v`` (as :func:`formpursuit.world.dynamics.integrate`)."""
     decay = math.exp(-drag * dt)
     v_inf = u / drag
     dv = v - v_inf
@@ -156,7 +159,7 @@ def weighted_sq_error(diff: Tensor, weights: Tensor, reduction: Reduction = "sum
 class _AttackerNetBase(nn.Module):
     """Shared interface: ``forward(s_a, s_d) -> s_a_next`` in torch, ``predict`` in numpy.
 
-    ``predict`` makes any subclass an :class:`formpursuit.attacker.AttackerModel`, so the expert's
+    ``predict`` makes any subclass an :class:`formpursuit.world.attacker.AttackerModel`, so the expert's
     prediction can use it in place of the analytic model.
     """
 
@@ -349,7 +352,7 @@ def default_actor_normalisation(cfg: Config, input_transform: str = "raw") -> tu
 
 
 def actor_features_t(theta: Tensor, s_a: Tensor, transform: str) -> Tensor:
-    """Torch mirror of :func:`formpursuit.actor_numpy.actor_features`."""
+    """Torch mirror of :func:`formpursuit.policies.actor.actor_features`."""
     lead = torch.broadcast_shapes(theta.shape[:-1], s_a.shape[:-1])
     theta = theta.expand(*lead, THETA_DIM)
     s_a = s_a.expand(*lead, 4)
@@ -544,7 +547,7 @@ def actor_train_step(
 
 
 def actor_to_dict(actor: ActorNet) -> dict[str, NDArray[Any]]:
-    """The actor as plain numpy arrays in the format of :mod:`formpursuit.actor_numpy` (version 1)."""
+    """The actor as plain numpy arrays in the format of :mod:`formpursuit.policies.actor` (version 1)."""
     out: dict[str, NDArray[Any]] = {
         "format": np.array(ACTOR_FORMAT),
         "version": np.array(ACTOR_FORMAT_VERSION),
@@ -584,7 +587,8 @@ def actor_from_dict(params: Mapping[str, Any], dtype: torch.dtype = torch.float6
 
 def units_dict(scale: Scale, made_for: Mapping[str, Any] | None = None) -> dict[str, NDArray[Any]]:
     """The optional keys that say which world an exported actor or model was made in
-    (:mod:`formpursuit.scaling`): its characteristic units and, for an actor, its similarity numbers."""
+    (:mod:`formpursuit.settings.units`): its characteristic units and, for an actor, its similarity
+    numbers."""
     out = {"scale_length": np.array(scale.length), "scale_speed": np.array(scale.speed)}
     if made_for is not None:
         out["made_for"] = np.array(json.dumps({k: list(v) for k, v in made_for.items()}))

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from formpursuit.dynamics import Array, saturate, wrap_angle
-from formpursuit.formation import BETA, PHI, ZETA, own_slot_reference
+from formpursuit.world.dynamics import Array, saturate, wrap_angle
+from formpursuit.world.formation import BETA, PHI, ZETA, own_slot_reference
 
 ANGLE_MASK = np.array([False, False, True, False, False])
 """Components of theta whose differences wrap: only ``phi`` (``beta`` is an opening, not periodic)."""
@@ -78,3 +78,8 @@ def tracking_input(p: Array, p_ref: Array, v_ref: Array, k_p: float, drag: float
     The velocity then relaxes to ``k_p e + v*``; [m/s^2], shapes ``[..., 2]``.
     """
     return saturate(drag * (k_p * (p_ref - p) + v_ref), u_max)
+
+
+def clip_rates(theta_dot: Array, a_max: Array) -> Array:
+    """Bound a policy's shape rates to ``[-a_max, a_max]`` (``a_min = -a_max``, docs/paper.md #5)."""
+    return np.clip(theta_dot, -a_max, a_max)

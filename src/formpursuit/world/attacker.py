@@ -16,8 +16,8 @@ from typing import Protocol
 
 import numpy as np
 
-from formpursuit.config import AttackerConfig
-from formpursuit.dynamics import EPS, Array, integrate, saturate
+from formpursuit.settings.config import AttackerConfig
+from formpursuit.world.dynamics import EPS, Array, integrate, saturate
 
 G_FLOOR = 1e-3
 """How far above ``r1``, as a fraction of ``r1``, the avoidance weight ``g`` is evaluated when ``r <= r1``."""

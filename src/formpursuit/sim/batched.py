@@ -19,18 +19,19 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from numpy.typing import ArrayLike
 
-from formpursuit.attacker import AttackerParams, attacker_input, nearest_defender
-from formpursuit.config import Config, WorldConfig
-from formpursuit.control import (
+from formpursuit.policies.base import Observation, Policy
+from formpursuit.settings.config import Config, WorldConfig
+from formpursuit.world.attacker import AttackerParams, attacker_input, nearest_defender
+from formpursuit.world.control import (
     advance_estimate,
+    clip_rates,
     comm_graph,
     negotiation_term,
     own_slots,
     project_theta,
     tracking_input,
 )
-from formpursuit.dynamics import Array, clamp_to_field, integrate, saturate, wrap_angle
-from formpursuit.policy import Observation, Policy
+from formpursuit.world.dynamics import Array, clamp_to_field, integrate, saturate, wrap_angle
 
 
 class Outcome(enum.IntEnum):
@@ -135,11 +136,6 @@ def judge(defender_pos: ArrayLike, attacker_pos: ArrayLike, world: WorldConfig) 
     breached = np.linalg.norm(ap, axis=-1) <= world.rho_p
     out = np.where(breached, Outcome.BREACH, np.where(captured, Outcome.CAPTURE, Outcome.RUNNING))
     return out.astype(np.int64)
-
-
-def clip_rates(theta_dot: Array, a_max: Array) -> Array:
-    """Bound a policy's shape rates to ``[-a_max, a_max]`` (``a_min = -a_max``, docs/paper.md #5)."""
-    return np.clip(theta_dot, -a_max, a_max)
 
 
 @dataclass
@@ -264,7 +260,7 @@ class Trajectories:
         """The recorded configuration, if the file has one."""
         if not self.config_json:
             return None
-        from formpursuit.config import from_stored
+        from formpursuit.settings.config import from_stored
 
         return from_stored(json.loads(self.config_json))
 

@@ -3,7 +3,7 @@
 Every entry is a :class:`PolicySpec`: a name, a one-line description, a factory ``(cfg, **kw) -> Policy``
 and an availability check.  Factories import their module only when called, so a policy whose module is
 missing or broken (the PSO expert while it is being written, the actor without torch) does not stop the
-others from working, and ``import formpursuit.policies`` stays cheap.
+others from working, and ``import formpursuit.policies.registry`` stays cheap.
 
 ``actor`` and ``expert+actor`` use the trained policy shipped in ``formpursuit/shipped/`` (or a file given
 as ``weights=``); they are unavailable, with a clear error, where no trained actor exists.  To add a policy,
@@ -24,8 +24,8 @@ from typing import Any
 
 import numpy as np
 
-from formpursuit.config import Config
-from formpursuit.policy import Policy
+from formpursuit.policies.base import Policy
+from formpursuit.settings.config import Config
 
 PolicyFactory = Callable[..., Policy]
 """``factory(cfg, **kw) -> Policy``."""
@@ -74,10 +74,11 @@ def _module_check(module: str, attr: str) -> Callable[[], str | None]:
 
 
 def _hand_designed(cls_name: str, cfg: Config, kw: dict[str, Any], warn: bool = True) -> Policy:
-    """A baseline of :mod:`formpursuit.baselines`, whose constants are stated in the paper's units
-    (:data:`formpursuit.scaling.REFERENCE`), served to the units of ``cfg``."""
-    from formpursuit import baselines
-    from formpursuit.scaling import REFERENCE, run_in_native_units, suite_reference, warn_if_not_similar
+    """A baseline of :mod:`formpursuit.policies.baselines`, whose constants are stated in the paper's units
+    (:data:`formpursuit.settings.units.REFERENCE`), served to the units of ``cfg``."""
+    from formpursuit.policies import baselines
+    from formpursuit.policies.scaled import run_in_native_units
+    from formpursuit.settings.units import REFERENCE, suite_reference, warn_if_not_similar
 
     cls = getattr(baselines, cls_name)
     if warn:
@@ -98,15 +99,15 @@ def _schedule(cfg: Config, **kw: Any) -> Policy:
 
 
 def _expert(cfg: Config, **kw: Any) -> Policy:
-    from formpursuit.scaling import suite_reference, warn_if_not_similar
+    from formpursuit.settings.units import suite_reference, warn_if_not_similar
 
-    module = importlib.import_module("formpursuit.expert")  # lazy: the expert is optional and heavy
+    module = importlib.import_module("formpursuit.policies.expert")  # lazy: the expert is optional and heavy
     warn_if_not_similar("policy 'expert'", cfg, suite_reference())
-    policy: Policy = module.ExpertPolicy(cfg, **kw)  # scale-free by construction (formpursuit.cost)
+    policy: Policy = module.ExpertPolicy(cfg, **kw)  # scale-free by construction (formpursuit.policies.cost)
     return policy
 
 
-SHIPPED_DIR = Path(__file__).resolve().parent / "shipped"
+SHIPPED_DIR = Path(__file__).resolve().parents[1] / "shipped"
 """The trained policy committed with the package: ``actor.npz`` (numpy actor), ``model.npz`` (the
 structured model's 4 numbers).  ``formpursuit train --out DIR`` writes the same two files."""
 
@@ -128,7 +129,7 @@ def _shipped_check(weights: str | None = None, **_: Any) -> str | None:
 
 
 def _load_actor(weights: str | None) -> Any:
-    from formpursuit.actor_numpy import NumpyActor
+    from formpursuit.policies.actor import NumpyActor
 
     path = weights or shipped_actor_path()
     try:
@@ -138,14 +139,15 @@ def _load_actor(weights: str | None) -> Any:
 
 
 def _actor_reference(actor: Any) -> Any:
-    from formpursuit.scaling import suite_reference
+    from formpursuit.settings.units import suite_reference
 
     return actor.made_for if actor.made_for is not None else suite_reference()
 
 
 def _actor(cfg: Config, weights: str | None = None, **kw: Any) -> Policy:
-    from formpursuit.actor_numpy import ActorPolicy
-    from formpursuit.scaling import run_in_native_units, warn_if_not_similar
+    from formpursuit.policies.actor import ActorPolicy
+    from formpursuit.policies.scaled import run_in_native_units
+    from formpursuit.settings.units import warn_if_not_similar
 
     actor = _load_actor(weights)
     warn_if_not_similar("the actor", cfg, _actor_reference(actor))
@@ -156,8 +158,8 @@ def learned_attacker_model(cfg: Config, path: str | Path | None = None) -> Any:
     """A learned structured model's 4 numbers, brought from the units of the world it learned in to those
     of ``cfg``, around the attacker's known dynamics of ``cfg`` (numpy, no torch).  The numbers do not
     depend on the step the model learned with: the expert predicts over its own step."""
-    from formpursuit.attacker import AnalyticAttackerModel, AttackerParams
-    from formpursuit.scaling import REFERENCE, Scale, rescale_values, scale_of
+    from formpursuit.settings.units import REFERENCE, Scale, rescale_values, scale_of
+    from formpursuit.world.attacker import AnalyticAttackerModel, AttackerParams
 
     path = path or shipped_model_path()
     with np.load(path, allow_pickle=False) as f:
@@ -182,10 +184,11 @@ def learned_attacker_model(cfg: Config, path: str | Path | None = None) -> Any:
 
 
 def _expert_actor(cfg: Config, weights: str | None = None, model: str | None = None, **kw: Any) -> Policy:
-    from formpursuit.scaling import Conversion, scale_of, warn_if_not_similar
+    from formpursuit.policies.scaled import Conversion
+    from formpursuit.settings.units import scale_of, warn_if_not_similar
 
     actor = _load_actor(weights)
-    module = importlib.import_module("formpursuit.expert")
+    module = importlib.import_module("formpursuit.policies.expert")
     warn_if_not_similar("the actor", cfg, _actor_reference(actor))
     units = Conversion.between(scale_of(cfg), actor.scale)
 
@@ -213,7 +216,7 @@ def _builtin_specs() -> list[PolicySpec]:
             "expert",
             "PSO-MPC expert over the shape rates (Sec. III-B)",
             _expert,
-            check=_module_check("formpursuit.expert", "ExpertPolicy"),
+            check=_module_check("formpursuit.policies.expert", "ExpertPolicy"),
         ),
         PolicySpec(
             "actor",

@@ -1,9 +1,9 @@
 """Imitation learning (Section III-C): a model network learns the attacker online, an actor imitates PSO.
 
-The loop runs ``train.parallel_episodes`` episodes in one batch with the expert of :mod:`formpursuit.expert`
-as the executed policy (the actor in ``train.actor_drives`` slots, below), its particles seeded by the actor
-(actor output, previous solution, Gaussians around the actor, uniform) and its prediction made by the model
-network being learned.  Every step it stores
+The loop runs ``train.parallel_episodes`` episodes in one batch with the expert of
+:mod:`formpursuit.policies.expert` as the executed policy (the actor in ``train.actor_drives`` slots, below),
+its particles seeded by the actor (actor output, previous solution, Gaussians around the actor, uniform) and
+its prediction made by the model network being learned.  Every step it stores
 
 - model samples ``(s_a, s_d nearest, s_a next)`` from every active episode (not while the attacker is
   held by a wall, where eq. 1 does not describe its motion);
@@ -44,15 +44,16 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from formpursuit import nets
-from formpursuit.attacker import AttackerParams
-from formpursuit.buffers import ReplayBuffer, actor_buffer, model_buffer
-from formpursuit.config import Config, from_stored, with_scenario
-from formpursuit.expert import ExpertPolicy
-from formpursuit.policy import Observation, Policy, PolicyAction
+from formpursuit.learn import nets
+from formpursuit.learn.buffers import ReplayBuffer, actor_buffer, model_buffer
+from formpursuit.policies.base import Observation, Policy, PolicyAction
+from formpursuit.policies.expert import ExpertPolicy
 from formpursuit.progress import progress_wanted
-from formpursuit.scaling import REFERENCE, reference_of, scale_of
-from formpursuit.sim import Outcome, State, clip_rates, episode_rngs, initial_state, run_batch, step
+from formpursuit.settings.config import Config, from_stored, with_scenario
+from formpursuit.settings.units import REFERENCE, reference_of, scale_of
+from formpursuit.sim.batched import Outcome, State, episode_rngs, initial_state, run_batch, step
+from formpursuit.world.attacker import AttackerParams
+from formpursuit.world.control import clip_rates
 
 CSV_FIELDS = (
     "step", "round", "transitions", "episodes", "captures", "breaches", "timeouts",
@@ -578,7 +579,7 @@ class Trainer:
 
     def validate_parts(self) -> list[tuple[float, float]]:
         """Success rate and mean capture time [s] of the current actor on each validation part."""
-        from formpursuit.actor_numpy import ActorPolicy, NumpyActor
+        from formpursuit.policies.actor import ActorPolicy, NumpyActor
 
         t = self.cfg.train
         policy = ActorPolicy(NumpyActor(nets.actor_to_dict(self.policy_actor)))
@@ -748,7 +749,7 @@ def reselect(run: Path, episodes: int, top: int, progress_bar: bool = True) -> l
     episodes of ``evaluate``.  Writes ``selection.csv`` and the choice into ``summary.json``; returns the
     candidates, best first.
     """
-    from formpursuit.actor_numpy import ActorPolicy, NumpyActor
+    from formpursuit.policies.actor import ActorPolicy, NumpyActor
 
     cfg, seed = run_config(run)
     losses = read_losses(run / "losses.csv")

@@ -47,8 +47,8 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from formpursuit.dynamics import wrap_angle
-from formpursuit.unicycle import Pose2D, integrate_pose
+from formpursuit.world.dynamics import wrap_angle
+from formpursuit.world.unicycle import Pose2D, integrate_pose
 
 __all__ = [
     "BURGER",

@@ -1,0 +1,2 @@
+"""Monte-Carlo evaluation of policies over scenarios (``evaluate``) and the figures of episodes and
+training (``plots``)."""
