@@ -11,7 +11,9 @@ import pytest
 
 torch = pytest.importorskip("torch")
 
-from formpursuit.learn.train import Trainer, read_losses, restart_finished, virtual_problems  # noqa: E402
+from formpursuit.learn.collect import restart_finished, virtual_problems  # noqa: E402
+from formpursuit.learn.losses import read_losses  # noqa: E402
+from formpursuit.learn.trainer import Trainer  # noqa: E402
 from formpursuit.policies.actor import NumpyActor  # noqa: E402
 from formpursuit.settings.config import Config  # noqa: E402
 from formpursuit.sim.batched import Outcome, episode_rngs, initial_state  # noqa: E402
@@ -146,7 +148,7 @@ def test_restarted_episode_times_out_from_its_own_start(cfg: Config) -> None:
 
 
 def test_training_never_meets_the_evaluation_episodes(cfg: Config) -> None:
-    from formpursuit.learn.train import training_episode_seed
+    from formpursuit.learn.seeds import training_episode_seed
 
     for seed in (0, 1, 7):
         evals = initial_state(cfg, 6, episode_rngs(seed, 50)).attacker_pos
@@ -156,17 +158,59 @@ def test_training_never_meets_the_evaluation_episodes(cfg: Config) -> None:
 
 
 def test_figures_command_writes_the_papers_figures(cfg: Config, tmp_path: Path) -> None:
+    import io
+
+    from matplotlib.figure import Figure
+
     from formpursuit.cli import main
+    from formpursuit.evaluation.evaluate import evaluate
+    from formpursuit.evaluation.plots import trajectories_figure
     from formpursuit.learn import nets
+    from formpursuit.learn.losses import losses_figure
 
     c = short_cfg(cfg, **{"train.steps": "20", "train.checkpoint_every": "20"})
-    Trainer(c, tmp_path / "run", seed=0).run(progress_bar=False)
-    status = main(["figures", "--weights", str(tmp_path / "run" / "actor.npz"), "--train-dir",
-                   str(tmp_path / "run"), "--out", str(tmp_path / "figs"), "--set", "world.timeout_s=5"])
+    run = tmp_path / "run"
+    Trainer(c, run, seed=0).run(progress_bar=False)
+    status = main(["figures", "--weights", str(run / "actor.npz"), "--train-dir", str(run), "--out",
+                   str(tmp_path / "figs"), "--set", "world.timeout_s=5"])
     assert status == 0
     pngs = sorted(p.name for p in (tmp_path / "figs").glob("*.png"))
-    assert "fig4_losses.png" in pngs and len(pngs) == 9
-    assert all((tmp_path / "figs" / p).stat().st_size > 5000 for p in pngs)
+    tags = ("fig5a_expert", "fig5b_fig6_actor", "fig7_actor_n5", "fig7_actor_n8")
+    assert pngs == ["fig4_losses.png"] + [f"{tag}_episode0000_{kind}.png" for tag in tags
+                                          for kind in ("shape", "trajectories")]
+
+    def rendered(fig: Figure) -> bytes:
+        buf = io.BytesIO()
+        fig.savefig(buf, format="png", dpi=120)
+        return buf.getvalue()
+
+    # Fig. 4: the run's logged losses, one curve per network (the structured model, the fully connected one,
+    # the actor) on the rounds that logged them, each with its band, and the paper's 0.02 for the actor
+    loss = read_losses(run / "losses.csv")
+    fig4 = losses_figure(run / "losses.csv")
+    ax_m, ax_a = fig4.axes
+    assert [ln.get_label() for ln in ax_m.lines] == ["structured network (SN)", "fully connected (FCN)"]
+    assert [ln.get_label() for ln in ax_a.lines] == ["actor network", "0.02 (paper)"]
+    for line, key in zip([*ax_m.lines, ax_a.lines[0]], ("model_loss", "fc_loss", "actor_loss"), strict=True):
+        ok = np.isfinite(loss[key])
+        assert ok.sum() >= 1
+        np.testing.assert_array_equal(line.get_xdata(), loss["step"][ok])
+        np.testing.assert_array_equal(line.get_ydata(), loss[key][ok])
+    assert len(ax_m.collections) == 2 and len(ax_a.collections) == 1
+    assert (tmp_path / "figs" / "fig4_losses.png").read_bytes() == rendered(fig4)
+    # Fig. 7 with 8 defenders: the actor's episode 0 of seed 0, eight paths
+    c5 = cfg.replace(**{"world.timeout_s": "5"})
+    res = evaluate(c5, "actor", 8, 1, 0, record=True, progress=False,
+                   policy_kwargs={"weights": str(run / "actor.npz")})
+    assert res.trajectories is not None
+    fig7 = trajectories_figure(res.trajectories, 0, c5)
+    paths = fig7.axes[0].lines[0:24:3]  # each defender's path, start and end markers, then the attacker's
+    assert len(fig7.axes[0].lines) == 3 * 8 + 4
+    assert [ln.get_label() for ln in paths] == [f"defender {i + 1}" for i in range(8)]
+    end = int(res.trajectories.end_step[0])
+    for i, line in enumerate(paths):
+        np.testing.assert_array_equal(line.get_xydata(), res.trajectories.defender_pos[0, : end + 1, i])
+    assert (tmp_path / "figs" / "fig7_actor_n8_episode0000_trajectories.png").read_bytes() == rendered(fig7)
     assert nets.ALPHA_PI == c.train.lr_actor  # the paper's learning rates are the defaults
 
 
@@ -185,7 +229,8 @@ def test_model_learns_the_attacker_within_2000_transitions(cfg: Config, tmp_path
 
 
 def test_split_episodes_and_the_actor_learning_rate(cfg: Config) -> None:
-    from formpursuit.learn.train import actor_lr, split_episodes
+    from formpursuit.learn.collect import split_episodes
+    from formpursuit.learn.trainer import actor_lr
 
     assert split_episodes(32, 4) == [8, 8, 8, 8]
     assert split_episodes(10, 4) == [3, 3, 2, 2] and sum(split_episodes(31, 6)) == 31
@@ -197,7 +242,7 @@ def test_split_episodes_and_the_actor_learning_rate(cfg: Config) -> None:
 
 
 def test_validation_parts_cover_the_suite(cfg: Config) -> None:
-    from formpursuit.learn.train import aggregate_score, validation_parts
+    from formpursuit.learn.validate import aggregate_score, validation_parts
 
     [only] = validation_parts(cfg)
     assert only.label == "run_n6" and only.cfg == cfg and only.n == 6
@@ -272,7 +317,7 @@ def test_groups_resume_where_they_stopped(cfg: Config, tmp_path: Path) -> None:
 
 def test_moving_average_of_the_actor(cfg: Config) -> None:
     from formpursuit.learn import nets
-    from formpursuit.learn.train import update_average
+    from formpursuit.learn.trainer import update_average
 
     avg = nets.ActorNet.from_config(cfg, seed=0)
     live = nets.ActorNet.from_config(cfg, seed=1)
@@ -302,7 +347,7 @@ def test_the_averaged_actor_is_the_one_exported(cfg: Config, tmp_path: Path) -> 
 
 
 def test_selection_score_mean_or_min_over_chosen_parts(cfg: Config) -> None:
-    from formpursuit.learn.train import selection_score, validation_parts
+    from formpursuit.learn.validate import selection_score, validation_parts
     from formpursuit.settings.config import ConfigError
 
     suite = {"train.validate_scenarios": "[paper, evasive]", "train.validate_defenders": "[5, 8]"}
@@ -351,7 +396,7 @@ def test_the_min_score_picks_the_kept_actor_and_every_validation_is_kept(cfg: Co
     # select re-validates on the validation episodes after training's: the same run validated on twice as
     # many episodes (validation does not change training) scored the mean of both halves
     from formpursuit.cli import main
-    from formpursuit.learn.train import reselect
+    from formpursuit.learn.validate import reselect
 
     fresh = reselect(tmp_path, episodes=8, top=5, progress_bar=False)
     assert sorted(cand.step for cand in fresh) == [60, 120]
@@ -381,7 +426,7 @@ def test_the_min_score_picks_the_kept_actor_and_every_validation_is_kept(cfg: Co
 
 
 def test_driven_slots_spread_the_fraction() -> None:
-    from formpursuit.learn.train import driven_slots
+    from formpursuit.learn.collect import driven_slots
 
     assert driven_slots(4, 0.5).tolist() == [False, True, False, True]
     assert driven_slots(8, 0.0).sum() == 0 and driven_slots(8, 1.0).all()
@@ -391,7 +436,7 @@ def test_driven_slots_spread_the_fraction() -> None:
 
 def test_actor_driven_episodes_follow_the_actor_and_learn_the_experts_labels(cfg: Config,
                                                                              tmp_path: Path) -> None:
-    from formpursuit.learn.train import ActorDrivenExpert, driven_slots
+    from formpursuit.learn.collect import ActorDrivenExpert, driven_slots
     from formpursuit.policies.base import Observation, Policy, PolicyAction
     from formpursuit.policies.expert import ExpertPolicy
     from formpursuit.sim.batched import step
@@ -457,7 +502,7 @@ def test_actor_driven_episodes_follow_the_actor_and_learn_the_experts_labels(cfg
 
 
 def test_mirrored_samples_solve_the_mirrored_problem(cfg: Config) -> None:
-    from formpursuit.learn.train import mirror_samples
+    from formpursuit.learn.collect import mirror_samples
     from formpursuit.policies.cost import rollout_cost
     from formpursuit.world.formation import formation
 
@@ -488,16 +533,16 @@ def test_mirrored_samples_solve_the_mirrored_problem(cfg: Config) -> None:
 
 
 def test_a_mirrored_run_learns(cfg: Config, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    import formpursuit.learn.train as train_mod
+    import formpursuit.learn.trainer as trainer_mod
 
     flips: list[np.ndarray] = []
-    real = train_mod.mirror_samples
+    real = trainer_mod.mirror_samples
 
     def spy(theta, s_a, theta_dot, mirror_x, mirror_y):  # type: ignore[no-untyped-def]
         flips.append(np.stack([mirror_x, mirror_y]))
         return real(theta, s_a, theta_dot, mirror_x, mirror_y)
 
-    monkeypatch.setattr(train_mod, "mirror_samples", spy)
+    monkeypatch.setattr(trainer_mod, "mirror_samples", spy)  # the name the loop calls
     c = short_cfg(cfg, **{"train.steps": "80", "train.validate_every": "0", "train.checkpoint_every": "80",
                           "train.mirror_augment": "true"})
     t = Trainer(c, tmp_path, seed=3)

@@ -323,7 +323,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
 def cmd_train(args: argparse.Namespace) -> int:
     """Imitation learning (Sec. III-C): writes losses, checkpoints and the numpy actor to ``--out``."""
     try:
-        from formpursuit.learn.train import Trainer, plot_losses
+        from formpursuit.learn.losses import plot_losses
+        from formpursuit.learn.trainer import Trainer
     except ImportError as exc:  # torch is an optional extra
         raise UsageError(f"training needs torch (pip install -e '.[train]'): {exc}") from None
     cfg = _load(args)
@@ -353,7 +354,7 @@ def cmd_train(args: argparse.Namespace) -> int:
 def cmd_select(args: argparse.Namespace) -> int:
     """Re-validate a run's best snapshots on more validation episodes; the best becomes its ``actor.npz``."""
     try:
-        from formpursuit.learn.train import reselect
+        from formpursuit.learn.validate import reselect
     except ImportError as exc:
         raise UsageError(f"select needs torch (pip install -e '.[train]'): {exc}") from None
     run = Path(args.run)
@@ -381,7 +382,7 @@ def cmd_figures(args: argparse.Namespace) -> int:
     kwargs = _policy_kwargs(args, "actor")
     _check_policy("actor", cfg, args)
     if args.train_dir:
-        from formpursuit.learn.train import plot_losses
+        from formpursuit.learn.losses import plot_losses
 
         written.append(plot_losses(Path(args.train_dir) / "losses.csv", out / "fig4_losses.png"))
     lines = []

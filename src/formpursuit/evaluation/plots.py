@@ -1,12 +1,13 @@
 """Figures of one recorded episode, after Fig. 5 and Fig. 6 of the paper (PNG, Agg backend).
 
-- :func:`plot_trajectories`: the field's boundary, the protected disk, every defender's path and the
+- :func:`trajectories_figure`: the field's boundary, the protected disk, every defender's path and the
   attacker's, start markers, and the capture (or breach) point;
-- :func:`plot_shape_parameters`: each defender's own estimate of ``[p_cx, p_cy, phi, zeta, beta]`` over
-  time, one subplot per parameter and one curve per defender (same colours as the paths).
+- :func:`shape_figure`: each defender's own estimate of ``[p_cx, p_cy, phi, zeta, beta]`` over time, one
+  subplot per parameter and one curve per defender (same colours as the paths).
 
-Figures are built on ``matplotlib.figure.Figure`` with an Agg canvas, never through pyplot, so nothing
-here touches a global backend or opens a window.
+Each returns its ``matplotlib.figure.Figure`` (what tests inspect); :func:`plot_trajectories`,
+:func:`plot_shape_parameters` and :func:`plot_episode` write them as PNGs.  Figures are built with an Agg
+canvas, never through pyplot, so nothing here touches a global backend or opens a window.
 """
 
 from __future__ import annotations
@@ -49,8 +50,10 @@ def episode_title(traj: Trajectories, episode: int) -> str:
     return f"episode {episode}: {what} at t = {end * traj.dt:.1f} s"
 
 
-def plot_trajectories(traj: Trajectories, episode: int, cfg: Config, path: str | Path) -> Path:
-    """Paths of episode ``episode`` in the world frame (Fig. 5); writes a PNG to ``path``."""
+def trajectories_figure(traj: Trajectories, episode: int, cfg: Config) -> Figure:
+    """Paths of episode ``episode`` in the world frame (Fig. 5), in one axes: per defender its path, an
+    open start marker and a filled end marker; the attacker's path, its start and its end (a capture star
+    with the capture circle, a breach cross or a timeout square); the field and the protected disk."""
     end = _check_episode(traj, episode)
     dp = traj.defender_pos[episode, : end + 1]  # [T, n, 2]
     ap = traj.attacker_pos[episode, : end + 1]  # [T, 2]
@@ -109,8 +112,13 @@ def plot_trajectories(traj: Trajectories, episode: int, cfg: Config, path: str |
     ax.set_title(episode_title(traj, episode))
     ax.grid(alpha=0.3)
     ax.legend(loc="upper right", fontsize=7, framealpha=0.8)
+    return fig
+
+
+def plot_trajectories(traj: Trajectories, episode: int, cfg: Config, path: str | Path) -> Path:
+    """Paths of episode ``episode`` (:func:`trajectories_figure`, Fig. 5); writes a PNG to ``path``."""
     out = Path(path)
-    fig.savefig(out, dpi=120)
+    trajectories_figure(traj, episode, cfg).savefig(out, dpi=120)
     return out
 
 
@@ -122,8 +130,8 @@ def display_phi(phi: np.ndarray) -> np.ndarray:
     return np.asarray(out - shift)
 
 
-def plot_shape_parameters(traj: Trajectories, episode: int, path: str | Path) -> Path:
-    """Each defender's shape estimate over time (Fig. 6): 5 stacked subplots; writes a PNG to ``path``.
+def shape_figure(traj: Trajectories, episode: int) -> Figure:
+    """Each defender's shape estimate over time (Fig. 6): 5 stacked subplots, one curve per defender.
 
     ``phi`` is unwrapped along time and put on defender 1's branch for display (the simulator keeps it in
     ``[-pi, pi)``).
@@ -145,8 +153,13 @@ def plot_shape_parameters(traj: Trajectories, episode: int, path: str | Path) ->
     axes[0].legend(loc="upper right", fontsize=7, ncol=min(n, 3), framealpha=0.8)
     axes[-1].set_xlabel("t [s]")
     fig.suptitle(f"shape estimates, {episode_title(traj, episode)}")
+    return fig
+
+
+def plot_shape_parameters(traj: Trajectories, episode: int, path: str | Path) -> Path:
+    """Each defender's shape estimate over time (:func:`shape_figure`, Fig. 6); writes a PNG to ``path``."""
     out = Path(path)
-    fig.savefig(out, dpi=120)
+    shape_figure(traj, episode).savefig(out, dpi=120)
     return out
 
 
@@ -163,4 +176,11 @@ def plot_episode(
     ]
 
 
-__all__ = ["episode_title", "plot_episode", "plot_shape_parameters", "plot_trajectories"]
+__all__ = [
+    "episode_title",
+    "plot_episode",
+    "plot_shape_parameters",
+    "plot_trajectories",
+    "shape_figure",
+    "trajectories_figure",
+]

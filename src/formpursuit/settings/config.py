@@ -272,7 +272,7 @@ class TrainConfig:
     step, DAgger-style), so the actor meets the states it leads to; 0: the expert drives (the paper)."""
     mirror_augment: bool
     """Each actor mini-batch sample is mirrored about the x axis, the y axis, both or neither (at random):
-    the expert's problem is symmetric under both mirrors (:func:`formpursuit.learn.train.mirror_samples`)."""
+    the expert's problem is symmetric under each mirror (:func:`formpursuit.learn.collect.mirror_samples`)."""
     validate_select: str
     """How the validation parts make the score that picks ``actor.npz``: ``mean`` or ``min`` success."""
     validate_select_parts: tuple[str, ...]

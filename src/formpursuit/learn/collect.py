@@ -1,0 +1,231 @@
+"""Collecting the data of imitation learning: training groups, their episodes and the samples they yield.
+
+Why this cut: everything here turns simulator steps into buffer rows without touching an optimiser: the
+group (a scenario and team size with its episodes, expert and online model), the restart of finished
+episodes, the expert wrapper that lets the actor drive some slots while PSO still labels them
+(DAgger-style), the samples stored from one step, the virtual problems of data augmentation and the mirror
+images of actor samples.  These are the places where the data's correctness is decided (which transitions
+are kept, which labels are stored, which symmetry holds), so they can be tested without a training loop,
+and the trainer only calls them.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from formpursuit.learn import nets
+from formpursuit.learn.buffers import ReplayBuffer, model_buffer
+from formpursuit.policies.base import Observation, Policy, PolicyAction
+from formpursuit.policies.expert import ExpertPolicy
+from formpursuit.settings.config import Config
+from formpursuit.settings.units import REFERENCE, scale_of
+from formpursuit.sim.batched import State, episode_rngs, initial_state
+from formpursuit.world.attacker import AttackerParams
+
+
+def split_episodes(total: int, groups: int) -> list[int]:
+    """``total`` parallel episodes shared out over ``groups`` groups (the first ones get the remainder)."""
+    return [total // groups + (g < total % groups) for g in range(groups)]
+
+
+def driven_slots(episodes: int, fraction: float) -> np.ndarray:
+    """Which of ``episodes`` batch slots the actor drives: ``floor(episodes * fraction)`` of them, spread
+    evenly (slot ``i`` when ``floor((i + 1) f) > floor(i f)``).  Applied per training group, so small
+    groups round down (4 slots at 0.5: 2; 3 slots at 0.3: none)."""
+    i = np.arange(episodes)
+    return np.floor((i + 1) * fraction + 1e-9) > np.floor(i * fraction + 1e-9)
+
+
+class ActorDrivenExpert(Policy):
+    """The expert labels every decision; the episodes of ``driven`` (batch slots) execute the actor's own
+    rates instead (DAgger-style data: the states the actor leads to, with the expert's answer).
+    :attr:`labels` holds the last step's expert rates ``[B, n, 5]`` for all active episodes."""
+
+    name = "expert/actor"
+
+    def __init__(self, expert: ExpertPolicy, actor: Callable[[np.ndarray, np.ndarray], np.ndarray],
+                 driven: np.ndarray) -> None:
+        self.expert = expert
+        self.actor = actor
+        self.driven = driven
+        self.labels: np.ndarray | None = None
+
+    def reset(self, batch: int, n: int, rng: np.random.Generator) -> None:
+        self.expert.reset(batch, n, rng)
+
+    def act(self, obs: Observation, rng: np.random.Generator) -> PolicyAction:
+        action = self.expert.act(obs, rng)
+        assert action.theta_dot is not None
+        self.labels = action.theta_dot
+        drive = self.driven[obs.episode]
+        if not drive.any():
+            return action
+        rates = action.theta_dot.copy()
+        theta = obs.theta[drive]
+        s_a = np.repeat(obs.attacker[drive][:, None, :], theta.shape[1], axis=1)
+        rates[drive] = self.actor(theta, s_a)
+        return PolicyAction(theta_dot=rates, u=None)
+
+
+def restart_finished(cfg: Config, state: State, seed: int, first_id: int) -> tuple[State, int]:
+    """Replace every finished episode by a fresh one (episode ids ``first_id, first_id + 1, ...``)."""
+    done = np.flatnonzero(~state.active)
+    if done.size == 0:
+        return state, first_id
+    fresh = initial_state(cfg, state.n, episode_rngs(seed, done.size, offset=first_id))
+    arrays = {}
+    for f in ("defender_pos", "defender_vel", "attacker_pos", "attacker_vel", "theta", "outcome", "end_step"):
+        a = getattr(state, f).copy()
+        a[done] = getattr(fresh, f)
+        arrays[f] = a
+    arrays["end_step"][done] = 0
+    start = np.zeros(state.batch, dtype=np.int64) if state.start_step is None else state.start_step.copy()
+    start[done] = state.step  # the restarted episode's timeout counts from now
+    return dataclasses.replace(state, start_step=start, **arrays), first_id + done.size
+
+
+def virtual_problems(cfg: Config, real_theta: np.ndarray, real_sa: np.ndarray, k: int,
+                     rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """Data augmentation: ``k`` virtual shape parameters and attacker states ``([k, 5], [k, 4])``.
+
+    Half perturb real samples (shape estimates around the ones met, attacker states around real ones), half
+    are drawn afresh over the field, so the actor also sees states the executed policy never reaches.
+    """
+    w, f = cfg.world, cfg.formation
+    hx, hy = w.field_x / 2, w.field_y / 2
+    units = scale_of(cfg)  # the spreads below are in the paper's units: scale-free training
+    k_len, k_speed = units.length / REFERENCE.length, units.speed / REFERENCE.speed
+    theta = np.empty((k, 5))
+    sa = np.empty((k, 4))
+    m = k // 2 if len(real_theta) else 0
+    if m:
+        idx = rng.integers(0, len(real_theta), size=m)
+        theta[:m] = real_theta[idx] + rng.normal(size=(m, 5)) * [k_len, k_len, 0.3, 0.2 * k_len, 0.5]
+        sa[:m] = real_sa[idx] + rng.normal(size=(m, 4)) * [k_len, k_len, 0.5 * k_speed, 0.5 * k_speed]
+    r = k - m
+    sa[m:, 0] = rng.uniform(-hx, hx, r)
+    sa[m:, 1] = rng.uniform(-hy, hy, r)
+    speed = rng.uniform(0, cfg.attacker.v_max, r)
+    head = rng.uniform(-np.pi, np.pi, r)
+    sa[m:, 2] = speed * np.cos(head)
+    sa[m:, 3] = speed * np.sin(head)
+    along = rng.uniform(0.0, 1.0, r)  # p_c between the protected disk and the attacker, scattered
+    theta[m:, 0:2] = along[:, None] * sa[m:, 0:2] + rng.normal(size=(r, 2)) * (2.0 * k_len)
+    theta[m:, 2] = rng.uniform(-np.pi, np.pi, r)
+    theta[m:, 3] = rng.uniform(f.zeta_min, f.zeta_max, r)
+    theta[m:, 4] = rng.uniform(-f.beta_max, f.beta_max, r)
+    theta[:, 2] = np.mod(theta[:, 2] + np.pi, 2 * np.pi) - np.pi
+    theta[:, 3] = np.clip(theta[:, 3], f.zeta_min, f.zeta_max)
+    theta[:, 4] = np.clip(theta[:, 4], -f.beta_max, f.beta_max)
+    sa[:, 2:] *= np.minimum(1.0, cfg.attacker.v_max / np.maximum(np.linalg.norm(sa[:, 2:], axis=-1), 1e-9))[
+        :, None
+    ]
+    return theta, sa
+
+
+def mirror_samples(theta: np.ndarray, s_a: np.ndarray, theta_dot: np.ndarray, mirror_x: np.ndarray,
+                   mirror_y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Actor samples ``theta [B, 5]``, ``s_a [B, 4]``, ``theta_dot [B, 5]`` mirrored about the y axis
+    (``x -> -x``) where ``mirror_x [B]`` and about the x axis where ``mirror_y``.
+
+    A mirror maps the arc ``F(theta, n)`` onto the arc with the mirrored centroid and direction (``phi ->
+    pi - phi`` for ``x -> -x``, ``-phi`` for ``y -> -y``), the same spacing and opening, the slots in reverse
+    order; the cost of the expert (slot sets, bearings, distances, per-axis rate bounds), the attacker
+    (eq. 1, protected disk at the origin) and the field are symmetric, so the mirrored rates solve the
+    mirrored problem: ``p_c'`` mirrored, ``phi' -> -phi'`` for either mirror, ``zeta'`` and ``beta'`` kept.
+    """
+    sx = np.where(mirror_x, -1.0, 1.0)
+    sy = np.where(mirror_y, -1.0, 1.0)
+    th = theta.copy()
+    th[:, 0] *= sx
+    th[:, 1] *= sy
+    phi = np.where(mirror_x, np.pi - th[:, 2], th[:, 2])
+    phi = np.where(mirror_y, -phi, phi)
+    th[:, 2] = np.mod(phi + np.pi, 2 * np.pi) - np.pi
+    sa = s_a * np.stack([sx, sy, sx, sy], axis=-1)
+    td = theta_dot * np.stack([sx, sy, sx * sy, np.ones_like(sx), np.ones_like(sx)], axis=-1)
+    return th, sa, td
+
+
+class Group:
+    """One training group: a scenario and team size with its own episodes, expert and online model."""
+
+    def __init__(self, cfg: Config, label: str, n: int, episodes: int, episode_seed: int,
+                 rng: np.random.Generator, guess_fn: Callable[[np.ndarray, np.ndarray], np.ndarray],
+                 drive_fn: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None) -> None:
+        t = cfg.train
+        self.cfg = cfg
+        self.label = label
+        self.n = n
+        self.episodes = episodes
+        self.episode_seed = episode_seed
+        self.true_params = AttackerParams.from_config(cfg.attacker)
+        init = nets.perturbed_params(self.true_params, t.model_init_error, rng)
+        self.model = nets.StructuredModel.from_config(cfg.attacker, cfg.world.dt, init=init)
+        self.model_opt = nets.model_optimizer(self.model, lr=t.lr_model)
+        self.expert = ExpertPolicy(cfg, model=self.model.to_analytic(), guess_fn=guess_fn)
+        self.policy: Policy = self.expert
+        """The executed policy: the expert, or (``train.actor_drives``) the expert with some slots driven by
+        the actor (``drive_fn``)."""
+        if t.actor_drives and drive_fn is not None:
+            self.policy = ActorDrivenExpert(self.expert, drive_fn, driven_slots(episodes, t.actor_drives))
+        self.model_buf: ReplayBuffer = model_buffer(t.buffer_capacity)
+        self.state = initial_state(cfg, n, episode_rngs(episode_seed, episodes))
+        self.expert.reset(episodes, n, rng)
+
+    def expert_uses_model(self) -> None:
+        """The expert predicts the attacker with the model's current numbers."""
+        self.expert.set_model(self.model.to_analytic())
+
+    def state_dict(self) -> dict[str, Any]:
+        return {
+            "model": self.model.state_dict(),
+            "model_opt": self.model_opt.state_dict(),
+            "model_buf": self.model_buf.state_dict(),
+            "state": {f.name: getattr(self.state, f.name) for f in dataclasses.fields(self.state)},
+            "expert_memory": (self.expert.memory, self.expert.valid),
+        }
+
+    def load_state_dict(self, blob: dict[str, Any]) -> None:
+        self.model.load_state_dict(blob["model"])
+        self.model_opt.load_state_dict(blob["model_opt"])
+        self.model_buf = ReplayBuffer.from_state_dict(blob["model_buf"])
+        self.state = State(**blob["state"])
+        self.expert.memory, self.expert.valid = blob["expert_memory"]
+        self.expert_uses_model()
+
+
+def store_samples(group: Group, actor_buf: ReplayBuffer, prev: State, new: State,
+                  theta_dot: np.ndarray | None, active: np.ndarray, nearest: np.ndarray | None) -> None:
+    """The samples of one step ``prev -> new`` of ``group``: model samples ``(s_a, s_d nearest, s_a next)``
+    of the ``active`` episodes into the group's buffer (not when a wall held the attacker), and the labels
+    ``theta_dot [active, n, 5]`` with each defender's ``(theta_i, s_a)`` into ``actor_buf`` (none when
+    ``theta_dot`` is None)."""
+    if active.size == 0 or nearest is None:
+        return
+    s_a = np.concatenate([prev.attacker_pos[active], prev.attacker_vel[active]], axis=-1)
+    s_a_next = np.concatenate([new.attacker_pos[active], new.attacker_vel[active]], axis=-1)
+    near = nearest[:, None, None]
+    s_d = np.concatenate(
+        [np.take_along_axis(prev.defender_pos[active], near, axis=1)[:, 0],
+         np.take_along_axis(prev.defender_vel[active], near, axis=1)[:, 0]],
+        axis=-1,
+    )
+    keep = np.ones(active.size, dtype=bool)
+    w = group.cfg.world
+    if w.walls:  # a wall holds the attacker: eq. 1 does not describe that transition
+        lim = np.array([w.field_x / 2, w.field_y / 2]) - 1e-6 * w.r_cap
+        keep = np.all(np.abs(s_a_next[:, :2]) < lim, axis=-1)
+    if keep.any():
+        group.model_buf.add(s_a=s_a[keep], s_d=s_d[keep], s_a_next=s_a_next[keep])
+    if theta_dot is not None:
+        n = prev.n
+        actor_buf.add(
+            theta=prev.theta[active].reshape(-1, 5),
+            s_a=np.repeat(s_a, n, axis=0),
+            theta_dot=theta_dot.reshape(-1, 5),
+        )
