@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 import json
 import subprocess
 import sys
@@ -9,8 +10,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from matplotlib.figure import Figure
 
 from formpursuit.cli import main
+from formpursuit.evaluation.plots import shape_figure, trajectories_figure
+from formpursuit.settings.config import load_config
 from formpursuit.sim.batched import Trajectories
 
 FAST = ["--set", "world.timeout_s=6", "--no-progress"]
@@ -153,6 +157,19 @@ def test_demo_writes_a_table_and_figures(capsys: pytest.CaptureFixture[str], tmp
     for name in written:
         assert (tmp_path / name).stat().st_size > 0, name
         assert f"wrote {tmp_path / name}" in out
+    # the figures draw the recorded demo episode: the PNGs are renderings of the figures of that record
+    traj = Trajectories.load(str(tmp_path / "demo_trajectories.npz"))
+    stored = traj.config()
+    assert stored is not None
+    assert (tmp_path / written[3]).read_bytes() == _png(trajectories_figure(traj, 0, stored))
+    assert (tmp_path / written[4]).read_bytes() == _png(shape_figure(traj, 0))
+
+
+def _png(fig: Figure) -> bytes:
+    """The bytes the commands write for a figure (they save at 120 dpi)."""
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=120)
+    return buf.getvalue()
 
 
 def test_python_dash_m_runs_the_same_command() -> None:
@@ -191,7 +208,9 @@ def test_trajectories_carry_their_config_and_plot_uses_it(capsys: pytest.Capture
                            "--out", str(tmp_path))
     assert status == 0, err
     assert "using the configuration stored in" in out
-    assert (tmp_path / "episode0001_trajectories.png").is_file()
+    png = (tmp_path / "episode0001_trajectories.png").read_bytes()
+    assert png == _png(trajectories_figure(traj, 1, stored))  # drawn with the stored configuration
+    assert png != _png(trajectories_figure(traj, 1, load_config()))  # not the default one (no walls)
     status, out, err = run(capsys, "plot", "--trajectories", str(npz), "--out", str(tmp_path),
                            "--set", "world.rho_p=3.0")
     assert status == 0 and "not the one stored" in out, err
