@@ -28,7 +28,8 @@ import numpy as np
 
 from formpursuit.policies.registry import make_policy
 from formpursuit.settings.config import Config, load_config
-from formpursuit.world import control, sim
+from formpursuit.sim import batched as sim
+from formpursuit.world import control
 from formpursuit.world.dynamics import Array, wrap_angle
 from formpursuit.world.formation import _coefficients
 
@@ -172,7 +173,7 @@ PROFILE_ROWS = [
     ("attacker (nearest + eq. 1)", "attacker.py", "attacker_input"),
     ("attacker.nearest_defender", "attacker.py", "nearest_defender"),
     ("dynamics.integrate", "dynamics.py", "integrate"),
-    ("sim.step (everything)", "sim.py", "step"),
+    ("sim.step (everything)", "batched.py", "step"),
 ]
 
 
@@ -206,6 +207,61 @@ def profile(args: argparse.Namespace, proposed: bool) -> None:
         print(f"{label:<44} {own / args.steps * 1e3:>8.3f} {own / total:>6.1%}")
 
 
+def bandwidth_gb_s(size_mb: int = 256, repeat: int = 5) -> float:
+    """Best copy bandwidth of this machine (read + write) over a buffer much larger than the caches."""
+    src = np.ones(size_mb * 2**20 // 8)
+    dst = np.empty_like(src)
+    best = float("inf")
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        np.copyto(dst, src)
+        best = min(best, time.perf_counter() - t0)
+    return 2 * src.nbytes / best / 1e9
+
+
+def traffic(args: argparse.Namespace) -> None:
+    """Memory one step needs against the machine's bandwidth: the time a step would take if moving bytes
+    were its only cost.  Two counts: the state itself (read once, written once: the least any simulator
+    moves) and the peak of the numpy temporaries a step holds at once (each written and read)."""
+    import tracemalloc
+
+    batch = max(args.batches)
+    cfg = load_config(overrides=[f"world.timeout_s={args.steps * (1 / 15):.12g}"])
+    pol = make_policy(args.policy, cfg)
+    state = sim.initial_state(cfg, args.n, sim.episode_rngs(0, batch))
+    rng = np.random.default_rng(0)
+    for _ in range(3):
+        state, _ = sim.step(cfg, state, pol, rng)
+    steps = 20
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        state, _ = sim.step(cfg, state, pol, rng)
+    wall = (time.perf_counter() - t0) / steps
+    tracemalloc.start()
+    total_alloc = 0
+    for _ in range(steps):
+        before = tracemalloc.get_traced_memory()[0]
+        tracemalloc.reset_peak()
+        state, _ = sim.step(cfg, state, pol, rng)
+        total_alloc += tracemalloc.get_traced_memory()[1] - before
+    tracemalloc.stop()
+    per_step = total_alloc / steps
+    state_bytes = sum(a.nbytes for a in (state.defender_pos, state.defender_vel, state.attacker_pos,
+                                         state.attacker_vel, state.theta))
+    bw = bandwidth_gb_s()
+    floor = 2 * per_step / (bw * 1e9)
+    print(
+        f"\nmemory traffic at B = {batch}: state {state_bytes / 1e6:.2f} MB (read + written: "
+        f"{2 * state_bytes / 1e6:.2f} MB), peak of a step's temporaries {per_step / 1e6:.2f} MB "
+        f"(written + read: {2 * per_step / 1e6:.2f} MB)"
+    )
+    print(
+        f"machine copy bandwidth {bw:.1f} GB/s -> memory-bound floor {floor * 1e3:.3f} ms/step against "
+        f"{wall * 1e3:.3f} ms measured ({wall / floor:.0f}x above it: the step is bound by the number of "
+        "numpy calls and their per-call overhead, not by memory)"
+    )
+
+
 def full_evaluation(args: argparse.Namespace) -> None:
     from formpursuit.evaluation.evaluate import evaluate
 
@@ -226,6 +282,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--profile", action="store_true")
     ap.add_argument("--proposed", action="store_true")
     ap.add_argument("--full", action="store_true")
+    ap.add_argument("--traffic", action="store_true", help="memory traffic of one step vs the bandwidth")
     args = ap.parse_args(argv)
     print(
         f"numpy {np.__version__}, python {sys.version.split()[0]}, {os.cpu_count()} CPUs, "
@@ -244,6 +301,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"  speed-up at B = {batch}: x{rates_p[batch] / rates[batch]:.2f}")
         if args.profile:
             profile(args, proposed=True)
+    if args.traffic:
+        traffic(args)
     if args.full:
         full_evaluation(args)
     return 0

@@ -1,0 +1,121 @@
+"""The batched simulator against VMAS ``simple_tag`` (6 chasers, 1 evader), side by side on one core.
+
+    .venv/bin/pip install vmas==1.5.2          # optional benchmark dependency (needs torch==2.13.0)
+    .venv/bin/python bench/bench_vs_vmas.py    # B = 1000, best of --repeat, runs interleaved
+
+Both simulators step ``B`` parallel worlds of 7 agents; a figure is (worlds x steps) / wall time.  Both
+run in this one process, pinned to one CPU, with numpy's and torch's thread pools at one thread, and the
+two are timed in turn (A, B, A, B, ...) so that a busy machine slows both alike; the ratio of the medians
+is the figure to read.  VMAS gets fixed random actions in ``[-1, 1]``; formpursuit runs the ``static_arc``
+baseline, whose episodes all last to the step limit, so no world finishes early.  Figures only: nothing
+here passes or fails.
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")  # before numpy and torch start their pools
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("MKL_NUM_THREADS", "1")
+
+import argparse
+import statistics
+import sys
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+from formpursuit.policies.registry import make_policy
+from formpursuit.settings.config import load_config
+from formpursuit.sim.batched import run_batch
+
+TARGET_RATIO = 10.0
+
+
+def pin_to_one_cpu() -> str:
+    if hasattr(os, "sched_setaffinity"):
+        cpu = min(os.sched_getaffinity(0))
+        os.sched_setaffinity(0, {cpu})
+        return f"pinned to CPU {cpu}"
+    return "not pinned (no sched_setaffinity here)"
+
+
+def formpursuit_run(batch: int, steps: int, n: int) -> Callable[[], float]:
+    cfg = load_config(overrides=[f"world.timeout_s={steps / 15:.12g}"])
+
+    def run() -> float:
+        policy = make_policy("static_arc", cfg)
+        t0 = time.perf_counter()
+        res = run_batch(cfg, policy, n, seed=0, episodes=batch)
+        wall = time.perf_counter() - t0
+        return float(res.end_step.sum()) / wall
+
+    return run
+
+
+def vmas_run(batch: int, steps: int, n: int) -> Callable[[], float] | None:
+    try:
+        import torch
+        import vmas
+    except ImportError:
+        return None
+    torch.set_num_threads(1)
+    env = vmas.make_env(
+        "simple_tag", num_envs=batch, device="cpu", continuous_actions=True, seed=0,
+        num_adversaries=n, num_good_agents=1,
+    )
+    gen = torch.Generator().manual_seed(0)
+    actions = [torch.rand((batch, 2), generator=gen) * 2 - 1 for _ in env.agents]  # fixed, in [-1, 1]
+
+    def run() -> float:
+        env.reset()
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            env.step(actions)
+        wall = time.perf_counter() - t0
+        return batch * steps / wall
+
+    return run
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0] if __doc__ else None)
+    ap.add_argument("--batch", type=int, default=1000)
+    ap.add_argument("--steps", type=int, default=100)
+    ap.add_argument("--n", type=int, default=6, help="chasers / defenders")
+    ap.add_argument("--repeat", type=int, default=5)
+    args = ap.parse_args(argv)
+    pinned = pin_to_one_cpu()
+    print(f"numpy {np.__version__}, python {sys.version.split()[0]}, {pinned}, "
+          f"load average {os.getloadavg()[0]:.2f}")
+    ours = formpursuit_run(args.batch, args.steps, args.n)
+    theirs = vmas_run(args.batch, args.steps, args.n)
+    if theirs is None:
+        print("vmas is not installed: `pip install vmas==1.5.2` (with torch==2.13.0) to measure the ratio")
+    ours()  # warm-up: imports, caches, allocator
+    if theirs is not None:
+        theirs()
+    a: list[float] = []
+    b: list[float] = []
+    for _ in range(args.repeat):
+        a.append(ours())
+        if theirs is not None:
+            b.append(theirs())
+    med_a = statistics.median(a)
+    print(f"B = {args.batch}, {args.steps} steps, {args.n} + 1 agents, {args.repeat} runs each (median)")
+    spread = f"(min {min(a):,.0f}, max {max(a):,.0f})"
+    print(f"  formpursuit (static_arc): {med_a:>12,.0f} episode-steps/s  {spread}")
+    if b:
+        med_b = statistics.median(b)
+        ratio = med_a / med_b
+        verdict = "meets" if ratio >= TARGET_RATIO else "misses"
+        spread = f"(min {min(b):,.0f}, max {max(b):,.0f})"
+        print(f"  vmas simple_tag:          {med_b:>12,.0f} env-steps/s      {spread}")
+        print(f"  ratio {ratio:.1f}x ({verdict} the {TARGET_RATIO:.0f}x target)")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
