@@ -6,7 +6,9 @@
 Both simulators step ``B`` parallel worlds of 7 agents; a figure is (worlds x steps) / wall time.  Both
 run in this one process, pinned to one CPU, with numpy's and torch's thread pools at one thread, and the
 two are timed in turn (A, B, A, B, ...) so that a busy machine slows both alike; the ratio of the medians
-is the figure to read.  VMAS gets fixed random actions in ``[-1, 1]``; formpursuit runs the ``static_arc``
+is the figure to read.  The simulator runs with both of its kernels (numpy, and compiled when numba
+is installed), which give the same numbers.  VMAS gets fixed random actions in ``[-1, 1]``; formpursuit
+runs the ``static_arc``
 baseline, whose episodes all last to the step limit, so no world finishes early.  Figures only: nothing
 here passes or fails.
 """
@@ -30,6 +32,7 @@ import numpy as np
 from formpursuit.policies.registry import make_policy
 from formpursuit.settings.config import load_config
 from formpursuit.sim.batched import run_batch
+from formpursuit.world.compiled import AVAILABLE as COMPILED
 
 TARGET_RATIO = 10.0
 
@@ -42,13 +45,13 @@ def pin_to_one_cpu() -> str:
     return "not pinned (no sched_setaffinity here)"
 
 
-def formpursuit_run(batch: int, steps: int, n: int) -> Callable[[], float]:
+def formpursuit_run(batch: int, steps: int, n: int, kernel: str) -> Callable[[], float]:
     cfg = load_config(overrides=[f"world.timeout_s={steps / 15:.12g}"])
 
     def run() -> float:
         policy = make_policy("static_arc", cfg)
         t0 = time.perf_counter()
-        res = run_batch(cfg, policy, n, seed=0, episodes=batch)
+        res = run_batch(cfg, policy, n, seed=0, episodes=batch, kernel=kernel)
         wall = time.perf_counter() - t0
         return float(res.end_step.sum()) / wall
 
@@ -90,30 +93,32 @@ def main(argv: list[str] | None = None) -> int:
     pinned = pin_to_one_cpu()
     print(f"numpy {np.__version__}, python {sys.version.split()[0]}, {pinned}, "
           f"load average {os.getloadavg()[0]:.2f}")
-    ours = formpursuit_run(args.batch, args.steps, args.n)
+    kernels = ["numpy", "compiled"] if COMPILED else ["numpy"]
+    runs: dict[str, Callable[[], float]] = {
+        f"formpursuit ({k} kernel)": formpursuit_run(args.batch, args.steps, args.n, k) for k in kernels
+    }
     theirs = vmas_run(args.batch, args.steps, args.n)
     if theirs is None:
         print("vmas is not installed: `pip install vmas==1.5.2` (with torch==2.13.0) to measure the ratio")
-    ours()  # warm-up: imports, caches, allocator
-    if theirs is not None:
-        theirs()
-    a: list[float] = []
-    b: list[float] = []
-    for _ in range(args.repeat):
-        a.append(ours())
-        if theirs is not None:
-            b.append(theirs())
-    med_a = statistics.median(a)
+    else:
+        runs["vmas simple_tag"] = theirs
+    if not COMPILED:
+        print("numba is not installed: `pip install numba==0.68.1` to measure the compiled kernel")
+    for run in runs.values():  # warm-up: imports, compilation, caches, allocator
+        run()
+    rates: dict[str, list[float]] = {name: [] for name in runs}
+    for _ in range(args.repeat):  # in turn, so that a busy machine slows every one alike
+        for name, run in runs.items():
+            rates[name].append(run())
     print(f"B = {args.batch}, {args.steps} steps, {args.n} + 1 agents, {args.repeat} runs each (median)")
-    spread = f"(min {min(a):,.0f}, max {max(a):,.0f})"
-    print(f"  formpursuit (static_arc): {med_a:>12,.0f} episode-steps/s  {spread}")
-    if b:
-        med_b = statistics.median(b)
-        ratio = med_a / med_b
-        verdict = "meets" if ratio >= TARGET_RATIO else "misses"
-        spread = f"(min {min(b):,.0f}, max {max(b):,.0f})"
-        print(f"  vmas simple_tag:          {med_b:>12,.0f} env-steps/s      {spread}")
-        print(f"  ratio {ratio:.1f}x ({verdict} the {TARGET_RATIO:.0f}x target)")
+    med = {name: statistics.median(r) for name, r in rates.items()}
+    for name, r in rates.items():
+        print(f"  {name:<31} {med[name]:>12,.0f} steps/s  (min {min(r):,.0f}, max {max(r):,.0f})")
+    if "vmas simple_tag" in med:
+        for k in kernels:
+            ratio = med[f"formpursuit ({k} kernel)"] / med["vmas simple_tag"]
+            verdict = "meets" if ratio >= TARGET_RATIO else "misses"
+            print(f"  {k} kernel / vmas: {ratio:.1f}x ({verdict} the {TARGET_RATIO:.0f}x target)")
     return 0
 
 

@@ -15,6 +15,7 @@ if [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$want" ]; then
   exit 0
 fi
 .venv/bin/python -m pip install --quiet --upgrade pip
-# torch is pinned (CPU build); the ROS 2 Jazzy wheels are pinned in requirements-ros.txt.
-.venv/bin/python -m pip install --quiet -e ".[train,dev]" -r requirements-ros.txt
+# torch is pinned (CPU build), numba too (the simulator's compiled kernel); the ROS 2 Jazzy wheels are
+# pinned in requirements-ros.txt.
+.venv/bin/python -m pip install --quiet -e ".[train,dev,fast]" -r requirements-ros.txt
 echo "$want" > "$stamp"

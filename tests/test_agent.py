@@ -11,15 +11,12 @@ from formpursuit.robot.agent import (
     DefenderAgent,
     TickScheduler,
     VelocityEstimator,
-    consensus_term,
     initial_guess,
-    neighbours_within,
     slot_reference,
 )
 from formpursuit.settings.config import Config
 from formpursuit.sim.batched import episode_rngs, initial_state, step
 from formpursuit.world.attacker import AttackerParams, attacker_input, nearest_defender
-from formpursuit.world.control import comm_graph, negotiation_term
 from formpursuit.world.dynamics import integrate
 from formpursuit.world.formation import formation, reference_velocity
 
@@ -68,19 +65,6 @@ def test_agents_reproduce_batched_simulator_long_run(cfg: Config) -> None:
     """A parked arc never captures: 300 steps of agents, negotiation over a changing graph, vs sim.step."""
     c = cfg.replace(**{"world.timeout_s": "30", "formation.init_noise": "[1.0, 1.0, 0.5, 0.4, 0.4]"})
     assert _run_agents_against_sim(c, StaticArc, 5, 3, 300) == 300
-
-
-def test_consensus_term_matches_negotiation_row(cfg: Config) -> None:
-    rng = np.random.default_rng(1)
-    theta = rng.normal(size=(1, 5, 5)) * 3
-    p = rng.uniform(-4, 4, size=(1, 5, 2))
-    adj = comm_graph(p, cfg.world.r_com)
-    full = negotiation_term(theta, adj, 1.5)[0]
-    for i in range(5):
-        nb = [(p[0, j], theta[0, j]) for j in range(5) if j != i]
-        keep = neighbours_within(p[0, i], nb, cfg.world.r_com)
-        th = np.array([nb[k][1] for k in keep]).reshape(-1, 5)
-        np.testing.assert_allclose(consensus_term(theta[0, i], th, 1.5), full[i], atol=1e-12)
 
 
 def test_slot_reference_is_slot_of_formation() -> None:

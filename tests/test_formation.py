@@ -10,7 +10,6 @@ import pytest
 from formpursuit.world.formation import (
     closed_ring_beta,
     formation,
-    formation_jacobian,
     own_slot_reference,
     reference_velocity,
     ring_radius,
@@ -78,26 +77,6 @@ def test_wrapped_arc_encloses_target_ahead() -> None:
     r = np.linalg.norm(pts - theta[:2], axis=-1)
     np.testing.assert_allclose(r, ring_radius(zeta, n), rtol=1e-12)
     np.testing.assert_allclose(np.linalg.norm(pts[0] - pts[-1]), zeta, rtol=1e-12)  # ring closes
-
-
-@pytest.mark.parametrize("n", [2, 3, 6, 8])
-def test_jacobian_matches_finite_differences(n: int) -> None:
-    theta = random_theta(np.random.default_rng(100 + n), 20)
-    jac = formation_jacobian(theta, n)
-    h = 1e-6
-    for k in range(5):
-        e = np.zeros(5)
-        e[k] = h
-        fd = (formation(theta + e, n) - formation(theta - e, n)) / (2 * h)
-        np.testing.assert_allclose(jac[..., k], fd, atol=1e-7)
-
-
-def test_reference_velocity_is_jacobian_times_rate() -> None:
-    theta = random_theta(np.random.default_rng(5), 10)
-    rate = np.random.default_rng(6).normal(size=(10, 5))
-    dt = 1e-6
-    fd = (formation(theta + rate * dt, 6) - formation(theta, 6)) / dt
-    np.testing.assert_allclose(reference_velocity(theta, rate, 6), fd, atol=1e-4)
 
 
 @pytest.mark.parametrize("n", [1, 2, 6, 9])

@@ -17,7 +17,7 @@ if TYPE_CHECKING:
 from formpursuit.learn import nets  # noqa: E402
 from formpursuit.learn.buffers import model_buffer  # noqa: E402
 from formpursuit.settings.config import load_config  # noqa: E402
-from formpursuit.world.attacker import AnalyticAttackerModel, AttackerModel, AttackerParams, avoidance_weight  # noqa: E402
+from formpursuit.world.attacker import AnalyticAttackerModel, AttackerModel, AttackerParams  # noqa: E402
 from formpursuit.world.attacker import nearest_defender as nearest  # noqa: E402
 from formpursuit.world.dynamics import integrate  # noqa: E402
 
@@ -83,13 +83,6 @@ def _random_states(rng: np.random.Generator, count: int) -> tuple[np.ndarray, np
 # ----------------------------------------------------------------------------------------------------
 # structured model: exact mirror of the analytic attacker
 # ----------------------------------------------------------------------------------------------------
-
-
-def test_avoidance_weight_matches_numpy() -> None:
-    r = np.concatenate([np.linspace(0.0, 12.0, 2001), [1.0, 1.0005, 10.0]])
-    for r1, r2 in [(1.0, 10.0), (0.5, 3.0), (2.0, 2.0 + 1e-12)]:
-        got = nets.avoidance_weight_t(torch.tensor(r), torch.tensor(r1), torch.tensor(r2)).numpy()
-        np.testing.assert_allclose(got, avoidance_weight(r, r1, r2), rtol=1e-13, atol=1e-13)
 
 
 @pytest.mark.parametrize(

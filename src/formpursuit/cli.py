@@ -27,6 +27,7 @@ from formpursuit.policies.registry import PolicyError, best_policy, make_policy,
 from formpursuit.progress import ProgressCallback, episode_bar
 from formpursuit.settings.config import Config, ConfigError, load_config, scenario_names
 from formpursuit.settings.units import SimilarityWarning
+from formpursuit.world.compiled import KernelUnavailable
 
 EXIT_OK, EXIT_FAILURE, EXIT_USAGE = 0, 1, 2
 
@@ -166,6 +167,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         scenario=args.scenario,
         workers=args.workers,
         policy_kwargs=_policy_kwargs(args, args.policy),
+        kernel=args.kernel,
     )
     for line in result.summary_lines():
         print(line)
@@ -241,6 +243,7 @@ def _run_table(
                         scenario=s,
                         workers=args.workers,
                         policy_kwargs=_policy_kwargs(args, p),
+                        kernel=args.kernel,
                     )
                 )
     return results
@@ -302,6 +305,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
         args.defenders,
         args.episode + 1,
         args.seed,
+        kernel=args.kernel,
         record=True,
         progress=False,
         scenario=scenarios[0],
@@ -444,6 +448,13 @@ def build_parser() -> argparse.ArgumentParser:
         default=1,
         metavar="W",
         help="processes running the chunks (default 1; same results for any value)",
+    )
+    run.add_argument(
+        "--kernel",
+        choices=("auto", "numpy", "compiled"),
+        default="auto",
+        help="the simulator's kernel: numpy arrays, or one compiled loop (needs numba, the 'fast' extra); "
+        "auto (default) takes the compiled one where numba is installed. Same results either way",
     )
     run.add_argument(
         "--no-progress", action="store_true", help="no progress bar (it is off anyway off a TTY)"
@@ -591,7 +602,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ConfigError as exc:
         print(f"formpursuit: config error: {_one_line(exc)}", file=sys.stderr)
         return EXIT_USAGE
-    except PolicyError as exc:
+    except (PolicyError, KernelUnavailable) as exc:
         print(f"formpursuit: error: {_one_line(exc)}", file=sys.stderr)
         return EXIT_USAGE
     except OSError as exc:

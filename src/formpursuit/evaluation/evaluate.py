@@ -34,7 +34,7 @@ from formpursuit.policies.registry import make_policy
 from formpursuit.progress import ProgressCallback, episode_bar
 from formpursuit.settings.config import Config
 from formpursuit.settings.units import SimilarityWarning
-from formpursuit.sim.batched import BatchResult, Outcome, Trajectories, run_batch
+from formpursuit.sim.batched import BatchResult, Outcome, Trajectories, resolve_kernel, run_batch
 
 Z95 = 1.959963984540054
 """Two-sided 95% standard-normal quantile."""
@@ -82,6 +82,8 @@ class EvalResult:
     workers: int
     wall_time_s: float
     trajectories: Trajectories | None = None
+    kernel: str = "numpy"
+    """The simulator's kernel that ran (``numpy`` or ``compiled``; both give the same numbers)."""
 
     @property
     def dt(self) -> float:
@@ -156,6 +158,7 @@ class EvalResult:
             "dt": self.dt,
             "batch_size": self.batch_size,
             "workers": self.workers,
+            "kernel": self.kernel,
             "wall_time_s": self.wall_time_s,
             "formpursuit_version": __version__,
             "config": self.config.to_dict(),
@@ -229,6 +232,7 @@ class _Chunk:
     offset: int
     count: int
     record: bool
+    kernel: str = "numpy"
 
 
 def _run_chunk(job: _Chunk, on_done: ProgressCallback | None) -> BatchResult:
@@ -238,7 +242,8 @@ def _run_chunk(job: _Chunk, on_done: ProgressCallback | None) -> BatchResult:
         warnings.simplefilter("ignore", SimilarityWarning)
         policy = make_policy(job.policy, job.cfg, **job.policy_kwargs)
     return run_batch(
-        job.cfg, policy, job.n, job.seed, job.count, offset=job.offset, record=job.record, on_done=on_done
+        job.cfg, policy, job.n, job.seed, job.count, offset=job.offset, record=job.record, on_done=on_done,
+        kernel=job.kernel,
     )
 
 
@@ -294,6 +299,7 @@ def evaluate(
     scenario: str | None = None,
     workers: int = 1,
     policy_kwargs: dict[str, Any] | None = None,
+    kernel: str = "auto",
 ) -> EvalResult:
     """Run ``episodes`` episodes of policy ``policy_name`` with ``n`` defenders and summarise them.
 
@@ -301,7 +307,9 @@ def evaluate(
     chunks in that many processes (same results).  ``record`` keeps every episode's trajectories.
     ``progress``: ``True`` shows a bar of finished episodes on stderr when it is a terminal; a callable
     is told instead how many more episodes finished (one bar shared by several evaluations).
-    ``scenario`` only labels the result; ``cfg`` is the resolved configuration.
+    ``scenario`` only labels the result; ``cfg`` is the resolved configuration.  ``kernel`` is the
+    simulator's (:data:`formpursuit.sim.batched.KERNELS`; ``auto`` takes the compiled one where numba is
+    installed; the numbers are the same).
     """
     for label, value in (("n", n), ("episodes", episodes), ("workers", workers)):
         if value < 1:
@@ -312,8 +320,9 @@ def evaluate(
     size = min(size, episodes)
     kwargs = dict(policy_kwargs or {})
     make_policy(policy_name, cfg, **kwargs)  # fail fast on a bad name or arguments, before any work
+    kernel = resolve_kernel(kernel)
     jobs = [
-        _Chunk(cfg, policy_name, kwargs, n, seed, off, cnt, record)
+        _Chunk(cfg, policy_name, kwargs, n, seed, off, cnt, record, kernel)
         for off, cnt in chunk_bounds(episodes, size)
     ]
     workers = min(workers, len(jobs))
@@ -361,6 +370,7 @@ def evaluate(
         workers=workers,
         wall_time_s=wall,
         trajectories=traj,
+        kernel=kernel,
     )
 
 

@@ -25,6 +25,8 @@ from formpursuit.settings.config import Config
 from formpursuit.settings.units import REFERENCE, scale_of
 from formpursuit.sim.batched import State, episode_rngs, initial_state
 from formpursuit.world.attacker import AttackerParams
+from formpursuit.world.control import project_theta
+from formpursuit.world.dynamics import saturate, wrap_angle
 
 
 def split_episodes(total: int, groups: int) -> list[int]:
@@ -118,12 +120,8 @@ def virtual_problems(cfg: Config, real_theta: np.ndarray, real_sa: np.ndarray, k
     theta[m:, 2] = rng.uniform(-np.pi, np.pi, r)
     theta[m:, 3] = rng.uniform(f.zeta_min, f.zeta_max, r)
     theta[m:, 4] = rng.uniform(-f.beta_max, f.beta_max, r)
-    theta[:, 2] = np.mod(theta[:, 2] + np.pi, 2 * np.pi) - np.pi
-    theta[:, 3] = np.clip(theta[:, 3], f.zeta_min, f.zeta_max)
-    theta[:, 4] = np.clip(theta[:, 4], -f.beta_max, f.beta_max)
-    sa[:, 2:] *= np.minimum(1.0, cfg.attacker.v_max / np.maximum(np.linalg.norm(sa[:, 2:], axis=-1), 1e-9))[
-        :, None
-    ]
+    theta = project_theta(theta, f.zeta_min, f.zeta_max, f.beta_max)
+    sa[:, 2:] = saturate(sa[:, 2:], cfg.attacker.v_max)  # speeds within the attacker's top speed
     return theta, sa
 
 
@@ -145,7 +143,7 @@ def mirror_samples(theta: np.ndarray, s_a: np.ndarray, theta_dot: np.ndarray, mi
     th[:, 1] *= sy
     phi = np.where(mirror_x, np.pi - th[:, 2], th[:, 2])
     phi = np.where(mirror_y, -phi, phi)
-    th[:, 2] = np.mod(phi + np.pi, 2 * np.pi) - np.pi
+    th[:, 2] = wrap_angle(phi)
     sa = s_a * np.stack([sx, sy, sx, sy], axis=-1)
     td = theta_dot * np.stack([sx, sy, sx * sy, np.ones_like(sx), np.ones_like(sx)], axis=-1)
     return th, sa, td

@@ -1,8 +1,10 @@
 """Torch networks of the imitation-learning scheme (Section III-C): model networks and the actor.
 
-This is the only module of the core that imports torch (training needs it; simulation, evaluation and
+This is the only module of the core that needs torch (training needs it; simulation, evaluation and
 the robots do not: they use :mod:`formpursuit.policies.actor` and
-:class:`formpursuit.world.attacker.AnalyticAttackerModel`).
+:class:`formpursuit.world.attacker.AnalyticAttackerModel`).  The attacker's known structure is not
+re-written here: the structured model evaluates the world's own eq. 1, saturation and exact step on torch
+tensors (:func:`formpursuit.world.attacker.eq1` with :func:`formpursuit.world.dynamics.torch_ops`).
 
 - :class:`StructuredModel` (SN): the attacker's known dynamics around exactly four trainable numbers
   ``phi = [k_ap, k_ad, r_safe, r_avo]`` (docs/paper.md #7).  Parameterised as
@@ -44,8 +46,8 @@ from formpursuit.policies.actor import (
 )
 from formpursuit.settings.config import AttackerConfig, Config
 from formpursuit.settings.units import Scale
-from formpursuit.world.attacker import G_FLOOR, AnalyticAttackerModel, AttackerParams
-from formpursuit.world.dynamics import EPS, Array
+from formpursuit.world.attacker import AnalyticAttackerModel, AttackerParams, eq1
+from formpursuit.world.dynamics import Array, integrate, step_gains, torch_ops
 from formpursuit.world.formation import PHI, THETA_DIM
 
 ALPHA_M = 0.01
@@ -78,51 +80,17 @@ def as_tensor(x: Array | Tensor, dtype: torch.dtype) -> Tensor:
     return torch.as_tensor(np.asarray(x), dtype=dtype)
 
 
-# --------------------------------------------------------------------------------------------------------
-# The attacker's known structure, in torch (mirrors formpursuit.world.attacker and formpursuit.world.dynamics
-# exactly)
-# --------------------------------------------------------------------------------------------------------
-
-
-def avoidance_weight_t(r: Tensor, r1: Tensor, r2: Tensor) -> Tensor:
-    """``g(r, r1, r2)`` of eq. 1 (as :func:`formpursuit.world.attacker.avoidance_weight`), differentiable.
-
-    Every branch is finite (``x >= G_FLOOR r1``), so ``torch.where`` never mixes a NaN gradient in.  The
-    cos-window makes ``g`` and its derivative vanish at ``r = r2``, so ``g`` is C1 in ``r``, ``r1``, ``r2``.
-    """
-    x = torch.maximum(r - r1, G_FLOOR * r1.to(r.dtype))
-    span = torch.clamp(r2 - r1, min=EPS)
-    z = torch.clamp(x / span, max=1.0)
-    g = (1.0 + torch.cos(math.pi * z)) / x
-    return torch.where(r > r2, torch.zeros_like(g), g)
-
-
-def saturate_t(u: Tensor, u_max: float) -> Tensor:
-    """Scale each 2-vector down to norm ``u_max`` if longer (as
-    :func:`formpursuit.world.dynamics.saturate`)."""
-    norm = torch.linalg.vector_norm(u, dim=-1, keepdim=True)
-    scale = torch.clamp(u_max / torch.clamp(norm, min=EPS), max=1.0)
-    return u * scale
-
-
-def integrate_t(p: Tensor, v: Tensor, u: Tensor, drag: float, dt: float) -> tuple[Tensor, Tensor]:
-    """Exact step of ``p' = v, v' = u - C v`` (as :func:`formpursuit.world.dynamics.integrate`)."""
-    decay = math.exp(-drag * dt)
-    v_inf = u / drag
-    dv = v - v_inf
-    return p + v_inf * dt + dv * ((1.0 - decay) / drag), v_inf + dv * decay
-
-
 def default_model_weights(drag: float, dt: float) -> NDArray[np.float64]:
     """Diagonal of ``W^m`` that makes position and velocity errors comparable.
 
     Over one step an input error ``du`` moves the velocity by ``b_v du`` and the position by ``b_p du``
     (``b_v = (1 - e^{-C dt}) / C``, ``b_p = (dt - b_v) / C``, so ``b_p ~ b_v dt / 2``).  Weighting the
     squared errors by ``1 / (2 b^2)`` makes each sample's loss the squared input error ``|du|^2``
-    [(m/s^2)^2], with position and velocity contributing equally.
+    [(m/s^2)^2], with position and velocity contributing equally.  The gains are
+    :func:`formpursuit.world.dynamics.step_gains` in their ``expm1`` form.
     """
-    b_v = -math.expm1(-drag * dt) / drag
-    b_p = (dt - b_v) / drag
+    g = step_gains(drag, dt, expm1=True)
+    b_v, b_p = g.b_v, g.b_p
     return np.array([0.5 / b_p**2, 0.5 / b_p**2, 0.5 / b_v**2, 0.5 / b_v**2])
 
 
@@ -240,18 +208,11 @@ class StructuredModel(_AttackerNetBase):
         """Eq. 1 (corrected, docs/paper.md #1) with the learned numbers: attacker input ``[..., 2]``
         [m/s^2]."""
         k_ap, k_ad, r_safe, r_avo = self.phi().unbind()
-        p_a = s_a[..., :2]
-        to_p = -p_a
-        dist_p = torch.linalg.vector_norm(to_p, dim=-1, keepdim=True)
-        pull = k_ap * to_p / torch.clamp(dist_p, min=EPS)
-        away = p_a - s_d[..., :2]
-        r = torch.linalg.vector_norm(away, dim=-1, keepdim=True)
-        push = k_ad * away / torch.clamp(r, min=EPS) * avoidance_weight_t(r, r_safe, r_avo)
-        return saturate_t(pull + push, self.u_max)
+        return eq1(s_a[..., :2], s_d[..., :2], k_ap, k_ad, r_safe, r_avo, self.u_max, torch_ops())
 
     def forward(self, s_a: Tensor, s_d: Tensor) -> Tensor:
         u = self.control(s_a, s_d)
-        p, v = integrate_t(s_a[..., :2], s_a[..., 2:], u, self.drag, self.dt)
+        p, v = integrate(s_a[..., :2], s_a[..., 2:], u, self.drag, self.dt)
         return torch.cat([p, v], dim=-1)
 
     def to_analytic(self) -> AnalyticAttackerModel:
@@ -283,7 +244,7 @@ class FCModel(_AttackerNetBase):
         with _seeded(seed):
             self.net = nn.Sequential(nn.Linear(8, hidden), nn.Tanh(), nn.Linear(hidden, 4)).to(dtype)
         in_scale = [pos_scale, pos_scale, v_max, v_max] * 2
-        dv = v_max * -math.expm1(-drag * dt)
+        dv = v_max * step_gains(drag, dt, expm1=True).one_minus_decay
         out_scale = [v_max * dt, v_max * dt, dv, dv]
         self.register_buffer("in_scale", torch.tensor(in_scale, dtype=dtype))
         self.register_buffer("out_scale", torch.tensor(out_scale, dtype=dtype))

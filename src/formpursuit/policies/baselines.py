@@ -17,7 +17,8 @@ import numpy as np
 
 from formpursuit.policies.base import Observation, Policy, PolicyAction
 from formpursuit.settings.config import Config
-from formpursuit.world.dynamics import EPS, Array, wrap_angle
+from formpursuit.world.control import clip_rates, theta_difference
+from formpursuit.world.dynamics import Array, scaled_unit
 from formpursuit.world.formation import BETA, PC, PHI, ZETA, closed_ring_beta, ring_radius
 
 
@@ -30,16 +31,13 @@ class DirectPursuit(Policy):
         self.u_max = cfg.defender.u_max
 
     def act(self, obs: Observation, rng: np.random.Generator) -> PolicyAction:
-        d = obs.attacker[:, None, :2] - obs.defender_pos
-        u = self.u_max * d / np.maximum(np.linalg.norm(d, axis=-1, keepdims=True), EPS)
+        u = scaled_unit(obs.attacker[:, None, :2] - obs.defender_pos, self.u_max)
         return PolicyAction(theta_dot=None, u=u)
 
 
 def _toward(theta: Array, target: Array, gain: Array, a_max: Array) -> Array:
     """Proportional rate toward a target shape, ``phi`` error wrapped, bounded by ``a_max``."""
-    err = target - theta
-    err[..., PHI] = wrap_angle(err[..., PHI])
-    return np.clip(gain * err, -a_max, a_max)
+    return clip_rates(gain * theta_difference(target, theta), a_max)
 
 
 class StaticArc(Policy):

@@ -34,7 +34,10 @@ order: the attacker reacts to the defenders' positions at the start of the step)
 the rollout cost is the sum over the ``N_p`` steps.  The theta trajectory and every formation point are
 computed for all steps at once; only the attacker recursion is sequential.  Internally planar points are
 complex numbers (``x + i y``), which halves the count of numpy calls: at the sizes of one PSO decision the
-time is numpy's per-call overhead, not arithmetic.
+time is numpy's per-call overhead, not arithmetic.  The world's equations on that path are the fast forms
+the world modules keep beside their references (:class:`~formpursuit.world.formation.ComplexFormation`,
+:class:`~formpursuit.world.attacker.ComplexAttacker`, :class:`~formpursuit.world.control.OpenLoopEstimates`);
+nothing here re-derives them.
 """
 
 from __future__ import annotations
@@ -47,16 +50,15 @@ import numpy as np
 from numpy.typing import NDArray
 
 from formpursuit.settings.config import CaptureModel, Config
-from formpursuit.world.attacker import G_FLOOR, AnalyticAttackerModel, AttackerModel
-from formpursuit.world.dynamics import EPS, Array
-from formpursuit.world.formation import reference_velocity
+from formpursuit.world.attacker import AnalyticAttackerModel, AttackerModel, ComplexAttacker, nearest_defender
+from formpursuit.world.control import OpenLoopEstimates
+from formpursuit.world.dynamics import EPS, Array, wrap_angle
+from formpursuit.world.formation import ComplexFormation, reference_velocity
 
 CArray = NDArray[np.complex128]
 
 PI = math.pi
 TWO_PI = 2.0 * math.pi
-TINY = 1e-300
-"""Added to a norm before dividing by it: no effect on any norm above ~1e-284, and 0 / TINY = 0."""
 
 
 # --------------------------------------------------------------------------------------------------
@@ -201,18 +203,13 @@ def step_terms(p_a: Array, p_d: Array, cfg: Config) -> StepTerms:
     return _terms_complex(_to_complex(p_a), pd, pd.mean(axis=-1), w.r_cap, w.rho_p, _half_width_add(cfg))
 
 
-def wrap(a: Array) -> Array:
-    """Wrap to ``[-pi, pi)`` (same as :func:`formpursuit.world.dynamics.wrap_angle`)."""
-    return np.mod(a + PI, TWO_PI) - PI
-
-
 def step_cost(p_a: Array, p_d: Array, phi: Array, action: Array, cfg: Config) -> Array:
     """``f`` of one step: attacker ``[..., 2]``, defenders ``[..., n, 2]``, formation direction ``phi [...]``,
     rate ``action [..., 5]`` (normalised by ``cfg.rates.a_max`` inside)."""
     e = cfg.expert
     t = step_terms(p_a, p_d, cfg)
     ene = ((np.asarray(action) / np.asarray(cfg.rates.a_max)) ** 2).sum(axis=-1)
-    ali = wrap(np.asarray(phi) - t.phi_da)
+    ali = wrap_angle(np.asarray(phi) - t.phi_da)
     return (
         -e.k_cap * t.phi_cap**2
         + e.k_pro * t.phi_pro**2
@@ -238,8 +235,8 @@ class Rollout:
     """Precomputed constants for rollouts of a team of ``n`` defenders; :meth:`cost` evaluates a batch.
 
     ``model`` predicts the attacker (default: the analytic model of ``cfg.attacker``).  For the analytic
-    model (exactly that class) the recursion runs an inlined complex-number copy of
-    :meth:`AnalyticAttackerModel.predict` (tested equal to it); any other model is called through the
+    model (exactly that class) the recursion runs its complex-number fast path
+    (:class:`~formpursuit.world.attacker.ComplexAttacker`); any other model is called through the
     :class:`AttackerModel` protocol with the nearest slot's ``[p, v]``.
     """
 
@@ -258,40 +255,17 @@ class Rollout:
         self.hold = np.minimum(np.arange(e.n_p), e.n_c - 1)
         self.a_max = np.asarray(cfg.rates.a_max, dtype=np.float64)
         self.k_ene_a2 = e.k_ene / self.a_max**2
-        self.zb_lo = np.array([f.zeta_min, -f.beta_max])
-        self.zb_hi = np.array([f.zeta_max, f.beta_max])
-        self.zb_mid = (self.zb_lo + self.zb_hi) / 2
-        self.zb_half = (self.zb_hi - self.zb_lo) / 2
+        self.estimates = OpenLoopEstimates(step, f.zeta_min, f.zeta_max, f.beta_max)
         self.r_cap, self.rho_p = w.r_cap, w.rho_p
         self.add = _half_width_add(cfg)
         self.k = (e.k_cap, e.k_pro, e.k_dis / w.r_cap**2, e.k_ali)  # distances in units of r_cap
-        if n > 1:
-            # F(theta, n) of formation.py (tested equal): segment k = 2..n turns by c_k beta,
-            # c_k = (2k - n - 2) / (2 (n - 1)); slot i = p_c + sum_{k < i} seg_k - mean over slots.
-            k = np.arange(2, n + 1)
-            self.c = (2 * k - n - 2) / (2.0 * (n - 1))
-            lower = np.tril(np.ones((n, n - 1)), k=-1)
-            self.mt = (lower - lower.mean(axis=0)).T.astype(np.complex128)  # [n-1, n]: slots = seg @ mt
-        self._bases: dict[tuple[int, ...], np.ndarray] = {}
+        self.slots = ComplexFormation(n)
+        """Formation points ``F(theta, n)`` and the centroid ``p_c`` as complex numbers:
+        ``th [..., 5]`` -> ``([..., n], [...])``."""
         self._analytic = type(self.model) is AnalyticAttackerModel
         if self._analytic:
-            am = self.model
-            assert isinstance(am, AnalyticAttackerModel)
-            p = am.params
-            decay = math.exp(-am.drag * am.dt)
-            k1 = (1.0 - decay) / am.drag
-            self.att = (
-                p.k_ap,
-                p.k_ad,
-                p.r_safe,
-                PI / max(p.r_avo - p.r_safe, EPS),
-                am.u_max / am.drag,
-                am.u_max,
-                decay,
-                1.0 - decay,
-                k1,
-                am.dt - k1,
-            )
+            assert isinstance(self.model, AnalyticAttackerModel)
+            self.attacker = ComplexAttacker(self.model, n)
 
     def expand(self, controls: Array) -> Array:
         """``[..., N_c, 5]`` control rates -> ``[..., N_p, 5]`` actions (the last one held,
@@ -303,72 +277,7 @@ class Rollout:
 
         ``phi`` is left unwrapped (every use is periodic or wrapped).
         """
-        shape = (*actions.shape[:-2], self.n_p + 1, 5)
-        th = np.empty(shape)
-        th[..., 0, :] = theta0
-        np.cumsum(actions * self.dt, axis=-2, out=th[..., 1:, :])
-        th[..., 1:, :] += theta0[..., None, :]
-        # Project only if some zeta or beta leaves its bounds (one check instead of a loop).
-        if (np.abs(th[..., 3:] - self.zb_mid) > self.zb_half).any():
-            z = np.asarray(theta0[..., 3:])
-            for m in range(self.n_p):
-                z = np.minimum(np.maximum(z + actions[..., m, 3:] * self.dt, self.zb_lo), self.zb_hi)
-                th[..., m + 1, 3:] = z
-        return th
-
-    def slots(self, th: Array) -> tuple[CArray, CArray]:
-        """Formation points ``F(theta, n)`` and the centroid ``p_c`` as complex numbers.
-
-        ``th [..., 5]`` -> ``([..., n], [...])``.
-        """
-        pc = th[..., 0] + 1j * th[..., 1]
-        if self.n == 1:
-            return pc[..., None], pc
-        psi = (th[..., 2:3] + PI / 2) + self.c * th[..., 4:5]
-        unit = np.empty(psi.shape, dtype=np.complex128)  # exp(i psi), cheaper than the complex exp
-        np.cos(psi, out=unit.real)
-        np.sin(psi, out=unit.imag)
-        return ((unit * th[..., 3:4]) @ self.mt) + pc[..., None], pc
-
-    def _flat_base(self, shape: tuple[int, ...]) -> np.ndarray:
-        """Offsets ``k * n`` of each batch element's first slot in a flattened ``[..., n]`` array."""
-        base = self._bases.get(shape)
-        if base is None:
-            base = np.arange(math.prod(shape)).reshape(shape) * self.n
-            self._bases[shape] = base
-        return base
-
-    def _attacker_steps(
-        self, pa: CArray, va: CArray, pd: CArray, steps: int, out: CArray | None = None, first: int = 0
-    ) -> tuple[CArray, CArray]:
-        """``steps`` attacker steps (complex ``pa, va``) against the nearest slot of ``pd[..., m, :]``.
-
-        Same arithmetic as ``AnalyticAttackerModel.predict`` (eq. 1 + exact integration), regrouped:
-        ``g(r) / r`` in one factor, saturation and ``1 / C_a`` in one scale, the exact step as
-        ``p' = p + v k1 + v_inf (dt - k1)``, ``v' = v e^{-C dt} + v_inf (1 - e^{-C dt})``.  Writes the
-        position after step ``m`` to ``out[..., first + m]`` when ``out`` is given.
-        """
-        k_ap, k_ad, r1, c_pi, vmax, u_max, decay, one_m_decay, k1, dt_m_k1 = self.att
-        batch = np.broadcast_shapes(pa.shape, pd.shape[:-2])
-        base = self._flat_base(batch) if self.n > 1 else None
-        for m in range(steps):
-            away = pa[..., None] - pd[..., m, :]  # [..., n] defender -> attacker
-            if base is None:
-                away = away[..., 0]
-            else:
-                away = away.ravel()[np.abs(away).argmin(axis=-1) + base]
-            r = np.abs(away)
-            x = np.maximum(r - r1, G_FLOOR * r1)
-            # (1 + cos(pi min(x / span, 1))) is exactly 0 beyond r_avo, where eq. 1 sets g = 0.
-            g = (np.cos(np.minimum(x * c_pi, PI)) + 1.0) * (k_ad / (x * np.maximum(r, EPS)))
-            u = away * g - pa * (k_ap / (np.abs(pa) + TINY))  # pa = 0 gives no pull, as in eq. 1's code
-            # min(1, u_max / |u|) / C_a = v_max / max(|u|, u_max): saturation and v_inf = u / C_a in one.
-            vinf = u * (vmax / np.maximum(np.abs(u), u_max))
-            pa = pa + va * k1 + vinf * dt_m_k1
-            va = va * decay + vinf * one_m_decay
-            if out is not None:
-                out[..., first + m] = pa
-        return pa, va
+        return self.estimates(theta0, actions)
 
     def start(self, theta0: Array, s_a0: Array) -> Start | None:
         """The attacker after the first step, which no action changes (it reacts to ``F(theta_0)``).
@@ -380,7 +289,7 @@ class Rollout:
             return None
         s_a0 = np.asarray(s_a0, dtype=np.float64)
         pd0, _ = self.slots(np.asarray(theta0, dtype=np.float64)[..., None, :])
-        pa, va = self._attacker_steps(
+        pa, va = self.attacker.steps(
             s_a0[..., 0] + 1j * s_a0[..., 1], s_a0[..., 2] + 1j * s_a0[..., 3], pd0, 1
         )
         return Start(pa, va)
@@ -393,8 +302,7 @@ class Rollout:
         out = []
         for m in range(self.n_p):
             pm = pos[..., m, :, :]
-            d = np.linalg.norm(pm - sa[..., None, :2], axis=-1)
-            idx = d.argmin(axis=-1)[..., None, None]
+            idx = nearest_defender(sa[..., :2], pm)[0][..., None, None]
             sd = np.concatenate(
                 [
                     np.take_along_axis(pm, idx, axis=-2)[..., 0, :],
@@ -413,20 +321,20 @@ class Rollout:
         :meth:`start` of the same ``(theta0, s_a0)``, computed here if not given.
         """
         batch = actions.shape[:-2]
-        th = self.theta_trajectory(theta0, actions)
+        th = self.estimates(theta0, actions)  # = self.theta_trajectory, one call less on the hot path
         if self._analytic:
             st = start if start is not None else self.start(theta0, s_a0)
             assert st is not None
             pd, pc = self.slots(th[..., 1:, :])  # [..., N_p, n], [..., N_p]: the slots of steps 1..N_p
             pa = np.empty((*batch, self.n_p), dtype=np.complex128)
             pa[..., 0] = st.pa
-            self._attacker_steps(st.pa, st.va, pd, self.n_p - 1, out=pa, first=1)
+            self.attacker.steps(st.pa, st.va, pd, self.n_p - 1, out=pa, first=1)
         else:
             pd_all, pc_all = self.slots(th)
             pa = self._predict_model(s_a0, th, actions, pd_all)
             pd, pc = pd_all[..., 1:, :], pc_all[..., 1:]
         t = _terms_complex(pa, pd, pc, self.r_cap, self.rho_p, self.add)
-        ali = np.mod(th[..., 1:, 2] - t.phi_da + PI, TWO_PI) - PI
+        ali = wrap_angle(th[..., 1:, 2] - t.phi_da)
         k_cap, k_pro, k_dis, k_ali = self.k
         per_step = k_pro * t.phi_pro**2 - k_cap * t.phi_cap**2 + k_dis * t.mean_dist**2 + k_ali * ali**2
         per_step += (actions * actions) @ self.k_ene_a2  # k_ene |a / a_max|^2

@@ -33,9 +33,11 @@ from formpursuit.settings.config import Config
 from formpursuit.world.control import (
     advance_estimate,
     clip_rates,
+    negotiation_for,
+    neighbours_of,
     project_theta,
-    theta_difference,
     tracking_input,
+    tracking_velocity,
 )
 from formpursuit.world.dynamics import Array
 from formpursuit.world.formation import THETA_DIM, own_slot_reference
@@ -56,22 +58,19 @@ def _vector(value: ArrayLike, size: int, name: str) -> Array:
 def consensus_term(theta_i: Array, theta_neighbours: Array, c_neg: float) -> Array:
     """Eq. 3 for one defender: ``c_neg sum_j (theta_j - theta_i)``, ``phi`` wrapped.
 
-    ``theta_i [5]``, ``theta_neighbours [m, 5]`` (``m`` may be 0) -> ``[5]``.  The same sum as
-    ``control.negotiation_term`` restricted to row ``i`` (non-neighbours there contribute exact zeros).
+    ``theta_i [5]``, ``theta_neighbours [m, 5]`` (``m`` may be 0) -> ``[5]``: ``control.negotiation_for``,
+    the same sum as ``control.negotiation_term`` restricted to row ``i``.
     """
-    if theta_neighbours.shape[0] == 0:
-        return np.zeros(THETA_DIM)
-    diff = theta_difference(theta_neighbours, np.broadcast_to(theta_i, theta_neighbours.shape))
-    return np.asarray(c_neg * diff.sum(axis=0))
+    return negotiation_for(theta_i, theta_neighbours, c_neg)
 
 
 def neighbours_within(own_pos: Array, neighbours: Sequence[Neighbour], r_com: float) -> list[int]:
-    """Indices of the neighbours whose position lies strictly within ``r_com`` [m] of ``own_pos``."""
-    keep = []
-    for k, (pos, _) in enumerate(neighbours):
-        if float(np.linalg.norm(np.asarray(pos, dtype=np.float64) - own_pos)) < r_com:
-            keep.append(k)
-    return keep
+    """Indices of the neighbours whose position lies strictly within ``r_com`` [m] of ``own_pos``
+    (``control.neighbours_of``: the rule of the communication graph)."""
+    if not neighbours:
+        return []
+    others = np.array([np.asarray(pos, dtype=np.float64) for pos, _ in neighbours]).reshape(-1, 2)
+    return [int(k) for k in np.flatnonzero(neighbours_of(own_pos, others, r_com))]
 
 
 def slot_reference(theta_i: Array, theta_dot_i: Array, n: int, slot: int) -> tuple[Array, Array]:
@@ -197,7 +196,7 @@ class DefenderAgent:
         theta_next, applied = advance_estimate(self.theta, theta_dot, dt, f.zeta_min, f.zeta_max, f.beta_max)
         p_ref, v_ref = slot_reference(theta_next, applied, self.n, self.slot)
         u = tracking_input(p, p_ref, v_ref, d.k_p, d.drag, d.u_max)
-        v_des = d.k_p * (p_ref - p) + v_ref
+        v_des = tracking_velocity(p, p_ref, v_ref, d.k_p)
         self.theta = theta_next
         self.step += 1
         return TickResult(theta_next.copy(), theta_dot, p_ref, v_ref, u, v_des)

@@ -19,7 +19,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from numpy.typing import ArrayLike
 
-from formpursuit.policies.base import Observation, Policy
+from formpursuit.policies.base import Observation, Policy, PolicyAction
 from formpursuit.settings.config import Config, WorldConfig
 from formpursuit.world.attacker import AttackerParams, attacker_input, nearest_defender
 from formpursuit.world.control import (
@@ -31,7 +31,8 @@ from formpursuit.world.control import (
     project_theta,
     tracking_input,
 )
-from formpursuit.world.dynamics import Array, clamp_to_field, integrate, saturate, wrap_angle
+from formpursuit.world.dynamics import Array, clamp_to_field, integrate, saturate, step_gains, wrap_angle
+from formpursuit.world.formation import _coefficients
 
 
 class Outcome(enum.IntEnum):
@@ -68,6 +69,20 @@ class State:
     @property
     def active(self) -> np.ndarray:
         return np.asarray(self.outcome == Outcome.RUNNING)
+
+    def advanced_copy(self, step: int) -> State:
+        """A copy of every array, at batch step ``step``: what a step writes its active episodes into."""
+        return State(
+            defender_pos=self.defender_pos.copy(),
+            defender_vel=self.defender_vel.copy(),
+            attacker_pos=self.attacker_pos.copy(),
+            attacker_vel=self.attacker_vel.copy(),
+            theta=self.theta.copy(),
+            outcome=self.outcome.copy(),
+            end_step=self.end_step.copy(),
+            step=step,
+            start_step=self.start_step,
+        )
 
 
 def episode_rngs(seed: int, episodes: int, offset: int = 0) -> list[np.random.Generator]:
@@ -154,8 +169,14 @@ def step(
     policy: Policy,
     rng: np.random.Generator,
     attacker_params: AttackerParams | None = None,
+    kernel: str = "auto",
 ) -> tuple[State, StepInfo]:
-    """Advance every active episode by one ``dt``; finished episodes stay frozen."""
+    """Advance every active episode by one ``dt``; finished episodes stay frozen.
+
+    ``kernel`` (:data:`KERNELS`): ``"numpy"`` (array operations, the reference), ``"compiled"`` (the same
+    step as one compiled loop, :mod:`formpursuit.sim.kernel`; needs numba) or ``"auto"``.
+    """
+    kernel = resolve_kernel(kernel)
     w, dc, ac = cfg.world, cfg.defender, cfg.attacker
     params = attacker_params or AttackerParams.from_config(ac)
     act_idx = np.flatnonzero(state.active)
@@ -176,6 +197,8 @@ def step(
         step=state.step,
     )
     action = policy.act(obs, rng)
+    if kernel == "compiled" and action.u is None:
+        return _step_compiled(cfg, state, act_idx, action, params, info)
     if action.u is not None:
         u = saturate(action.u, dc.u_max)
         theta_next = theta
@@ -204,17 +227,7 @@ def step(
     outcome_a = judge(dp, ap, w)
     timed_out = (k - started) >= w.max_steps
     outcome_a[(outcome_a == Outcome.RUNNING) & timed_out] = Outcome.TIMEOUT
-    new = State(
-        defender_pos=state.defender_pos.copy(),
-        defender_vel=state.defender_vel.copy(),
-        attacker_pos=state.attacker_pos.copy(),
-        attacker_vel=state.attacker_vel.copy(),
-        theta=state.theta.copy(),
-        outcome=state.outcome.copy(),
-        end_step=state.end_step.copy(),
-        step=k,
-        start_step=state.start_step,
-    )
+    new = state.advanced_copy(k)
     new.defender_pos[act_idx] = dp
     new.defender_vel[act_idx] = dv
     new.attacker_pos[act_idx] = ap
@@ -222,6 +235,65 @@ def step(
     new.theta[act_idx] = theta_next
     new.outcome[act_idx] = outcome_a
     new.end_step[act_idx] = k
+    return new, info
+
+
+KERNELS = ("auto", "numpy", "compiled")
+"""How :func:`step` computes: numpy array operations, one compiled loop (:mod:`formpursuit.sim.kernel`,
+needs numba), or ``auto``: compiled where numba is installed.  They give the same numbers."""
+
+
+def resolve_kernel(kernel: str) -> str:
+    """``numpy`` or ``compiled`` for a kernel name; a clear error for an unknown one, or for ``compiled``
+    without numba.  The first use of ``compiled`` in a process compiles the scalar forms."""
+    from formpursuit.world import compiled
+
+    if kernel not in KERNELS:
+        raise ValueError(f"kernel must be one of {', '.join(KERNELS)}, got {kernel!r}")
+    if kernel == "auto":
+        kernel = "compiled" if compiled.AVAILABLE else "numpy"
+    if kernel == "compiled":
+        from formpursuit.sim import kernel as _kernel  # noqa: F401  (registers the loop before compiling)
+
+        compiled.compile_all()
+    return kernel
+
+
+def _step_compiled(
+    cfg: Config, state: State, act_idx: np.ndarray, action: PolicyAction, params: AttackerParams,
+    info: StepInfo,
+) -> tuple[State, StepInfo]:
+    """:func:`step` after the policy, with the defenders, the physics and the outcome in one compiled loop
+    (same order of operations as the numpy path; ``tests/test_sim.py`` checks the two agree)."""
+    from formpursuit.sim import kernel as compiled
+
+    w, dc, ac, f = cfg.world, cfg.defender, cfg.attacker, cfg.formation
+    assert action.theta_dot is not None
+    rates = clip_rates(action.theta_dot, np.asarray(cfg.rates.a_max))
+    info.theta_dot_policy = rates
+    ap = state.attacker_pos[act_idx]
+    dp = state.defender_pos[act_idx]
+    near, _ = nearest_defender(ap, dp)
+    info.nearest = near
+    p_near = np.take_along_axis(dp, near[:, None, None], axis=1)[:, 0, :]
+    ua = attacker_input(ap, p_near, params, ac.u_max)
+    info.attacker_input = ua
+    k = state.step + 1
+    n = state.n
+    c, m = _coefficients(n) if n > 1 else (np.zeros(0), np.zeros((1, 0)))
+    gd, ga = step_gains(dc.drag, w.dt), step_gains(ac.drag, w.dt)
+    world = np.array([w.dt, w.r_com, cfg.negotiation.c_neg, float(w.walls), w.field_x / 2, w.field_y / 2,
+                      w.r_cap, w.rho_p, float(w.max_steps), float(k)])
+    started = np.zeros(state.batch, dtype=np.int64) if state.start_step is None else state.start_step
+    new = state.advanced_copy(k)
+    compiled.advance(
+        act_idx.astype(np.int64), state.theta, np.ascontiguousarray(rates, dtype=np.float64),
+        state.defender_pos, state.defender_vel, state.attacker_pos, state.attacker_vel,
+        np.ascontiguousarray(ua, dtype=np.float64), world, np.array([f.zeta_min, f.zeta_max, f.beta_max]),
+        np.array([dc.k_p, dc.drag, dc.u_max]), np.array([gd.decay, gd.b_v, ga.decay, ga.b_v]), ac.drag,
+        np.ascontiguousarray(c), np.ascontiguousarray(m), np.asarray(started, dtype=np.int64), new.theta,
+        new.defender_pos, new.defender_vel, new.attacker_pos, new.attacker_vel, new.outcome, new.end_step,
+    )
     return new, info
 
 
@@ -282,12 +354,16 @@ def run_batch(
     record: bool = False,
     on_step: Callable[[State, State, StepInfo], None] | None = None,
     on_done: Callable[[int], None] | None = None,
+    kernel: str = "auto",
 ) -> BatchResult:
     """Run ``episodes`` episodes (ids ``offset..offset+episodes-1`` of ``seed``) to their end.
+
+    ``kernel`` is :func:`step`'s (:data:`KERNELS`).
 
     ``on_step(prev, new, info)`` sees every step (the learning loop uses it); ``on_done(k)`` is told how
     many episodes finished in a step (the progress bar uses it).
     """
+    kernel = resolve_kernel(kernel)
     state = initial_state(cfg, n, episode_rngs(seed, episodes, offset))
     rng = np.random.default_rng(np.random.SeedSequence([seed, offset, 1]))
     policy.reset(episodes, n, rng)
@@ -305,7 +381,7 @@ def run_batch(
         snap(state)
     while state.active.any():
         prev = state
-        state, info = step(cfg, state, policy, rng)
+        state, info = step(cfg, state, policy, rng, kernel=kernel)
         if record:
             snap(state)
         if on_step is not None:

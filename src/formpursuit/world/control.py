@@ -1,10 +1,21 @@
-"""Communication graph, shape negotiation (eq. 3) and the formation-tracking law (eq. 2, docs/paper.md #3)."""
+"""Communication graph, shape negotiation (eq. 3), the projection of theta and the tracking law (eq. 2).
+
+References: :func:`comm_graph` (who is a neighbour), :func:`negotiation_term` (eq. 3, docs/paper.md #4),
+:func:`project_theta` and :func:`advance_estimate` (the admissible set of theta), :func:`tracking_input`
+(eq. 2 in its consistent form, docs/paper.md #3).  One defender's uses (a robot knows only its neighbours'
+broadcasts) call these: :func:`negotiation_for`, :func:`neighbours_of`.  :class:`OpenLoopEstimates` is the
+fast form of repeated :func:`advance_estimate` without negotiation, for the expert's rollout.
+``tests/test_equations.py`` holds every path to the reference.
+"""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-from formpursuit.world.dynamics import Array, saturate, wrap_angle
+from formpursuit.world.compiled import scalar
+from formpursuit.world.dynamics import Array, saturate, saturate_scalar, wrap_angle, wrap_scalar
 from formpursuit.world.formation import BETA, PHI, ZETA, own_slot_reference
 
 ANGLE_MASK = np.array([False, False, True, False, False])
@@ -20,6 +31,13 @@ def comm_graph(p: Array, r_com: float) -> Array:
     return adj
 
 
+def neighbours_of(own_pos: Array, others: Array, r_com: float) -> np.ndarray:
+    """Which of ``others [m, 2]`` are neighbours of a defender at ``own_pos [2]`` (bool ``[m]``): row 0 of
+    :func:`comm_graph` over the defender and the others."""
+    pts = np.concatenate([np.asarray(own_pos, dtype=np.float64)[None], others.reshape(-1, 2)])
+    return np.asarray(comm_graph(pts, r_com)[0, 1:])
+
+
 def theta_difference(theta_j: Array, theta_i: Array) -> Array:
     """``theta_j - theta_i`` with the ``phi`` component wrapped to ``[-pi, pi)``."""
     diff = theta_j - theta_i
@@ -31,6 +49,20 @@ def negotiation_term(theta: Array, adj: Array, c_neg: float) -> Array:
     """``c_neg sum_{j in N_i} (theta_j - theta_i)`` of eq. 3: ``theta [..., n, 5]``, ``adj [..., n, n]``."""
     diff = theta_difference(theta[..., None, :, :], theta[..., :, None, :])  # [..., i, j, 5]
     return c_neg * (adj[..., None] * diff).sum(axis=-2)
+
+
+def negotiation_for(theta_i: Array, theta_neighbours: Array, c_neg: float) -> Array:
+    """Eq. 3 for one defender: ``c_neg sum_j (theta_j - theta_i)`` over the given neighbours ``[m, 5]``
+    (``m`` may be 0) -> ``[5]``.
+
+    Row 0 of :func:`negotiation_term` over the star graph of the defender and its neighbours, so the sum is
+    the one the batched simulator forms (non-neighbours there contribute exact zeros).
+    """
+    nb = np.asarray(theta_neighbours, dtype=np.float64).reshape(-1, theta_i.shape[-1])
+    team = np.concatenate([theta_i[None], nb])
+    star = np.zeros((team.shape[0], team.shape[0]), dtype=bool)
+    star[0, 1:] = True
+    return np.asarray(negotiation_term(team, star, c_neg)[0])
 
 
 def disagreement(theta: Array) -> Array:
@@ -64,6 +96,37 @@ def advance_estimate(
     return theta_next, theta_difference(theta_next, theta) / dt
 
 
+class OpenLoopEstimates:
+    """The estimates ``theta_0 .. theta_N`` under ``N`` rates with no negotiation: the expert's rollout.
+
+    The same numbers as ``N`` calls of :func:`advance_estimate` (``zeta`` and ``beta`` kept in their bounds
+    after every step), except that ``phi`` is left unwrapped (every use of it is periodic or wrapped).  Fast
+    form: one cumulative sum, and the step-by-step projection only when some ``zeta`` or ``beta`` leaves
+    its bounds (one check instead of a loop).
+    """
+
+    def __init__(self, dt: float, zeta_min: float, zeta_max: float, beta_max: float) -> None:
+        self.dt = dt
+        self.lo = np.array([zeta_min, -beta_max])
+        self.hi = np.array([zeta_max, beta_max])
+        self.mid = (self.lo + self.hi) / 2
+        self.half = (self.hi - self.lo) / 2
+
+    def __call__(self, theta0: Array, rates: Array) -> Array:
+        """``theta0 [..., 5]``, ``rates [..., N, 5]`` -> ``[..., N + 1, 5]``."""
+        steps = rates.shape[-2]
+        th = np.empty((*rates.shape[:-2], steps + 1, 5))
+        th[..., 0, :] = theta0
+        np.cumsum(rates * self.dt, axis=-2, out=th[..., 1:, :])
+        th[..., 1:, :] += theta0[..., None, :]
+        if (np.abs(th[..., ZETA:] - self.mid) > self.half).any():
+            z = np.asarray(theta0[..., ZETA:])
+            for m in range(steps):
+                z = np.minimum(np.maximum(z + rates[..., m, ZETA:] * self.dt, self.lo), self.hi)
+                th[..., m + 1, ZETA:] = z
+        return th
+
+
 def own_slots(theta: Array, theta_dot: Array) -> tuple[Array, Array]:
     """Each defender's reference from its *own* estimate: ``theta [..., n, 5]`` -> ``(p* [..., n, 2], v*)``.
 
@@ -72,14 +135,65 @@ def own_slots(theta: Array, theta_dot: Array) -> tuple[Array, Array]:
     return own_slot_reference(theta, theta_dot)
 
 
+def tracking_velocity(p: Array, p_ref: Array, v_ref: Array, k_p: float) -> Array:
+    """The velocity eq. 2 relaxes to, ``k_p (p* - p) + v*`` [m/s]: what a velocity-controlled base follows."""
+    out: Array = k_p * (p_ref - p) + v_ref
+    return out
+
+
 def tracking_input(p: Array, p_ref: Array, v_ref: Array, k_p: float, drag: float, u_max: float) -> Array:
     """Consistent form of eq. 2 (docs/paper.md #3): ``u = C_d (k_p (p* - p) + v*)``, saturated at ``u_max``.
 
-    The velocity then relaxes to ``k_p e + v*``; [m/s^2], shapes ``[..., 2]``.
+    The velocity then relaxes to ``k_p e + v*`` (:func:`tracking_velocity`); [m/s^2], shapes ``[..., 2]``.
     """
-    return saturate(drag * (k_p * (p_ref - p) + v_ref), u_max)
+    return saturate(drag * tracking_velocity(p, p_ref, v_ref, k_p), u_max)
 
 
 def clip_rates(theta_dot: Array, a_max: Array) -> Array:
     """Bound a policy's shape rates to ``[-a_max, a_max]`` (``a_min = -a_max``, docs/paper.md #5)."""
     return np.clip(theta_dot, -a_max, a_max)
+
+
+# ---------------------------------------------------------------------------------------------------------
+# Scalar forms for the simulator's compiled kernel (formpursuit.world.compiled), one defender at a time,
+# in the order of operations of the references above, so that both give the same numbers
+# ---------------------------------------------------------------------------------------------------------
+
+
+@scalar
+def negotiation_scalar(theta: Array, p: Array, i: int, r_com: float, c_neg: float, out: Array) -> None:
+    """Add defender ``i``'s eq. 3 term to ``out [5]``: :func:`negotiation_term` row ``i`` over the
+    neighbours :func:`comm_graph` gives (``theta [n, 5]``, ``p [n, 2]`` of one episode)."""
+    n = theta.shape[0]
+    for q in range(5):
+        total = 0.0
+        for j in range(n):
+            if j == i:
+                continue
+            dx = p[i, 0] - p[j, 0]
+            dy = p[i, 1] - p[j, 1]
+            if math.sqrt(dx * dx + dy * dy) < r_com:
+                d = theta[j, q] - theta[i, q]
+                total += wrap_scalar(d) if q == PHI else d
+        out[q] += c_neg * total
+
+
+@scalar
+def advance_scalar(theta: Array, rate: Array, dt: float, zeta_min: float, zeta_max: float, beta_max: float,
+                   theta_next: Array, applied: Array) -> None:
+    """:func:`advance_estimate` of one estimate ``[5]``, written into ``theta_next`` and ``applied``."""
+    for q in range(5):
+        theta_next[q] = theta[q] + rate[q] * dt
+    theta_next[PHI] = wrap_scalar(theta_next[PHI])
+    theta_next[ZETA] = min(max(theta_next[ZETA], zeta_min), zeta_max)
+    theta_next[BETA] = min(max(theta_next[BETA], -beta_max), beta_max)
+    for q in range(5):
+        d = theta_next[q] - theta[q]
+        applied[q] = (wrap_scalar(d) if q == PHI else d) / dt
+
+
+@scalar
+def tracking_scalar(px: float, py: float, rx: float, ry: float, vx: float, vy: float, k_p: float,
+                    drag: float, u_max: float) -> tuple[float, float]:
+    """:func:`tracking_input` of one defender."""
+    return saturate_scalar(drag * (k_p * (rx - px) + vx), drag * (k_p * (ry - py) + vy), u_max)

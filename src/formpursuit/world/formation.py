@@ -10,6 +10,11 @@ Successive segments turn by ``beta / (n - 1)``.  ``beta = 0`` is a straight line
 (perpendicular to it); **negative** ``beta`` bends the ends toward ``phi``, wrapping the arc around a target
 that lies in direction ``phi``; ``beta = -2 pi (n - 1) / n`` closes a regular n-gon whose circumradius is
 ``zeta / (2 sin(pi / n))``.  ``p_c`` is the centroid of the slots, not the centre of the arc's circle.
+
+The reference is :func:`formation` with :func:`formation_jacobian` and :func:`reference_velocity`.  Beside it,
+two fast forms of the same numbers (``tests/test_equations.py`` holds them to the reference):
+:func:`own_slot_reference` (each defender's own slot of its own estimate, without the ``n x n`` slots) and
+:class:`ComplexFormation` (the slots as complex numbers, for the expert's rollout).
 """
 
 from __future__ import annotations
@@ -20,10 +25,13 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
+from formpursuit.world.compiled import scalar
 from formpursuit.world.dynamics import Array
 
 THETA_DIM = 5
 PC, PHI, ZETA, BETA = slice(0, 2), 2, 3, 4
+
+CArray = NDArray[np.complex128]
 
 
 @functools.lru_cache(maxsize=64)
@@ -107,6 +115,59 @@ def own_slot_reference(theta: Array, theta_dot: Array) -> tuple[Array, Array]:
     return ref, vel
 
 
+class ComplexFormation:
+    """``F(theta, n)`` on complex points (``x + i y``) for the expert's rollout: fewer numpy calls.
+
+    ``exp(i psi)`` is built from one ``cos`` and one ``sin`` written into the real and imaginary parts
+    (cheaper than the complex ``exp``), and the centring matrix ``M`` is applied as one complex matmul.
+    """
+
+    def __init__(self, n: int) -> None:
+        if n < 1:
+            raise ValueError(f"need at least one slot, got n={n}")
+        self.n = n
+        if n > 1:
+            self.c, m = _coefficients(n)
+            self.mt = m.T.astype(np.complex128)  # [n-1, n]: slots = seg @ mt
+
+    def __call__(self, theta: Array) -> tuple[CArray, CArray]:
+        """Slots and centroid ``p_c``: ``theta [..., 5]`` -> ``([..., n], [...])`` complex [m]."""
+        pc = theta[..., 0] + 1j * theta[..., 1]
+        if self.n == 1:
+            return pc[..., None], pc
+        psi = (theta[..., 2:3] + np.pi / 2) + self.c * theta[..., 4:5]
+        unit = np.empty(psi.shape, dtype=np.complex128)
+        np.cos(psi, out=unit.real)
+        np.sin(psi, out=unit.imag)
+        return ((unit * theta[..., 3:4]) @ self.mt) + pc[..., None], pc
+
+
 def reference_velocity(theta: Array, theta_dot: Array, n: int) -> Array:
     """Velocity of every slot ``dF/dtheta theta'`` [m/s]: ``[..., 5], [..., 5]`` -> ``[..., n, 2]``."""
     return np.einsum("...idk,...k->...id", formation_jacobian(theta, n), theta_dot)
+
+
+@scalar
+def own_slot_scalar(
+    theta: Array, theta_dot: Array, i: int, c: Array, m: Array
+) -> tuple[float, float, float, float]:
+    """:func:`own_slot_reference` of defender ``i`` from its estimate and rate ``[5]``, with
+    ``c, m = _coefficients(n)``: ``(x, y, vx, vy)`` of its slot, in the reference's order of operations."""
+    n = m.shape[0]
+    if n == 1:
+        return theta[0], theta[1], theta_dot[0], theta_dot[1]
+    zeta, zeta_dot = theta[ZETA], theta_dot[ZETA]
+    sx = 0.0
+    sy = 0.0
+    wx = 0.0
+    wy = 0.0
+    for k in range(n - 1):
+        psi = theta[PHI] + np.pi / 2 + c[k] * theta[BETA]
+        cos, sin = math.cos(psi), math.sin(psi)
+        w = m[i, k]
+        sx += w * zeta * cos
+        sy += w * zeta * sin
+        spin = zeta * (theta_dot[PHI] + c[k] * theta_dot[BETA])
+        wx += w * (zeta_dot * cos + spin * -sin)
+        wy += w * (zeta_dot * sin + spin * cos)
+    return theta[0] + sx, theta[1] + sy, theta_dot[0] + wx, theta_dot[1] + wy

@@ -1,0 +1,106 @@
+"""The batched simulator's compiled kernel: one loop over episodes and defenders instead of numpy calls.
+
+:func:`formpursuit.sim.batched.step` with ``kernel="compiled"`` hands everything after the policy and the
+attacker's input to :func:`advance`: for every active episode and every defender, eq. 3 over its
+neighbours, the admissible step of its estimate, its own slot and the slot's velocity, eq. 2, the exact
+step of its double integrator and the wall; then the attacker's step and wall, and the outcome.  The loop
+only orders the work: each equation is the scalar form written beside its reference in
+:mod:`formpursuit.world` (``tests/test_equations.py`` holds the forms to the references, and
+``tests/test_sim.py`` the two kernels to each other).
+
+Why a loop: at ``B = 1000`` a numpy step is ~100 calls on arrays of a few thousand numbers, so its time is
+numpy's per-call overhead (``bench/bench_sim.py --traffic``: ~25x above the memory floor).  One pass over
+the episodes touches each number once.  The two kernels agree to rounding (~1e-15 per step), not bit for
+bit: ``numpy`` stays the default so that every published figure is reproduced exactly; ``compiled`` is for
+large sweeps (``formpursuit evaluate --kernel compiled``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from formpursuit.world.compiled import scalar
+from formpursuit.world.control import advance_scalar, negotiation_scalar, tracking_scalar
+from formpursuit.world.dynamics import clamp_scalar, integrate_scalar
+from formpursuit.world.formation import own_slot_scalar
+
+CAPTURE, BREACH, RUNNING, TIMEOUT = 1, 2, -1, 0
+"""The values of :class:`formpursuit.sim.batched.Outcome` (a kernel cannot take the enum)."""
+
+
+@scalar
+def advance(
+    idx: np.ndarray,  # [Ba] int: the active episodes, in the order of ``rates`` and ``ua``
+    theta: np.ndarray,  # [B, n, 5] estimates before the step
+    rates: np.ndarray,  # [Ba, n, 5] the policy's rates, already bounded
+    dp: np.ndarray,  # [B, n, 2] defender positions before the step
+    dv: np.ndarray,  # [B, n, 2]
+    ap: np.ndarray,  # [B, 2] attacker position before the step
+    av: np.ndarray,  # [B, 2]
+    ua: np.ndarray,  # [Ba, 2] the attacker's input
+    world: np.ndarray,  # [10]: dt, r_com, c_neg, walls, half_x, half_y, r_cap, rho_p, max_steps, step
+    formation: np.ndarray,  # [3]: zeta_min, zeta_max, beta_max
+    defender: np.ndarray,  # [3]: k_p, drag, u_max
+    gains: np.ndarray,  # [4]: the defenders' and the attacker's decay and b_v (world.dynamics.step_gains)
+    attacker_drag: float,
+    coeff_c: np.ndarray,  # [n-1] the formation's segment coefficients
+    coeff_m: np.ndarray,  # [n, n-1] its centring matrix
+    started: np.ndarray,  # [B] int: each episode's start step
+    theta_out: np.ndarray,  # [B, n, 5] written for the active episodes
+    dp_out: np.ndarray,
+    dv_out: np.ndarray,
+    ap_out: np.ndarray,
+    av_out: np.ndarray,
+    outcome_out: np.ndarray,  # [B] int
+    end_step_out: np.ndarray,  # [B] int
+) -> None:
+    dt, r_com, c_neg = world[0], world[1], world[2]
+    walls, half_x, half_y = world[3] != 0.0, world[4], world[5]
+    r_cap, rho_p, max_steps, k_step = world[6], world[7], world[8], world[9]
+    zeta_min, zeta_max, beta_max = formation[0], formation[1], formation[2]
+    k_p, drag, u_max = defender[0], defender[1], defender[2]
+    n = theta.shape[1]
+    d_decay, d_bv, a_decay, a_bv = gains[0], gains[1], gains[2], gains[3]
+    td = np.empty(5)
+    nt = np.empty(5)
+    applied = np.empty(5)
+    for k in range(idx.shape[0]):
+        b = idx[k]
+        nearest = math.inf
+        # the attacker's step first: the defenders' positions after theirs are then judged against it
+        ax, avx = integrate_scalar(ap[b, 0], av[b, 0], ua[k, 0], attacker_drag, dt, a_decay, a_bv)
+        ay, avy = integrate_scalar(ap[b, 1], av[b, 1], ua[k, 1], attacker_drag, dt, a_decay, a_bv)
+        if walls:
+            ax, avx = clamp_scalar(ax, avx, half_x)
+            ay, avy = clamp_scalar(ay, avy, half_y)
+        ap_out[b, 0], ap_out[b, 1], av_out[b, 0], av_out[b, 1] = ax, ay, avx, avy
+        for i in range(n):
+            for q in range(5):
+                td[q] = rates[k, i, q]
+            negotiation_scalar(theta[b], dp[b], i, r_com, c_neg, td)
+            advance_scalar(theta[b, i], td, dt, zeta_min, zeta_max, beta_max, nt, applied)
+            for q in range(5):
+                theta_out[b, i, q] = nt[q]
+            rx, ry, vx, vy = own_slot_scalar(nt, applied, i, coeff_c, coeff_m)
+            ux, uy = tracking_scalar(dp[b, i, 0], dp[b, i, 1], rx, ry, vx, vy, k_p, drag, u_max)
+            px, vx2 = integrate_scalar(dp[b, i, 0], dv[b, i, 0], ux, drag, dt, d_decay, d_bv)
+            py, vy2 = integrate_scalar(dp[b, i, 1], dv[b, i, 1], uy, drag, dt, d_decay, d_bv)
+            if walls:
+                px, vx2 = clamp_scalar(px, vx2, half_x)
+                py, vy2 = clamp_scalar(py, vy2, half_y)
+            dp_out[b, i, 0], dp_out[b, i, 1], dv_out[b, i, 0], dv_out[b, i, 1] = px, py, vx2, vy2
+            ex, ey = px - ax, py - ay
+            nearest = min(nearest, math.sqrt(ex * ex + ey * ey))
+        # judge (formpursuit.sim.batched.judge): a breach beats a capture; then the episode's own timeout
+        if math.sqrt(ax * ax + ay * ay) <= rho_p:
+            outcome = BREACH
+        elif nearest <= r_cap:
+            outcome = CAPTURE
+        elif k_step - started[b] >= max_steps:
+            outcome = TIMEOUT
+        else:
+            outcome = RUNNING
+        outcome_out[b] = outcome
+        end_step_out[b] = int(k_step)
