@@ -1,11 +1,35 @@
-"""Benchmark of a ROS run (prints figures; not a test): CPU, memory, command rate, tick jitter, latency.
+"""Benchmark of ROS runs (prints figures; not a test): CPU, memory, command rate, tick jitter, latency, and
+the wall-clock timings the pass/fail tests in ``tests/ros`` deliberately do not assert.
 
     .venv/bin/python bench/bench_ros.py                 # 6 and 8 defenders, both modes, events executor
     .venv/bin/python bench/bench_ros.py --defenders 8 --modes single-process --executors events single
+    .venv/bin/python bench/bench_ros.py --suites referee replay commander lab-base stale
+
+Suites (``--suites``, default ``nodes``):
+
+- ``nodes``: the load of a team, below.
+- ``referee``: ``formpursuit-launch --real`` against a fake motion capture (as
+  ``tests/ros/test_real_mode.py``): how late after the episode's length the 30 Hz referee calls the timeout,
+  and each robot's command rate.
+- ``replay``: a recorded run replayed to a listener (as ``tests/ros/test_record_replay.py``): how closely the
+  arrivals follow the recorded timing (median gap, largest lag, drift at the end).
+- ``commander``: the shape commander's segments (as ``tests/ros/test_commander.py``): their wall-clock
+  lengths as recorded against the script's, and the defenders' tick rate during them.
+- ``lab-base``: the simulated TurtleBot3 Burger (as ``tests/ros/test_sim_lab_base.py``) in wall-clock mode
+  and with ``/clock``: the speed and turn rate fitted from pose stamps (a loaded machine loses simulated
+  time in wall-clock mode only).
+- ``stale``: a defender whose poses stop (as ``tests/ros/test_nodes_stale.py``): how long after a pose went
+  stale its first zero command was stamped.
+
+The ``nodes`` suite:
 
 For each team size the launcher runs the simulator, the attacker (kept still by
 ``config/ros_static_attacker.yaml``, so the episode lasts until its timeout and the window sees steady
-state; a capture radius of 1 mm keeps the defenders from ending it early) and the defenders, one process
+state) and the defenders, with policy ``commander`` and no commander (zero shape rates: they hold the
+formation they start in, far from the attacker, and never end the episode early; a tick costs the same
+negotiation, tracking and heading control as with any cheap policy.  A capture radius of 1 mm, which did
+this before, is no longer a world the hand-designed policies can be served in: the radius is the unit of
+length), one process
 per robot (``per-process``) or all in one (``single-process``, ``formpursuit-launch --single-process``),
 with ``debug_timing: true`` on every defender, for each rclpy executor asked for (``--executors``).
 Once the simulator reports the episode running, the benchmark samples, per node process (found under the
@@ -33,9 +57,17 @@ import tempfile
 import threading
 import time
 from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from formpursuit_nodes.processes import ProcessSpec, loopback_env, run_isolated_group
 
 REPO = Path(__file__).resolve().parents[1]
 CLK_TCK = os.sysconf("SC_CLK_TCK")
+PEERS = REPO / "tests" / "ros" / "ros_peers.py"
+PY = sys.executable
+SUITES = ("nodes", "referee", "replay", "commander", "lab-base", "stale")
 
 
 def _children() -> dict[int, list[int]]:
@@ -114,10 +146,8 @@ def run_one(n: int, window: float, timeout: float, mode: str, executor: str) -> 
     with tempfile.TemporaryDirectory(prefix="bench_ros_") as tmp:
         debug = Path(tmp) / "debug.yaml"
         debug.write_text("/**/defender:\n  ros__parameters:\n    debug_timing: true\n")
-        no_capture = Path(tmp) / "no_capture.yaml"  # the still attacker must not be captured in the window
-        no_capture.write_text("world:\n  r_cap: 0.001\n")
         argv = [sys.executable, "-m", "formpursuit_nodes.launch", "--defenders", str(n), "--seed", "0",
-                "--timeout", str(timeout), "--grace", "2", "--config", str(no_capture),
+                "--timeout", str(timeout), "--grace", "2", "--policy", "commander",
                 "--params-file", str(REPO / "config" / "ros_static_attacker.yaml"),
                 "--params-file", str(debug), "--executor", executor]
         if mode == "single-process":
@@ -193,8 +223,216 @@ def run_one(n: int, window: float, timeout: float, mode: str, executor: str) -> 
     print(f"torch mapped in any node: {'YES' if any(torch.values()) else 'no'}")
 
 
+# ----------------------------------------------------------------------------------------------------
+# Wall-clock timings that the pass/fail tests leave out
+# ----------------------------------------------------------------------------------------------------
+def _stats(values: Any) -> str:
+    arr = np.asarray(values, dtype=np.float64)
+    if arr.size == 0:
+        return "n 0"
+    p50, p99 = np.percentile(arr, 50) * 1e3, np.percentile(arr, 99) * 1e3
+    return f"n {arr.size}, p50 {p50:.1f} ms, p99 {p99:.1f} ms, max {arr.max() * 1e3:.1f} ms"
+
+
+def _launch(argv: list[str], log: Path, bound_s: float) -> int | None:
+    """Run the launcher (it isolates itself) with its output in ``log``; its exit status."""
+    env = dict(os.environ)
+    env.pop("ROS_AUTOMATIC_DISCOVERY_RANGE", None)
+    with open(log, "w") as out:
+        proc = subprocess.Popen([PY, "-m", "formpursuit_nodes.launch", *argv], stdout=out,
+                                stderr=subprocess.STDOUT, env=env, start_new_session=True)
+    try:
+        return proc.wait(timeout=bound_s)
+    except subprocess.TimeoutExpired:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=10)
+        return None
+
+
+def bench_referee(timeout_s: float = 9.0) -> None:
+    robots = "d0=-0.6,-1.2,0.0;d1=0.6,-1.2,3.0;a=0.0,2.0,-1.57"
+    with tempfile.TemporaryDirectory(prefix="bench_ref_") as folder:
+        tmp = Path(folder)
+        out = tmp / "mocap.json"
+        mocap = ProcessSpec("mocap", [PY, str(PEERS), "mocap", "--robots", robots, "--listen", "d0,d1,a",
+                                      "--out", str(out), "--seconds", str(timeout_s + 12)], wait=True,
+                            stderr=str(tmp / "mocap.err"))
+        launch = ProcessSpec("launch", [PY, "-m", "formpursuit_nodes.launch", "--real", "--defenders", "2",
+                                        "--config", str(REPO / "config" / "lab.yaml"),
+                                        "--params-file", str(REPO / "config" / "ros_lab.yaml"),
+                                        "--timeout", str(timeout_s), "--grace", "2"],
+                             wait=True, stdout=str(tmp / "launch.log"), stderr=str(tmp / "launch.err"))
+        run_isolated_group([mocap, launch], timeout_s=timeout_s + 35, grace_s=2.0,
+                           env=loopback_env(log_dir=tmp / "ros_log"), work_dir=tmp)
+        log = (tmp / "launch.log").read_text()
+        ends = re.findall(r"episode timeout at t = ([0-9.]+) s", log)
+        cmds = json.loads(out.read_text())["cmds"] if out.is_file() else []
+    print(f"\n=== referee (--real, 2 defenders, {timeout_s:g} s episode; {os.cpu_count()} CPUs) ===")
+    if not ends:
+        print("no timeout was called\n" + log[-2000:])
+        return
+    print(f"timeout called at t = {float(ends[0]):.3f} s: {float(ends[0]) - timeout_s:+.3f} s after the "
+          "episode's length")
+    for robot in ("d0", "d1", "a"):
+        t = np.array([c[0] for c in cmds if c[1] == robot])
+        if t.size > 1:
+            print(f"{robot}: {t.size} commands, {(t.size - 1) / (t[-1] - t[0]):.2f} per wall second; "
+                  f"gaps {_stats(np.diff(t))}")
+
+
+def bench_replay() -> None:
+    topic = "/vrpn_mocap/d0/pose"
+    with tempfile.TemporaryDirectory(prefix="bench_replay_") as folder:
+        tmp = Path(folder)
+        rec = tmp / "run.mcap"
+        _launch(["--defenders", "3", "--policy", "schedule", "--seed", "0", "--timeout", "4", "--record",
+                 str(rec), "--grace", "2"], tmp / "launch.log", 60.0)
+        if not rec.is_file():
+            print("no recording\n" + (tmp / "launch.log").read_text()[-2000:])
+            return
+        from formpursuit_nodes.recording import iter_recording
+
+        recorded = [(m.log_time_ns * 1e-9, m.decode()) for m in iter_recording(rec, [topic])]
+        out = tmp / "listen.json"
+        listener = ProcessSpec("listen", [PY, str(PEERS), "listen", "--topics", topic, "--kind", "pose",
+                                          "--out", str(out), "--count", str(len(recorded)),
+                                          "--max-seconds", "28"], wait=True)
+        replay = ProcessSpec("replay", [PY, "-m", "formpursuit_nodes.replay", str(rec), "--topics", "mocap",
+                                        "--wait", "10"], wait=True, start_delay_s=0.5,
+                             stdout=str(tmp / "replay.out"))
+        run_isolated_group([listener, replay], timeout_s=35.0, grace_s=2.0,
+                           env=loopback_env(log_dir=tmp / "ros_log"), work_dir=tmp)
+        got = json.loads(out.read_text())["messages"] if out.is_file() else []
+    print(f"\n=== replay of {topic} ({len(recorded)} recorded poses; {os.cpu_count()} CPUs) ===")
+    if len(got) < 2:
+        print(f"only {len(got)} poses arrived")
+        return
+    rec_s = np.array([m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for _, m in recorded])
+    got_s = np.array([g[2] for g in got])
+    # replay shifts every stamp by one constant: find the recorded pose the first arrival was
+    best = max(range(len(rec_s)), key=lambda j: int(np.isclose(got_s - got_s[0] + rec_s[j], rec_s[:, None],
+                                                                   atol=1e-6, rtol=0).any(axis=0).sum()))
+    idx = [int(np.argmin(np.abs(rec_s - (t - got_s[0] + rec_s[best])))) for t in got_s]
+    t_recv = np.array([g[0] for g in got]) - got[0][0]
+    t_rec = np.array([recorded[i][0] for i in idx]) - recorded[idx[0]][0]
+    lag = t_recv - t_rec
+    print(f"{len(got)} arrived; arrival gaps {_stats(np.diff(t_recv))} (recorded {_stats(np.diff(t_rec))})")
+    print(f"arrival minus recorded time: largest |lag| {np.abs(lag).max() * 1e3:.1f} ms, at the end "
+          f"{lag[-1] * 1e3:+.1f} ms over {t_rec[-1]:.2f} s")
+
+
+COMMANDER_SCRIPT = """
+segments:
+  - {name: hold, duration: 2.0, rates: [0, 0, 0, 0, 0]}
+  - {name: grow, duration: 3.0, rates: [0, 0, 0, 0.25, 0]}
+  - {name: rotate, duration: 2.0, rates: [0, 0, 0.4, 0, 0]}
+  - {name: hold, duration: 1.0, rates: [0, 0, 0, 0, 0]}
+"""
+
+
+def bench_commander() -> None:
+    with tempfile.TemporaryDirectory(prefix="bench_cmdr_") as folder:
+        tmp = Path(folder)
+        script, rec = tmp / "script.yaml", tmp / "run.mcap"
+        script.write_text(COMMANDER_SCRIPT)
+        _launch(["--defenders", "3", "--seed", "0", "--commander", str(script),
+                 "--params-file", str(REPO / "config" / "ros_static_attacker.yaml"), "--timeout", "10",
+                 "--record", str(rec), "--grace", "2"], tmp / "launch.log", 70.0)
+        if not rec.is_file():
+            print("no recording\n" + (tmp / "launch.log").read_text()[-2000:])
+            return
+        from formpursuit_msgs_py import decode_shape_estimate, decode_shape_rates
+        from formpursuit_nodes.recording import iter_recording
+
+        commands: list[tuple[float, tuple[float, ...]]] = []
+        ticks: dict[int, list[float]] = {}
+        for m in iter_recording(rec):
+            if m.topic == "/formpursuit/shape_rate_cmd":
+                commands.append((m.log_time_ns * 1e-9, tuple(decode_shape_rates(m.decode()))))
+            elif m.kind == "shape":
+                ticks.setdefault(decode_shape_estimate(m.decode()).sender_id, []).append(m.log_time_ns * 1e-9)
+    print(f"\n=== shape commander (3 defenders; {os.cpu_count()} CPUs) ===")
+    changes = [(t, r) for k, (t, r) in enumerate(commands) if k == 0 or r != commands[k - 1][1]]
+    for (t, r), nxt in zip(changes, [*changes[1:], (None, None)], strict=True):
+        if nxt[0] is None:
+            break
+        length = nxt[0] - t
+        per = [sum(t <= x < nxt[0] for x in series) / length for series in ticks.values()]
+        print(f"rates {[float(x) for x in r]}: {length:.3f} s as recorded; defenders' ticks "
+              f"{np.mean(per):.2f} per second")
+    gaps = np.diff([t for t, _ in commands])
+    print(f"commander: {len(commands)} commands, gaps {_stats(gaps)}")
+
+
+def bench_lab_base() -> None:
+    print(f"\n=== TurtleBot3 Burger base, simulated (0.0894 m/s, 0.5836 rad/s expected; "
+          f"{os.cpu_count()} CPUs) ===")
+    peer_script = REPO / "tests" / "ros" / "test_sim_lab_base.py"
+    for clock in (False, True):
+        with tempfile.TemporaryDirectory(prefix="bench_lab_") as folder:
+            tmp = Path(folder)
+            out = tmp / "peer.json"
+            sim = ProcessSpec("sim", [PY, "-m", "sim_bridge.sim_node", "--ros-args",
+                                      "-r", "__node:=sim_bridge", "-r", "__ns:=/sim", "-p", "team_size:=1",
+                                      "-p", f"config:={REPO / 'config' / 'lab.yaml'}",
+                                      "-p", "base_model:=burger",
+                                      "-p", "pose_rate:=100.0", "-p", "physics_rate:=200.0",
+                                      "-p", f"publish_clock:={'true' if clock else 'false'}",
+                                      "-p", "start_delay:=0.2", "-p", "episode_timeout:=5.5",
+                                      "-p", "linger:=0.5", "-p", "ready_timeout:=20.0"],
+                              wait=True, stdout=str(tmp / "sim.log"), stderr=str(tmp / "sim.err"))
+            peer = ProcessSpec("peer", [PY, str(peer_script), "--out", str(out)], wait=True)
+            run_isolated_group([sim, peer], timeout_s=40.0, grace_s=2.0,
+                               env=loopback_env(log_dir=tmp / "ros_log"), work_dir=tmp)
+            report = json.loads(out.read_text()) if out.is_file() else {}
+        if not report.get("stamp_silent"):
+            print(f"{'/clock' if clock else 'wall clock'}: no usable run")
+            continue
+        s_from = report["stamp_silent"] + 0.6
+        d0 = np.array([q for q in report["poses"]["d0"] if q[1] >= s_from])
+        att = np.array([q for q in report["poses"]["a"] if q[1] >= s_from])
+        travelled = np.hypot(d0[:, 2] - d0[0, 2], d0[:, 3] - d0[0, 3])
+        speed = float(np.polyfit(d0[:, 1] - d0[0, 1], travelled, 1)[0])
+        turn = float(np.polyfit(att[:, 1] - att[0, 1], np.unwrap(att[:, 4]), 1)[0])
+        wall = d0[-1, 0] - d0[0, 0]
+        sim_s = d0[-1, 1] - d0[0, 1]
+        print(f"{'/clock' if clock else 'wall clock'}: v {speed:.4f} m/s, omega {turn:.4f} rad/s, over "
+              f"{sim_s:.2f} s of stamps in {wall:.2f} s wall ({len(d0)} poses)")
+
+
+def bench_stale() -> None:
+    script = REPO / "tests" / "ros" / "test_nodes_stale.py"
+    with tempfile.TemporaryDirectory(prefix="bench_stale_") as folder:
+        tmp = Path(folder)
+        out = tmp / "peer.json"
+        spec = ProcessSpec("peer", [PY, str(script), "--out", str(out), "--node-log", str(tmp / "node.log")],
+                           wait=True)
+        run_isolated_group([spec], timeout_s=60.0, grace_s=2.0, env=loopback_env(log_dir=tmp / "ros_log"),
+                           work_dir=tmp)
+        report = json.loads(out.read_text()) if out.is_file() else {}
+    print(f"\n=== defender with stale poses (stale_timeout 0.5 s; {os.cpu_count()} CPUs) ===")
+    if not report:
+        print("no report")
+        return
+    cmds, ph = report["cmds"], report["phases"]
+    for name, last, nxt in (("attacker stops", ph["both"]["att_last"], ph["again"]["att_first"]),
+                            ("own pose stops", ph["again"]["own_last"], ph["future"]["own_first"])):
+        first_zero = next((c[0] for c in cmds if last < c[0] < nxt and c[1] == 0.0 and c[2] == 0.0
+                           and all(d[1] == 0.0 and d[2] == 0.0 for d in cmds if c[0] <= d[0] < nxt)), None)
+        if first_zero is None:
+            print(f"{name}: no zero command before the pose came back")
+        else:
+            print(f"{name}: zero from {first_zero - last:.3f} s after the last pose "
+                  f"({first_zero - last - 0.5:+.3f} s after it went stale)")
+    stamps = [c[0] for c in cmds]
+    print(f"commands: {len(cmds)}, gaps between stamps {_stats(np.diff(stamps))}")
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--suites", nargs="+", default=["nodes"], choices=SUITES,
+                    help="what to measure (default: nodes)")
     ap.add_argument("--defenders", type=int, nargs="+", default=[6, 8])
     ap.add_argument("--modes", nargs="+", default=["per-process", "single-process"],
                     choices=["per-process", "single-process"])
@@ -202,10 +440,16 @@ def main() -> int:
     ap.add_argument("--window", type=float, default=6.0, help="CPU sampling window [s]")
     ap.add_argument("--timeout", type=float, default=11.0, help="episode length [s] (attacker kept still)")
     args = ap.parse_args()
-    for n in args.defenders:
-        for mode in args.modes:
-            for executor in args.executors:
-                run_one(n, args.window, args.timeout, mode, executor)
+    if "nodes" in args.suites:
+        for n in args.defenders:
+            for mode in args.modes:
+                for executor in args.executors:
+                    run_one(n, args.window, args.timeout, mode, executor)
+    runs = {"referee": bench_referee, "replay": bench_replay, "commander": bench_commander,
+            "lab-base": bench_lab_base, "stale": bench_stale}
+    for suite in args.suites:
+        if suite in runs:
+            runs[suite]()
     return 0
 
 

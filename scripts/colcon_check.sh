@@ -25,19 +25,19 @@ for pkg in formpursuit_msgs_py formpursuit_nodes sim_bridge; do
   test -f "$tmp/install/$pkg/share/ament_index/resource_index/packages/$pkg" \
     || { echo "colcon_check: $pkg has no ament index marker" >&2; exit 1; }
 done
-test -f "$tmp/install/formpursuit_msgs_py/share/formpursuit_msgs_py/ros/fastdds_loopback.xml"
+test -f "$tmp/install/formpursuit_nodes/share/formpursuit_nodes/ros/fastdds_loopback.xml"
 for exe in defender attacker commander recorder launch replay plot_run; do
   test -x "$tmp/install/formpursuit_nodes/lib/formpursuit_nodes/$exe" \
     || { echo "colcon_check: executable $exe missing" >&2; exit 1; }
 done
 test -x "$tmp/install/sim_bridge/lib/sim_bridge/sim"
 # The installed copies import from the install prefix (not from the source tree) and find the profile there.
-site=$(find "$tmp/install/formpursuit_msgs_py/lib" -maxdepth 2 -type d -name site-packages | head -n 1)
-(cd "$tmp" && AMENT_PREFIX_PATH="$tmp/install/formpursuit_msgs_py" PYTHONPATH="$site" \
+site=$(find "$tmp/install/formpursuit_nodes/lib" -maxdepth 2 -type d -name site-packages | head -n 1)
+(cd "$tmp" && AMENT_PREFIX_PATH="$tmp/install/formpursuit_nodes" PYTHONPATH="$site" \
   "$py" -c '
 import sys
-import formpursuit_msgs_py.loopback as lb
-assert lb.__file__.startswith(sys.argv[1]), lb.__file__
-print("installed profile:", lb.find_loopback_profile())
+import formpursuit_nodes.processes as pr
+assert pr.__file__.startswith(sys.argv[1]), pr.__file__
+print("installed profile:", pr.find_loopback_profile())
 ' "$tmp/install")
 echo "colcon_check: OK (3 packages)"

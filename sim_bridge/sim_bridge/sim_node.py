@@ -40,25 +40,22 @@ import numpy as np
 from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
-from std_msgs.msg import String
 
 from formpursuit.sim.batched import episode_rngs, initial_state
+from formpursuit.sim.referee import EpisodeState, Referee
+from formpursuit.world.dynamics import clamp_position
 from formpursuit.world.lab_models import MocapModel, TurtleBot3Base, drive
 from formpursuit.world.unicycle import Pose2D, UnicycleLimits, clamp_command, integrate_pose
 from formpursuit_msgs_py import (
     CLOCK_QOS,
     CLOCK_TOPIC,
     COMMAND_QOS,
-    EPISODE_STATUS_TOPIC,
     POSE_QOS,
-    STATUS_QOS,
-    EpisodeState,
     SafeDecoder,
     command_topic,
     decode_command,
     encode_clock,
     encode_pose,
-    encode_status,
     pose_topic,
 )
 from formpursuit_nodes.common import (
@@ -69,8 +66,9 @@ from formpursuit_nodes.common import (
     load_node_config,
     pose_param_specs,
     run_nodes,
+    status_announcer,
 )
-from formpursuit_nodes.referee import Referee
+from formpursuit_nodes.lifecycle import clock_seconds
 
 IDEAL_CMD_TIMEOUT = 0.5
 """The ideal base's command timeout [s] when ``cmd_timeout`` is left to the model (paper-scale runs)."""
@@ -153,11 +151,10 @@ class SimNode(Node):
         """Longest wall-clock step integrated at once [s]: a longer stall (a loaded machine) is lost time."""
         self._delayed: deque[tuple[float, int, PoseStamped]] = deque()
         log = self.get_logger()
-        self.status_pub = self.create_publisher(String, EPISODE_STATUS_TOPIC, STATUS_QOS)
         self.referee = Referee(
             self.cfg.world, self.timeout, self.names[:-1], p["episode"],
-            publish=lambda st: self.status_pub.publish(encode_status(st)), stamp=self._stamp,
-            log=lambda text: log.info(text), result_file=p["result_file"],
+            announce=status_announcer(self, self._stamp), log=lambda text: log.info(text),
+            result_file=p["result_file"],
             result_extra=lambda: {"seed": p["seed"], "attacker_pose": list(self.poses[-1]),
                                   "defender_poses": [list(q) for q in self.poses[:-1]],
                                   "command_peaks": self._command_peaks()})
@@ -202,7 +199,7 @@ class SimNode(Node):
         """Stamp of published messages: simulation time with ``/clock``, else this node's ROS clock."""
         if self.clock_pub is not None:
             return self.sim_time
-        return self.get_clock().now().nanoseconds * 1e-9
+        return clock_seconds(self)
 
     # -- inputs ---------------------------------------------------------------------------------------
 
@@ -267,7 +264,8 @@ class SimNode(Node):
                 self.poses[k] = integrate_pose(self.poses[k], v, omega, h)
         if self.cfg.world.walls:
             hx, hy = self.cfg.world.field_x / 2, self.cfg.world.field_y / 2
-            self.poses = [Pose2D(min(hx, max(-hx, q.x)), min(hy, max(-hy, q.y)), q.yaw) for q in self.poses]
+            xy = clamp_position(np.array([[q.x, q.y] for q in self.poses]), hx, hy)
+            self.poses = [Pose2D(float(x), float(y), q.yaw) for (x, y), q in zip(xy, self.poses, strict=True)]
         self.referee.t_episode += h
         self.referee.decide([[q.x, q.y] for q in self.poses[:-1]], [self.poses[-1].x, self.poses[-1].y])
 

@@ -1,8 +1,9 @@
 """formpursuit wire contract: topic names, QoS profiles and codecs to standard ROS 2 messages.
 
 Custom ``.msg`` types cannot be built from the ROS 2 wheels, so every stream uses a standard message type and
-the layout is fixed here. Nodes import from this package only; see ``topics``, ``qos`` and ``codecs``.
-``loopback`` (not imported here) builds loopback-only environments for multi-process tests.
+the layout is fixed here. Nodes import from this package only; see ``topics``, ``qos`` and ``codecs``
+(``msgdefs``, not imported here, holds the message definitions a recording embeds). How processes are run
+and isolated is not part of the contract: that is ``formpursuit_nodes.processes``.
 """
 
 from formpursuit_msgs_py.codecs import (

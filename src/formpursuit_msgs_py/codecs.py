@@ -32,6 +32,8 @@ from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout, String
 
+from formpursuit.sim.referee import EpisodeState  # the states the referee decides are the wire's states
+
 __all__ = [
     "MAX_SENDER_ID",
     "SHAPE_LAYOUT_LABEL",
@@ -504,19 +506,6 @@ STATUS_SCHEMA: Final = "formpursuit_status_v1"
 """Value of the ``schema`` key of a status message; bump it whenever the keys below change."""
 
 _STATUS_KEYS: Final = frozenset({"schema", "state", "stamp", "episode", "capturer_id", "detail"})
-
-
-class EpisodeState(StrEnum):
-    """State of an episode: running, or one of its outcomes."""
-
-    RUNNING = "running"
-    CAPTURED = "captured"
-    """A defender came within ``r_cap`` of the attacker."""
-    BREACHED = "breached"
-    """The attacker entered the protected disk."""
-    TIMEOUT = "timeout"
-    ABORTED = "aborted"
-    """Stopped from outside (operator, shutdown, failure of a node)."""
 
 
 @dataclass(frozen=True)

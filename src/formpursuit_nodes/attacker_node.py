@@ -14,31 +14,15 @@ from __future__ import annotations
 import functools
 import math
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
-from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
-from rclpy.node import Node
-from std_msgs.msg import String
+from geometry_msgs.msg import PoseStamped
 
-from formpursuit.robot.agent import TickScheduler, VelocityEstimator
 from formpursuit.world.attacker import AttackerParams, attacker_input, nearest_defender
-from formpursuit.world.unicycle import HeadingController, UnicycleLimits
-from formpursuit_msgs_py import (
-    COMMAND_QOS,
-    EPISODE_STATUS_TOPIC,
-    POSE_QOS,
-    STATUS_QOS,
-    EpisodeState,
-    PlanarPose,
-    SafeDecoder,
-    ThrottledWarner,
-    command_topic,
-    decode_pose,
-    decode_status,
-    encode_command,
-    pose_topic,
-)
-from formpursuit_nodes.common import ParamSpec, declare_all, load_node_config, pose_param_specs, run_nodes
+from formpursuit_msgs_py import POSE_QOS, PlanarPose, pose_topic
+from formpursuit_nodes.common import ParamSpec, load_node_config, pose_param_specs, run_nodes
+from formpursuit_nodes.lifecycle import RobotNode
 
 PARAMS: list[ParamSpec] = [
     ParamSpec("robot", "a", "this attacker's robot name (its mocap body)"),
@@ -62,43 +46,30 @@ PARAMS: list[ParamSpec] = [
 ]
 
 
-class AttackerNode(Node):
-    def __init__(self, node_name: str = "attacker") -> None:
-        super().__init__(node_name)
-        p = declare_all(self, PARAMS)
-        self.p = p
+class AttackerNode(RobotNode):
+    """Eq. 1 against the nearest fresh defender, around ``RobotNode``'s life cycle (clock, episode status,
+    fresh poses, commands, final zero)."""
+
+    def __init__(self, node_name: str = "attacker", **node_kw: Any) -> None:
+        super().__init__(node_name, PARAMS, **node_kw)
+        p = self.p
         self.cfg = load_node_config(p["config"], p["scenario"])
         self.params = AttackerParams.from_config(self.cfg.attacker)
-        self.controller = HeadingController(UnicycleLimits(p["v_max"], p["omega_max"]), k_w=p["k_w"],
-                                            allow_reverse=p["allow_reverse"])
+        self.controller = self.heading_controller()
         self.own: PlanarPose | None = None
-        self.own_vel = VelocityEstimator(tau=p["velocity_tau"], max_gap=p["stale_timeout"])
+        self.own_vel = self.velocity_estimator()
         self.defenders: dict[int, PlanarPose] = {}
-        self.started = not p["wait_for_start"]
-        self.finished = False
         log = self.get_logger()
-        self.warn = ThrottledWarner(log, 2.0)
-        frame = p["frame_id"] or None
-        self._dec_pose: SafeDecoder[PoseStamped, PlanarPose] = SafeDecoder(
-            functools.partial(decode_pose, expected_frame_id=frame), log, what="pose"
-        )
-        self._dec_status = SafeDecoder(decode_status, log, what="episode status")
+        self._dec_pose = self.pose_decoder("pose")
         tmpl = p["pose_topic_template"]
         self.create_subscription(PoseStamped, pose_topic(p["robot"], tmpl), self._on_own, POSE_QOS)
         for j in range(p["team_size"]):
             self.create_subscription(PoseStamped, pose_topic(f"{p['defender_prefix']}{j}", tmpl),
                                      functools.partial(self._on_defender, j), POSE_QOS)
-        self.create_subscription(String, EPISODE_STATUS_TOPIC, self._on_status, STATUS_QOS)
-        cmd_type = TwistStamped if p["stamped_cmd"] else Twist
-        self.cmd_pub = self.create_publisher(cmd_type, command_topic(p["robot"], p["command_topic_template"]),
-                                             COMMAND_QOS)
+        self.open_commands(p["robot"])
         self._used_stamp = -math.inf  # own pose stamp of the last tick
-        self.schedule = TickScheduler(1.0 / p["rate_hz"], pose_driven=p["tick_on_pose"])  # stopped by on_stop
-        self.create_timer(self.schedule.timer_period, self._on_timer)
+        self.start_ticks()
         log.info(f"attacker {p['robot']} vs {p['team_size']} defenders, k_ap {self.params.k_ap:g}")
-
-    def _now(self) -> float:
-        return self.get_clock().now().nanoseconds * 1e-9
 
     def _on_own(self, msg: PoseStamped) -> None:
         pose = self._dec_pose(msg)
@@ -106,10 +77,6 @@ class AttackerNode(Node):
             self.own = pose
             self.own_vel.update(pose.stamp, [pose.x, pose.y])
             self._tick_if_frame_complete()
-
-    def _on_timer(self) -> None:
-        if self.schedule.on_timer(self._now()):  # pose-driven: only when the poses stop
-            self._on_tick()
 
     def _on_defender(self, j: int, msg: PoseStamped) -> None:
         pose = self._dec_pose(msg)
@@ -123,41 +90,22 @@ class AttackerNode(Node):
         own = self.own
         if own is None or own.stamp <= self._used_stamp:
             return
-        now = self._now()
-        fresh = [d.stamp for d in self.defenders.values() if abs(now - d.stamp) <= self.p["stale_timeout"]]
+        now = self.now()
+        fresh = [d.stamp for d in self.defenders.values() if self.fresh(d, now)]
         if not fresh or not all(self.schedule.same_frame(s, own.stamp) for s in fresh):
             return  # some defender's pose of this frame is still to come
-        if self.schedule.on_pose(now, own.stamp):
-            self._on_tick()
-
-    def _on_status(self, msg: String) -> None:
-        status = self._dec_status(msg)
-        if status is None:
-            return
-        if status.state is EpisodeState.RUNNING:
-            self.started = True
-        if status.finished:
-            self.finished = True
-
-    def on_stop(self, reason: str) -> None:
-        """The process is ending: the final zero command (timers are already cancelled)."""
-        self.schedule.stop()
-        self.get_logger().info(f"stopping ({reason}): final zero command")
-        self.publish_command(0.0, 0.0)
-
-    def publish_command(self, v: float, omega: float) -> None:
-        self.cmd_pub.publish(encode_command(v, omega, stamped=self.p["stamped_cmd"], stamp=self._now()))
+        self.tick_if_due(own.stamp, now)
 
     def _on_tick(self) -> None:
-        now = self._now()
+        now = self.now()
         self._used_stamp = self.own.stamp if self.own is not None else -math.inf
-        stale = self.p["stale_timeout"]
         own = self.own
-        if own is None or abs(now - own.stamp) > stale:  # far in the future: clocks out of sync
+        if not self.fresh(own, now):  # also far in the future: clocks out of sync
             self.warn.warn("own", "no fresh own pose: zero command")
             self.publish_command(0.0, 0.0)
             return
-        fresh = [(d.x, d.y) for d in self.defenders.values() if abs(now - d.stamp) <= stale]
+        assert own is not None
+        fresh = [(d.x, d.y) for d in self.defenders.values() if self.fresh(d, now)]
         if not fresh or not self.started or self.finished:
             if not fresh:
                 self.warn.warn("defenders", "no fresh defender pose: zero command")

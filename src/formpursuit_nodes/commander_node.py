@@ -2,8 +2,9 @@
 
 The paper's shape-manipulation experiment (Sec. V): a central node distributes the same shape-rate command
 ``theta_dot = [p_cx', p_cy', phi', zeta', beta']`` to every defender, and the team rotates, deforms and scales
-its arc.  Defenders run with ``policy: commander`` (``CommandedRatePolicy``): the latest received command is
-their policy output, still combined with the negotiation over their neighbours.
+its arc.  Defenders run with ``policy: commander`` (``formpursuit.policies.commanded.CommandedRatePolicy``):
+the latest received command is their policy output, still combined with the negotiation over their
+neighbours.
 
 Script (``config/shape_manipulation.yaml``)::
 
@@ -27,47 +28,14 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import yaml
-from rclpy.node import Node
-from std_msgs.msg import Float64MultiArray, String
+from std_msgs.msg import Float64MultiArray
 
-from formpursuit.policies.base import Observation, Policy, PolicyAction
-from formpursuit_msgs_py import (
-    EPISODE_STATUS_TOPIC,
-    SHAPE_RATE_COMMAND_QOS,
-    STATUS_QOS,
-    EpisodeState,
-    SafeDecoder,
-    decode_status,
-    encode_shape_rates,
-    shape_rate_command_topic,
-)
-from formpursuit_nodes.common import (
-    ParamSpec,
-    declare_all,
-    load_node_config,
-    run_nodes,
-)
+from formpursuit_msgs_py import SHAPE_RATE_COMMAND_QOS, encode_shape_rates, shape_rate_command_topic
+from formpursuit_nodes.common import ParamSpec, load_node_config, run_nodes
+from formpursuit_nodes.lifecycle import EpisodeNode
 
-__all__ = ["CommandedRatePolicy", "Segment", "ShapeScript", "load_script"]
-
-
-class CommandedRatePolicy(Policy):
-    """Shape policy whose action is the latest external command (``rate``), the same for every defender.
-
-    Holds no algorithm: the defender node sets ``rate`` from the shape-rate topic (zero when the command
-    is stale) and the agent adds negotiation, clipping and integration as for any other shape policy.
-    """
-
-    name = "commander"
-
-    def __init__(self) -> None:
-        self.rate = np.zeros(5)
-
-    def act(self, obs: Observation, rng: np.random.Generator) -> PolicyAction:
-        b, n = obs.theta.shape[:2]
-        return PolicyAction(theta_dot=np.broadcast_to(self.rate, (b, n, 5)).copy(), u=None)
+__all__ = ["Segment", "ShapeScript", "load_script"]
 
 
 @dataclass(frozen=True)
@@ -136,42 +104,34 @@ PARAMS: list[ParamSpec] = [
 ]
 
 
-class CommanderNode(Node):
+class CommanderNode(EpisodeNode):
+    """Plays the script once the episode runs (``EpisodeNode``: clock and episode status)."""
+
+    end_note = "; zero rates"
+
     def __init__(self, node_name: str = "shape_commander") -> None:
-        super().__init__(node_name)
-        p = declare_all(self, PARAMS)
+        super().__init__(node_name, PARAMS)
+        p = self.p
         if not p["script"]:
             raise ValueError("parameter 'script' is required")
         cfg = load_node_config(p["config"], p["scenario"])
         self.script = load_script(p["script"], cfg.rates.a_max)
-        self.p = p
         self.pub = self.create_publisher(Float64MultiArray, shape_rate_command_topic(),
                                          SHAPE_RATE_COMMAND_QOS)
-        self._dec_status = SafeDecoder(decode_status, self.get_logger(), what="episode status")
-        self.create_subscription(String, EPISODE_STATUS_TOPIC, self._on_status, STATUS_QOS)
-        self.t_start: float | None = None if p["wait_for_start"] else self._now()
-        self.finished = False
+        self.t_start: float | None = self.now() if self.started else None
         self._segment = -1
         self.create_timer(1.0 / (self.script.rate_hz or p["rate_hz"]), self._on_tick)
         self.get_logger().info(f"shape commander: {len(self.script.segments)} segments, "
                                f"{self.script.duration:g} s, from {p['script']}")
 
-    def _now(self) -> float:
-        return self.get_clock().now().nanoseconds * 1e-9
-
-    def _on_status(self, msg: String) -> None:
-        status = self._dec_status(msg)
-        if status is None:
-            return
-        if status.state is EpisodeState.RUNNING and self.t_start is None:
-            self.t_start = self._now()
-        if status.finished:
-            self.finished = True
+    def on_episode_start(self) -> None:
+        if self.t_start is None:
+            self.t_start = self.now()
 
     def _on_tick(self) -> None:
         rates: Sequence[float] = (0.0,) * 5
         if self.t_start is not None and not self.finished:
-            k, seg = self.script.at(self._now() - self.t_start)
+            k, seg = self.script.at(self.now() - self.t_start)
             if k != self._segment:
                 self._segment = k
                 what = f"segment {k} '{seg.name}' rates {list(seg.rates)}" if seg else "script done: zero"
@@ -186,7 +146,7 @@ class CommanderNode(Node):
     def done(self) -> bool:
         if not self.p["exit_when_done"] or self.t_start is None:
             return False
-        return self._now() - self.t_start > self.script.duration + 1.0
+        return self.now() - self.t_start > self.script.duration + 1.0
 
 
 def main(args: Sequence[str] | None = None) -> int:

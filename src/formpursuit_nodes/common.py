@@ -13,6 +13,9 @@ A node class takes part in that life cycle through three optional methods:
 - ``on_stop(reason: str)``: called after spinning ends and every timer is cancelled (final zero command);
 - ``on_exit()``: called after the last messages were flushed, before the node is destroyed (close a file,
   log a summary).
+
+The robot nodes inherit their ``on_stop`` (the final zero command), their clock and their episode status
+from ``formpursuit_nodes.lifecycle``.
 """
 
 from __future__ import annotations
@@ -24,7 +27,6 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from types import FrameType
 from typing import Any
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
@@ -33,6 +35,8 @@ from rclpy.node import Node
 
 from formpursuit.policies.base import Policy
 from formpursuit.settings.config import Config, load_config
+from formpursuit.sim.referee import Announcement
+from formpursuit_nodes.processes import StopFlag
 
 __all__ = [
     "EXECUTORS",
@@ -48,6 +52,7 @@ __all__ = [
     "pose_param_specs",
     "run_nodes",
     "split_executor_arg",
+    "status_announcer",
 ]
 
 
@@ -92,18 +97,6 @@ def declare_all(node: Node, specs: Sequence[ParamSpec]) -> dict[str, Any]:
         if isinstance(param.value, float) and not math.isfinite(param.value):
             raise ValueError(f"parameter {spec.name}: must be finite, got {param.value}")
     return values
-
-
-class StopFlag:
-    """Set by SIGINT/SIGTERM; the spin loop checks it."""
-
-    def __init__(self) -> None:
-        self.stop = False
-        self.signal_name = ""
-
-    def __call__(self, signum: int, frame: FrameType | None) -> None:
-        self.stop = True
-        self.signal_name = signal.Signals(signum).name
 
 
 def init_ros(args: Sequence[str] | None) -> StopFlag:
@@ -283,6 +276,28 @@ def episode_param_specs() -> list[ParamSpec]:
                   0.0, 60.0),
         ParamSpec("result_file", "", "write the outcome as JSON here (empty: do not)"),
     ]
+
+
+def status_announcer(node: Node, stamp: Callable[[], float]) -> Callable[[Announcement], None]:
+    """The episode-status publisher of a node that judges episodes (simulator, referee): each
+    ``formpursuit.sim.referee.Announcement`` goes out as a status message stamped ``stamp()`` [s]."""
+    from std_msgs.msg import String
+
+    from formpursuit_msgs_py import (
+        EPISODE_STATUS_TOPIC,
+        STATUS_QOS,
+        EpisodeState,
+        EpisodeStatus,
+        encode_status,
+    )
+
+    pub = node.create_publisher(String, EPISODE_STATUS_TOPIC, STATUS_QOS)
+
+    def announce(a: Announcement) -> None:
+        status = EpisodeStatus(EpisodeState(a.state.value), stamp(), a.episode, a.capturer_id, a.detail)
+        pub.publish(encode_status(status))
+
+    return announce
 
 
 class RecorderGate:

@@ -24,46 +24,35 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
-from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
-from rclpy.node import Node
+from geometry_msgs.msg import PoseStamped
 from rclpy.parameter import Parameter
-from std_msgs.msg import Float64MultiArray, String
+from std_msgs.msg import Float64MultiArray
 
 from formpursuit.policies.base import Policy
-from formpursuit.robot.agent import DefenderAgent, TickScheduler, VelocityEstimator, initial_guess
-from formpursuit.world.unicycle import HeadingController, UnicycleLimits
+from formpursuit.policies.commanded import CommandedRatePolicy
+from formpursuit.robot.agent import DefenderAgent, initial_guess
 from formpursuit_msgs_py import (
-    COMMAND_QOS,
-    EPISODE_STATUS_TOPIC,
     POSE_QOS,
     SHAPE_ESTIMATE_QOS,
     SHAPE_RATE_COMMAND_QOS,
-    STATUS_QOS,
-    EpisodeState,
     PlanarPose,
     SafeDecoder,
     ShapeEstimate,
     ShapeEstimateFilter,
-    ThrottledWarner,
-    command_topic,
-    decode_pose,
     decode_shape_rates,
-    decode_status,
-    encode_command,
     encode_shape_estimate,
     pose_topic,
     shape_estimate_topic,
     shape_rate_command_topic,
 )
-from formpursuit_nodes.commander_node import CommandedRatePolicy
 from formpursuit_nodes.common import (
     ParamSpec,
     build_policy,
-    declare_all,
     load_node_config,
     pose_param_specs,
     run_nodes,
 )
+from formpursuit_nodes.lifecycle import RobotNode
 
 PARAMS: list[ParamSpec] = [
     ParamSpec("id", 0, "this defender's id = its formation slot (0..team_size-1)", 0, 1023),
@@ -99,15 +88,15 @@ PARAMS: list[ParamSpec] = [
 ]
 
 
-class DefenderNode(Node):
-    """Wires the subscriptions, publishers and the tick timer around one ``DefenderAgent``."""
+class DefenderNode(RobotNode):
+    """Wires the subscriptions, publishers and the tick around one ``DefenderAgent`` (the life cycle:
+    clock, episode status, fresh poses, commands, final zero, is ``RobotNode``'s)."""
 
     def __init__(self, node_name: str = "defender", **node_kw: Any) -> None:
         """``node_kw`` goes to ``rclpy.node.Node`` (``namespace``, ``cli_args`` of a node hosted with
         others in one process)."""
-        super().__init__(node_name, **node_kw)
-        p = declare_all(self, PARAMS)
-        self.p = p
+        super().__init__(node_name, PARAMS, **node_kw)
+        p = self.p
         self.id: int = p["id"]
         self.n: int = p["team_size"]
         if not 0 <= self.id < self.n:
@@ -122,15 +111,13 @@ class DefenderNode(Node):
                 "v_max; for config/lab.yaml: --params-file config/ros_lab.yaml)")
         self.commanded: CommandedRatePolicy | None = None
         if p["policy"] == "commander":
-            self.commanded = CommandedRatePolicy()
+            self.commanded = CommandedRatePolicy(timeout_s=p["command_timeout"])
             self.policy: Policy = self.commanded
         else:
             self.policy = build_policy(p["policy"], self.cfg, p["weights"], warn=self.get_logger().warning)
-        self.rate_cmd: tuple[float, np.ndarray] | None = None  # (receive time [s], rates)
         self.rng = np.random.default_rng(p["seed"])
         self.dt = 1.0 / p["rate_hz"]
-        self.controller = HeadingController(UnicycleLimits(p["v_max"], p["omega_max"]), k_w=p["k_w"],
-                                            allow_reverse=p["allow_reverse"])
+        self.controller = self.heading_controller()
         theta0 = p["initial_theta"]
         if theta0 is not None and len(theta0) != 5:
             raise ValueError(f"initial_theta must have 5 numbers, got {list(theta0)}")
@@ -138,26 +125,17 @@ class DefenderNode(Node):
         self.agent: DefenderAgent | None = None
         self.own: PlanarPose | None = None
         self.attacker: PlanarPose | None = None
-        self.own_vel = VelocityEstimator(tau=p["velocity_tau"], max_gap=p["stale_timeout"])
-        self.att_vel = VelocityEstimator(tau=p["velocity_tau"], max_gap=p["stale_timeout"])
+        self.own_vel = self.velocity_estimator()
+        self.att_vel = self.velocity_estimator()
         self.neighbours: dict[int, ShapeEstimate] = {}
-        self.started = not p["wait_for_start"]
-        self.finished = False
         self.ticks = 0
         self.timing: dict[str, list[float]] | None = (
             {"tick_wall": [], "compute": [], "latency": []} if p["debug_timing"] else None)
         log = self.get_logger()
-        self.warn = ThrottledWarner(log, 2.0)
-        frame = p["frame_id"] or None
-
-        def pose_decoder(what: str) -> SafeDecoder[PoseStamped, PlanarPose]:
-            return SafeDecoder(lambda m: decode_pose(m, expected_frame_id=frame), log, what=what)
-
-        self._dec_own = pose_decoder(f"pose of {self.robot}")
-        self._dec_att = pose_decoder("attacker pose")
+        self._dec_own = self.pose_decoder(f"pose of {self.robot}")
+        self._dec_att = self.pose_decoder("attacker pose")
         team = [j for j in range(self.n) if j != self.id]
         self._dec_shape = ShapeEstimateFilter(log, known_ids=team)
-        self._dec_status = SafeDecoder(decode_status, log, what="episode status")
 
         tmpl = p["pose_topic_template"]
         self.create_subscription(PoseStamped, pose_topic(self.robot, tmpl), self._on_own_pose, POSE_QOS)
@@ -166,28 +144,20 @@ class DefenderNode(Node):
         for j in team:
             topic = shape_estimate_topic(f"{p['robot_prefix']}{j}", p["shape_topic_template"])
             self.create_subscription(Float64MultiArray, topic, self._on_shape, SHAPE_ESTIMATE_QOS)
-        self.create_subscription(String, EPISODE_STATUS_TOPIC, self._on_status, STATUS_QOS)
         if self.commanded is not None:
             self._dec_rates = SafeDecoder(decode_shape_rates, log, what="shape-rate command")
             for topic in (shape_rate_command_topic(), shape_rate_command_topic(self.robot)):
                 self.create_subscription(Float64MultiArray, topic, self._on_rates, SHAPE_RATE_COMMAND_QOS)
-        cmd_type = TwistStamped if p["stamped_cmd"] else Twist
-        self.cmd_pub = self.create_publisher(cmd_type, command_topic(self.robot, p["command_topic_template"]),
-                                             COMMAND_QOS)
+        self.open_commands(self.robot)
         self.shape_pub = self.create_publisher(
             Float64MultiArray, shape_estimate_topic(self.robot, p["shape_topic_template"]), SHAPE_ESTIMATE_QOS
         )
-        # stopped by on_stop: no tick follows the final zero
-        self.schedule = TickScheduler(self.dt, pose_driven=p["tick_on_pose"])
         self._used_stamps = (-math.inf, -math.inf)  # own and attacker pose stamps of the last tick
-        self.create_timer(self.schedule.timer_period, self._on_timer)
+        self.start_ticks()
         log.info(f"defender {self.robot} (slot {self.id} of {self.n}), policy {p['policy']}, "
                  f"{p['rate_hz']:g} Hz, limits v {p['v_max']:g} m/s omega {p['omega_max']:g} rad/s")
 
     # -- callbacks ------------------------------------------------------------------------------------
-    def _now(self) -> float:
-        return self.get_clock().now().nanoseconds * 1e-9
-
     def _on_own_pose(self, msg: PoseStamped) -> None:
         pose = self._dec_own(msg)
         if pose is None:
@@ -213,8 +183,7 @@ class DefenderNode(Node):
             return
         if not self.schedule.same_frame(own.stamp, att.stamp):  # the other body's pose of this frame is due
             return
-        if self.schedule.on_pose(self._now(), max(own.stamp, att.stamp)):
-            self._on_tick()
+        self.tick_if_due(max(own.stamp, att.stamp))
 
     def _on_shape(self, msg: Float64MultiArray) -> None:
         est = self._dec_shape(msg)
@@ -226,39 +195,10 @@ class DefenderNode(Node):
 
     def _on_rates(self, msg: Float64MultiArray) -> None:
         rates = self._dec_rates(msg)
-        if rates is not None:
-            self.rate_cmd = (self._now(), rates)
-
-    def _on_status(self, msg: String) -> None:
-        status = self._dec_status(msg)
-        if status is None:
-            return
-        if status.state is EpisodeState.RUNNING and not self.started:
-            self.get_logger().info("episode running")
-            self.started = True
-        if status.finished and not self.finished:
-            self.get_logger().info(f"episode ended: {status.state.value}; holding still")
-            self.finished = True
+        if rates is not None and self.commanded is not None:
+            self.commanded.receive(self.now(), rates)
 
     # -- the tick -------------------------------------------------------------------------------------
-    def publish_command(self, v: float, omega: float) -> None:
-        self.cmd_pub.publish(encode_command(v, omega, stamped=self.p["stamped_cmd"], stamp=self._now()))
-
-    def _fresh(self, pose: PlanarPose | None, now: float) -> bool:
-        # a stamp as far in the future as a stale one is in the past: the clocks disagree (a mocap host
-        # out of sync), and such a pose cannot be trusted either
-        return pose is not None and abs(now - pose.stamp) <= self.p["stale_timeout"]
-
-    def _on_timer(self) -> None:
-        if self.schedule.on_timer(self._now()):  # pose-driven: only when the poses stop
-            self._on_tick()
-
-    def on_stop(self, reason: str) -> None:
-        """The process is ending: the final zero command (timers are already cancelled)."""
-        self.schedule.stop()
-        self.get_logger().info(f"stopping ({reason}): final zero command")
-        self.publish_command(0.0, 0.0)
-
     def on_exit(self) -> None:
         summary = self.timing_summary()
         if summary:
@@ -297,15 +237,15 @@ class DefenderNode(Node):
 
     def _tick(self) -> float | None:
         """One tick; returns the own pose's age at the command [s] when the policy drove the command."""
-        now = self._now()
+        now = self.now()
         own, att = self.own, self.attacker
-        if not self._fresh(own, now):
+        if not self.fresh(own, now):
             self.warn.warn("own", f"no fresh pose of {self.robot}: zero command")
             self.publish_command(0.0, 0.0)
             return None
         assert own is not None
         pos = np.array([own.x, own.y])
-        if not self._fresh(att, now):
+        if not self.fresh(att, now):
             self.warn.warn("attacker", "no fresh attacker pose: zero command")
             self.publish_command(0.0, 0.0)
             self._broadcast(now, pos)
@@ -323,12 +263,11 @@ class DefenderNode(Node):
         nbs = [(e.position, e.theta) for e in self.neighbours.values() if abs(now - e.stamp) <= timeout]
         s_a = np.concatenate([[att.x, att.y], self.att_vel.velocity])
         if self.commanded is not None:
-            fresh = self.rate_cmd is not None and now - self.rate_cmd[0] <= self.p["command_timeout"]
-            self.commanded.rate = self.rate_cmd[1] if fresh and self.rate_cmd is not None else np.zeros(5)
+            self.commanded.refresh(now)
         res = self.agent.tick(pos, self.own_vel.velocity, s_a, nbs, self.dt, self.rng)
         v, omega = self.controller.command(res.v_des, own.yaw)
         self.publish_command(v, omega)
-        latency = self._now() - own.stamp  # the pose's stamp to the command it caused
+        latency = self.now() - own.stamp  # the pose's stamp to the command it caused
         self._broadcast(now, pos)
         self.ticks += 1
         return latency

@@ -3,7 +3,7 @@
     formpursuit-launch --defenders 6 --policy schedule --seed 0 --timeout 60
 
 Everything runs inside ONE network namespace (``unshare -n``, only ``lo``) with a loopback environment
-(``formpursuit_msgs_py.loopback``: unique ``ROS_DOMAIN_ID``, loopback Fast DDS profile); the launcher re-runs
+(``formpursuit_nodes.processes``: unique ``ROS_DOMAIN_ID``, loopback Fast DDS profile); the launcher re-runs
 itself inside the namespace.  Robots are ``d0..d{N-1}`` and ``a``; each process gets its own namespace and a
 log prefix ``[name]``.  The run ends when the simulator reports the episode's end, at the wall-time bound,
 or on Ctrl-C; every child is stopped by PID (SIGINT, SIGTERM, SIGKILL to its own process group).
@@ -47,7 +47,6 @@ import contextlib
 import importlib.util
 import json
 import os
-import signal
 import subprocess
 import sys
 import tempfile
@@ -56,11 +55,18 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from types import FrameType
 from typing import IO
 
 from formpursuit.settings.config import config_dir, load_config
 from formpursuit.sim.batched import episode_rngs, initial_state
+from formpursuit_nodes.processes import (
+    caught_stop_signals,
+    loopback_env,
+    netns_argv,
+    probe_netns,
+    run_bounded,
+    stop_processes,
+)
 
 INNER_FLAG = "--inside-namespace"
 REFEREE = "ref"
@@ -200,37 +206,12 @@ def _pump(name: str, stream: IO[bytes], out: IO[str], lock: threading.Lock) -> N
     stream.close()
 
 
-def _stop(procs: dict[str, subprocess.Popen[bytes]], grace_s: float) -> None:
-    """SIGINT, SIGTERM, SIGKILL to each child's own process group (its PID), ``grace_s`` apart."""
-    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
-        alive = [p for p in procs.values() if p.poll() is None]
-        if not alive:
-            return
-        for p in alive:
-            with contextlib.suppress(ProcessLookupError):
-                os.killpg(p.pid, sig)
-        deadline = time.monotonic() + grace_s
-        for p in alive:
-            with contextlib.suppress(subprocess.TimeoutExpired):
-                p.wait(timeout=max(0.0, deadline - time.monotonic()))
-
-
-class _Flag:
-    def __init__(self) -> None:
-        self.stop = False
-
-    def __call__(self, signum: int, frame: FrameType | None) -> None:
-        self.stop = True
-
-
 def run_inside(args: argparse.Namespace, env: dict[str, str]) -> int:
     """Start every process here (already isolated), wait for the episode's end, stop all, report."""
-    flag = _Flag()
-    old = {s: signal.signal(s, flag) for s in (signal.SIGINT, signal.SIGTERM)}
     procs: dict[str, subprocess.Popen[bytes]] = {}
     threads: list[threading.Thread] = []
     lock = threading.Lock()
-    with tempfile.TemporaryDirectory(prefix="formpursuit_launch_") as tmp:
+    with caught_stop_signals() as flag, tempfile.TemporaryDirectory(prefix="formpursuit_launch_") as tmp:
         result_file = Path(args.result_file) if args.result_file else Path(tmp) / "result.json"
         with contextlib.suppress(FileNotFoundError):
             result_file.unlink()
@@ -256,15 +237,11 @@ def run_inside(args: argparse.Namespace, env: dict[str, str]) -> int:
             sim_done = sim is not None and sim.poll() is not None
             reason = ("interrupted" if flag.stop else "episode ended" if sim_done
                       else "wall-time bound reached")
-        finally:
-            for s in (signal.SIGINT, signal.SIGTERM):
-                signal.signal(s, signal.SIG_IGN)
-            _stop({k: p for k, p in procs.items() if k != RECORDER}, args.grace)
-            _stop({k: p for k, p in procs.items() if k == RECORDER}, args.grace)
+        finally:  # a second signal only sets the flag again: it cannot interrupt this clean-up
+            stop_processes([p for k, p in procs.items() if k != RECORDER], args.grace, whole_group=True)
+            stop_processes([p for k, p in procs.items() if k == RECORDER], args.grace, whole_group=True)
             for th in threads:
                 th.join(timeout=2.0)
-            for s, h in old.items():
-                signal.signal(s, h)
         wall = time.monotonic() - t0
         result = json.loads(result_file.read_text()) if result_file.is_file() else None
     codes = {name: p.returncode for name, p in procs.items()}
@@ -284,40 +261,21 @@ def run_inside(args: argparse.Namespace, env: dict[str, str]) -> int:
 
 def run_isolated(args: argparse.Namespace, argv: Sequence[str]) -> int:
     """Re-run this launcher inside a new network namespace with a loopback environment."""
-    from formpursuit_msgs_py.loopback import loopback_env, netns_argv, probe_netns
-
-    flag = _Flag()
-    old = {s: signal.signal(s, flag) for s in (signal.SIGINT, signal.SIGTERM)}
-    log_dir = Path(tempfile.mkdtemp(prefix="formpursuit_roslog_"))
-    env = loopback_env(log_dir=log_dir, domain_id=args.domain_id or None)
-    inner = [sys.executable, "-m", "formpursuit_nodes.launch", *argv, INNER_FLAG]
-    probe = probe_netns()
-    if args.no_netns or not probe.available:
-        if not args.no_netns:
-            print(f"formpursuit-launch: WARNING no network namespace ({probe.note}); loopback profile only",
-                  file=sys.stderr)
-        for s, h in old.items():
-            signal.signal(s, h)
-        return run_inside(args, env)
-    bound = (args.timeout or load_config(args.config, scenario=args.scenario).world.timeout_s)
-    proc = subprocess.Popen(netns_argv(inner), env=env, start_new_session=True)
-    deadline = time.monotonic() + bound + STARTUP_MARGIN_S + 4 * args.grace + 10.0
-    forwarded = False
-    try:
-        while proc.poll() is None and time.monotonic() < deadline:
-            if flag.stop and not forwarded:
-                with contextlib.suppress(ProcessLookupError):
-                    proc.send_signal(signal.SIGINT)  # the inner launcher stops its children itself
-                forwarded = True
-            time.sleep(0.1)
-    finally:
-        if proc.poll() is None:
-            with contextlib.suppress(ProcessLookupError):
-                os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait(timeout=10)
-        for s, h in old.items():
-            signal.signal(s, h)
-    return proc.returncode if proc.returncode is not None else 3
+    with caught_stop_signals() as flag:
+        log_dir = Path(tempfile.mkdtemp(prefix="formpursuit_roslog_"))
+        env = loopback_env(log_dir=log_dir, domain_id=args.domain_id or None)
+        inner = [sys.executable, "-m", "formpursuit_nodes.launch", *argv, INNER_FLAG]
+        probe = probe_netns()
+        if probe.available and not args.no_netns:
+            bound = (args.timeout or load_config(args.config, scenario=args.scenario).world.timeout_s)
+            # a signal here is forwarded once as SIGINT: the inner launcher stops its children itself
+            run = run_bounded(netns_argv(inner), env=env, stop=flag,
+                              timeout_s=bound + STARTUP_MARGIN_S + 4 * args.grace + 10.0)
+            return run.returncode if run.returncode is not None else 3
+    if not args.no_netns:
+        print(f"formpursuit-launch: WARNING no network namespace ({probe.note}); loopback profile only",
+              file=sys.stderr)
+    return run_inside(args, env)
 
 
 def parse_args(argv: Sequence[str]) -> argparse.Namespace:

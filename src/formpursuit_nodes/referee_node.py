@@ -2,7 +2,7 @@
 
 With real robots (``formpursuit-launch --real``) no simulator decides the episode; this node does, from
 the mocap poses (``/vrpn_mocap/<robot>/pose``) of every defender and the attacker, with the rule of the
-batched simulator and the simulator node (``formpursuit_nodes.referee.Referee``).  It announces the start
+batched simulator and the simulator node (``formpursuit.sim.referee.Referee``).  It announces the start
 once every robot's pose is fresh and every robot's node is up (it has published on its ``cmd_vel``: the
 nodes send zero commands while they wait), plus ``start_delay`` (the robots hold still until then);
 judges capture (``r_cap``), breach (``rho_p``) and timeout at ``rate_hz`` from the fresh poses; publishes
@@ -19,20 +19,16 @@ from collections.abc import Sequence
 
 from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
 from rclpy.node import Node
-from std_msgs.msg import String
 
+from formpursuit.sim.referee import EpisodeState, Referee
 from formpursuit_msgs_py import (
     COMMAND_QOS,
-    EPISODE_STATUS_TOPIC,
     POSE_QOS,
-    STATUS_QOS,
-    EpisodeState,
     PlanarPose,
     SafeDecoder,
     ThrottledWarner,
     command_topic,
     decode_pose,
-    encode_status,
     pose_topic,
 )
 from formpursuit_nodes.common import (
@@ -43,8 +39,9 @@ from formpursuit_nodes.common import (
     load_node_config,
     pose_param_specs,
     run_nodes,
+    status_announcer,
 )
-from formpursuit_nodes.referee import Referee
+from formpursuit_nodes.lifecycle import clock_seconds, pose_is_fresh
 
 PARAMS: list[ParamSpec] = [
     ParamSpec("team_size", 6, "number of defenders (robots <robot_prefix>0..)", 1, 1024),
@@ -93,11 +90,10 @@ class RefereeNode(Node):
             if not self.commanded[k]:
                 self.create_subscription(cmd_type, command_topic(name, p["command_topic_template"]),
                                          functools.partial(self._on_cmd, k), COMMAND_QOS)
-        self.status_pub = self.create_publisher(String, EPISODE_STATUS_TOPIC, STATUS_QOS)
         timeout = p["episode_timeout"] or cfg.world.timeout_s
         self.referee = Referee(cfg.world, timeout, self.names[:-1], p["episode"],
-                               publish=lambda st: self.status_pub.publish(encode_status(st)), stamp=self._now,
-                               log=lambda text: log.info(text), result_file=p["result_file"])
+                               announce=status_announcer(self, self._now), log=lambda text: log.info(text),
+                               result_file=p["result_file"])
         self.t_created = self._now()
         self.t_ready: float | None = None
         self.t_start = 0.0
@@ -106,7 +102,7 @@ class RefereeNode(Node):
                  f"rho_p {cfg.world.rho_p:g} m, timeout {timeout:g} s)")
 
     def _now(self) -> float:
-        return self.get_clock().now().nanoseconds * 1e-9
+        return clock_seconds(self)
 
     def _on_pose(self, k: int, msg: PoseStamped) -> None:
         pose = self._dec(msg)
@@ -117,8 +113,7 @@ class RefereeNode(Node):
         self.commanded[k] = True
 
     def _fresh(self, now: float) -> list[bool]:
-        # a stamp far in the future (clocks out of sync) is as untrustworthy as an old one
-        return [q is not None and abs(now - q.stamp) <= self.p["stale_timeout"] for q in self.poses]
+        return [pose_is_fresh(q, now, self.p["stale_timeout"]) for q in self.poses]
 
     def _on_timer(self) -> None:
         now = self._now()

@@ -50,6 +50,7 @@ def replay(path: Path, topics: str = "mocap", rate: float = 1.0, stamps: str = "
     from formpursuit_msgs_py import time_to_seconds
     from formpursuit_msgs_py.msgdefs import message_class
     from formpursuit_nodes.common import init_ros
+    from formpursuit_nodes.lifecycle import clock_seconds
 
     if rate <= 0:
         raise ValueError("rate must be > 0")
@@ -75,7 +76,7 @@ def replay(path: Path, topics: str = "mocap", rate: float = 1.0, stamps: str = "
         first_log = chosen[0].log_time_ns
         first_stamp: float | None = None
         t0_wall = time.monotonic()
-        t0_ros = node.get_clock().now().nanoseconds * 1e-9
+        t0_ros = clock_seconds(node)
         for m in chosen:
             if flag.stop:
                 break
@@ -90,7 +91,7 @@ def replay(path: Path, topics: str = "mocap", rate: float = 1.0, stamps: str = "
                 if stamps == "shift":
                     _set_stamp(msg, t0_ros + (stamp - first_stamp) / rate)
                 else:
-                    _set_stamp(msg, node.get_clock().now().nanoseconds * 1e-9)
+                    _set_stamp(msg, clock_seconds(node))
                 pubs[m.topic].publish(msg)
             else:
                 pubs[m.topic].publish(m.data)  # the recorded CDR bytes as they are

@@ -377,6 +377,13 @@ def test_status_decoder_rejects(text: str, reason: DecodeReason) -> None:
     assert info.value.reason is reason
 
 
+def test_every_referee_state_round_trips() -> None:
+    """Every state the core's referee decides converts to a status message and back."""
+    for state in EpisodeState:
+        decoded = codecs.decode_status(codecs.encode_status(EpisodeStatus(state, 1.0)))
+        assert decoded.state is state
+
+
 @pytest.mark.parametrize(
     ("key", "value"),
     [

@@ -7,7 +7,10 @@ A fake motion-capture process (``ros_peers.py mocap``) publishes fixed poses of 
 ``/vrpn_mocap/<robot>/pose`` (best effort, frame ``world``) and records every ``/<robot>/cmd_vel``; the
 launcher in ``--real`` mode (lab scale, ``config/ros_lab.yaml``) runs beside it in one loopback network
 namespace.  Commands must arrive from both defenders and the attacker within the lab limits, and each robot's
-last command (after the launcher stops) must be zero.
+last command (after the launcher stops) must be zero.  The checks are about order and outcome, never about
+how late a loaded machine is: the referee announces the start only after every robot is ready, calls the
+timeout no earlier than the episode's length, and the robots hold still after the end (how late the 30 Hz
+judge calls it is measured by ``bench/bench_ros.py --suites referee``).
 """
 
 from __future__ import annotations
@@ -21,7 +24,7 @@ import pytest
 
 pytest.importorskip("rclpy")
 
-from formpursuit_msgs_py.loopback import ProcessSpec, loopback_env, run_isolated_group
+from formpursuit_nodes.processes import ProcessSpec, loopback_env, run_isolated_group
 
 pytestmark = pytest.mark.ros
 
@@ -63,16 +66,30 @@ def _check_commands(cmds: list, log: str) -> None:
         assert mine[-1][2] == 0.0 and mine[-1][3] == 0.0, (robot, mine[-3:])  # final zero on stop
 
 
+def _ref_lines(log: str) -> list[str]:
+    return [ln for ln in log.splitlines() if ln.startswith("[ref]")]
+
+
 def test_real_mode_referee_starts_the_robots_and_calls_the_timeout(tmp_path: Path) -> None:
-    rc, log, cmds = _real_run(tmp_path, "d0=-0.6,-1.2,0.0;d1=0.6,-1.2,3.0;a=0.0,2.0,-1.57")
-    assert "[ref]" in log and "every robot is ready (fresh pose, node up)" in log
+    timeout_s = 9.0
+    robots = "d0=-0.6,-1.2,0.0;d1=0.6,-1.2,3.0;a=0.0,2.0,-1.57"
+    rc, log, cmds = _real_run(tmp_path, robots, timeout_s=timeout_s)
+    ref = _ref_lines(log)
+    order = [next((k for k, ln in enumerate(ref) if text in ln), None)
+             for text in ("every robot is ready (fresh pose, node up)", "episode running", "episode timeout")]
+    assert None not in order and order == sorted(order), ref  # ready, then running, then the timeout
     ends = re.findall(r"episode timeout at t = ([0-9.]+) s", log)
-    assert ends and 9.0 <= float(ends[0]) <= 9.6, log[-3000:]  # the 30 Hz judge may be late under load
+    assert len(ends) == 1 and float(ends[0]) >= timeout_s, log[-3000:]  # never before the episode's length
+    for robot in ("d0", "d1", "a"):  # every robot saw the start and the end, in that order
+        mine = [ln for ln in log.splitlines() if ln.startswith(f"[{robot}]")]
+        seen = [next((k for k, ln in enumerate(mine) if text in ln), None)
+                for text in ("episode running", "episode ended: timeout", "final zero command")]
+        assert None not in seen and seen == sorted(seen), (robot, mine[-10:])
     assert "formpursuit-launch: timeout" in log and "real run" in log
     assert rc == 1, log[-3000:]  # not captured
     _check_commands(cmds, log)
-    print(f"--real (referee): {len(cmds)} commands from d0, d1, a; "
-          f"max |v| d0 {max(abs(c[2]) for c in cmds if c[1] == 'd0'):.3f} m/s")
+    print(f"--real (referee): timeout called at t = {float(ends[0]):.2f} s of {timeout_s:g} s; {len(cmds)} "
+          f"commands from d0, d1, a; max |v| d0 {max(abs(c[2]) for c in cmds if c[1] == 'd0'):.3f} m/s")
 
 
 def test_real_mode_referee_decides_a_capture_and_the_exit_status(tmp_path: Path) -> None:

@@ -6,8 +6,10 @@ Two processes in one loopback network namespace: the simulator node (1 defender 
 sends ``d0`` a forward command of 0.0999 m/s and ``a`` a turn of 0.5999 rad/s at 15 Hz for 1 s after the
 episode starts, then nothing, and records every pose. The driver truncates those to 0.09 m/s and 0.59 rad/s
 and the wheels turn at whole Dynamixel units (0.0894 m/s; 0.5836 rad/s); a base that did not quantise would
-move about 10 % (v) and 3 % (omega) faster, and one that timed out would stop. Rates are fitted over seconds
-of poses (by their stamps), so only generous bounds are checked.
+move about 10 % (v) and 3 % (omega) faster, and one that timed out would stop. The simulator publishes
+``/clock`` and steps its physics by a fixed step, so pose stamps are simulation time: the rates fitted over
+seconds of poses by their stamps do not depend on how fast a loaded machine ran it (the wall-clock mode's
+figures are printed by ``bench/bench_ros.py --suites lab-base``).
 """
 
 from __future__ import annotations
@@ -75,6 +77,7 @@ def run_peer(out: Path) -> int:
         node.create_subscription(PoseStamped, pose_topic(r), lambda m, r=r: on_pose(r, m), POSE_QOS)
     node.create_subscription(String, EPISODE_STATUS_TOPIC, on_status, STATUS_QOS)
     t_running = t_silent = None
+    stamp_silent = None  # the newest pose stamp (simulation time) when the commander fell silent
     t_pub = 0.0
     try:
         deadline = t0 + 25.0
@@ -86,7 +89,9 @@ def run_peer(out: Path) -> int:
             if states and states[-1][1] not in (EpisodeState.RUNNING.value,):
                 break  # the episode ended
             if t_running is not None and now - t0 > t_running + DRIVE_S:
-                t_silent = t_silent or (now - t0)
+                if t_silent is None:
+                    t_silent = now - t0
+                    stamp_silent = max((p[1] for p in poses["d0"]), default=None)
                 continue  # the commander has gone silent
             if now - t_pub >= 1 / 15:
                 t_pub = now
@@ -96,7 +101,7 @@ def run_peer(out: Path) -> int:
     finally:
         tmp = Path(str(out) + ".tmp")
         tmp.write_text(json.dumps({"poses": poses, "states": states, "t_running": t_running,
-                                   "t_silent": t_silent}))
+                                   "t_silent": t_silent, "stamp_silent": stamp_silent}))
         tmp.replace(out)
         node.destroy_node()
         rclpy.try_shutdown()
@@ -109,7 +114,7 @@ def _fit_rate(t: np.ndarray, y: np.ndarray) -> float:
 
 def test_lab_base_quantises_and_keeps_driving(tmp_path: Path) -> None:
     pytest.importorskip("rclpy")
-    from formpursuit_msgs_py.loopback import ProcessSpec, loopback_env, run_isolated_group
+    from formpursuit_nodes.processes import ProcessSpec, loopback_env, run_isolated_group
 
     out = tmp_path / "peer.json"
     sim = ProcessSpec("sim", [sys.executable, "-m", "sim_bridge.sim_node", "--ros-args",
@@ -117,6 +122,7 @@ def test_lab_base_quantises_and_keeps_driving(tmp_path: Path) -> None:
                               "-p", "team_size:=1", "-p", f"config:={REPO / 'config' / 'lab.yaml'}",
                               "-p", "base_model:=burger",
                               "-p", "pose_rate:=100.0", "-p", "physics_rate:=200.0",
+                              "-p", "publish_clock:=true",
                               "-p", "start_delay:=0.2", "-p", f"episode_timeout:={EPISODE_S}",
                               "-p", "linger:=0.5", "-p", "ready_timeout:=20.0"],
                       wait=True, stdout=str(tmp_path / "sim.log"), stderr=str(tmp_path / "sim.err"))
@@ -128,24 +134,28 @@ def test_lab_base_quantises_and_keeps_driving(tmp_path: Path) -> None:
                    if (tmp_path / f).is_file())
     assert not res.group.timed_out and res.group.returncodes == {"sim": 0, "peer": 0}, (res, logs[-3000:])
     report = json.loads(out.read_text())
-    assert report["t_running"] is not None and report["t_silent"] is not None, (report["states"], logs)
+    assert report["t_running"] is not None and report["stamp_silent"] is not None, (report["states"], logs)
     assert report["states"][-1][1] == "timeout", report["states"]
     assert "base model burger" in logs and "timeout none" in logs, logs[-3000:]
 
-    # poses received from 0.6 s after the commander fell silent (an ideal base with the 0.5 s timeout
+    # poses from 0.6 s (simulated) after the commander fell silent (an ideal base with the 0.5 s timeout
     # would be standing still by then) until the end of the episode
-    t_from = report["t_silent"] + 0.6
-    d0 = np.array([p for p in report["poses"]["d0"] if p[0] >= t_from])
-    att = np.array([p for p in report["poses"]["a"] if p[0] >= t_from])
+    s_from = report["stamp_silent"] + 0.6
+    d0 = np.array([p for p in report["poses"]["d0"] if p[1] >= s_from])
+    att = np.array([p for p in report["poses"]["a"] if p[1] >= s_from])
     assert len(d0) > 100 and len(att) > 100, (len(d0), len(att))
     assert d0[-1, 1] - d0[0, 1] > 2.0  # seconds of silence, by the stamps
     travelled = np.hypot(d0[:, 2] - d0[0, 2], d0[:, 3] - d0[0, 3])
     speed = _fit_rate(d0[:, 1], travelled)
     turn = _fit_rate(att[:, 1], np.unwrap(att[:, 4]))
-    assert 0.085 <= speed <= 0.095, speed  # 0.0894 (0.0999 unquantised, 0 if it had timed out)
-    assert 0.565 <= turn <= 0.595, turn  # 0.5836 (0.5999 unquantised)
+    # simulated time makes the fit exact: 0.0894 (0.09 with the driver's steps alone, 0.0999 unquantised,
+    # 0 if it had timed out) and 0.5836 (0.59 with the driver's steps alone, 0.5999 unquantised)
+    assert abs(speed - 0.0894) < 5e-4, speed
+    assert abs(turn - 0.5836) < 3e-3, turn
     last = d0[d0[:, 1] >= d0[-1, 1] - 0.5]
     assert np.hypot(*(last[-1, 2:4] - last[0, 2:4])) > 0.02  # still driving at the very end
+    print(f"burger base after the commander fell silent: v {speed:.4f} m/s (0.0894 expected), "
+          f"omega {turn:.4f} rad/s (0.5836 expected), over {d0[-1, 1] - d0[0, 1]:.1f} s simulated")
 
 
 if __name__ == "__main__":

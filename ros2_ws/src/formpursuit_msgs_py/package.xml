@@ -2,7 +2,7 @@
 <package format="3">
   <name>formpursuit_msgs_py</name>
   <version>0.1.0</version>
-  <description>formpursuit wire contract: topic names, QoS profiles and codecs to standard ROS 2 messages; loopback test harness</description>
+  <description>formpursuit wire contract: topic names, QoS profiles and codecs to standard ROS 2 messages</description>
   <maintainer email="formpursuit@example.com">formpursuit maintainers</maintainer>
   <license>MIT</license>
 

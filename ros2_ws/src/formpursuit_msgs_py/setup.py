@@ -12,8 +12,6 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
-        # found there by loopback.find_loopback_profile:
-        ("share/" + package_name + "/ros", ["fastdds_loopback.xml"]),
     ],
     install_requires=["setuptools"],
     zip_safe=True,

@@ -2,7 +2,7 @@
 <package format="3">
   <name>formpursuit_nodes</name>
   <version>0.1.0</version>
-  <description>formpursuit robot nodes (defender, attacker, shape commander, recorder), replay, plot-run and the Python launcher</description>
+  <description>formpursuit robot nodes (defender, attacker, shape commander, recorder), replay, plot-run, the Python launcher and its loopback process harness</description>
   <maintainer email="formpursuit@example.com">formpursuit maintainers</maintainer>
   <license>MIT</license>
 

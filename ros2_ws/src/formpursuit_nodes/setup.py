@@ -14,12 +14,15 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
+        # found there by formpursuit_nodes.processes.find_loopback_profile:
+        ("share/" + package_name + "/ros", ["fastdds_loopback.xml"]),
     ],
     install_requires=["setuptools"],
     zip_safe=True,
     maintainer="formpursuit maintainers",
     maintainer_email="formpursuit@example.com",
-    description="formpursuit defender, attacker, shape commander and recorder nodes; launcher, replay, plots",
+    description="formpursuit defender, attacker, shape commander and recorder nodes; launcher and its "
+                "process harness, replay, plots",
     license="MIT",
     entry_points={
         "console_scripts": [

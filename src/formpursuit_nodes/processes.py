@@ -1,20 +1,30 @@
-"""Run ROS 2 processes on loopback only: environment, network namespace and process groups.
+"""Start, isolate and stop the processes of a ROS 2 run: loopback environment, network namespace, groups.
 
-Three layers of isolation, each usable alone:
+Why here: this is how the project *runs* nodes, not what they say to each other, so it does not belong to
+the wire contract (``formpursuit_msgs_py``: topics, QoS and codecs, which a node on a robot needs and
+nothing more).  Its users are the launcher (``formpursuit_nodes.launch``) and the multi-process tests and
+benchmarks, which all depend on this package anyway; a package of its own would add a fourth ament package
+for one module.  It imports no rclpy, so the group runner starts fast and works without a ROS installation.
+
+The pieces, each usable alone:
 
 1. ``loopback_env()``: an environment for child processes with a unique ``ROS_DOMAIN_ID`` (1..101), Fast DDS
-   restricted to 127.0.0.1 by the project's profile ``ros/fastdds_loopback.xml`` (found relative to this
-   package), ``RMW_IMPLEMENTATION=rmw_fastrtps_cpp``, and every variable that could widen discovery removed.
-   ``ROS_AUTOMATIC_DISCOVERY_RANGE`` in particular must stay unset: with the Jazzy wheels, ``LOCALHOST`` makes
-   Fast DDS open sockets on 0.0.0.0 and on the machine's own address as well.
+   restricted to 127.0.0.1 by the project's profile ``ros/fastdds_loopback.xml``,
+   ``RMW_IMPLEMENTATION=rmw_fastrtps_cpp``, and every variable that could widen discovery removed.
+   ``ROS_AUTOMATIC_DISCOVERY_RANGE`` in particular must stay unset: with the Jazzy wheels, ``LOCALHOST``
+   makes Fast DDS open sockets on 0.0.0.0 and on the machine's own address as well.
 2. ``netns_argv()``: prefix a command with ``unshare -n`` so that it runs in a network namespace of its own
-   (only ``lo``, brought up before the command starts). Processes that talk to each other must share one
-   namespace, so the command is usually a group runner (3) that starts all of them.
-3. ``run_group()`` / ``python -m formpursuit_msgs_py.loopback group SPEC.json``: start several processes,
-   wait (bounded) for the ones marked ``wait``, then stop the rest by PID (SIGINT, SIGTERM, SIGKILL).
+   (only ``lo``, brought up before the command starts).  Processes that talk to each other must share one
+   namespace, so the command is usually a group runner (4) or the launcher, which start all of them.
+3. ``stop_processes()`` (SIGINT, SIGTERM, SIGKILL by PID, or to each child's own process group),
+   ``caught_stop_signals()`` (SIGINT/SIGTERM set a flag instead of interrupting) and ``run_bounded()`` (one
+   command, its process group killed if it overruns its bound): the stopping rules the launcher and the group
+   runner share.
+4. ``run_group()`` / ``python -m formpursuit_nodes.processes group SPEC.json SUMMARY.json``: start several
+   processes, wait (bounded) for the ones marked ``wait``, then stop the rest.
 
-``run_isolated_group()`` combines the three. Nothing here sends traffic anywhere; it only shapes the
-environment of the processes it starts.
+``run_isolated_group()`` combines them.  Nothing here sends traffic anywhere; it only shapes the environment
+of the processes it starts.
 """
 
 from __future__ import annotations
@@ -33,7 +43,7 @@ import tempfile
 import threading
 import time
 import xml.etree.ElementTree as ET
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from types import FrameType
@@ -44,22 +54,30 @@ __all__ = [
     "PROFILE_RELATIVE_PATH",
     "REMOVED_VARIABLES",
     "RMW_IMPLEMENTATION",
+    "BoundedRun",
     "GroupResult",
     "IsolatedResult",
     "NetnsProbe",
     "ProcessSpec",
+    "StopFlag",
     "allocate_domain_id",
+    "caught_stop_signals",
     "check_loopback_profile",
     "find_loopback_profile",
     "loopback_env",
     "netns_argv",
     "probe_netns",
+    "run_bounded",
     "run_group",
     "run_isolated_group",
+    "stop_processes",
 ]
 
 PROFILE_RELATIVE_PATH: Final = Path("ros") / "fastdds_loopback.xml"
 """The Fast DDS loopback profile, relative to the repository root."""
+
+INSTALLED_PACKAGE: Final = "formpursuit_nodes"
+"""The ament package whose ``share/`` holds the profile in an installed copy (``ros2_ws``)."""
 
 RMW_IMPLEMENTATION: Final = "rmw_fastrtps_cpp"
 
@@ -80,6 +98,9 @@ NETNS_SHELL_SCRIPT: Final = 'ip link set lo up && exec "$@"'
 DOMAIN_ID_MIN: Final = 1
 DOMAIN_ID_MAX: Final = 101  # the largest domain id whose ports fit below Linux's ephemeral range
 
+STOP_SIGNALS: Final = (signal.SIGINT, signal.SIGTERM, signal.SIGKILL)
+"""The escalation used to stop a process: each signal gets the grace time before the next is sent."""
+
 _domain_counter = itertools.count()
 
 
@@ -88,15 +109,15 @@ _domain_counter = itertools.count()
 # ----------------------------------------------------------------------------------------------------
 def find_loopback_profile() -> Path:
     """The project's Fast DDS loopback profile: ``<repo>/ros/fastdds_loopback.xml``, where ``<repo>`` is the
-    directory that holds ``src/formpursuit_msgs_py``; in an installed copy of the package (the colcon
-    workspace ``ros2_ws``) ``<prefix>/share/formpursuit_msgs_py/ros/fastdds_loopback.xml`` under its install
-    prefix or any ``AMENT_PREFIX_PATH`` entry. Raises ``FileNotFoundError`` if none exists (pass
+    directory that holds ``src/formpursuit_nodes``; in an installed copy of the package (the colcon
+    workspace ``ros2_ws``) ``<prefix>/share/formpursuit_nodes/ros/fastdds_loopback.xml`` under its install
+    prefix or any ``AMENT_PREFIX_PATH`` entry.  Raises ``FileNotFoundError`` if none exists (pass
     ``profile=`` explicitly then)."""
     here = Path(__file__).resolve()
     candidates = [here.parents[2] / PROFILE_RELATIVE_PATH]
     prefixes = [here.parents[4]] if len(here.parents) > 4 else []  # <prefix>/lib/pythonX.Y/site-packages/pkg
     prefixes += [Path(p) for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
-    candidates += [prefix / "share" / "formpursuit_msgs_py" / PROFILE_RELATIVE_PATH for prefix in prefixes]
+    candidates += [prefix / "share" / INSTALLED_PACKAGE / PROFILE_RELATIVE_PATH for prefix in prefixes]
     for path in candidates:
         if path.is_file():
             return path
@@ -221,6 +242,96 @@ def probe_netns(timeout_s: float = 10.0) -> NetnsProbe:
 
 
 # ----------------------------------------------------------------------------------------------------
+# Stopping
+# ----------------------------------------------------------------------------------------------------
+class StopFlag:
+    """Set by SIGINT/SIGTERM while :func:`caught_stop_signals` is active; the waiting loops check it."""
+
+    def __init__(self) -> None:
+        self.stop = False
+        self.signal_name = ""
+
+    def __call__(self, signum: int, frame: FrameType | None) -> None:
+        self.stop = True
+        self.signal_name = signal.Signals(signum).name
+
+
+@contextlib.contextmanager
+def caught_stop_signals() -> Iterator[StopFlag]:
+    """SIGINT and SIGTERM set the yielded flag (instead of raising or ending the process) until the block
+    ends; the previous handlers are restored then.  Outside the main thread Python cannot install handlers:
+    the flag then never sets."""
+    flag = StopFlag()
+    sigs = (signal.SIGINT, signal.SIGTERM) if threading.current_thread() is threading.main_thread() else ()
+    old = {sig: signal.signal(sig, flag) for sig in sigs}
+    try:
+        yield flag
+    finally:
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
+
+
+def stop_processes(procs: Sequence[subprocess.Popen[bytes]], grace_s: float, *, whole_group: bool) -> None:
+    """Stop every process of ``procs`` still running: SIGINT, then SIGTERM, then SIGKILL to all of them at
+    once, each signal given ``grace_s`` [s] before the next.  ``whole_group``: send each signal to the
+    process group the process leads (its PID; started with ``start_new_session=True``), so that its own
+    children stop with it; else to the PID alone.  Never by name."""
+    for sig in STOP_SIGNALS:
+        alive = [p for p in procs if p.poll() is None]
+        if not alive:
+            return
+        for p in alive:
+            with contextlib.suppress(ProcessLookupError):
+                if whole_group:
+                    os.killpg(p.pid, sig)
+                else:
+                    p.send_signal(sig)
+        deadline = time.monotonic() + grace_s
+        for p in alive:
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                p.wait(timeout=max(0.0, deadline - time.monotonic()))
+
+
+@dataclass(frozen=True)
+class BoundedRun:
+    """Outcome of :func:`run_bounded`: the exit status (negative: ended by that signal) and whether the
+    bound struck (the process group was then killed)."""
+
+    returncode: int | None
+    timed_out: bool
+
+
+def run_bounded(argv: Sequence[str], *, env: Mapping[str, str] | None, timeout_s: float,
+                stop: StopFlag | None = None, poll_s: float = 0.1) -> BoundedRun:
+    """Run ``argv`` as the leader of a new session and wait for it at most ``timeout_s`` [s]; if it is still
+    running then, SIGKILL its whole process group (its children share it).  With ``stop``, the first time
+    the flag is seen set the process gets one SIGINT (it stops its own children) and is waited for as
+    before."""
+    proc = subprocess.Popen(list(argv), env=None if env is None else dict(env), start_new_session=True)
+    deadline = time.monotonic() + timeout_s
+    forwarded = False
+    timed_out = False
+    try:
+        while proc.poll() is None:
+            if time.monotonic() >= deadline:
+                timed_out = True
+                break
+            if stop is not None and stop.stop and not forwarded:
+                with contextlib.suppress(ProcessLookupError):
+                    proc.send_signal(signal.SIGINT)
+                forwarded = True
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                proc.wait(timeout=max(0.0, min(poll_s, deadline - time.monotonic())))
+    finally:
+        if proc.poll() is None:
+            # The process leads its own session: its group id is its PID, and its children share it.
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait(timeout=10)
+    return BoundedRun(proc.returncode, timed_out)
+
+
+# ----------------------------------------------------------------------------------------------------
 # Process groups (run inside one namespace)
 # ----------------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
@@ -259,25 +370,6 @@ class GroupResult:
         return not self.timed_out
 
 
-class _Stop(Exception):
-    pass
-
-
-def _raise_stop(signum: int, frame: FrameType | None) -> None:
-    raise _Stop(signal.Signals(signum).name)
-
-
-def _stop_process(proc: subprocess.Popen[bytes], grace_s: float) -> None:
-    """SIGINT, then SIGTERM, then SIGKILL, each after ``grace_s`` without exit; always by PID."""
-    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
-        if proc.poll() is not None:
-            return
-        with contextlib.suppress(ProcessLookupError):
-            proc.send_signal(sig)
-        with contextlib.suppress(subprocess.TimeoutExpired):
-            proc.wait(timeout=grace_s)
-
-
 def run_group(
     specs: Sequence[ProcessSpec],
     *,
@@ -286,8 +378,9 @@ def run_group(
     env: Mapping[str, str] | None = None,
 ) -> GroupResult:
     """Start ``specs`` in order, wait at most ``timeout_s`` [s] for all ``wait`` processes, then stop every
-    process still running (SIGINT, SIGTERM, SIGKILL by PID, ``grace_s`` apart). SIGINT/SIGTERM to the
-    caller also stop the group. If no spec has ``wait``, the group runs until the timeout (not an error)."""
+    process still running, the last started first (SIGINT, SIGTERM, SIGKILL by PID, ``grace_s`` apart).
+    SIGINT/SIGTERM to the caller also stop the group (and count as a timeout). If no spec has ``wait``, the
+    group runs until the timeout (not an error)."""
     names = [s.name for s in specs]
     if len(set(names)) != len(names):
         raise ValueError(f"process names must be unique, got {names}")
@@ -295,40 +388,37 @@ def run_group(
     procs: dict[str, subprocess.Popen[bytes]] = {}
     files: list[TextIO] = []
     deadline = time.monotonic() + timeout_s
-    in_main_thread = threading.current_thread() is threading.main_thread()
-    stop_signals = (signal.SIGINT, signal.SIGTERM) if in_main_thread else ()
-    old_handlers = {sig: signal.signal(sig, _raise_stop) for sig in stop_signals}
-    try:
-        for spec in specs:
-            if spec.start_delay_s > 0:
-                time.sleep(spec.start_delay_s)
-            out = open(spec.stdout, "w") if spec.stdout else None  # closed in finally
-            err = open(spec.stderr, "w") if spec.stderr else None
-            files.extend(f for f in (out, err) if f is not None)
-            child_env = None if env is None else dict(env)
-            procs[spec.name] = subprocess.Popen(spec.argv, stdout=out, stderr=err, env=child_env)
-            result.pids[spec.name] = procs[spec.name].pid
-        waited = [procs[s.name] for s in specs if s.wait]
-        while True:
-            if waited and all(p.poll() is not None for p in waited):
-                break
-            if time.monotonic() >= deadline:
-                result.timed_out = bool(waited)
-                break
-            time.sleep(0.05)
-    except _Stop:
-        result.timed_out = True
-    finally:
-        for sig in stop_signals:  # a second signal must not interrupt the clean-up
-            signal.signal(sig, signal.SIG_IGN)
-        for proc in reversed(list(procs.values())):
-            _stop_process(proc, grace_s)
-        for name, proc in procs.items():
-            result.returncodes[name] = proc.returncode
-        for f in files:
-            f.close()
-        for sig, handler in old_handlers.items():
-            signal.signal(sig, handler)
+    with caught_stop_signals() as flag:
+        try:
+            for spec in specs:
+                if spec.start_delay_s > 0:
+                    time.sleep(spec.start_delay_s)
+                if flag.stop:
+                    break
+                out = open(spec.stdout, "w") if spec.stdout else None  # closed in finally
+                err = open(spec.stderr, "w") if spec.stderr else None
+                files.extend(f for f in (out, err) if f is not None)
+                child_env = None if env is None else dict(env)
+                procs[spec.name] = subprocess.Popen(spec.argv, stdout=out, stderr=err, env=child_env)
+                result.pids[spec.name] = procs[spec.name].pid
+            waited = [procs[s.name] for s in specs if s.wait and s.name in procs]
+            while True:
+                if flag.stop:
+                    result.timed_out = True
+                    break
+                if waited and all(p.poll() is not None for p in waited):
+                    break
+                if time.monotonic() >= deadline:
+                    result.timed_out = bool(waited)
+                    break
+                time.sleep(0.05)
+        finally:
+            for proc in reversed(list(procs.values())):
+                stop_processes([proc], grace_s, whole_group=False)
+            for name, proc in procs.items():
+                result.returncodes[name] = proc.returncode
+            for f in files:
+                f.close()
     return result
 
 
@@ -390,34 +480,24 @@ def run_isolated_group(
         spec_path.write_text(
             json.dumps({"timeout_s": timeout_s, "grace_s": grace_s, "processes": [asdict(s) for s in specs]})
         )
-        cmd = [sys.executable, "-m", "formpursuit_msgs_py.loopback", "group", str(spec_path)]
-        cmd.append(str(summary_path))
+        cmd = [sys.executable, "-m", "formpursuit_nodes.processes", "group", str(spec_path),
+               str(summary_path)]
         argv = netns_argv(cmd) if use_netns else cmd
-        proc = subprocess.Popen(argv, env=child_env, start_new_session=True)
-        returncode: int | None = None
-        try:
-            returncode = proc.wait(timeout=timeout_s + 2 * grace_s + 5.0)
-        except subprocess.TimeoutExpired:
-            pass
-        finally:
-            if proc.poll() is None:
-                # The runner leads its own session: its group id is its PID, and its children share it.
-                with contextlib.suppress(ProcessLookupError):
-                    os.killpg(proc.pid, signal.SIGKILL)
-                proc.wait(timeout=10)
+        run = run_bounded(argv, env=child_env, timeout_s=timeout_s + 2 * grace_s + 5.0)
         group = GroupResult()
         if summary_path.is_file():
             data = json.loads(summary_path.read_text())
             group = GroupResult(
                 returncodes=data["returncodes"], pids=data["pids"], timed_out=bool(data["timed_out"])
             )
+        returncode = None if run.timed_out else run.returncode
         return IsolatedResult(
             group=group, namespaced=use_netns, note=note, returncode=returncode, argv=argv, env=child_env
         )
 
 
 def _main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m formpursuit_msgs_py.loopback")
+    parser = argparse.ArgumentParser(prog="python -m formpursuit_nodes.processes")
     sub = parser.add_subparsers(dest="command", required=True)
     group = sub.add_parser("group", help="run a process group described by a JSON spec")
     group.add_argument("spec", type=Path)

@@ -1,11 +1,15 @@
-"""The bookkeeping of one episode on the robots' side: start, judge, end, status, result file.
+"""The bookkeeping of one episode outside the batched simulator: start, judge, end, result file.
 
-The simulator node judges the poses it integrates; the referee node (``referee_node``) judges the poses
-motion capture publishes for real robots.  Both hand the positions to :class:`Referee`, which decides with
-``formpursuit.sim.batched.judge`` (the batched simulator's rule: capture within ``r_cap``, breach within
-``rho_p``, a breach beats a capture) plus a timeout on the episode clock, publishes every change of state
-through the callback it was given and writes the outcome as JSON.  No rclpy here: the nodes pass plain
-callables.
+Two programs decide single episodes from positions that arrive one frame at a time: the simulator node
+(from the poses it integrates) and the referee node of a real run (from motion capture).  Both hand the
+positions to :class:`Referee`, which judges them with the batched simulator's rule
+(:func:`formpursuit.sim.batched.judge`: capture within ``r_cap``, breach within ``rho_p``, a breach beats
+a capture) plus a timeout on the episode clock the caller advances (``t_episode``), reports every change of
+state through a callback as an :class:`Announcement`, and writes the outcome as JSON.
+
+Nothing here talks to ROS: the nodes turn an announcement into a status message (the wire contract's own
+``EpisodeState`` has the same values as the one here, and a test keeps them equal).  The only clock read
+here is the one that measures how long ago the episode ended (``done``), injected for tests.
 """
 
 from __future__ import annotations
@@ -14,6 +18,8 @@ import json
 import math
 import time
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from enum import StrEnum
 from pathlib import Path
 from typing import Any
 
@@ -22,31 +28,66 @@ from numpy.typing import ArrayLike
 
 from formpursuit.settings.config import WorldConfig
 from formpursuit.sim.batched import Outcome, judge
-from formpursuit_msgs_py import EpisodeState, EpisodeStatus
+
+__all__ = ["Announcement", "EpisodeState", "Referee"]
+
+
+class EpisodeState(StrEnum):
+    """State of an episode: running, or one of its outcomes."""
+
+    RUNNING = "running"
+    CAPTURED = "captured"
+    """A defender came within ``r_cap`` of the attacker."""
+    BREACHED = "breached"
+    """The attacker entered the protected disk."""
+    TIMEOUT = "timeout"
+    ABORTED = "aborted"
+    """Stopped from outside (operator, shutdown, failure of a node)."""
+
+
+@dataclass(frozen=True)
+class Announcement:
+    """A change of the episode's state, as :class:`Referee` reports it.
+
+    ``capturer_id`` is the capturing defender's id when ``state`` is ``CAPTURED``, else ``None``;
+    ``detail`` is free text for humans.
+    """
+
+    state: EpisodeState
+    episode: int
+    capturer_id: int | None
+    detail: str
 
 
 class Referee:
     """Decides one episode from positions and announces it.
 
-    ``publish(status)`` sends an :class:`EpisodeStatus`; ``stamp()`` is the stamp of a status [s];
-    ``log(text)`` reports a change; ``result_extra()`` adds fields to the JSON result (written atomically
-    to ``result_file`` when it is not empty).
+    Args:
+        world: ``r_cap`` and ``rho_p``.
+        timeout_s: episode length [s of ``t_episode``].
+        defender_names: one name per defender id (for messages; their number is the team size).
+        episode: episode number reported in announcements and the result.
+        announce: called with every :class:`Announcement` (start, end).
+        log: reports a change in words.
+        result_file: where the JSON outcome goes (written atomically; empty: nowhere).
+        result_extra: fields added to the JSON outcome.
+        clock: monotonic time [s] for :meth:`done` (``time.monotonic`` by default).
     """
 
     def __init__(self, world: WorldConfig, timeout_s: float, defender_names: Sequence[str], episode: int,
-                 publish: Callable[[EpisodeStatus], None], stamp: Callable[[], float],
-                 log: Callable[[str], None], result_file: str = "",
-                 result_extra: Callable[[], dict[str, Any]] | None = None) -> None:
+                 announce: Callable[[Announcement], None], log: Callable[[str], None], result_file: str = "",
+                 result_extra: Callable[[], dict[str, Any]] | None = None,
+                 clock: Callable[[], float] = time.monotonic) -> None:
         self.world = world
         self.timeout_s = timeout_s
         self.names = list(defender_names)
         self.episode = episode
-        self._publish, self._stamp, self._log = publish, stamp, log
+        self._announce_to, self._log, self._clock = announce, log, clock
         self.result_file = result_file
         self._extra = result_extra or dict
         self.state: EpisodeState | None = None  # None: waiting for the start
         self.t_episode = 0.0
-        self.t_end: float | None = None  # monotonic time of the end
+        self.t_end: float | None = None  # clock time of the end
         self.capturer: int | None = None
         self.min_dist = math.inf
 
@@ -94,13 +135,14 @@ class Referee:
         if self.running and self.t_episode >= self.timeout_s:
             self.end(EpisodeState.TIMEOUT, f"no capture within {self.timeout_s:g} s")
 
-    def end(self, state: EpisodeState, detail: str) -> None:
-        self.state = state
-        self.t_end = time.monotonic()
+    def end(self, state: EpisodeState | str, detail: str) -> None:
+        """End the episode in ``state`` (an :class:`EpisodeState` or its value)."""
+        self.state = EpisodeState(state)
+        self.t_end = self._clock()
         self._announce(detail)
-        self._log(f"episode {state.value} at t = {self.t_episode:.2f} s: {detail}")
+        self._log(f"episode {self.state.value} at t = {self.t_episode:.2f} s: {detail}")
         if self.result_file:
-            result = {"state": state.value, "time_s": self.t_episode, "capturer_id": self.capturer,
+            result = {"state": self.state.value, "time_s": self.t_episode, "capturer_id": self.capturer,
                       "detail": detail, "episode": self.episode, "team_size": len(self.names),
                       "min_distance": self.min_dist, **self._extra()}
             tmp = Path(self.result_file + ".tmp")
@@ -108,15 +150,15 @@ class Referee:
             tmp.replace(self.result_file)
 
     def abort(self, reason: str) -> None:
-        """Stopped before the episode ended: it is aborted (status and result file say so)."""
+        """Stopped before the episode ended: it is aborted (announcement and result file say so)."""
         if not self.finished:
             self.end(EpisodeState.ABORTED, reason)
 
     def done(self, linger_s: float) -> bool:
         """Ended at least ``linger_s`` ago."""
-        return self.t_end is not None and time.monotonic() - self.t_end >= linger_s
+        return self.t_end is not None and self._clock() - self.t_end >= linger_s
 
     def _announce(self, detail: str) -> None:
         assert self.state is not None
         capturer = self.capturer if self.state is EpisodeState.CAPTURED else None
-        self._publish(EpisodeStatus(self.state, self._stamp(), self.episode, capturer, detail))
+        self._announce_to(Announcement(self.state, self.episode, capturer, detail))

@@ -1,0 +1,179 @@
+"""The life cycle the formpursuit nodes share, written once: clock, episode status, pose freshness, commands.
+
+``EpisodeNode`` is a node that follows the episode: it declares its parameter table, reads its ROS clock
+(:meth:`EpisodeNode.now`) and listens to the episode status, so that ``started`` turns true when the
+episode runs (at once if ``wait_for_start`` is false) and ``finished`` when it has an outcome; the
+shape commander is one.  ``RobotNode`` adds what every robot (defender, attacker) does around its own
+algorithm:
+
+- a tick at ``rate_hz``, run by ``formpursuit.robot.agent.TickScheduler`` as soon as a pose makes it due
+  (``tick_on_pose``) or by the fallback timer when the poses stop; subclasses write ``_on_tick``;
+- poses decoded in the expected mocap frame, and trusted only while fresh (:func:`pose_is_fresh`);
+- ``cmd_vel`` as ``TwistStamped`` or ``Twist`` (``stamped_cmd``), stamped with the node's clock;
+- at the end of the process (``run_nodes`` calls ``on_stop`` after cancelling every timer) the scheduler
+  stops and one final zero command goes out, so a base never keeps the last velocity it was given.
+
+The parameters these read (``wait_for_start``, ``rate_hz``, ``stale_timeout``, ``tick_on_pose``,
+``stamped_cmd``, ``command_topic_template``, ``frame_id``, ``velocity_tau`` and the heading controller's
+``v_max``, ``omega_max``, ``k_w``, ``allow_reverse``) stay in each node's own table, with that node's
+defaults and descriptions.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
+from rclpy.node import Node
+from std_msgs.msg import String
+
+from formpursuit.robot.agent import TickScheduler, VelocityEstimator
+from formpursuit.world.unicycle import HeadingController, UnicycleLimits
+from formpursuit_msgs_py import (
+    COMMAND_QOS,
+    EPISODE_STATUS_TOPIC,
+    STATUS_QOS,
+    EpisodeState,
+    EpisodeStatus,
+    PlanarPose,
+    SafeDecoder,
+    ThrottledWarner,
+    command_topic,
+    decode_pose,
+    decode_status,
+    encode_command,
+)
+from formpursuit_nodes.common import ParamSpec, declare_all
+
+__all__ = ["EpisodeNode", "RobotNode", "clock_seconds", "pose_is_fresh"]
+
+
+def clock_seconds(node: Node) -> float:
+    """The node's ROS clock [s] (simulation time when the node uses ``/clock``)."""
+    return node.get_clock().now().nanoseconds * 1e-9
+
+
+def pose_is_fresh(pose: PlanarPose | None, now: float, timeout_s: float) -> bool:
+    """Whether ``pose`` can be trusted at ``now``: it exists and its stamp is at most ``timeout_s`` [s] old.
+    A stamp as far in the future is refused too: the clocks disagree (a mocap host out of sync)."""
+    return pose is not None and abs(now - pose.stamp) <= timeout_s
+
+
+class EpisodeNode(Node):
+    """A node with a parameter table (``self.p``), a clock and the episode's status (``started``,
+    ``finished``); the table must hold ``wait_for_start``.
+
+    ``node_kw`` goes to ``rclpy.node.Node`` (``namespace``, ``cli_args`` of a node hosted with others in
+    one process).  Subclasses may override :meth:`on_episode_start` and :meth:`on_episode_end`, called
+    once each when the state changes.
+    """
+
+    end_note = ""
+    """Appended to the log line of the episode's end (what the node does then)."""
+
+    def __init__(self, node_name: str, params: Sequence[ParamSpec], **node_kw: Any) -> None:
+        super().__init__(node_name, **node_kw)
+        self.p: dict[str, Any] = declare_all(self, params)
+        self.started = not self.p["wait_for_start"]
+        self.finished = False
+        self._dec_status = SafeDecoder(decode_status, self.get_logger(), what="episode status")
+        self.create_subscription(String, EPISODE_STATUS_TOPIC, self._on_status, STATUS_QOS)
+
+    def now(self) -> float:
+        """This node's ROS clock [s]."""
+        return clock_seconds(self)
+
+    def _on_status(self, msg: String) -> None:
+        status = self._dec_status(msg)
+        if status is None:
+            return
+        if status.state is EpisodeState.RUNNING and not self.started:
+            self.get_logger().info("episode running")
+            self.started = True
+            self.on_episode_start()
+        if status.finished and not self.finished:
+            self.get_logger().info(f"episode ended: {status.state.value}{self.end_note}")
+            self.finished = True
+            self.on_episode_end(status)
+
+    def on_episode_start(self) -> None:
+        """The status said ``running`` for the first time (not called when ``wait_for_start`` is false)."""
+
+    def on_episode_end(self, status: EpisodeStatus) -> None:
+        """The status reported the episode's outcome for the first time."""
+
+
+class RobotNode(EpisodeNode):
+    """One robot's node: the tick, fresh poses, ``cmd_vel`` and the final zero command.
+
+    ``schedule`` runs the tick at ``rate_hz``: a subclass calls :meth:`tick_if_due` when a pose completes a
+    frame, :meth:`open_commands` with its robot name and :meth:`start_ticks` once its subscriptions exist,
+    and implements :meth:`_on_tick` (one tick: decide and publish a command).
+    """
+
+    end_note = "; holding still"
+
+    def __init__(self, node_name: str, params: Sequence[ParamSpec], **node_kw: Any) -> None:
+        super().__init__(node_name, params, **node_kw)
+        self.warn = ThrottledWarner(self.get_logger(), 2.0)
+        self.schedule = TickScheduler(1.0 / self.p["rate_hz"], pose_driven=self.p["tick_on_pose"])
+        self.cmd_pub: Any = None
+
+    # -- inputs ---------------------------------------------------------------------------------------
+    def pose_decoder(self, what: str) -> SafeDecoder[PoseStamped, PlanarPose]:
+        """A never-raising decoder of mocap poses in the frame ``frame_id`` (empty: any frame)."""
+        frame = self.p["frame_id"] or None
+        return SafeDecoder(lambda m: decode_pose(m, expected_frame_id=frame), self.get_logger(), what=what)
+
+    def fresh(self, pose: PlanarPose | None, now: float) -> bool:
+        """:func:`pose_is_fresh` with this node's ``stale_timeout``."""
+        return pose_is_fresh(pose, now, self.p["stale_timeout"])
+
+    def velocity_estimator(self) -> VelocityEstimator:
+        """A velocity estimate from poses, smoothed over ``velocity_tau``, reset after a ``stale_timeout``
+        gap."""
+        return VelocityEstimator(tau=self.p["velocity_tau"], max_gap=self.p["stale_timeout"])
+
+    def heading_controller(self) -> HeadingController:
+        """The unicycle conversion within this base's limits (``v_max``, ``omega_max``, ``k_w``,
+        ``allow_reverse``)."""
+        p = self.p
+        return HeadingController(UnicycleLimits(p["v_max"], p["omega_max"]), k_w=p["k_w"],
+                                 allow_reverse=p["allow_reverse"])
+
+    # -- outputs --------------------------------------------------------------------------------------
+    def open_commands(self, robot: str) -> None:
+        """The ``cmd_vel`` publisher of ``robot``."""
+        cmd_type = TwistStamped if self.p["stamped_cmd"] else Twist
+        self.cmd_pub = self.create_publisher(cmd_type, command_topic(robot, self.p["command_topic_template"]),
+                                             COMMAND_QOS)
+
+    def publish_command(self, v: float, omega: float) -> None:
+        self.cmd_pub.publish(encode_command(v, omega, stamped=self.p["stamped_cmd"], stamp=self.now()))
+
+    # -- the tick -------------------------------------------------------------------------------------
+    def start_ticks(self) -> None:
+        """Start the fallback timer of the tick schedule (``rate_hz``; the schedule stops in
+        :meth:`on_stop`, so no tick follows the final zero)."""
+        self.create_timer(self.schedule.timer_period, self._on_timer)
+
+    def _on_timer(self) -> None:
+        if self.schedule.on_timer(self.now()):  # pose-driven: only when the poses stop
+            self._on_tick()
+
+    def tick_if_due(self, stamp: float, now: float | None = None) -> None:
+        """A pose of a complete frame stamped ``stamp`` arrived (at ``now``; default: the clock): run the
+        tick at once if it is due."""
+        if self.schedule.on_pose(self.now() if now is None else now, stamp):
+            self._on_tick()
+
+    def _on_tick(self) -> None:
+        raise NotImplementedError
+
+    # -- the end --------------------------------------------------------------------------------------
+    def on_stop(self, reason: str) -> None:
+        """The process is ending: the final zero command (timers are already cancelled)."""
+        self.schedule.stop()
+        self.get_logger().info(f"stopping ({reason}): final zero command")
+        self.publish_command(0.0, 0.0)
