@@ -241,3 +241,31 @@ def test_tiny_expert_run(short: Config) -> None:
     assert np.all(r.outcome == 0)  # nobody can capture or breach from the spawn regions within 0.5 s
     again = evaluate(cfg, "expert", 4, 2, seed=0, progress=False)
     np.testing.assert_array_equal(r.end_step, again.end_step)
+
+
+def test_keeping_freed_memory_changes_no_number() -> None:
+    """The allocator setting (evaluation.memory) is taken on Linux with glibc and leaves results alone."""
+    import platform
+    import subprocess
+    import sys
+
+    code = (  # run_batch itself never touches the allocator; 'keep' sets it first
+        "from formpursuit.evaluation import memory\n"
+        "from formpursuit.policies.registry import make_policy\n"
+        "from formpursuit.settings.config import load_config\n"
+        "from formpursuit.sim.batched import run_batch\n"
+        "import sys\n"
+        "if sys.argv[1] == 'keep': assert memory.keep_freed_memory() and memory.keep_freed_memory()\n"
+        "cfg = load_config()\n"
+        "r = run_batch(cfg, make_policy('expert', cfg), 6, 4, 3)\n"
+        "print(r.outcome.tolist(), r.end_step.tolist())\n"
+    )
+    runs = [
+        subprocess.run([sys.executable, "-c", code, mode], capture_output=True, text=True, timeout=120)
+        for mode in ("keep", "plain")
+    ]
+    if platform.system() == "Linux" and platform.libc_ver()[0] == "glibc":
+        assert runs[0].returncode == 0, runs[0].stderr
+    assert runs[1].returncode == 0, runs[1].stderr
+    if runs[0].returncode == 0:
+        assert runs[0].stdout == runs[1].stdout and runs[0].stdout.startswith("[")

@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from formpursuit import __version__
+from formpursuit.evaluation.memory import keep_freed_memory
 from formpursuit.policies.registry import make_policy
 from formpursuit.progress import ProgressCallback, episode_bar
 from formpursuit.settings.config import Config
@@ -253,6 +254,7 @@ _WORKER_QUEUE: Any = None
 def _init_worker(q: Any) -> None:
     global _WORKER_QUEUE
     _WORKER_QUEUE = q
+    keep_freed_memory()
 
 
 def _worker_run(job: _Chunk) -> BatchResult:
@@ -321,6 +323,7 @@ def evaluate(
     kwargs = dict(policy_kwargs or {})
     make_policy(policy_name, cfg, **kwargs)  # fail fast on a bad name or arguments, before any work
     kernel = resolve_kernel(kernel)
+    keep_freed_memory()
     jobs = [
         _Chunk(cfg, policy_name, kwargs, n, seed, off, cnt, record, kernel)
         for off, cnt in chunk_bounds(episodes, size)
