@@ -22,7 +22,7 @@ from formpursuit.world.formation import formation, reference_velocity
 
 
 def _run_agents_against_sim(cfg: Config, make_policy: type[Policy], n: int, seed: int, steps: int) -> int:
-    """Step ``n`` agents and the attacker by hand next to ``sim.step``; return the steps compared."""
+    """Step ``n`` agents and the attacker by hand next to ``batched.step``; return the steps compared."""
     state = initial_state(cfg, n, episode_rngs(seed, 1))
     rng = np.random.default_rng(0)
     sim_policy = make_policy(cfg)  # type: ignore[call-arg]
@@ -62,7 +62,7 @@ def test_agents_reproduce_batched_simulator_schedule(cfg: Config, seed: int) -> 
 
 
 def test_agents_reproduce_batched_simulator_long_run(cfg: Config) -> None:
-    """A parked arc never captures: 300 steps of agents, negotiation over a changing graph, vs sim.step."""
+    """A parked arc never captures: 300 steps of agents on a changing graph, against batched.step."""
     c = cfg.replace(**{"world.timeout_s": "30", "formation.init_noise": "[1.0, 1.0, 0.5, 0.4, 0.4]"})
     assert _run_agents_against_sim(c, StaticArc, 5, 3, 300) == 300
 

@@ -38,6 +38,7 @@ from formpursuit.world.attacker import (
     avoidance_weight,
     eq1,
 )
+from formpursuit.world.compiled import KernelUnavailable
 from formpursuit.world.control import (
     OpenLoopEstimates,
     advance_estimate,
@@ -786,7 +787,7 @@ def test_batched_simulator_step(cfg: Config, n: int, walls: bool, kernel: str | 
     kw = {} if kernel is None else {"kernel": kernel}
     try:
         new, info = step(c, state, GivenRates(rates), np.random.default_rng(0), **kw)
-    except RuntimeError as exc:  # a compiled kernel without its compiler on this machine
+    except KernelUnavailable as exc:  # a compiled kernel without its compiler on this machine
         pytest.skip(str(exc))
     dp, dv, ap, av, theta, ua = reference_step(c, state, rates)
     close(new.defender_pos, dp, 20.0)

@@ -4,15 +4,17 @@ forms it is made of equal their references (as plain Python everywhere, compiled
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from formpursuit.policies.base import Observation, Policy, PolicyAction
 from formpursuit.policies.registry import make_policy
-from formpursuit.settings.config import load_config
+from formpursuit.settings.config import Config, load_config
 from formpursuit.sim import batched
-from formpursuit.sim.batched import episode_rngs, initial_state, resolve_kernel, run_batch, step
+from formpursuit.sim.batched import State, episode_rngs, initial_state, resolve_kernel, run_batch, step
 from formpursuit.world import compiled, control, dynamics, formation
 from formpursuit.world.formation import _coefficients
 
@@ -97,6 +99,20 @@ def test_compiled_kernel_without_numba_is_a_clear_error(monkeypatch: pytest.Monk
     assert resolve_kernel("auto") == "numpy"
 
 
+def step_both(cfg: Config, a: State, b: State, policy: Policy, t: int) -> tuple[State, State]:
+    """One step of ``a`` with the numpy kernel and of ``b`` with the compiled one, checked to agree: equal
+    outcomes, end steps and nearest defenders, states within 1e-9 (equal on this project's machines, which
+    share one libm; the bound allows an ulp-level difference of another platform's ``cos``)."""
+    a, info_a = step(cfg, a, policy, np.random.default_rng(t), kernel="numpy")
+    b, info_b = step(cfg, b, policy, np.random.default_rng(t), kernel="compiled")
+    np.testing.assert_array_equal(a.outcome, b.outcome)
+    np.testing.assert_array_equal(a.end_step, b.end_step)
+    np.testing.assert_array_equal(info_a.nearest, info_b.nearest)
+    for name in STATE_FIELDS:
+        np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=0, atol=1e-9, err_msg=name)
+    return a, b
+
+
 @needs_numba
 @pytest.mark.parametrize(
     ("scenario", "policy", "n"),
@@ -104,31 +120,19 @@ def test_compiled_kernel_without_numba_is_a_clear_error(monkeypatch: pytest.Monk
      ("paper", "schedule", 1), ("paper", "actor", 10)],
 )
 def test_compiled_steps_give_the_numpy_numbers(scenario: str, policy: str, n: int) -> None:
-    """From the same states, both kernels give the same next state: equal on this project's machines
-    (same libm); the bound allows an ulp-level difference of another platform's ``cos``."""
+    """From the same states, both kernels give the same next state, to the end of every episode."""
     cfg = load_config(scenario=scenario)
     pol = make_policy(policy, cfg)
     a = b = initial_state(cfg, n, episode_rngs(3, 64))
     for t in range(120):
-        a, info_a = step(cfg, a, pol, np.random.default_rng(t), kernel="numpy")
-        b, info_b = step(cfg, b, pol, np.random.default_rng(t), kernel="compiled")
-        np.testing.assert_array_equal(a.outcome, b.outcome)
-        np.testing.assert_array_equal(a.end_step, b.end_step)
-        for name in STATE_FIELDS:
-            np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=0, atol=1e-9, err_msg=name)
-        np.testing.assert_array_equal(info_a.nearest, info_b.nearest)
+        a, b = step_both(cfg, a, b, pol, t)
         if not a.active.any():
             break
 
 
 @needs_numba
 @pytest.mark.filterwarnings("ignore::formpursuit.settings.units.SimilarityWarning")  # a smaller arena
-def test_compiled_kernel_keeps_finished_episodes_frozen_and_honours_walls() -> None:
-    cfg = load_config(scenario="arena")
-    pol = make_policy("direct", cfg)  # a direct policy (planar inputs) runs the numpy path in both kernels
-    res_a = run_batch(cfg, pol, 6, seed=1, episodes=16, kernel="numpy")
-    res_b = run_batch(cfg, pol, 6, seed=1, episodes=16, kernel="compiled")
-    np.testing.assert_array_equal(res_a.outcome, res_b.outcome)
+def test_compiled_kernel_honours_the_walls() -> None:
     cfg = load_config(scenario="arena", overrides=["world.field_x=10", "world.field_y=12"])
     pol = make_policy("schedule", cfg)
     res = run_batch(cfg, pol, 6, seed=2, episodes=32, record=True, kernel="compiled")
@@ -140,6 +144,44 @@ def test_compiled_kernel_keeps_finished_episodes_frozen_and_honours_walls() -> N
     np.testing.assert_array_equal(res.outcome, ref.outcome)
     np.testing.assert_array_equal(res.end_step, ref.end_step)
     assert batched.resolve_kernel("auto") == "compiled"
+
+
+@needs_numba
+def test_compiled_kernel_times_each_episode_from_its_own_start_and_freezes_it() -> None:
+    """The learning loop restarts episodes mid-batch (``start_step``): each times out ``max_steps`` after
+    its own start, and a finished episode's state no longer changes."""
+    cfg = load_config(overrides=["world.timeout_s=2"])  # 30 steps
+    pol = make_policy("static_arc", cfg)  # a parked arc never captures: episodes time out or are breached
+    start = np.arange(8) * 3 + 15
+    a = b = replace(initial_state(cfg, 6, episode_rngs(5, 8)), step=20, start_step=start)
+    ended: dict[int, tuple[np.ndarray, ...]] = {}
+    for t in range(50):
+        a, b = step_both(cfg, a, b, pol, t)
+        for e in np.flatnonzero(~b.active):
+            frozen = tuple(getattr(b, name)[e].copy() for name in STATE_FIELDS)
+            for before, now in zip(ended.setdefault(int(e), frozen), frozen, strict=True):
+                np.testing.assert_array_equal(before, now)
+    timed_out = b.outcome == int(batched.Outcome.TIMEOUT)
+    assert timed_out.sum() >= 4 and not b.active.any()
+    np.testing.assert_array_equal(b.end_step[timed_out], (start + cfg.world.max_steps)[timed_out])
+
+
+class OneRateForTheTeam(Policy):
+    """Shape rates of shape ``[B, 1, 5]``: one row for the whole team, which a step broadcasts."""
+
+    name = "one_rate"
+
+    def act(self, obs: Observation, rng: np.random.Generator) -> PolicyAction:
+        rate = np.array([0.3, -0.2, 0.1, 0.05, -0.1])
+        return PolicyAction(theta_dot=np.broadcast_to(rate, (obs.theta.shape[0], 1, 5)).copy(), u=None)
+
+
+@needs_numba
+def test_compiled_kernel_broadcasts_rates_as_numpy_does() -> None:
+    cfg = load_config()
+    a = b = initial_state(cfg, 6, episode_rngs(1, 16))
+    for t in range(20):
+        a, b = step_both(cfg, a, b, OneRateForTheTeam(), t)
 
 
 def test_cli_kernel_option(monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str],

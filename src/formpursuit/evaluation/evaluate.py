@@ -10,7 +10,7 @@ on ``batch_size`` (not on ``workers``), while the statistics agree within their 
 Definitions (reported with every result, since the paper leaves the timeout open):
 
 - success = capture (some defender within ``r_cap`` of the attacker) before a breach and before
-  ``world.timeout_s``; a breach in the same step as a capture counts as a breach (see ``sim``);
+  ``world.timeout_s``; a breach in the same step as a capture counts as a breach (``sim.batched.judge``);
 - capture time = ``end_step * dt`` [s] of a successful episode; the mean and the median are over the
   successful episodes only (``None`` if there are none);
 - 95% interval of the success rate: Wilson score interval.
@@ -76,7 +76,7 @@ class EvalResult:
     scenario: str | None
     config: Config
     outcome: np.ndarray
-    """Per episode ``[episodes]`` (int): 0 timeout, 1 capture, 2 breach (:class:`sim.Outcome`)."""
+    """Per episode ``[episodes]`` (int): 0 timeout, 1 capture, 2 breach (``sim.batched.Outcome``)."""
     end_step: np.ndarray
     """Per episode ``[episodes]`` (int): the step at which it ended."""
     batch_size: int

@@ -19,7 +19,7 @@ from formpursuit.policies.base import Observation, Policy, PolicyAction
 from formpursuit.settings.config import Config
 from formpursuit.world.control import clip_rates, theta_difference
 from formpursuit.world.dynamics import Array, scaled_unit
-from formpursuit.world.formation import BETA, PC, PHI, ZETA, closed_ring_beta, ring_radius
+from formpursuit.world.formation import BETA, PC, PHI, ZETA, closed_ring_beta, ring_radius, ring_spacing
 
 
 class DirectPursuit(Policy):
@@ -103,7 +103,7 @@ class ShapeSchedule(Policy):
         # offset from p_c, else a small ring parks beside it and herds it away.
         radius_line = float(ring_radius(p.zeta_line, n))
         radius = np.clip(p.enclose * dist, float(ring_radius(p.zeta_final, n)), radius_line)
-        zeta_ring = radius * 2.0 * np.sin(np.pi / n)
+        zeta_ring = ring_spacing(radius, n)
         target = np.empty_like(theta)
         target[..., PC] = pa
         # Hold the direction once p_c sits on the attacker: the bearing is meaningless there.

@@ -2,7 +2,7 @@
 
 The batched simulator (:mod:`formpursuit.sim.batched`) steps every defender of ``B`` episodes at once; a
 robot only knows its own pose, the attacker's state and the shape estimates its neighbours broadcast.  A
-:class:`DefenderAgent` holds one defender's estimate ``theta_i`` and runs the same maths as ``sim.step``
+:class:`DefenderAgent` holds one defender's estimate ``theta_i`` and runs the same maths as ``batched.step``
 for that defender alone (docs/architecture.md, "One defender's tick"):
 
     policy rate (clipped to a_max) + negotiation over the neighbours within r_com (eq. 3)
@@ -11,7 +11,7 @@ for that defender alone (docs/architecture.md, "One defender's tick"):
 
 and also returns the velocity the tracking law relaxes to, ``k_p (p_i* - p_i) + v_i*``, which a
 velocity-controlled (unicycle) base follows instead of the input.  With the same neighbour sets (the
-communication graph of the positions before the step) ``n`` agents reproduce ``sim.step`` exactly.
+communication graph of the positions before the step) ``n`` agents reproduce ``batched.step`` exactly.
 
 Also here, because nodes must not hold algorithms: :class:`VelocityEstimator` (velocity from successive
 mocap poses), :class:`TickScheduler` (when a tick runs: on the pose that makes it due) and
@@ -88,7 +88,7 @@ def slot_reference(theta_i: Array, theta_dot_i: Array, n: int, slot: int) -> tup
 def initial_guess(own_pos: ArrayLike, attacker_pos: ArrayLike, cfg: Config) -> Array:
     """A lone robot's first estimate: centred on itself, facing the attacker, ``zeta_init``, ``beta = 0``.
 
-    The batched simulator starts from the team's centroid instead (``sim.initial_state``); a launcher that
+    The batched simulator starts from the team's centroid instead (``batched.initial_state``); a launcher that
     knows every start position passes that estimate to each robot.
     """
     p = _vector(own_pos, 2, "own_pos")

@@ -22,6 +22,7 @@ from numpy.typing import ArrayLike
 from formpursuit.policies.base import Observation, Policy, PolicyAction
 from formpursuit.settings.config import Config, WorldConfig
 from formpursuit.world.attacker import AttackerParams, attacker_input, nearest_defender
+from formpursuit.world.compiled import scalar
 from formpursuit.world.control import (
     advance_estimate,
     clip_rates,
@@ -153,6 +154,21 @@ def judge(defender_pos: ArrayLike, attacker_pos: ArrayLike, world: WorldConfig) 
     return out.astype(np.int64)
 
 
+_BREACH, _CAPTURE, _TIMEOUT, _RUNNING = (int(o) for o in (Outcome.BREACH, Outcome.CAPTURE, Outcome.TIMEOUT,
+                                                           Outcome.RUNNING))
+
+
+@scalar
+def judge_scalar(nearest: float, ax: float, ay: float, r_cap: float, rho_p: float, timed_out: bool) -> int:
+    """:func:`judge` of one episode (for the compiled kernel) from the distance of its nearest defender and
+    the attacker's position, then the episode's own timeout, as :func:`step` applies it."""
+    if math.sqrt(ax * ax + ay * ay) <= rho_p:
+        return _BREACH
+    if nearest <= r_cap:
+        return _CAPTURE
+    return _TIMEOUT if timed_out else _RUNNING
+
+
 @dataclass
 class StepInfo:
     """What one step computed, for recording and for the learning loop."""
@@ -212,11 +228,7 @@ def step(
         theta_next, applied = advance_estimate(theta, theta_dot, w.dt, f.zeta_min, f.zeta_max, f.beta_max)
         p_ref, v_ref = own_slots(theta_next, applied)
         u = tracking_input(dp, p_ref, v_ref, dc.k_p, dc.drag, dc.u_max)
-    near, _ = nearest_defender(ap, dp)
-    info.nearest = near
-    p_near = np.take_along_axis(dp, near[:, None, None], axis=1)[:, 0, :]
-    ua = attacker_input(ap, p_near, params, ac.u_max)
-    info.attacker_input = ua
+    ua = _attacker_input(ap, dp, params, ac.u_max, info)
     dp, dv = integrate(dp, dv, u, dc.drag, w.dt)
     ap, av = integrate(ap, av, ua, ac.drag, w.dt)
     if w.walls:
@@ -250,13 +262,29 @@ def resolve_kernel(kernel: str) -> str:
 
     if kernel not in KERNELS:
         raise ValueError(f"kernel must be one of {', '.join(KERNELS)}, got {kernel!r}")
+    wanted = kernel
     if kernel == "auto":
         kernel = "compiled" if compiled.AVAILABLE else "numpy"
     if kernel == "compiled":
         from formpursuit.sim import kernel as _kernel  # noqa: F401  (registers the loop before compiling)
 
-        compiled.compile_all()
+        try:
+            compiled.compile_all()
+        except compiled.KernelUnavailable:
+            if wanted != "auto":
+                raise
+            kernel = "numpy"
     return kernel
+
+
+def _attacker_input(ap: Array, dp: Array, params: AttackerParams, u_max: float, info: StepInfo) -> Array:
+    """Eq. 1 against the nearest defender, before the step; recorded in ``info``."""
+    near, _ = nearest_defender(ap, dp)
+    info.nearest = near
+    p_near = np.take_along_axis(dp, near[:, None, None], axis=1)[:, 0, :]
+    ua = attacker_input(ap, p_near, params, u_max)
+    info.attacker_input = ua
+    return ua
 
 
 def _step_compiled(
@@ -264,20 +292,18 @@ def _step_compiled(
     info: StepInfo,
 ) -> tuple[State, StepInfo]:
     """:func:`step` after the policy, with the defenders, the physics and the outcome in one compiled loop
-    (same order of operations as the numpy path; ``tests/test_sim.py`` checks the two agree)."""
+    (same order of operations as the numpy path; ``tests/test_kernels.py`` checks the two agree)."""
     from formpursuit.sim import kernel as compiled
 
     w, dc, ac, f = cfg.world, cfg.defender, cfg.attacker, cfg.formation
     assert action.theta_dot is not None
     rates = clip_rates(action.theta_dot, np.asarray(cfg.rates.a_max))
     info.theta_dot_policy = rates
+    # the loop indexes [episode, defender, component]: give it the full shape a numpy step broadcasts to
+    rates = np.broadcast_to(rates, (act_idx.size, state.n, 5))
     ap = state.attacker_pos[act_idx]
     dp = state.defender_pos[act_idx]
-    near, _ = nearest_defender(ap, dp)
-    info.nearest = near
-    p_near = np.take_along_axis(dp, near[:, None, None], axis=1)[:, 0, :]
-    ua = attacker_input(ap, p_near, params, ac.u_max)
-    info.attacker_input = ua
+    ua = _attacker_input(ap, dp, params, ac.u_max, info)
     k = state.step + 1
     n = state.n
     c, m = _coefficients(n) if n > 1 else (np.zeros(0), np.zeros((1, 0)))

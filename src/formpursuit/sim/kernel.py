@@ -5,14 +5,15 @@ attacker's input to :func:`advance`: for every active episode and every defender
 neighbours, the admissible step of its estimate, its own slot and the slot's velocity, eq. 2, the exact
 step of its double integrator and the wall; then the attacker's step and wall, and the outcome.  The loop
 only orders the work: each equation is the scalar form written beside its reference in
-:mod:`formpursuit.world` (``tests/test_equations.py`` holds the forms to the references, and
-``tests/test_sim.py`` the two kernels to each other).
+:mod:`formpursuit.world` (the outcome's beside :func:`formpursuit.sim.batched.judge`);
+``tests/test_kernels.py`` holds the forms to the references and the two kernels to each other.
 
 Why a loop: at ``B = 1000`` a numpy step is ~100 calls on arrays of a few thousand numbers, so its time is
-numpy's per-call overhead (``bench/bench_sim.py --traffic``: ~25x above the memory floor).  One pass over
-the episodes touches each number once.  The two kernels agree to rounding (~1e-15 per step), not bit for
-bit: ``numpy`` stays the default so that every published figure is reproduced exactly; ``compiled`` is for
-large sweeps (``formpursuit evaluate --kernel compiled``).
+numpy's per-call overhead (``bench/bench_sim.py --traffic``: ~20x above the memory floor).  One pass over
+the episodes touches each number once.  The scalar forms keep the references' order of operations, so
+the two kernels give the same states bit for bit where numpy and numba call the same libm (this project's
+machines; the tests allow 1e-9 for another platform's ``cos``).  ``auto``, the default, takes this kernel
+where numba is installed.
 """
 
 from __future__ import annotations
@@ -21,13 +22,11 @@ import math
 
 import numpy as np
 
+from formpursuit.sim.batched import judge_scalar
 from formpursuit.world.compiled import scalar
 from formpursuit.world.control import advance_scalar, negotiation_scalar, tracking_scalar
 from formpursuit.world.dynamics import clamp_scalar, integrate_scalar
 from formpursuit.world.formation import own_slot_scalar
-
-CAPTURE, BREACH, RUNNING, TIMEOUT = 1, 2, -1, 0
-"""The values of :class:`formpursuit.sim.batched.Outcome` (a kernel cannot take the enum)."""
 
 
 @scalar
@@ -93,14 +92,5 @@ def advance(
             dp_out[b, i, 0], dp_out[b, i, 1], dv_out[b, i, 0], dv_out[b, i, 1] = px, py, vx2, vy2
             ex, ey = px - ax, py - ay
             nearest = min(nearest, math.sqrt(ex * ex + ey * ey))
-        # judge (formpursuit.sim.batched.judge): a breach beats a capture; then the episode's own timeout
-        if math.sqrt(ax * ax + ay * ay) <= rho_p:
-            outcome = BREACH
-        elif nearest <= r_cap:
-            outcome = CAPTURE
-        elif k_step - started[b] >= max_steps:
-            outcome = TIMEOUT
-        else:
-            outcome = RUNNING
-        outcome_out[b] = outcome
+        outcome_out[b] = judge_scalar(nearest, ax, ay, r_cap, rho_p, k_step - started[b] >= max_steps)
         end_step_out[b] = int(k_step)

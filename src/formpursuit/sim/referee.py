@@ -28,6 +28,7 @@ from numpy.typing import ArrayLike
 
 from formpursuit.settings.config import WorldConfig
 from formpursuit.sim.batched import Outcome, judge
+from formpursuit.world.attacker import nearest_defender
 
 __all__ = ["Announcement", "EpisodeState", "Referee"]
 
@@ -118,15 +119,15 @@ class Referee:
         ids = list(range(len(self.names))) if ids is None else list(ids)
         if len(ids) != dp.shape[0]:
             raise ValueError(f"{dp.shape[0]} positions for {len(ids)} defender ids")
-        d = np.hypot(dp[:, 0] - ap[0], dp[:, 1] - ap[1])
-        k = int(np.argmin(d))
-        self.min_dist = min(self.min_dist, float(d[k]))
+        nearest, dist = nearest_defender(ap, dp)
+        k = int(nearest)
+        self.min_dist = min(self.min_dist, float(dist))
         outcome = judge(dp, ap, self.world)
         if outcome == Outcome.BREACH:
             self.end(EpisodeState.BREACHED, "the attacker entered the protected disk")
         elif outcome == Outcome.CAPTURE:
             self.capturer = ids[k]
-            self.end(EpisodeState.CAPTURED, f"{self.names[ids[k]]} within {d[k]:.3f} m")
+            self.end(EpisodeState.CAPTURED, f"{self.names[ids[k]]} within {float(dist):.3f} m")
         else:
             self.check_timeout()
 

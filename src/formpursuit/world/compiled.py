@@ -4,10 +4,11 @@ Beside a reference in this package there is, where the batched simulator's compi
 *scalar* form of the same equation: plain Python on floats and small arrays, in the reference's order of
 operations, marked with :func:`scalar`.  Marking does nothing to the function: a robot, the default
 simulator and every import of the core run without numba and never load it.  :func:`compile_all`, called
-the first time a compiled kernel is asked for, compiles every marked function (machine code, cached on
-disk) and rebinds it, in every module that holds it, to its compiled form, so that compiled forms call
-compiled forms.  ``tests/test_equations.py`` holds the scalar forms to the references, both as Python
-(on every machine) and compiled (where numba is installed).
+the first time a compiled kernel is asked for in a process, compiles every marked function (about 2 s)
+and rebinds it, in every module that holds it, to its compiled form, so that compiled forms call compiled
+forms; callers reach the kernel through its module (``kernel.advance``).  ``tests/test_kernels.py`` holds
+the scalar forms to the references as Python (on every machine) and the compiled kernel's steps to the
+numpy steps (where numba is installed).
 """
 
 from __future__ import annotations
@@ -57,9 +58,14 @@ def compile_all() -> None:
     if _compiled:
         return
     require()
-    import numba
+    try:
+        import numba
+    except ImportError as exc:  # installed but unusable (e.g. built for another numpy)
+        raise KernelUnavailable(f"numba is installed but does not import: {exc}") from exc
 
-    jitted = {name: numba.njit(cache=True, nogil=True)(fn) for name, fn in _FORMS.items()}
+    # No on-disk cache: numba's cache checks only the compiled function's own file, so a kernel cached
+    # before an edit of a scalar form it calls (in another module) would keep running the old equation.
+    jitted = {name: numba.njit(nogil=True)(fn) for name, fn in _FORMS.items()}
     by_function = {id(fn): jitted[name] for name, fn in _FORMS.items()}
     modules = {name.rsplit(".", 1)[0] for name in _FORMS}
     for module_name in modules:
@@ -67,6 +73,9 @@ def compile_all() -> None:
         for key, value in list(namespace.items()):
             if id(value) in by_function:  # the form itself, or a module's imported name of it
                 namespace[key] = by_function[id(value)]
+    for name in _FORMS:  # every form's own name now refers to its compiled form
+        module_name, attr = name.rsplit(".", 1)
+        assert getattr(sys.modules[module_name], attr) is jitted[name], name
     _compiled = True
 
 

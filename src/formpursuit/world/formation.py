@@ -59,6 +59,12 @@ def ring_radius(zeta: float | Array, n: int) -> float | Array:
     return zeta / (2.0 * math.sin(math.pi / n))
 
 
+def ring_spacing(radius: float | Array, n: int) -> float | Array:
+    """The spacing ``zeta`` [m] of the closed ring of n slots with circumradius ``radius``: the inverse of
+    :func:`ring_radius`."""
+    return radius * 2.0 * np.sin(np.pi / n)
+
+
 def formation(theta: Array, n: int) -> Array:
     """Reference positions ``F(theta, n)`` [m; world frame]: ``theta [..., 5]`` -> ``[..., n, 2]``."""
     pc = theta[..., None, PC]
