@@ -69,7 +69,7 @@ def test_scalar_team_terms_equal_the_references(n: int) -> None:
     for b in range(batch):
         for i in range(n):
             td = rates[b, i].copy()
-            py(control.negotiation_scalar)(theta[b], p[b], i, r_com, c_neg, td)
+            py(control.negotiation_scalar)(theta[b], p[b], i, r_com, c_neg, td, np.empty(5))
             np.testing.assert_array_equal(td, theta_dot[b, i])
             got_next, got_applied = np.empty(5), np.empty(5)
             py(control.advance_scalar)(theta[b, i], td, dt, zmin, zmax, bmax, got_next, got_applied)

@@ -214,7 +214,7 @@ def step(
     )
     action = policy.act(obs, rng)
     if kernel == "compiled" and action.u is None:
-        return _step_compiled(cfg, state, act_idx, action, params, info)
+        return _step_compiled(cfg, state, act_idx, ap, dp, action, params, info)
     if action.u is not None:
         u = saturate(action.u, dc.u_max)
         theta_next = theta
@@ -288,11 +288,12 @@ def _attacker_input(ap: Array, dp: Array, params: AttackerParams, u_max: float, 
 
 
 def _step_compiled(
-    cfg: Config, state: State, act_idx: np.ndarray, action: PolicyAction, params: AttackerParams,
-    info: StepInfo,
+    cfg: Config, state: State, act_idx: np.ndarray, ap: Array, dp: Array, action: PolicyAction,
+    params: AttackerParams, info: StepInfo,
 ) -> tuple[State, StepInfo]:
-    """:func:`step` after the policy, with the defenders, the physics and the outcome in one compiled loop
-    (same order of operations as the numpy path; ``tests/test_kernels.py`` checks the two agree)."""
+    """:func:`step` after the policy (``ap``, ``dp``: the active episodes' positions it gathered), with the
+    defenders, the physics and the outcome in one compiled loop (same order of operations as the numpy
+    path; ``tests/test_kernels.py`` checks the two agree)."""
     from formpursuit.sim import kernel as compiled
 
     w, dc, ac, f = cfg.world, cfg.defender, cfg.attacker, cfg.formation
@@ -301,8 +302,6 @@ def _step_compiled(
     info.theta_dot_policy = rates
     # the loop indexes [episode, defender, component]: give it the full shape a numpy step broadcasts to
     rates = np.broadcast_to(rates, (act_idx.size, state.n, 5))
-    ap = state.attacker_pos[act_idx]
-    dp = state.defender_pos[act_idx]
     ua = _attacker_input(ap, dp, params, ac.u_max, info)
     k = state.step + 1
     n = state.n

@@ -65,6 +65,7 @@ def advance(
     td = np.empty(5)
     nt = np.empty(5)
     applied = np.empty(5)
+    scratch = np.empty(5)
     for k in range(idx.shape[0]):
         b = idx[k]
         nearest = math.inf
@@ -78,7 +79,7 @@ def advance(
         for i in range(n):
             for q in range(5):
                 td[q] = rates[k, i, q]
-            negotiation_scalar(theta[b], dp[b], i, r_com, c_neg, td)
+            negotiation_scalar(theta[b], dp[b], i, r_com, c_neg, td, scratch)
             advance_scalar(theta[b, i], td, dt, zeta_min, zeta_max, beta_max, nt, applied)
             for q in range(5):
                 theta_out[b, i, q] = nt[q]

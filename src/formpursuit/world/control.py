@@ -161,21 +161,25 @@ def clip_rates(theta_dot: Array, a_max: Array) -> Array:
 
 
 @scalar
-def negotiation_scalar(theta: Array, p: Array, i: int, r_com: float, c_neg: float, out: Array) -> None:
+def negotiation_scalar(theta: Array, p: Array, i: int, r_com: float, c_neg: float, out: Array,
+                       total: Array) -> None:
     """Add defender ``i``'s eq. 3 term to ``out [5]``: :func:`negotiation_term` row ``i`` over the
-    neighbours :func:`comm_graph` gives (``theta [n, 5]``, ``p [n, 2]`` of one episode)."""
+    neighbours :func:`comm_graph` gives (``theta [n, 5]``, ``p [n, 2]`` of one episode).  ``total [5]`` is
+    scratch space; each component sums over the neighbours in index order, as the reference does."""
     n = theta.shape[0]
     for q in range(5):
-        total = 0.0
-        for j in range(n):
-            if j == i:
-                continue
-            dx = p[i, 0] - p[j, 0]
-            dy = p[i, 1] - p[j, 1]
-            if math.sqrt(dx * dx + dy * dy) < r_com:
+        total[q] = 0.0
+    for j in range(n):
+        if j == i:
+            continue
+        dx = p[i, 0] - p[j, 0]
+        dy = p[i, 1] - p[j, 1]
+        if math.sqrt(dx * dx + dy * dy) < r_com:
+            for q in range(5):
                 d = theta[j, q] - theta[i, q]
-                total += wrap_scalar(d) if q == PHI else d
-        out[q] += c_neg * total
+                total[q] += wrap_scalar(d) if q == PHI else d
+    for q in range(5):
+        out[q] += c_neg * total[q]
 
 
 @scalar
