@@ -23,7 +23,8 @@ The result file also holds each robot's largest received |v| and |omega| (``comm
 
 Initial positions come from ``formpursuit.sim.batched.initial_state`` for episode ``episode`` of ``seed``, so
 a run starts where the batched simulator's episode starts (defenders face the attacker, the attacker faces the
-protected disk).  The episode starts once every robot has sent a command (its node is up), plus
+protected disk).  The episode starts once every robot has sent a command (its node is up: on ``cmd_vel``, or
+on ``ready_topic_template`` when a safety layer stands between the robot's node and the base), plus
 ``start_delay``; time runs at wall-clock speed.
 """
 
@@ -102,6 +103,9 @@ PARAMS: list[ParamSpec] = [
     ParamSpec("accel_v", 0.0, "TurtleBot3: ramp of v [m/s^2] (0: none, as the firmware)", 0.0, 100.0),
     ParamSpec("accel_omega", 0.0, "TurtleBot3: ramp of omega [rad/s^2] (0: none)", 0.0, 1000.0),
     ParamSpec("stamped_cmd", True, "subscribe TwistStamped (true) or Twist (false)"),
+    ParamSpec("ready_topic_template", "", "a robot is up once its node published here (empty: on its "
+              "cmd_vel); with a safety layer, the team's command topic (/{robot}/cmd_vel_team), since the "
+              "safety node sends zeros on cmd_vel before the robot's node is up"),
     ParamSpec("pose_noise_std", 0.0, "std of Gaussian noise on published x, y [m]", 0.0, 10.0),
     ParamSpec("pose_yaw_noise_std", 0.0, "std of Gaussian noise on the published yaw [rad]", 0.0, 3.0),
     ParamSpec("pose_delay", 0.0, "delay of published poses [s]", 0.0, 5.0),
@@ -164,6 +168,9 @@ class SimNode(Node):
         for k, name in enumerate(self.names):
             self.create_subscription(cmd_type, command_topic(name, p["command_topic_template"]),
                                      functools.partial(self._on_cmd, k), COMMAND_QOS)
+            if p["ready_topic_template"]:
+                self.create_subscription(cmd_type, command_topic(name, p["ready_topic_template"]),
+                                         functools.partial(self._on_ready, k), COMMAND_QOS)
             topic = pose_topic(name, p["pose_topic_template"])
             self.pose_pubs.append(self.create_publisher(PoseStamped, topic, POSE_QOS))
         self.clock_pub = self.create_publisher(Clock, CLOCK_TOPIC, CLOCK_QOS) if p["publish_clock"] else None
@@ -203,11 +210,15 @@ class SimNode(Node):
 
     # -- inputs ---------------------------------------------------------------------------------------
 
+    def _on_ready(self, k: int, msg: TwistStamped | Twist) -> None:
+        self.seen[k] = True
+
     def _on_cmd(self, k: int, msg: TwistStamped | Twist) -> None:
         cmd = self._dec_cmd(msg)
         if cmd is None:
             return
-        self.seen[k] = True
+        if not self.p["ready_topic_template"]:
+            self.seen[k] = True
         if not self.referee.running:
             return
         self.peaks[k] = (max(self.peaks[k][0], abs(cmd.v)), max(self.peaks[k][1], abs(cmd.omega)))

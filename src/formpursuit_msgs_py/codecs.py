@@ -32,9 +32,11 @@ from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout, String
 
+from formpursuit.robot.safety import EstopAction  # the actions the safety gate takes are the wire's
 from formpursuit.sim.referee import EpisodeState  # the states the referee decides are the wire's states
 
 __all__ = [
+    "ESTOP_SCHEMA",
     "MAX_SENDER_ID",
     "SHAPE_LAYOUT_LABEL",
     "SHAPE_LAYOUT_VERSION",
@@ -46,6 +48,8 @@ __all__ = [
     "DecodeReason",
     "EpisodeState",
     "EpisodeStatus",
+    "EstopAction",
+    "EstopCommand",
     "LoggerLike",
     "PlanarPose",
     "SafeDecoder",
@@ -57,12 +61,14 @@ __all__ = [
     "command_stamp",
     "decode_clock",
     "decode_command",
+    "decode_estop",
     "decode_pose",
     "decode_shape_estimate",
     "decode_shape_rates",
     "decode_status",
     "encode_clock",
     "encode_command",
+    "encode_estop",
     "encode_pose",
     "encode_shape_estimate",
     "encode_shape_rates",
@@ -601,6 +607,88 @@ def decode_status(msg: String) -> EpisodeStatus:
             capturer_id=payload["capturer_id"],
             detail=payload["detail"],
         )
+    except ValueError as exc:
+        raise DecodeError(DecodeReason.SCHEMA, str(exc)) from exc
+
+
+# ----------------------------------------------------------------------------------------------------
+# Emergency stop (std_msgs/String carrying JSON)
+# ----------------------------------------------------------------------------------------------------
+ESTOP_SCHEMA: Final = "formpursuit_estop_v1"
+"""Value of the ``schema`` key of an e-stop message; bump it whenever the keys below change (an
+authentication field, for one, makes ``formpursuit_estop_v2``)."""
+
+_ESTOP_KEYS: Final = frozenset({"schema", "action", "robot", "stamp", "sender", "seq"})
+
+
+@dataclass(frozen=True)
+class EstopCommand:
+    """An emergency-stop message, on the team-wide topic (``robot`` empty) or a robot's own.
+
+    Attributes:
+        action: ``stop`` (latch a stop) or ``release`` (clear this topic's stop).
+        robot: the robot addressed (its own topic) or ``""`` (every robot: the team-wide topic).
+        stamp: when it was sent [s; the sender's wall clock, for logs: the receiver does not judge it].
+        sender: who sent it, for humans (``formpursuit-estop@host``, say).
+        seq: the sender's counter (>= 0), for logs.
+    """
+
+    action: EstopAction
+    robot: str = ""
+    stamp: float = 0.0
+    sender: str = ""
+    seq: int = 0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "action", EstopAction(self.action))
+        stamp = _finite_scalar(self.stamp, "stamp")
+        if stamp < 0.0:
+            raise ValueError(f"stamp must be >= 0 s, got {stamp}")
+        object.__setattr__(self, "stamp", stamp)
+        if _as_int(self.seq, "seq") < 0:
+            raise ValueError(f"seq must be >= 0, got {self.seq!r}")
+        if not isinstance(self.robot, str) or not isinstance(self.sender, str):
+            raise ValueError("robot and sender must be strings")
+
+
+def encode_estop(cmd: EstopCommand) -> String:
+    """``EstopCommand`` -> ``std_msgs/String`` holding one JSON object with sorted keys ``action``
+    (``stop`` | ``release``), ``robot``, ``schema`` (``formpursuit_estop_v1``), ``sender``, ``seq`` and
+    ``stamp`` [s]."""
+    payload = {"schema": ESTOP_SCHEMA, "action": cmd.action.value, "robot": cmd.robot, "stamp": cmd.stamp,
+               "sender": cmd.sender, "seq": cmd.seq}
+    return String(data=json.dumps(payload, sort_keys=True, allow_nan=False))
+
+
+def decode_estop(msg: String) -> EstopCommand:
+    """``std_msgs/String`` -> ``EstopCommand``.
+
+    Raises ``DecodeError`` with reason ``JSON`` (not a JSON object, NaN/inf in it) or ``SCHEMA`` (wrong
+    ``schema``, missing or unknown keys, wrong types, unknown action).  A safety node treats any rejected
+    message on an e-stop topic as a stop (``formpursuit_nodes.safety_node``).
+    """
+    try:
+        payload = json.loads(msg.data, parse_constant=_reject_constant)
+    except ValueError as exc:
+        raise DecodeError(DecodeReason.JSON, f"invalid e-stop JSON: {exc}") from exc
+    if not isinstance(payload, Mapping):
+        raise DecodeError(DecodeReason.JSON, "e-stop JSON is not an object")
+    if payload.get("schema") != ESTOP_SCHEMA:
+        raise DecodeError(DecodeReason.SCHEMA,
+                          f"expected schema {ESTOP_SCHEMA!r}, got {payload.get('schema')!r}")
+    if set(payload) != _ESTOP_KEYS:
+        missing, unknown = sorted(_ESTOP_KEYS - set(payload)), sorted(set(payload) - _ESTOP_KEYS)
+        raise DecodeError(DecodeReason.SCHEMA, f"missing keys {missing}, unknown keys {unknown}")
+    stamp, seq = payload["stamp"], payload["seq"]
+    if isinstance(stamp, bool) or not isinstance(stamp, int | float):
+        raise DecodeError(DecodeReason.SCHEMA, f"stamp must be a number, got {stamp!r}")
+    if isinstance(seq, bool) or not isinstance(seq, int):
+        raise DecodeError(DecodeReason.SCHEMA, f"seq must be an integer, got {seq!r}")
+    if not all(isinstance(payload[k], str) for k in ("action", "robot", "sender")):
+        raise DecodeError(DecodeReason.SCHEMA, "action, robot and sender must be strings")
+    try:
+        return EstopCommand(action=EstopAction(payload["action"]), robot=payload["robot"], stamp=float(stamp),
+                            sender=payload["sender"], seq=seq)
     except ValueError as exc:
         raise DecodeError(DecodeReason.SCHEMA, str(exc)) from exc
 

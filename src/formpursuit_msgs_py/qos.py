@@ -17,6 +17,8 @@ volatile publisher. Using one constant on both sides makes every pair compatible
 - ``STATUS_QOS``: reliable, transient local, keep last 1: a node or checker that starts after the episode has
   ended still receives the final outcome. Subscribers must use this constant too (a volatile subscriber
   receives no history).
+- ``ESTOP_QOS``: reliable, transient local, keep last 1: a safety node that starts (or restarts) while the
+  sender of a stop is still up receives it; the latest message of each sender is what counts.
 - ``CLOCK_QOS``: reliable publisher, keep last 1. rclpy's own ``/clock`` subscription (its time source) is
   best effort keep last 1, which accepts it.
 """
@@ -30,6 +32,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 __all__ = [
     "CLOCK_QOS",
     "COMMAND_QOS",
+    "ESTOP_QOS",
     "POSE_QOS",
     "SHAPE_ESTIMATE_QOS",
     "SHAPE_RATE_COMMAND_QOS",
@@ -83,3 +86,11 @@ CLOCK_QOS: Final = QoSProfile(
     durability=DurabilityPolicy.VOLATILE,
 )
 """Simulation clock publisher: reliable, volatile, keep last 1."""
+
+ESTOP_QOS: Final = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+"""Emergency stop: reliable, transient local, keep last 1 (late joiners get each sender's latest)."""

@@ -10,6 +10,9 @@ contains ``/`` would silently move a topic into another namespace.
 | --- | --- | --- | --- |
 | mocap pose | ``/vrpn_mocap/{robot}/pose`` | ``geometry_msgs/PoseStamped`` | ``POSE_QOS`` |
 | base command | ``/{robot}/cmd_vel`` | ``geometry_msgs/TwistStamped`` (or ``Twist``) | ``COMMAND_QOS`` |
+| team command | ``/{robot}/cmd_vel_team`` | as the base command | ``COMMAND_QOS`` |
+| e-stop (team) | ``/estop`` | ``std_msgs/String`` (JSON) | ``ESTOP_QOS`` |
+| e-stop (robot) | ``/{robot}/estop`` | ``std_msgs/String`` (JSON) | ``ESTOP_QOS`` |
 | shape estimate | ``/{robot}/shape_estimate`` | ``std_msgs/Float64MultiArray`` | ``SHAPE_ESTIMATE_QOS`` |
 | shape-rate command | ``/formpursuit/shape_rate_cmd`` | ``Float64MultiArray`` | ``SHAPE_RATE_COMMAND_QOS`` |
 | episode status | ``/formpursuit/episode_status`` | ``std_msgs/String`` (JSON) | ``STATUS_QOS`` |
@@ -30,10 +33,13 @@ __all__ = [
     "DEFAULT_POSE_TOPIC_TEMPLATE",
     "DEFAULT_SHAPE_ESTIMATE_TOPIC_TEMPLATE",
     "DEFAULT_SHAPE_RATE_COMMAND_TOPIC_TEMPLATE",
+    "DEFAULT_TEAM_COMMAND_TOPIC_TEMPLATE",
     "EPISODE_STATUS_TOPIC",
+    "ESTOP_TOPIC",
     "RECORDER_READY_TOPIC",
     "SHAPE_RATE_COMMAND_TOPIC",
     "command_topic",
+    "estop_topic",
     "pose_topic",
     "shape_estimate_topic",
     "shape_rate_command_topic",
@@ -45,6 +51,16 @@ DEFAULT_POSE_TOPIC_TEMPLATE: Final = "/vrpn_mocap/{robot}/pose"
 
 DEFAULT_COMMAND_TOPIC_TEMPLATE: Final = "/{robot}/cmd_vel"
 """Unicycle command of one base (TurtleBot3 convention, under the robot's namespace)."""
+
+DEFAULT_TEAM_COMMAND_TOPIC_TEMPLATE: Final = "/{robot}/cmd_vel_team"
+"""The team's command to one robot when a safety layer (``formpursuit_nodes.safety_node``) stands between the
+team and the base: the robot's node publishes here, the safety node forwards fresh commands to ``cmd_vel``."""
+
+ESTOP_TOPIC: Final = "/estop"
+"""Team-wide emergency stop (``codecs.encode_estop``); ``/{robot}/estop`` addresses one robot."""
+
+DEFAULT_ESTOP_TOPIC_TEMPLATE: Final = "/{robot}/estop"
+"""One robot's emergency stop."""
 
 DEFAULT_SHAPE_ESTIMATE_TOPIC_TEMPLATE: Final = "/{robot}/shape_estimate"
 """One defender's broadcast of its own shape estimate ``theta_i`` (see ``codecs.encode_shape_estimate``)."""
@@ -118,4 +134,11 @@ def shape_rate_command_topic(
     """Shape-rate command topic: the team-wide one if ``robot`` is None, else the one for ``robot``."""
     if robot is None:
         return _full_topic(SHAPE_RATE_COMMAND_TOPIC, None)
+    return _full_topic(template, robot)
+
+
+def estop_topic(robot: str | None = None, template: str = DEFAULT_ESTOP_TOPIC_TEMPLATE) -> str:
+    """Emergency-stop topic: the team-wide one if ``robot`` is None, else the one of ``robot``."""
+    if robot is None:
+        return _full_topic(ESTOP_TOPIC, None)
     return _full_topic(template, robot)

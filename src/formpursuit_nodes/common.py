@@ -36,7 +36,7 @@ from rclpy.node import Node
 from formpursuit.policies.base import Policy
 from formpursuit.settings.config import Config, load_config
 from formpursuit.sim.referee import Announcement
-from formpursuit_nodes.processes import StopFlag
+from formpursuit_nodes.processes import StopFlag, watch_parent
 
 __all__ = [
     "EXECUTORS",
@@ -99,14 +99,29 @@ def declare_all(node: Node, specs: Sequence[ParamSpec]) -> dict[str, Any]:
     return values
 
 
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+"""The signals that end a node process in order (its final messages first); SIGHUP is an SSH session that
+dropped."""
+
+LAUNCHER_GONE = "launcher gone"
+"""The stop reason when the watchdog pipe of the launcher reports EOF (``processes.watch_parent``)."""
+
+
 def init_ros(args: Sequence[str] | None) -> StopFlag:
-    """``rclpy.init`` without rclpy's signal handlers; our own handlers set the returned flag."""
+    """``rclpy.init`` without rclpy's signal handlers; our own handlers set the returned flag, and so does
+    the end of the launcher that started this process (its watchdog pipe, if it gave one)."""
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
     flag = StopFlag()
-    signal.signal(signal.SIGINT, flag)
-    signal.signal(signal.SIGTERM, flag)
+    for sig in STOP_SIGNALS:
+        signal.signal(sig, flag)
+
+    def gone() -> None:
+        flag.signal_name = flag.signal_name or LAUNCHER_GONE
+        flag.stop = True
+
+    watch_parent(gone)
     rclpy.init(args=list(args) if args is not None else None, signal_handler_options=SignalHandlerOptions.NO)
     return flag
 
@@ -166,8 +181,8 @@ def run_nodes(make: Callable[[], Sequence[Node]], args: Sequence[str] | None, *,
     try:
         executor = make_executor(kind)
         # an executor may install signal handlers of its own (early EventsExecutor releases did): ours rule
-        signal.signal(signal.SIGINT, flag)
-        signal.signal(signal.SIGTERM, flag)
+        for sig in STOP_SIGNALS:
+            signal.signal(sig, flag)
         nodes = list(make())
         for node in nodes:
             executor.add_node(node)

@@ -47,6 +47,7 @@ import contextlib
 import importlib.util
 import json
 import os
+import signal
 import subprocess
 import sys
 import tempfile
@@ -59,13 +60,18 @@ from typing import IO
 
 from formpursuit.settings.config import config_dir, load_config
 from formpursuit.sim.batched import episode_rngs, initial_state
+from formpursuit_msgs_py.topics import DEFAULT_TEAM_COMMAND_TOPIC_TEMPLATE
 from formpursuit_nodes.processes import (
+    WATCHDOG_FD_VARIABLE,
     caught_stop_signals,
+    child_guard,
     loopback_env,
     netns_argv,
     probe_netns,
     run_bounded,
     stop_processes,
+    watch_parent,
+    watchdog_pipe,
 )
 
 INNER_FLAG = "--inside-namespace"
@@ -77,10 +83,28 @@ STARTUP_MARGIN_S = 60.0
 """Wall time allowed on top of the episode timeout for start-up (imports, discovery) [s]."""
 
 
+STATION = "station"
+"""Host of the children that belong to no robot (simulator, referee, recorder, commander):
+``--only station``."""
+SAFETY_SUFFIX = "_safety"
+"""A robot's safety layer is the child ``<robot>_safety`` (node ``/<robot>/safety``)."""
+BASE_LIMITS: dict[str, tuple[float, float]] = {"burger": (0.22, 2.84), "waffle": (0.26, 1.82),
+                                               "waffle_pi": (0.26, 1.82)}
+"""TurtleBot3 bases' top speed [m/s] and turn rate [rad/s] (their teleop's limits): ``--base``."""
+ARENA_FIELD_M = (1.0, 20.0)
+"""``--real``: each side of the world's field must lie in this range [m] (a lab room)."""
+ARENA_R_CAP_M = (0.05, 0.5)
+"""``--real``: the capture radius must lie in this range [m] (robot-sized, not the paper's 1 m)."""
+
+
 @dataclass(frozen=True)
 class Child:
+    """One process of the plan: its name (log prefix), its command line and the computer it belongs to
+    (a robot's name, or ``STATION``: ``--only`` selects by it)."""
+
     name: str
     argv: list[str]
+    host: str = STATION
 
 
 def _ros_args(
@@ -104,6 +128,29 @@ def _ros_args(
 
 TEAM = "team"
 """Name of the child that hosts every defender with ``--single-process``."""
+
+
+def node_params(args: argparse.Namespace, per_node_file: str, fqn: str) -> dict[str, object]:
+    """The parameters the files give node ``fqn`` (``/d0/defender``): its per-node file in ``--params-dir``
+    (or ``config/``), then every ``--params-file``; the node's own defaults are not included."""
+    from formpursuit_nodes.common import params_from_files
+
+    pdir = Path(args.params_dir) if args.params_dir else config_dir()
+    files = [pdir / per_node_file, *(Path(f) for f in args.params_file)]
+    return params_from_files([f for f in files if f.is_file()], fqn)
+
+
+def robot_limits(args: argparse.Namespace, robot: str, attacker: bool) -> dict[str, object]:
+    """What ``robot``'s safety layer takes from its robot node's parameters: ``v_max``, ``omega_max``,
+    ``stamped_cmd`` and the base's topic (``command_topic_template``), with the node's defaults."""
+    from formpursuit_nodes.attacker_node import PARAMS as ATTACKER_PARAMS
+    from formpursuit_nodes.defender_node import PARAMS as DEFENDER_PARAMS
+
+    specs = ATTACKER_PARAMS if attacker else DEFENDER_PARAMS
+    values: dict[str, object] = {spec.name: spec.default for spec in specs}
+    values.update(node_params(args, "ros_attacker.yaml" if attacker else "ros_defender.yaml",
+                              f"/{robot}/{'attacker' if attacker else 'defender'}"))
+    return {k: values[k] for k in ("v_max", "omega_max", "stamped_cmd", "command_topic_template")}
 
 
 def build_children(args: argparse.Namespace, result_file: Path, workdir: Path | None = None) -> list[Child]:
@@ -146,9 +193,19 @@ def build_children(args: argparse.Namespace, result_file: Path, workdir: Path | 
                                          *_ros_args(extra, "recorder", "recorder", rec_params)]))
     # --real: no simulator (mocap and bases are real); the referee judges the mocap poses and announces the
     # start, or (--no-referee) nobody does and the robots start at once.
-    start = {"wait_for_start": False} if args.real and args.no_referee else {}
+    start: dict[str, object] = {"wait_for_start": False} if args.real and args.no_referee else {}
+    team_topic = DEFAULT_TEAM_COMMAND_TOPIC_TEMPLATE  # robots command their safety layer, it the base
+    start["command_topic_template"] = team_topic
+
+    def safety(robot: str, attacker: bool) -> Child:
+        lim = robot_limits(args, robot, attacker)
+        params = {**lim, "robot": robot, "team_topic_template": team_topic,
+                  "cmd_timeout": float(args.cmd_timeout)}
+        return Child(f"{robot}{SAFETY_SUFFIX}", [py, "-m", "formpursuit_nodes.safety_node", *ex,
+                                               *_ros_args(extra, "safety", robot, params)], host=robot)
     if args.real and not args.no_referee:
         ref_params = {**common, "team_size": n, "robot_prefix": dp, "attacker_robot": att,
+                      "command_topic_template": team_topic,  # a robot's node is up once it commands
                       "result_file": str(result_file), "ready_timeout": STARTUP_MARGIN_S,
                       "attacker_commands": not args.no_attacker, "wait_for_recorder": bool(args.record)}
         if args.timeout:
@@ -156,13 +213,15 @@ def build_children(args: argparse.Namespace, result_file: Path, workdir: Path | 
         children.append(Child(REFEREE, [py, "-m", "formpursuit_nodes.referee_node", *ex,
                                         *_ros_args(extra, "referee", "referee", ref_params)]))
     if not args.real:
-        sim_params.update({"robot_prefix": dp, "attacker_robot": att})
+        sim_params.update({"robot_prefix": dp, "attacker_robot": att, "ready_topic_template": team_topic})
         children.append(Child("sim", [py, "-m", "sim_bridge.sim_node", *ex,
                                       *_ros_args(pfile("ros_sim.yaml"), "sim_bridge", "sim", sim_params)]))
     if not args.no_attacker:
         att_params = {**common, **start, "team_size": n, "robot": att, "defender_prefix": dp}
+        children.append(safety(att, attacker=True))
         children.append(Child(att, [py, "-m", "formpursuit_nodes.attacker_node", *ex,
-                                    *_ros_args(pfile("ros_attacker.yaml"), "attacker", att, att_params)]))
+                                    *_ros_args(pfile("ros_attacker.yaml"), "attacker", att, att_params)],
+                              host=att))
     team: list[list[str]] = []
     for i in range(n):
         params = {**common, **start, "id": i, "team_size": n, "policy": args.policy, "seed": args.seed + i,
@@ -172,13 +231,16 @@ def build_children(args: argparse.Namespace, result_file: Path, workdir: Path | 
         if args.weights:
             params["weights"] = str(Path(args.weights).resolve())
         team.append(_ros_args(pfile("ros_defender.yaml"), "defender", f"{dp}{i}", params))
+    children += [safety(f"{dp}{i}", attacker=False) for i in range(n)]
     if args.single_process:
         spec = (workdir or result_file.parent) / "team_nodes.json"
         spec.write_text(json.dumps(team, indent=1))
         children.append(Child(TEAM, [py, "-m", "formpursuit_nodes.team_node", *ex, "--node-args", str(spec)]))
     else:
-        children += [Child(f"{dp}{i}", [py, "-m", "formpursuit_nodes.defender_node", *ex, *ros])
-                     for i, ros in enumerate(team)]
+        children += [Child(f"{dp}{i}", [py, "-m", "formpursuit_nodes.defender_node", *ex, *ros],
+                           host=f"{dp}{i}") for i, ros in enumerate(team)]
+    if args.only:
+        children = [c for c in children if c.host in args.only]
     return children
 
 
@@ -211,7 +273,10 @@ def run_inside(args: argparse.Namespace, env: dict[str, str]) -> int:
     procs: dict[str, subprocess.Popen[bytes]] = {}
     threads: list[threading.Thread] = []
     lock = threading.Lock()
-    with caught_stop_signals() as flag, tempfile.TemporaryDirectory(prefix="formpursuit_launch_") as tmp:
+    with caught_stop_signals(hangup=True) as flag, \
+            tempfile.TemporaryDirectory(prefix="formpursuit_launch_") as tmp:
+        watch_parent(lambda: flag(signal.SIGHUP, None))  # the outer launcher is gone: stop as on a hang-up
+        read_fd, write_fd = watchdog_pipe()  # children watch it: EOF = this launcher is gone, however
         result_file = Path(args.result_file) if args.result_file else Path(tmp) / "result.json"
         with contextlib.suppress(FileNotFoundError):
             result_file.unlink()
@@ -221,30 +286,44 @@ def run_inside(args: argparse.Namespace, env: dict[str, str]) -> int:
         t0 = time.monotonic()
         try:
             for child in children:
+                cenv = {**child_env(env), WATCHDOG_FD_VARIABLE: str(read_fd)}
                 proc = subprocess.Popen(child.argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                        env=child_env(env), start_new_session=True)
+                                        env=cenv, start_new_session=True, pass_fds=(read_fd,),
+                                        preexec_fn=child_guard)
                 procs[child.name] = proc
+                print(f"formpursuit-launch: started {child.name} (pid {proc.pid})", flush=True)
                 assert proc.stdout is not None
                 th = threading.Thread(target=_pump, args=(child.name, proc.stdout, sys.stdout, lock),
                                       daemon=True)
                 th.start()
                 threads.append(th)
             sim = procs.get("sim") or procs.get(REFEREE)  # whoever decides the episode's end
-            if sim is None:  # --real --no-referee: nobody decides the end: run until Ctrl-C or --timeout
-                deadline = time.monotonic() + bound
+            if sim is None and not args.only:  # --real --no-referee: nobody decides the end: run until
+                deadline = time.monotonic() + bound  # Ctrl-C or --timeout (a robot computer: + start-up)
             while not flag.stop and (sim is None or sim.poll() is None) and time.monotonic() < deadline:
                 time.sleep(0.1)
             sim_done = sim is not None and sim.poll() is not None
             reason = ("interrupted" if flag.stop else "episode ended" if sim_done
                       else "wall-time bound reached")
         finally:  # a second signal only sets the flag again: it cannot interrupt this clean-up
-            stop_processes([p for k, p in procs.items() if k != RECORDER], args.grace, whole_group=True)
+            # the robots' nodes first, then their safety layers (the last word to a base is theirs: zero),
+            # the recorder last (it hears both)
+            last = {k for k in procs if k.endswith(SAFETY_SUFFIX)} | {RECORDER}
+            stop_processes([p for k, p in procs.items() if k not in last], args.grace, whole_group=True)
+            stop_processes([p for k, p in procs.items() if k.endswith(SAFETY_SUFFIX)], args.grace,
+                           whole_group=True)
             stop_processes([p for k, p in procs.items() if k == RECORDER], args.grace, whole_group=True)
             for th in threads:
                 th.join(timeout=2.0)
+            os.close(read_fd)
+            os.close(write_fd)
         wall = time.monotonic() - t0
         result = json.loads(result_file.read_text()) if result_file.is_file() else None
     codes = {name: p.returncode for name, p in procs.items()}
+    if args.only and "station" not in args.only:
+        print(f"formpursuit-launch: {', '.join(sorted(procs))} on this computer stopped ({reason}, "
+              f"{wall:.1f} s wall); exit codes {codes}")
+        return 0
     if args.real and args.no_referee:
         print(f"formpursuit-launch: real run of {args.defenders} defenders stopped ({reason}, "
               f"{wall:.1f} s wall); exit codes {codes}")
@@ -261,7 +340,7 @@ def run_inside(args: argparse.Namespace, env: dict[str, str]) -> int:
 
 def run_isolated(args: argparse.Namespace, argv: Sequence[str]) -> int:
     """Re-run this launcher inside a new network namespace with a loopback environment."""
-    with caught_stop_signals() as flag:
+    with caught_stop_signals(hangup=True) as flag:
         log_dir = Path(tempfile.mkdtemp(prefix="formpursuit_roslog_"))
         env = loopback_env(log_dir=log_dir, domain_id=args.domain_id or None)
         inner = [sys.executable, "-m", "formpursuit_nodes.launch", *argv, INNER_FLAG]
@@ -269,7 +348,7 @@ def run_isolated(args: argparse.Namespace, argv: Sequence[str]) -> int:
         if probe.available and not args.no_netns:
             bound = (args.timeout or load_config(args.config, scenario=args.scenario).world.timeout_s)
             # a signal here is forwarded once as SIGINT: the inner launcher stops its children itself
-            run = run_bounded(netns_argv(inner), env=env, stop=flag,
+            run = run_bounded(netns_argv(inner), env=env, stop=flag, guard=True,
                               timeout_s=bound + STARTUP_MARGIN_S + 4 * args.grace + 10.0)
             return run.returncode if run.returncode is not None else 3
     if not args.no_netns:
@@ -323,6 +402,18 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
     ap.add_argument("--domain-id", type=int, default=0,
                     help="ROS_DOMAIN_ID of the run, 1..101 (default: a free one); with --no-netns it lets "
                          "other processes of this machine's loopback join the run (tests, tools)")
+    ap.add_argument("--only", default="", metavar="HOST[,HOST...]",
+                    help="start only the processes of these computers: a robot's name (d3: its defender and "
+                         "its safety layer; a: the attacker and its safety layer) or 'station' (simulator, "
+                         "referee, recorder, commander); in this shell's ROS environment, no namespace (one "
+                         "robot computer of a team, docs/architecture.md)")
+    ap.add_argument("--only-robot", dest="only_robot", default="", metavar="NAME",
+                    help="the same as --only NAME")
+    ap.add_argument("--cmd-timeout", type=float, default=0.5,
+                    help="safety layer: a team command drives a base for at most this long [s]")
+    ap.add_argument("--base", default="burger", choices=sorted(BASE_LIMITS),
+                    help="--real: the TurtleBot3 model, whose top speed and turn rate bound the robots' "
+                         "limits (burger 0.22 m/s 2.84 rad/s; waffle, waffle_pi 0.26 m/s 1.82 rad/s)")
     ap.add_argument(INNER_FLAG, dest="inner", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.defenders < 1:
@@ -339,10 +430,64 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
         ap.error("--no-attacker needs --real (the simulator waits for the attacker node)")
     if args.policy is None:
         args.policy = "commander" if args.commander else "schedule"
-    problem = robot_settings_problem(args)
+    hosts = [h.strip() for h in f"{args.only},{args.only_robot}".split(",") if h.strip()]
+    known = {f"{args.robot_prefix}{i}" for i in range(args.defenders)} | {args.attacker_robot, STATION}
+    if [h for h in hosts if h not in known]:
+        ap.error(f"--only: unknown host(s) {[h for h in hosts if h not in known]}; choose from robot names "
+                 f"{args.robot_prefix}0..{args.robot_prefix}{args.defenders - 1}, {args.attacker_robot} "
+                 f"and {STATION}")
+    args.only = frozenset(hosts)
+    if args.only and args.single_process:
+        ap.error("--only starts one computer's processes; drop --single-process")
+    if not 0.01 <= args.cmd_timeout <= 10.0:
+        ap.error("--cmd-timeout must lie in 0.01..10 s")
+    problem = robot_settings_problem(args) or (real_problem(args) if args.real else "")
     if problem:
         ap.error(problem)
     return args
+
+
+def real_problem(args: argparse.Namespace) -> str:
+    """Why ``--real`` must not start (empty: it may).  Real robots need, explicitly:
+
+    - limits: a ``--params-file`` (not only the per-node defaults) that sets ``v_max`` and ``omega_max`` of
+      the defenders (``/<prefix>0/defender``) and, unless ``--no-attacker``, of the attacker, each within the
+      ``--base`` model's top speed and turn rate (``BASE_LIMITS``);
+    - an arena: a ``--config`` whose world has walls, each field side within ``ARENA_FIELD_M`` and a capture
+      radius within ``ARENA_R_CAP_M`` (the paper-scale defaults, a 1 m capture radius in an open 12 m field,
+      would judge nothing a lab can see)."""
+    from formpursuit_nodes.common import params_from_files
+
+    fix = ("pass the lab's files: --config config/lab.yaml --params-file config/ros_lab.yaml "
+           "(or your own arena config and node parameter file)")
+    if not args.config:
+        return f"--real needs an arena configuration: {fix}"
+    w = load_config(args.config, scenario=args.scenario).world
+    lo, hi = ARENA_FIELD_M
+    rlo, rhi = ARENA_R_CAP_M
+    wrong = []
+    if not w.walls:
+        wrong.append("world.walls is false")
+    if not (lo <= w.field_x <= hi and lo <= w.field_y <= hi):
+        wrong.append(f"the field {w.field_x:g} m x {w.field_y:g} m is not within {lo:g}..{hi:g} m a side")
+    if not rlo <= w.r_cap <= rhi:
+        wrong.append(f"world.r_cap {w.r_cap:g} m is not within {rlo:g}..{rhi:g} m")
+    if wrong:
+        return f"--real: {args.config} is not an arena configuration ({'; '.join(wrong)}): {fix}"
+    v_base, w_base = BASE_LIMITS[args.base]
+    robots = [(f"/{args.robot_prefix}0/defender", "defenders")]
+    if not args.no_attacker:
+        robots.append((f"/{args.attacker_robot}/attacker", "attacker"))
+    for fqn, what in robots:
+        given = params_from_files([Path(f) for f in args.params_file], fqn)
+        missing = [k for k in ("v_max", "omega_max") if k not in given]
+        if missing:
+            return (f"--real: the {what}' limits ({', '.join(missing)}) were not given explicitly; {fix}")
+        v, om = float(given["v_max"]), float(given["omega_max"])
+        if not (0.0 < v <= v_base and 0.0 < om <= w_base):
+            return (f"--real: the {what}' limits {v:g} m/s {om:g} rad/s are not within the {args.base}'s "
+                    f"{v_base:g} m/s {w_base:g} rad/s (--base picks another model); {fix}")
+    return ""
 
 
 def robot_settings_problem(args: argparse.Namespace) -> str:

@@ -23,6 +23,13 @@ The pieces, each usable alone:
 4. ``run_group()`` / ``python -m formpursuit_nodes.processes group SPEC.json SUMMARY.json``: start several
    processes, wait (bounded) for the ones marked ``wait``, then stop the rest.
 
+5. No orphans: ``child_guard()`` (the ``preexec_fn`` of a child: ``PR_SET_PDEATHSIG``, the kernel sends the
+   child SIGTERM when the thread that started it ends) and the watchdog pipe (``watchdog_pipe()`` in the
+   parent, ``watch_parent()`` in the child: the child holds the read end of a pipe whose write end only the
+   parent has; EOF means the parent is gone, whatever killed it).  Both, because the parent-death signal
+   fires on the *thread's* exit and is cleared by an exec of a privileged binary, while a pipe's EOF only
+   comes when every holder of the write end is gone.
+
 ``run_isolated_group()`` combines them.  Nothing here sends traffic anywhere; it only shapes the environment
 of the processes it starts.
 """
@@ -43,7 +50,7 @@ import tempfile
 import threading
 import time
 import xml.etree.ElementTree as ET
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from types import FrameType
@@ -54,6 +61,7 @@ __all__ = [
     "PROFILE_RELATIVE_PATH",
     "REMOVED_VARIABLES",
     "RMW_IMPLEMENTATION",
+    "WATCHDOG_FD_VARIABLE",
     "BoundedRun",
     "GroupResult",
     "IsolatedResult",
@@ -63,6 +71,7 @@ __all__ = [
     "allocate_domain_id",
     "caught_stop_signals",
     "check_loopback_profile",
+    "child_guard",
     "find_loopback_profile",
     "loopback_env",
     "netns_argv",
@@ -71,6 +80,8 @@ __all__ = [
     "run_group",
     "run_isolated_group",
     "stop_processes",
+    "watch_parent",
+    "watchdog_pipe",
 ]
 
 PROFILE_RELATIVE_PATH: Final = Path("ros") / "fastdds_loopback.xml"
@@ -257,18 +268,83 @@ class StopFlag:
 
 
 @contextlib.contextmanager
-def caught_stop_signals() -> Iterator[StopFlag]:
-    """SIGINT and SIGTERM set the yielded flag (instead of raising or ending the process) until the block
-    ends; the previous handlers are restored then.  Outside the main thread Python cannot install handlers:
-    the flag then never sets."""
+def caught_stop_signals(*, hangup: bool = False) -> Iterator[StopFlag]:
+    """SIGINT and SIGTERM (and SIGHUP with ``hangup``: an SSH session that drops) set the yielded flag
+    (instead of raising or ending the process) until the block ends; the previous handlers are restored then.
+    Outside the main thread Python cannot install handlers: the flag then never sets."""
     flag = StopFlag()
-    sigs = (signal.SIGINT, signal.SIGTERM) if threading.current_thread() is threading.main_thread() else ()
+    wanted = (signal.SIGINT, signal.SIGTERM, *((signal.SIGHUP,) if hangup else ()))
+    sigs = wanted if threading.current_thread() is threading.main_thread() else ()
     old = {sig: signal.signal(sig, flag) for sig in sigs}
     try:
         yield flag
     finally:
         for sig, handler in old.items():
             signal.signal(sig, handler)
+
+
+WATCHDOG_FD_VARIABLE: Final = "FORMPURSUIT_WATCHDOG_FD"
+"""Environment variable naming the file descriptor of the watchdog pipe's read end in a child."""
+
+_PR_SET_PDEATHSIG: Final = 1
+
+
+def child_guard(sig: int = signal.SIGTERM) -> None:
+    """``preexec_fn`` of a child process: ask the kernel for ``sig`` when the parent's starting thread ends
+    (``prctl(PR_SET_PDEATHSIG)``), and send it at once if the parent is already gone (the race between
+    ``fork`` and ``prctl``).  Silently nothing where ``prctl`` is missing (not Linux): the watchdog pipe
+    still works there."""
+    import ctypes
+
+    parent = os.getppid()
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(_PR_SET_PDEATHSIG, int(sig), 0, 0, 0)
+    except (OSError, AttributeError):
+        return
+    if os.getppid() != parent:
+        os.kill(os.getpid(), sig)
+
+
+def watchdog_pipe() -> tuple[int, int]:
+    """A pipe for children to watch: ``(read_fd, write_fd)``.  Pass ``read_fd`` to each child (``pass_fds``
+    and ``WATCHDOG_FD_VARIABLE`` in its environment) and keep ``write_fd`` open, never writing, for the
+    whole run; neither end is inherited by anything else (``os.pipe`` makes them non-inheritable)."""
+    return os.pipe()
+
+
+def watch_parent(on_gone: Callable[[], None],
+                 env: Mapping[str, str] | None = None) -> threading.Thread | None:
+    """If the environment names a watchdog pipe (``WATCHDOG_FD_VARIABLE``), call ``on_gone()`` from a daemon
+    thread once that pipe reports EOF (the parent and every other holder of its write end are gone).  The
+    variable is removed from ``os.environ`` so that this process's own children do not watch its parent's
+    pipe.  Returns the thread, or ``None`` when there is nothing to watch (no variable, a closed fd)."""
+    source = os.environ if env is None else env
+    text = source.get(WATCHDOG_FD_VARIABLE, "")
+    os.environ.pop(WATCHDOG_FD_VARIABLE, None)
+    if not text.strip().isdigit():
+        return None
+    fd = int(text)
+    try:
+        os.fstat(fd)
+    except OSError:
+        return None
+
+    def watch() -> None:
+        while True:
+            try:
+                chunk = os.read(fd, 64)
+            except InterruptedError:
+                continue
+            except OSError:
+                break
+            if not chunk:
+                break
+        on_gone()
+
+    thread = threading.Thread(target=watch, name="formpursuit-watchdog", daemon=True)
+    thread.start()
+    return thread
 
 
 def stop_processes(procs: Sequence[subprocess.Popen[bytes]], grace_s: float, *, whole_group: bool) -> None:
@@ -302,12 +378,22 @@ class BoundedRun:
 
 
 def run_bounded(argv: Sequence[str], *, env: Mapping[str, str] | None, timeout_s: float,
-                stop: StopFlag | None = None, poll_s: float = 0.1) -> BoundedRun:
+                stop: StopFlag | None = None, poll_s: float = 0.1, guard: bool = False) -> BoundedRun:
     """Run ``argv`` as the leader of a new session and wait for it at most ``timeout_s`` [s]; if it is still
     running then, SIGKILL its whole process group (its children share it).  With ``stop``, the first time
     the flag is seen set the process gets one SIGINT (it stops its own children) and is waited for as
-    before."""
-    proc = subprocess.Popen(list(argv), env=None if env is None else dict(env), start_new_session=True)
+    before.  ``guard``: the process also dies with this one (``child_guard`` and a watchdog pipe)."""
+    fds: tuple[int, int] | None = watchdog_pipe() if guard else None
+    child_env = dict(os.environ if env is None else env)
+    if fds is not None:
+        child_env[WATCHDOG_FD_VARIABLE] = str(fds[0])
+    try:
+        proc = subprocess.Popen(list(argv), env=child_env, start_new_session=True,
+                                pass_fds=(fds[0],) if fds else (), preexec_fn=child_guard if guard else None)
+    except BaseException:
+        for fd in fds or ():
+            os.close(fd)
+        raise
     deadline = time.monotonic() + timeout_s
     forwarded = False
     timed_out = False
@@ -328,6 +414,8 @@ def run_bounded(argv: Sequence[str], *, env: Mapping[str, str] | None, timeout_s
             with contextlib.suppress(ProcessLookupError):
                 os.killpg(proc.pid, signal.SIGKILL)
             proc.wait(timeout=10)
+        for fd in fds or ():
+            os.close(fd)
     return BoundedRun(proc.returncode, timed_out)
 
 

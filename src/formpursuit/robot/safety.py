@@ -150,7 +150,8 @@ class SafetyGate:
             return None
         return self._zero(Reason.NO_FRESH_COMMAND)
 
-    def estop(self, now: float, source: str, action: EstopAction | str, reason: str = "") -> GateOutput | None:
+    def estop(self, now: float, source: str, action: EstopAction | str,
+              reason: str = "") -> GateOutput | None:
         """An e-stop message from ``source`` (a topic, say): ``stop`` latches a hold and gives zero at once;
         ``release`` clears this source's hold (others stay) and forgets every command forwarded before it.
         Returns the zero to send now for a stop, ``None`` for a release."""
