@@ -98,6 +98,16 @@ def test_release_without_a_hold_changes_nothing_and_bad_actions_are_refused() ->
         g.estop(0.3, "/estop", "pause")
 
 
+def test_nothing_is_forwarded_during_the_start_hold() -> None:
+    g = SafetyGate(LIM, cmd_timeout=0.5, start_hold_until=11.0)
+    for t in (10.0, 10.5, 10.99):
+        out = g.command(t, 0.1, 0.0, stamp=t)
+        assert out is not None and out.is_zero and out.reason is Reason.STARTING
+        assert g.tick(t) is not None
+    out = g.command(11.0, 0.1, 0.0, stamp=11.0)
+    assert out is not None and out.reason is Reason.FORWARDED
+
+
 def test_shutdown_is_final() -> None:
     g = gate()
     g.command(0.0, 0.1, 0.0, stamp=0.0)

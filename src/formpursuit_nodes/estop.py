@@ -6,11 +6,12 @@
     formpursuit-estop release --robot d3
 
 Publishes one ``formpursuit_estop_v1`` message (``formpursuit_msgs_py.encode_estop``) on each topic with the
-e-stop QoS (reliable, transient local), waits ``--discovery`` seconds for the safety nodes to be matched,
-then until every matched subscriber acknowledged it (``--ack-timeout``), and exits: status 0 if at least
-``--expect`` subscribers (default 1) were matched on every topic, else 1.  A stop latches in each safety
-node until a release on the same topic; ``--hold`` keeps the publisher up until Ctrl-C, so that a safety
-node that starts later also receives the stop (transient local delivers only while its publisher lives).
+e-stop QoS (reliable, transient local), waits up to ``--discovery`` seconds (5) for ``--expect`` safety
+nodes to be matched, then until every matched subscriber acknowledged it (``--ack-timeout``), and exits:
+status 0 if at least ``--expect`` subscribers (default 1) were matched on every topic, else 1.  A stop
+latches in each safety node until a release on the same topic; ``--hold`` keeps the publisher up until
+Ctrl-C, so that a safety node that starts later also receives the stop (transient local delivers only while
+its publisher lives).
 """
 
 from __future__ import annotations
@@ -33,7 +34,7 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
     ap.add_argument("--robot", action="append", default=[],
                     help="address this robot's own e-stop (repeatable; default: every robot, /estop)")
     ap.add_argument("--all", action="store_true", help="the team-wide /estop (the default without --robot)")
-    ap.add_argument("--discovery", type=float, default=2.0,
+    ap.add_argument("--discovery", type=float, default=5.0,
                     help="wait this long for safety nodes to be matched before publishing [s]")
     ap.add_argument("--expect", type=int, default=1,
                     help="subscribers each topic must reach for exit status 0 (and to publish sooner)")
@@ -81,7 +82,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             reached[estop_topic(target)] = (pub.get_subscription_count(), acked)
         for topic, (count, acked) in reached.items():
             print(f"formpursuit-estop: {args.action} on {topic}: {count} subscriber(s)"
-                  f"{'' if acked else ', NOT all acknowledged'}")
+                  f"{'' if acked else ', NOT all acknowledged'}; stamp {stamp:.6f}", flush=True)
         ok = all(count >= args.expect and acked for count, acked in reached.values())
         if args.hold:
             print("formpursuit-estop: holding the message for late joiners until Ctrl-C")

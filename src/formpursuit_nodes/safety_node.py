@@ -13,6 +13,9 @@ is ``formpursuit.robot.safety.SafetyGate``; this node only converts messages:
   latches until a ``release`` on the same topic (``formpursuit-estop``; transient-local QoS, so a node that
   starts while the sender is up sees its last message); a message on either topic that does not decode
   is taken as a stop from that topic;
+- for ``start_hold`` (1.5 s) after it starts it forwards nothing: a stop held by a running
+  ``formpursuit-estop --hold`` reaches a (re)started node once discovery matched them, and its first
+  command must not come before;
 - SIGINT, SIGTERM, SIGHUP and the end of the launcher (its watchdog pipe) send zero before the node exits.
 
 Run: ``formpursuit-safety --ros-args -p robot:=d0 -p v_max:=0.1 -p omega_max:=1.2``
@@ -62,6 +65,8 @@ PARAMS: list[ParamSpec] = [
     ParamSpec("command_topic_template", DEFAULT_COMMAND_TOPIC_TEMPLATE, "the base's cmd_vel"),
     ParamSpec("estop_topic_template", DEFAULT_ESTOP_TOPIC_TEMPLATE, "this robot's e-stop topic"),
     ParamSpec("team_estop", True, "also obey the team-wide /estop"),
+    ParamSpec("start_hold", 1.5, "forward nothing for this long after start, so that a stop still held by "
+              "its sender (transient local) arrives first [s]", 0.0, 60.0),
 ]
 
 
@@ -72,7 +77,8 @@ class SafetyNode(Node):
         self.p = p
         self.robot: str = p["robot"]
         self.gate = SafetyGate(UnicycleLimits(p["v_max"], p["omega_max"]), cmd_timeout=p["cmd_timeout"],
-                               check_stamps=p["check_stamps"])
+                               check_stamps=p["check_stamps"],
+                               start_hold_until=clock_seconds(self) + p["start_hold"])
         self.log = self.get_logger()
         self.warn = ThrottledWarner(self.log, 2.0)
         self.stamped: bool = p["stamped_cmd"]

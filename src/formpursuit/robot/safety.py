@@ -13,6 +13,8 @@ and the base, and this module is what it decides:
   on either) latches a stop that only a ``release`` from the same source clears.  The robot moves only while
   no source holds a stop, and after a release only commands that *arrived after it* are forwarded (nothing
   sent before or during the stop is replayed);
+- **starting**: for a while after it starts (``start_hold_until``) the gate forwards nothing, so that a stop
+  still held by its sender reaches it first;
 - **shutting down**: once stopped the gate says zero for ever.
 
 Every method takes the time ``now`` [s] of one monotonic clock (the node's), so the state machine is tested
@@ -55,6 +57,7 @@ class Reason(StrEnum):
     STALE_STAMP = "stale_stamp"
     NO_FRESH_COMMAND = "no_fresh_command"
     ESTOP = "estop"
+    STARTING = "starting"
     SHUTDOWN = "shutdown"
 
 
@@ -86,6 +89,9 @@ class SafetyGate:
     limits: UnicycleLimits
     cmd_timeout: float = DEFAULT_CMD_TIMEOUT_S
     check_stamps: bool = True
+    start_hold_until: float = -math.inf
+    """Before this time every command gives zero: a gate that just started has not yet heard the e-stop
+    topics (a stop held by a running sender reaches it only once discovery matched them) [s]."""
     holds: dict[str, str] = field(default_factory=dict)
     """The e-stop sources that hold a stop now, with their reason (empty: free to move)."""
     counts: dict[Reason, int] = field(default_factory=dict)
@@ -127,6 +133,8 @@ class SafetyGate:
         if not (math.isfinite(v) and math.isfinite(omega)):
             self._last_forward = -math.inf
             return self._zero(Reason.NON_FINITE)
+        if now < self.start_hold_until:
+            return self._zero(Reason.STARTING)
         if stamp is not None and self.check_stamps:
             if math.isfinite(stamp) and stamp < self._released_at:  # sent before the release: not replayed
                 return None
