@@ -335,6 +335,20 @@ class RecorderGate:
             self._node.get_logger().info("the recorder is ready")
 
 
+def safety_param_specs() -> list[ParamSpec]:
+    """A robot node's way to its base when a safety layer stands between (``formpursuit_nodes.safety_node``):
+    its commands then go to ``team_topic_template``, and the safety node forwards them to the base's
+    ``command_topic_template``.  Separate parameters (not an override of ``command_topic_template``), because
+    a parameter file's section for the node outranks a launcher's ``-p``."""
+    from formpursuit_msgs_py.topics import DEFAULT_TEAM_COMMAND_TOPIC_TEMPLATE
+
+    return [
+        ParamSpec("via_safety", False, "publish commands on team_topic_template for the robot's safety layer "
+                  "(true: formpursuit-launch sets it) instead of on the base's command_topic_template"),
+        ParamSpec("team_topic_template", DEFAULT_TEAM_COMMAND_TOPIC_TEMPLATE, "the safety layer's input"),
+    ]
+
+
 def pose_param_specs() -> list[ParamSpec]:
     """Topic templates every robot-facing node shares."""
     from formpursuit_msgs_py.topics import (

@@ -51,6 +51,7 @@ from formpursuit_nodes.common import (
     load_node_config,
     pose_param_specs,
     run_nodes,
+    safety_param_specs,
 )
 from formpursuit_nodes.lifecycle import RobotNode
 
@@ -85,6 +86,7 @@ PARAMS: list[ParamSpec] = [
     ParamSpec("initial_theta", Parameter.Type.DOUBLE_ARRAY, "initial estimate [p_cx, p_cy, phi, zeta, beta] "
               "(unset: centred on the robot, facing the attacker)"),
     *pose_param_specs(),
+    *safety_param_specs(),
 ]
 
 

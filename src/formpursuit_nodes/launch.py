@@ -195,7 +195,8 @@ def build_children(args: argparse.Namespace, result_file: Path, workdir: Path | 
     # start, or (--no-referee) nobody does and the robots start at once.
     start: dict[str, object] = {"wait_for_start": False} if args.real and args.no_referee else {}
     team_topic = DEFAULT_TEAM_COMMAND_TOPIC_TEMPLATE  # robots command their safety layer, it the base
-    start["command_topic_template"] = team_topic
+    start["via_safety"] = True
+    start["team_topic_template"] = team_topic
 
     def safety(robot: str, attacker: bool) -> Child:
         lim = robot_limits(args, robot, attacker)
@@ -205,7 +206,7 @@ def build_children(args: argparse.Namespace, result_file: Path, workdir: Path | 
                                                *_ros_args(extra, "safety", robot, params)], host=robot)
     if args.real and not args.no_referee:
         ref_params = {**common, "team_size": n, "robot_prefix": dp, "attacker_robot": att,
-                      "command_topic_template": team_topic,  # a robot's node is up once it commands
+                      "ready_topic_template": team_topic,  # a robot's node is up once it commands
                       "result_file": str(result_file), "ready_timeout": STARTUP_MARGIN_S,
                       "attacker_commands": not args.no_attacker, "wait_for_recorder": bool(args.record)}
         if args.timeout:

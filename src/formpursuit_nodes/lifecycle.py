@@ -144,10 +144,10 @@ class RobotNode(EpisodeNode):
 
     # -- outputs --------------------------------------------------------------------------------------
     def open_commands(self, robot: str) -> None:
-        """The ``cmd_vel`` publisher of ``robot``."""
+        """The ``cmd_vel`` publisher of ``robot`` (its safety layer's input with ``via_safety``)."""
         cmd_type = TwistStamped if self.p["stamped_cmd"] else Twist
-        self.cmd_pub = self.create_publisher(cmd_type, command_topic(robot, self.p["command_topic_template"]),
-                                             COMMAND_QOS)
+        key = "team_topic_template" if self.p.get("via_safety") else "command_topic_template"
+        self.cmd_pub = self.create_publisher(cmd_type, command_topic(robot, self.p[key]), COMMAND_QOS)
 
     def publish_command(self, v: float, omega: float) -> None:
         self.cmd_pub.publish(encode_command(v, omega, stamped=self.p["stamped_cmd"], stamp=self.now()))

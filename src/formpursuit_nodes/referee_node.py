@@ -56,6 +56,8 @@ PARAMS: list[ParamSpec] = [
     ParamSpec("attacker_commands", True, "wait for the attacker's commands as well (false: a driver the "
               "referee does not hear, e.g. a human with a joystick)"),
     ParamSpec("stamped_cmd", True, "the robots' cmd_vel type: TwistStamped (true) or Twist (false)"),
+    ParamSpec("ready_topic_template", "", "a robot's node is up once it published here (empty: on its "
+              "cmd_vel); with a safety layer, the team's command topic (/{robot}/cmd_vel_team)"),
     ParamSpec("ready_timeout", 120.0, "abort if not every pose is fresh after this long [s]", 1.0, 3600.0),
     ParamSpec("episode", 0, "episode number in the status messages", 0, 2**31 - 1),
     *episode_param_specs(),
@@ -88,7 +90,8 @@ class RefereeNode(Node):
         cmd_type = TwistStamped if p["stamped_cmd"] else Twist
         for k, name in enumerate(self.names):
             if not self.commanded[k]:
-                self.create_subscription(cmd_type, command_topic(name, p["command_topic_template"]),
+                ready = p["ready_topic_template"] or p["command_topic_template"]
+                self.create_subscription(cmd_type, command_topic(name, ready),
                                          functools.partial(self._on_cmd, k), COMMAND_QOS)
         timeout = p["episode_timeout"] or cfg.world.timeout_s
         self.referee = Referee(cfg.world, timeout, self.names[:-1], p["episode"],
