@@ -442,7 +442,7 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
         ap.error("--only starts one computer's processes; drop --single-process")
     if not 0.01 <= args.cmd_timeout <= 10.0:
         ap.error("--cmd-timeout must lie in 0.01..10 s")
-    problem = robot_settings_problem(args) or (real_problem(args) if args.real else "")
+    problem = (real_problem(args) if args.real else "") or robot_settings_problem(args)
     if problem:
         ap.error(problem)
     return args
@@ -541,7 +541,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         raw += ["--record", args.record]
     if args.record:
         Path(args.record).resolve().parent.mkdir(parents=True, exist_ok=True)
-    if args.real:  # the robots are on the lab network: no namespace, the caller's ROS environment as it is
+    if args.real or args.only:  # on the lab network: no namespace, the caller's ROS environment as it is
         if os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE"):
             print("formpursuit-launch: note: ROS_AUTOMATIC_DISCOVERY_RANGE is set in this shell",
                   file=sys.stderr)
