@@ -135,9 +135,9 @@ def _switch(spec: dict[str, object], summary: Path) -> int:
     hosts = [LanHost(**h) for h in spec["hosts"]]  # type: ignore[arg-type, union-attr]
     timeout_s, grace_s = float(spec["timeout_s"]), float(spec["grace_s"])  # type: ignore[arg-type]
     work = Path(str(spec["work_dir"]))
-    if _netns_inode("self") == _netns_inode(1):
-        raise RuntimeError("the switch must run in a network namespace of its own (netns_argv), not the "
-                           "machine's")
+    if _netns_inode("self") == int(spec["caller_netns"]):  # type: ignore[call-overload]
+        raise RuntimeError("the switch must run in a network namespace of its own (netns_argv), not its "
+                           "caller's")
     _ip("link", "set", "lo", "up")
     _ip("link", "add", "br0", "type", "bridge")
     _ip("link", "set", "br0", "up")
@@ -195,7 +195,8 @@ def run_lan(hosts: Sequence[LanHost], *, timeout_s: float, env: Mapping[str, str
             work_dir = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="formpursuit_lan_")))
         spec_path, summary = work_dir / "lan_spec.json", work_dir / "lan_summary.json"
         spec_path.write_text(json.dumps({"hosts": [asdict(h) for h in hosts], "timeout_s": timeout_s,
-                                         "grace_s": grace_s, "work_dir": str(work_dir)}))
+                                         "grace_s": grace_s, "work_dir": str(work_dir),
+                                         "caller_netns": _netns_inode("self")}))
         cmd = [sys.executable, "-m", "formpursuit_nodes.lan", "run", str(spec_path), str(summary)]
         run = run_bounded(netns_argv(cmd), env=env, timeout_s=timeout_s + 4 * grace_s + 10.0, guard=True)
         result = LanResult(**json.loads(summary.read_text())) if summary.is_file() else LanResult()

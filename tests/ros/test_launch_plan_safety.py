@@ -71,15 +71,16 @@ def test_real_refuses_limits_beyond_the_base(tmp_path: Path) -> None:
                    "--params-file", fast)
     assert "the defenders' limits 0.1 m/s 3 rad/s are not within the burger's 0.22 m/s 2.84 rad/s" in err
     # a Waffle turns slower still: the lab's attacker (2.4 rad/s) is beyond it
-    err = _refusal("--real", "--defenders", "2", "--config", LAB, "--params-file", ROS_LAB, "--base", "waffle")
+    err = _refusal("--real", "--defenders", "2", "--config", LAB, "--params-file", ROS_LAB,
+                   "--base", "waffle")
     assert "the attacker' limits 0.15 m/s 2.4 rad/s are not within the waffle's 0.26 m/s 1.82 rad/s" in err
 
 
 def test_real_with_the_lab_files_is_accepted() -> None:
     args = parse_args(["--real", "--defenders", "2", "--config", LAB, "--params-file", ROS_LAB])
     assert args.real and args.base == "burger"
-    args = parse_args(["--real", "--defenders", "2", "--config", LAB, "--params-file", ROS_LAB, "--no-attacker",
-                       "--base", "waffle"])  # no attacker node: only the defenders' limits count
+    args = parse_args(["--real", "--defenders", "2", "--config", LAB, "--params-file", ROS_LAB,
+                       "--no-attacker", "--base", "waffle"])  # no attacker node: the defenders' limits only
     assert args.no_attacker
 
 
