@@ -26,7 +26,7 @@ for pkg in formpursuit_msgs_py formpursuit_nodes sim_bridge; do
     || { echo "colcon_check: $pkg has no ament index marker" >&2; exit 1; }
 done
 test -f "$tmp/install/formpursuit_nodes/share/formpursuit_nodes/ros/fastdds_loopback.xml"
-for exe in defender team referee attacker commander recorder launch replay plot_run; do
+for exe in defender team referee attacker commander recorder safety estop launch replay plot_run; do
   test -x "$tmp/install/formpursuit_nodes/lib/formpursuit_nodes/$exe" \
     || { echo "colcon_check: executable $exe missing" >&2; exit 1; }
 done

@@ -31,7 +31,7 @@ import time
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import IO, Final
+from typing import IO, Any, Final
 from xml.sax.saxutils import escape
 
 from formpursuit_nodes.processes import child_guard, netns_argv, run_bounded, stop_processes
@@ -130,12 +130,12 @@ def _netns_inode(pid: int | str) -> int:
     return os.stat(f"/proc/{pid}/ns/net").st_ino
 
 
-def _switch(spec: dict[str, object], summary: Path) -> int:
+def _switch(spec: dict[str, Any], summary: Path) -> int:
     """Inside the switch namespace: the bridge, one host namespace per host, their run, their stop."""
-    hosts = [LanHost(**h) for h in spec["hosts"]]  # type: ignore[arg-type, union-attr]
-    timeout_s, grace_s = float(spec["timeout_s"]), float(spec["grace_s"])  # type: ignore[arg-type]
+    hosts = [LanHost(**h) for h in spec["hosts"]]
+    timeout_s, grace_s = float(spec["timeout_s"]), float(spec["grace_s"])
     work = Path(str(spec["work_dir"]))
-    if _netns_inode("self") == int(spec["caller_netns"]):  # type: ignore[call-overload]
+    if _netns_inode("self") == int(spec["caller_netns"]):
         raise RuntimeError("the switch must run in a network namespace of its own (netns_argv), not its "
                            "caller's")
     _ip("link", "set", "lo", "up")

@@ -32,6 +32,8 @@ setup(
             "attacker = formpursuit_nodes.attacker_node:main",
             "commander = formpursuit_nodes.commander_node:main",
             "recorder = formpursuit_nodes.recorder_node:main",
+            "safety = formpursuit_nodes.safety_node:main",
+            "estop = formpursuit_nodes.estop:main",
             "launch = formpursuit_nodes.launch:main",
             "replay = formpursuit_nodes.replay:main",
             "plot_run = formpursuit_nodes.plot_run:main",
