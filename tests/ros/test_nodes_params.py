@@ -80,9 +80,10 @@ def test_ranges_become_descriptors() -> None:
 def test_launcher_command_lines(tmp_path: Path, cfg: Config) -> None:
     args = launch.parse_args(["--defenders", "4", "--seed", "7", "--timeout", "20"])
     children = launch.build_children(args, tmp_path / "r.json")
-    assert [c.name for c in children] == ["sim", "a", "d0", "d1", "d2", "d3"]
+    assert [c.name for c in children] == ["sim", "a_safety", "a", "d0_safety", "d1_safety", "d2_safety",
+                                          "d3_safety", "d0", "d1", "d2", "d3"]  # each base guarded first
     s0 = initial_state(cfg, 4, episode_rngs(7, 1))
-    for i, child in enumerate(children[2:]):
+    for i, child in enumerate(children[-4:]):
         argv = child.argv
         assert "formpursuit_nodes.defender_node" in argv and f"__ns:=/d{i}" in argv
         theta = next(a for a in argv if a.startswith("initial_theta:="))
