@@ -10,6 +10,9 @@
 #   /vrpn_mocap/<robot>/pose as geometry_msgs/PoseStamped, best effort (sensor-data QoS), frame "world".
 #   Commands: each TurtleBot3 (ROS 2 Jazzy) listens on /<robot>/cmd_vel as geometry_msgs/TwistStamped
 #   (bring each base up in namespace /<robot>); set stamped_cmd: false for bases that take Twist.
+#   command_topic_template below is the BASE's topic: the launcher makes each robot node publish on
+#   /<robot>/cmd_vel_team and runs the robot's safety layer (formpursuit-safety), which alone drives
+#   /<robot>/cmd_vel, with the v_max/omega_max given here (a /**/safety section may set cmd_timeout).
 #   Both topic templates and the frame are node parameters (pose_topic_template, command_topic_template,
 #   frame_id); the values below are the defaults, written out for the lab.
 /**/defender:

@@ -11,6 +11,18 @@ Exit status 0 iff the attacker was captured.  ``--record FILE.mcap`` adds a reco
 stopped last) that writes every topic of the run to an MCAP file (``formpursuit-replay``,
 ``formpursuit-plot-run`` and Foxglove read it).
 
+Every robot (defenders and attacker) gets a safety layer (``formpursuit_nodes.safety_node``, child
+``<robot>_safety``, started before the robot's node): the robot's node publishes on
+``/<robot>/cmd_vel_team`` (``via_safety``), the safety node forwards fresh, clamped commands to the base's
+``/<robot>/cmd_vel`` and sends zero when they stop (``--cmd-timeout``), on an e-stop
+(``formpursuit-estop``) and when it ends.  Children die with the launcher whatever ends it: a parent-death
+signal and a watchdog pipe (``formpursuit_nodes.processes.child_guard``, ``watchdog_pipe``); SIGHUP stops
+the run as Ctrl-C does.  At the end the robots' nodes stop first, then the safety layers, then the recorder.
+
+``--only HOST[,HOST]`` starts only the children of those computers (``Child.host``: a robot's name for its
+node and safety layer, ``station`` for the simulator, referee, recorder and commander), in this shell's ROS
+environment like ``--real``: one robot computer of a team (``docs/architecture.md``).
+
 ``--single-process`` hosts every defender node in one process (``formpursuit_nodes.team_node``, one
 executor), as the paper's laptop ran them; ``--executor events|single`` picks every node's rclpy executor
 (``events``, rclpy's C++ events executor, by default: it needs about half the CPU of the Python one, see
@@ -31,7 +43,9 @@ Robot names are ``--robot-prefix`` + index and ``--attacker-robot`` (mocap body 
 limits come from ``config/ros_lab.yaml``.  The referee node (``formpursuit_nodes.referee_node``) stands in
 for the simulator's judgement: it announces the start once every robot's mocap pose is fresh, decides
 capture, breach and timeout from the poses with the simulator's rule, and the robots hold still at the end;
-the exit status says whether the attacker was captured.  ``--no-referee``: nobody announces the start, the
+the exit status says whether the attacker was captured.  ``--real`` refuses to start without explicit
+robot limits within the ``--base`` model's (``real_problem``) or without an arena configuration.
+``--no-referee``: nobody announces the start, the
 robots move as soon as their poses are fresh and run until Ctrl-C or ``--timeout``.  Each node sends a final
 zero command; initial estimates are each robot's own guess (centred on itself, facing the attacker).
 
