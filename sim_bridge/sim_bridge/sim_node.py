@@ -37,10 +37,12 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
+from formpursuit.monitor.health import base_report
 from formpursuit.sim.batched import episode_rngs, initial_state
 from formpursuit.sim.referee import EpisodeState, Referee
 from formpursuit.world.dynamics import clamp_position
@@ -50,6 +52,8 @@ from formpursuit_msgs_py import (
     CLOCK_QOS,
     CLOCK_TOPIC,
     COMMAND_QOS,
+    DIAGNOSTICS_QOS,
+    DIAGNOSTICS_TOPIC,
     POSE_QOS,
     SafeDecoder,
     command_topic,
@@ -58,7 +62,9 @@ from formpursuit_msgs_py import (
     encode_pose,
     pose_topic,
 )
+from formpursuit_msgs_py.diagnostics import encode_health
 from formpursuit_nodes.common import (
+    HealthGate,
     ParamSpec,
     RecorderGate,
     declare_all,
@@ -110,6 +116,11 @@ PARAMS: list[ParamSpec] = [
               0.0, 1000.0),
     ParamSpec("noise_seed", 0, "seed of the noise and loss generator", 0, 2**31 - 1),
     ParamSpec("start_delay", 1.0, "wait after every robot is up before starting [s]", 0.0, 60.0),
+    ParamSpec("wait_for_health", False, "also hold the start until every robot's /diagnostics report is "
+              "healthy (formpursuit-launch sets it)"),
+    ParamSpec("health_report_age", 3.0, "a health report older than this counts as missing [s]", 0.1, 60.0),
+    ParamSpec("diagnostics_period", 1.0, "period of the bases' report on /diagnostics [s] (0: none)",
+              0.0, 60.0),
     ParamSpec("ready_timeout", 60.0, "abort if not every robot is up after this long [s]", 1.0, 3600.0),
     *episode_param_specs(),
     *pose_param_specs(),
@@ -137,7 +148,12 @@ class SimNode(Node):
         self.peaks = [(0.0, 0.0)] * (n + 1)  # largest |v|, |omega| received while running
         self._t_cmd = -math.inf
         self.seen = [False] * (n + 1)
+        self.t_cmd_recv: list[float | None] = [None] * (n + 1)  # monotonic receive time of the last command
+        self.n_cmds = [0] * (n + 1)
         self.recorder = RecorderGate(self, p["wait_for_recorder"])
+        self.health = HealthGate(self, p["wait_for_health"], self.names[:-1], self.names[-1:],
+                                 p["health_report_age"])
+        self._t_hold_log = -math.inf
         self.rng = np.random.default_rng(p["noise_seed"])
         self.mocap = MocapModel(rng=self.rng, rate=p["pose_rate"], pos_std=p["pose_noise_std"],
                                 yaw_std=p["pose_yaw_noise_std"], drop_prob=p["pose_drop_prob"],
@@ -169,6 +185,9 @@ class SimNode(Node):
         self.clock_pub = self.create_publisher(Clock, CLOCK_TOPIC, CLOCK_QOS) if p["publish_clock"] else None
         self.create_timer(1.0 / p["physics_rate"], self._on_physics)
         self.create_timer(1.0 / p["pose_rate"], self._on_pose_timer)
+        self.diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
+        if p["diagnostics_period"] > 0:
+            self.create_timer(p["diagnostics_period"], self._on_diagnostics)
         log.info(f"simulating {n} defenders + attacker, seed {p['seed']} episode {p['episode']}, "
                  f"attacker at ({ap[0]:.2f}, {ap[1]:.2f}), timeout {self.timeout:g} s")
         if self.bases is not None:
@@ -208,6 +227,8 @@ class SimNode(Node):
         if cmd is None:
             return
         self.seen[k] = True
+        self.t_cmd_recv[k] = time.monotonic()
+        self.n_cmds[k] += 1
         if not self.referee.running:
             return
         self.peaks[k] = (max(self.peaks[k][0], abs(cmd.v)), max(self.peaks[k][1], abs(cmd.omega)))
@@ -269,15 +290,30 @@ class SimNode(Node):
         self.referee.t_episode += h
         self.referee.decide([[q.x, q.y] for q in self.poses[:-1]], [self.poses[-1].x, self.poses[-1].y])
 
+    def _on_diagnostics(self) -> None:
+        now = time.monotonic()
+        keeps_driving = self.bases is not None and self.bases[0].cmd_timeout is None
+        reports = [base_report(name, None if t is None else now - t, self.n_cmds[k], self.over_limit[k],
+                               self.referee.running, keeps_driving)
+                   for k, (name, t) in enumerate(zip(self.names, self.t_cmd_recv, strict=True))]
+        self.diag_pub.publish(encode_health(clock_seconds(self), reports))
+
     def _maybe_start(self, now: float) -> None:
         if self.t_ready is None:
-            if all(self.seen) and self.recorder.ready:
+            unhealthy = self.health.problems() if all(self.seen) else []
+            if all(self.seen) and self.recorder.ready and not unhealthy:
                 self.t_ready = now
-                self.get_logger().info("every robot is up")
+                self.get_logger().info("every robot is up" + (" and healthy" if self.health.wanted else ""))
             elif now - self.t_created > self.p["ready_timeout"]:
                 missing = [nm for nm, s in zip(self.names, self.seen, strict=True) if not s]
                 missing += [] if self.recorder.ready else ["the recorder"]
-                self.referee.end(EpisodeState.ABORTED, f"robots never came up: {', '.join(missing)}")
+                parts = [f"robots never came up: {', '.join(missing)}"] if missing else []
+                parts += ["unhealthy: " + "; ".join(unhealthy)] if unhealthy else []
+                why = "; ".join(parts)
+                self.referee.end(EpisodeState.ABORTED, why)
+            elif unhealthy and now - self._t_hold_log >= 2.0:
+                self._t_hold_log = now
+                self.get_logger().warning("holding the start: unhealthy: " + "; ".join(unhealthy))
             return
         if now - self.t_ready >= self.p["start_delay"]:
             self.referee.start()

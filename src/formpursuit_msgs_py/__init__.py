@@ -2,7 +2,8 @@
 
 Custom ``.msg`` types cannot be built from the ROS 2 wheels, so every stream uses a standard message type and
 the layout is fixed here. Nodes import from this package only; see ``topics``, ``qos`` and ``codecs``
-(``msgdefs``, not imported here, holds the message definitions a recording embeds). How processes are run
+(``diagnostics`` for health reports, ``markers`` for the live view;
+``msgdefs``, not imported here, holds the message definitions a recording embeds). How processes are run
 and isolated is not part of the contract: that is ``formpursuit_nodes.processes``.
 """
 
@@ -39,8 +40,11 @@ from formpursuit_msgs_py.codecs import (
     time_to_seconds,
 )
 from formpursuit_msgs_py.qos import (
+    BATTERY_QOS,
     CLOCK_QOS,
     COMMAND_QOS,
+    DIAGNOSTICS_QOS,
+    MARKERS_QOS,
     POSE_QOS,
     SHAPE_ESTIMATE_QOS,
     SHAPE_RATE_COMMAND_QOS,
@@ -48,9 +52,12 @@ from formpursuit_msgs_py.qos import (
 )
 from formpursuit_msgs_py.topics import (
     CLOCK_TOPIC,
+    DIAGNOSTICS_TOPIC,
     EPISODE_STATUS_TOPIC,
+    MARKERS_TOPIC,
     RECORDER_READY_TOPIC,
     SHAPE_RATE_COMMAND_TOPIC,
+    battery_topic,
     command_topic,
     pose_topic,
     shape_estimate_topic,
@@ -60,10 +67,15 @@ from formpursuit_msgs_py.topics import (
 __version__ = "0.1.0"
 
 __all__ = [
+    "BATTERY_QOS",
     "CLOCK_QOS",
     "CLOCK_TOPIC",
     "COMMAND_QOS",
+    "DIAGNOSTICS_QOS",
+    "DIAGNOSTICS_TOPIC",
     "EPISODE_STATUS_TOPIC",
+    "MARKERS_QOS",
+    "MARKERS_TOPIC",
     "POSE_QOS",
     "RECORDER_READY_TOPIC",
     "SHAPE_ESTIMATE_QOS",
@@ -85,6 +97,7 @@ __all__ = [
     "ShapeEstimateFilter",
     "ThrottledWarner",
     "UnicycleCommand",
+    "battery_topic",
     "command_stamp",
     "command_topic",
     "decode_clock",

@@ -17,6 +17,12 @@ volatile publisher. Using one constant on both sides makes every pair compatible
 - ``STATUS_QOS``: reliable, transient local, keep last 1: a node or checker that starts after the episode has
   ended still receives the final outcome. Subscribers must use this constant too (a volatile subscriber
   receives no history).
+- ``DIAGNOSTICS_QOS``: reliable, volatile, keep last 10, what ``diagnostic_updater`` publishes with, so
+  ``diagnostic_aggregator`` and monitors accept both.
+- ``MARKERS_QOS``: reliable, volatile, keep last 5 (RViz's and Foxglove's MarkerArray subscribers are
+  reliable by default); each array replaces the previous one.
+- ``BATTERY_QOS``: best effort, keep last 5 for the subscriber: it accepts ``turtlebot3_node``'s
+  publisher whatever its reliability.
 - ``CLOCK_QOS``: reliable publisher, keep last 1. rclpy's own ``/clock`` subscription (its time source) is
   best effort keep last 1, which accepts it.
 """
@@ -28,8 +34,11 @@ from typing import Final
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 __all__ = [
+    "BATTERY_QOS",
     "CLOCK_QOS",
     "COMMAND_QOS",
+    "DIAGNOSTICS_QOS",
+    "MARKERS_QOS",
     "POSE_QOS",
     "SHAPE_ESTIMATE_QOS",
     "SHAPE_RATE_COMMAND_QOS",
@@ -83,3 +92,27 @@ CLOCK_QOS: Final = QoSProfile(
     durability=DurabilityPolicy.VOLATILE,
 )
 """Simulation clock publisher: reliable, volatile, keep last 1."""
+
+DIAGNOSTICS_QOS: Final = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=10,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+"""Health reports on ``/diagnostics``: reliable, volatile, keep last 10."""
+
+MARKERS_QOS: Final = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=5,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+"""Live-view markers: reliable, volatile, keep last 5."""
+
+BATTERY_QOS: Final = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=5,
+    reliability=ReliabilityPolicy.BEST_EFFORT,
+    durability=DurabilityPolicy.VOLATILE,
+)
+"""Subscriber of the base's ``battery_state``: best effort accepts any publisher."""

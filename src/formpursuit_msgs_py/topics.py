@@ -14,6 +14,9 @@ contains ``/`` would silently move a topic into another namespace.
 | shape-rate command | ``/formpursuit/shape_rate_cmd`` | ``Float64MultiArray`` | ``SHAPE_RATE_COMMAND_QOS`` |
 | episode status | ``/formpursuit/episode_status`` | ``std_msgs/String`` (JSON) | ``STATUS_QOS`` |
 | simulation clock | ``/clock`` | ``rosgraph_msgs/Clock`` | ``CLOCK_QOS`` |
+| health | ``/diagnostics`` | ``diagnostic_msgs/DiagnosticArray`` | ``DIAGNOSTICS_QOS`` |
+| live view | ``/formpursuit/markers`` | ``visualization_msgs/MarkerArray`` | ``MARKERS_QOS`` |
+| base battery | ``/{robot}/battery_state`` | ``sensor_msgs/BatteryState`` | ``BATTERY_QOS`` |
 """
 
 from __future__ import annotations
@@ -26,13 +29,17 @@ from rclpy.validate_full_topic_name import validate_full_topic_name
 
 __all__ = [
     "CLOCK_TOPIC",
+    "DEFAULT_BATTERY_TOPIC_TEMPLATE",
     "DEFAULT_COMMAND_TOPIC_TEMPLATE",
     "DEFAULT_POSE_TOPIC_TEMPLATE",
     "DEFAULT_SHAPE_ESTIMATE_TOPIC_TEMPLATE",
     "DEFAULT_SHAPE_RATE_COMMAND_TOPIC_TEMPLATE",
+    "DIAGNOSTICS_TOPIC",
     "EPISODE_STATUS_TOPIC",
+    "MARKERS_TOPIC",
     "RECORDER_READY_TOPIC",
     "SHAPE_RATE_COMMAND_TOPIC",
+    "battery_topic",
     "command_topic",
     "pose_topic",
     "shape_estimate_topic",
@@ -64,6 +71,18 @@ topics: the simulator (or referee) waits for it before the start, so that a reco
 
 CLOCK_TOPIC: Final = "/clock"
 """Simulation time published by the simulator node; nodes follow it when ``use_sim_time`` is true."""
+
+DIAGNOSTICS_TOPIC: Final = "/diagnostics"
+"""Every robot node's health (``diagnostic_msgs/DiagnosticArray``, one status per robot, ~1 Hz), the topic
+``diagnostic_aggregator``, ``rqt_robot_monitor`` and Foxglove's diagnostics panels read."""
+
+MARKERS_TOPIC: Final = "/formpursuit/markers"
+"""The live view (``visualization_msgs/MarkerArray`` in the mocap frame): each defender's arc and slot,
+the protected disk, capture and communication radii (``formpursuit_nodes.view_node``)."""
+
+DEFAULT_BATTERY_TOPIC_TEMPLATE: Final = "/{robot}/battery_state"
+"""The base's ``sensor_msgs/BatteryState`` (``turtlebot3_node`` publishes ``battery_state`` in its
+namespace)."""
 
 _ROBOT_TOKEN = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 
@@ -109,6 +128,11 @@ def command_topic(robot: str, template: str = DEFAULT_COMMAND_TOPIC_TEMPLATE) ->
 
 def shape_estimate_topic(robot: str, template: str = DEFAULT_SHAPE_ESTIMATE_TOPIC_TEMPLATE) -> str:
     """Shape estimate topic on which ``robot`` publishes its own ``theta_i`` (``Float64MultiArray``)."""
+    return _full_topic(template, robot)
+
+
+def battery_topic(robot: str, template: str = DEFAULT_BATTERY_TOPIC_TEMPLATE) -> str:
+    """Battery topic of ``robot``'s base (``sensor_msgs/BatteryState``)."""
     return _full_topic(template, robot)
 
 

@@ -21,7 +21,13 @@ from geometry_msgs.msg import PoseStamped
 
 from formpursuit.world.attacker import AttackerParams, attacker_input, nearest_defender
 from formpursuit_msgs_py import POSE_QOS, PlanarPose, pose_topic
-from formpursuit_nodes.common import ParamSpec, load_node_config, pose_param_specs, run_nodes
+from formpursuit_nodes.common import (
+    ParamSpec,
+    health_param_specs,
+    load_node_config,
+    pose_param_specs,
+    run_nodes,
+)
 from formpursuit_nodes.lifecycle import RobotNode
 
 PARAMS: list[ParamSpec] = [
@@ -43,6 +49,7 @@ PARAMS: list[ParamSpec] = [
     ParamSpec("tick_on_pose", True, "run a due tick as soon as the own pose arrives (the simulator publishes "
               "it after the defenders' of the same frame); false: ticks on the timer alone"),
     *pose_param_specs(),
+    *health_param_specs(),
 ]
 
 
@@ -67,6 +74,8 @@ class AttackerNode(RobotNode):
             self.create_subscription(PoseStamped, pose_topic(f"{p['defender_prefix']}{j}", tmpl),
                                      functools.partial(self._on_defender, j), POSE_QOS)
         self.open_commands(p["robot"])
+        self.open_health(p["robot"], "attacker",
+                         others=[f"{p['defender_prefix']}{j}" for j in range(p["team_size"])])
         self._used_stamp = -math.inf  # own pose stamp of the last tick
         self.start_ticks()
         log.info(f"attacker {p['robot']} vs {p['team_size']} defenders, k_ap {self.params.k_ap:g}")
@@ -75,6 +84,7 @@ class AttackerNode(RobotNode):
         pose = self._dec_pose(msg)
         if pose is not None:
             self.own = pose
+            self.health_of_pose(pose)
             self.own_vel.update(pose.stamp, [pose.x, pose.y])
             self._tick_if_frame_complete()
 
@@ -82,6 +92,7 @@ class AttackerNode(RobotNode):
         pose = self._dec_pose(msg)
         if pose is not None:
             self.defenders[j] = pose
+            self.health_of_pose(pose, f"{self.p['defender_prefix']}{j}")
             self._tick_if_frame_complete()
 
     def _tick_if_frame_complete(self) -> None:

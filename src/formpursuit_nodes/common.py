@@ -40,12 +40,14 @@ from formpursuit_nodes.processes import StopFlag
 
 __all__ = [
     "EXECUTORS",
+    "HealthGate",
     "ParamSpec",
     "RecorderGate",
     "StopFlag",
     "build_policy",
     "declare_all",
     "episode_param_specs",
+    "health_param_specs",
     "init_ros",
     "load_node_config",
     "make_executor",
@@ -335,3 +337,53 @@ def pose_param_specs() -> list[ParamSpec]:
         ParamSpec("frame_id", "world", "expected frame of mocap poses (empty: accept any)"),
     ]
 
+
+
+def health_param_specs() -> list[ParamSpec]:
+    """The health report of a robot node (``formpursuit.monitor.health``; published on ``/diagnostics``)."""
+    from formpursuit_msgs_py.topics import DEFAULT_BATTERY_TOPIC_TEMPLATE
+
+    return [
+        ParamSpec("diagnostics_period", 1.0, "period of the health report on /diagnostics [s]", 0.05, 60.0),
+        ParamSpec("battery_topic_template", DEFAULT_BATTERY_TOPIC_TEMPLATE,
+                  "the base's sensor_msgs/BatteryState topic template (empty: none)"),
+        ParamSpec("expected_pose_rate", 0.0, "mocap rate the health report expects [Hz] (0: not checked)",
+                  0.0, 1000.0),
+        ParamSpec("clock_offset_warn", 0.05, "a mean clock offset (receive time - stamp) to mocap or a "
+                  "team-mate beyond this is a warning [s]", 1e-4, 10.0),
+        ParamSpec("battery_warn", 0.2, "battery fraction below which the report warns", 0.0, 1.0),
+        ParamSpec("battery_error", 0.1, "battery fraction below which the report is an error", 0.0, 1.0),
+    ]
+
+
+class HealthGate:
+    """The team's health reports on ``/diagnostics`` (``formpursuit.monitor.health.TeamHealth``), for a
+    node that starts the episode (simulator, referee): :meth:`problems` says what holds the start (empty:
+    nothing; always empty when not ``wanted``).  Receive times are this process's monotonic clock."""
+
+    def __init__(self, node: Node, wanted: bool, defenders: Sequence[str], others: Sequence[str] = (),
+                 max_report_age: float = 3.0) -> None:
+        from diagnostic_msgs.msg import DiagnosticArray
+
+        from formpursuit.monitor.health import TeamHealth
+        from formpursuit_msgs_py import DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC, SafeDecoder
+        from formpursuit_msgs_py.diagnostics import decode_health
+
+        self.wanted = wanted
+        self.team = TeamHealth(list(defenders), list(others), max_report_age)
+        self._dec = SafeDecoder(decode_health, node.get_logger(), what="diagnostics")
+        if wanted:
+            node.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, self._on_diagnostics,
+                                     DIAGNOSTICS_QOS)
+
+    def _on_diagnostics(self, msg: object) -> None:
+        reports = self._dec(msg)
+        now = time.monotonic()
+        for report in reports or ():
+            self.team.receive(report, now)
+
+    def problems(self) -> list[str]:
+        return self.team.problems(time.monotonic()) if self.wanted else []
+
+    def warnings(self) -> list[str]:
+        return self.team.warnings(time.monotonic()) if self.wanted else []

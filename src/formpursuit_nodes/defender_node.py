@@ -48,6 +48,7 @@ from formpursuit_msgs_py import (
 from formpursuit_nodes.common import (
     ParamSpec,
     build_policy,
+    health_param_specs,
     load_node_config,
     pose_param_specs,
     run_nodes,
@@ -85,6 +86,7 @@ PARAMS: list[ParamSpec] = [
     ParamSpec("initial_theta", Parameter.Type.DOUBLE_ARRAY, "initial estimate [p_cx, p_cy, phi, zeta, beta] "
               "(unset: centred on the robot, facing the attacker)"),
     *pose_param_specs(),
+    *health_param_specs(),
 ]
 
 
@@ -136,6 +138,9 @@ class DefenderNode(RobotNode):
         self._dec_att = self.pose_decoder("attacker pose")
         team = [j for j in range(self.n) if j != self.id]
         self._dec_shape = ShapeEstimateFilter(log, known_ids=team)
+        self.count_rejections("shape_estimate", self._dec_shape)
+        self.open_health(self.robot, "defender", neighbours=[f"{p['robot_prefix']}{j}" for j in team],
+                         others=[p["attacker_robot"]])
 
         tmpl = p["pose_topic_template"]
         self.create_subscription(PoseStamped, pose_topic(self.robot, tmpl), self._on_own_pose, POSE_QOS)
@@ -146,6 +151,7 @@ class DefenderNode(RobotNode):
             self.create_subscription(Float64MultiArray, topic, self._on_shape, SHAPE_ESTIMATE_QOS)
         if self.commanded is not None:
             self._dec_rates = SafeDecoder(decode_shape_rates, log, what="shape-rate command")
+            self.count_rejections("shape_rate_command", self._dec_rates)
             for topic in (shape_rate_command_topic(), shape_rate_command_topic(self.robot)):
                 self.create_subscription(Float64MultiArray, topic, self._on_rates, SHAPE_RATE_COMMAND_QOS)
         self.open_commands(self.robot)
@@ -163,6 +169,7 @@ class DefenderNode(RobotNode):
         if pose is None:
             return
         self.own = pose
+        self.health_of_pose(pose)
         self.own_vel.update(pose.stamp, [pose.x, pose.y])
         self._tick_if_frame_complete()
 
@@ -170,6 +177,7 @@ class DefenderNode(RobotNode):
         pose = self._dec_att(msg)
         if pose is not None:
             self.attacker = pose
+            self.health_of_pose(pose, self.p["attacker_robot"])
             self.att_vel.update(pose.stamp, [pose.x, pose.y])
             self._tick_if_frame_complete()
 
@@ -189,6 +197,8 @@ class DefenderNode(RobotNode):
         est = self._dec_shape(msg)
         if est is None:
             return
+        if self.health is not None:
+            self.health.neighbour(f"{self.p['robot_prefix']}{est.sender_id}", est.stamp, self.now())
         old = self.neighbours.get(est.sender_id)
         if old is None or est.stamp >= old.stamp:
             self.neighbours[est.sender_id] = est

@@ -16,6 +16,11 @@ executor), as the paper's laptop ran them; ``--executor events|single`` picks ev
 (``events``, rclpy's C++ events executor, by default: it needs about half the CPU of the Python one, see
 ``bench/bench_ros.py``).  ``--plot DIR`` draws the recorded run (trajectories, shape parameters) at the end.
 
+A live-view node (``formpursuit_nodes.view_node``) publishes every defender's formation, the protected
+disk and the capture and communication radii as markers on ``/formpursuit/markers``; every robot node
+reports its health on ``/diagnostics``, and the simulator (or the referee) starts the episode only once
+every report is healthy.
+
 ``--commander SCRIPT.yaml`` adds the shape commander (``formpursuit_nodes.commander_node``) and makes the
 defenders' policy ``commander``.
 
@@ -73,6 +78,8 @@ REFEREE = "ref"
 """Name of the referee child of a real run (it decides the episode, as the simulator does in simulation)."""
 RECORDER = "rec"
 """Name of the recorder child; it starts first and is stopped last, so it sees the final commands."""
+VIEW = "view"
+"""Name of the live-view child (``formpursuit_nodes.view_node``: markers on ``/formpursuit/markers``)."""
 STARTUP_MARGIN_S = 60.0
 """Wall time allowed on top of the episode timeout for start-up (imports, discovery) [s]."""
 
@@ -127,7 +134,8 @@ def build_children(args: argparse.Namespace, result_file: Path, workdir: Path | 
     ex = ["--executor", args.executor]
     dp, att = args.robot_prefix, args.attacker_robot
     sim_params = {**common, "team_size": n, "seed": args.seed, "episode": args.episode,
-                  "result_file": str(result_file), "wait_for_recorder": bool(args.record)}
+                  "result_file": str(result_file), "wait_for_recorder": bool(args.record),
+                  "wait_for_health": True}
     if args.timeout:
         sim_params["episode_timeout"] = float(args.timeout)
     children: list[Child] = []  # the commander and the recorder (if any) first: they wait for the start
@@ -179,6 +187,10 @@ def build_children(args: argparse.Namespace, result_file: Path, workdir: Path | 
     else:
         children += [Child(f"{dp}{i}", [py, "-m", "formpursuit_nodes.defender_node", *ex, *ros])
                      for i, ros in enumerate(team)]
+    # the live view (markers of every defender's formation, for Foxglove / RViz and the recording)
+    view_params = {**common, "team_size": n, "robot_prefix": dp, "attacker_robot": att}
+    children.append(Child(VIEW, [py, "-m", "formpursuit_nodes.view_node", *ex,
+                                 *_ros_args(extra, "view", "view", view_params)]))
     return children
 
 

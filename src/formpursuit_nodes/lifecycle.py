@@ -10,6 +10,9 @@ algorithm:
   (``tick_on_pose``) or by the fallback timer when the poses stop; subclasses write ``_on_tick``;
 - poses decoded in the expected mocap frame, and trusted only while fresh (:func:`pose_is_fresh`);
 - ``cmd_vel`` as ``TwistStamped`` or ``Twist`` (``stamped_cmd``), stamped with the node's clock;
+- a health report on ``/diagnostics`` every ``diagnostics_period`` (:meth:`RobotNode.open_health`;
+  ``formpursuit.monitor.health``): the node feeds arrivals in, ticks and rejected messages are counted
+  here;
 - at the end of the process (``run_nodes`` calls ``on_stop`` after cancelling every timer) the scheduler
   stops and one final zero command goes out, so a base never keeps the last velocity it was given.
 
@@ -21,17 +24,24 @@ defaults and descriptions.
 
 from __future__ import annotations
 
+from collections import Counter
 from collections.abc import Sequence
 from typing import Any
 
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
 from rclpy.node import Node
+from sensor_msgs.msg import BatteryState
 from std_msgs.msg import String
 
+from formpursuit.monitor.health import HealthThresholds, RobotHealthMonitor
 from formpursuit.robot.agent import TickScheduler, VelocityEstimator
 from formpursuit.world.unicycle import HeadingController, UnicycleLimits
 from formpursuit_msgs_py import (
+    BATTERY_QOS,
     COMMAND_QOS,
+    DIAGNOSTICS_QOS,
+    DIAGNOSTICS_TOPIC,
     EPISODE_STATUS_TOPIC,
     STATUS_QOS,
     EpisodeState,
@@ -44,6 +54,8 @@ from formpursuit_msgs_py import (
     decode_status,
     encode_command,
 )
+from formpursuit_msgs_py.diagnostics import encode_health
+from formpursuit_msgs_py.topics import battery_topic
 from formpursuit_nodes.common import ParamSpec, declare_all
 
 __all__ = ["EpisodeNode", "RobotNode", "clock_seconds", "pose_is_fresh"]
@@ -119,12 +131,74 @@ class RobotNode(EpisodeNode):
         self.warn = ThrottledWarner(self.get_logger(), 2.0)
         self.schedule = TickScheduler(1.0 / self.p["rate_hz"], pose_driven=self.p["tick_on_pose"])
         self.cmd_pub: Any = None
+        self.health: RobotHealthMonitor | None = None
+        self._decoders: list[tuple[str, SafeDecoder[Any, Any]]] = [("episode_status", self._dec_status)]
 
     # -- inputs ---------------------------------------------------------------------------------------
     def pose_decoder(self, what: str) -> SafeDecoder[PoseStamped, PlanarPose]:
-        """A never-raising decoder of mocap poses in the frame ``frame_id`` (empty: any frame)."""
+        """A never-raising decoder of mocap poses in the frame ``frame_id`` (empty: any frame); its
+        rejections are counted in the health report."""
         frame = self.p["frame_id"] or None
-        return SafeDecoder(lambda m: decode_pose(m, expected_frame_id=frame), self.get_logger(), what=what)
+        dec: SafeDecoder[PoseStamped, PlanarPose] = SafeDecoder(
+            lambda m: decode_pose(m, expected_frame_id=frame), self.get_logger(), what=what)
+        self.count_rejections("pose", dec)
+        return dec
+
+    def count_rejections(self, what: str, decoder: SafeDecoder[Any, Any]) -> None:
+        """Count ``decoder``'s rejected messages in the health report as ``rejected.<what>.<reason>``."""
+        self._decoders.append((what.replace(" ", "_"), decoder))
+
+    def rejected(self) -> Counter[str]:
+        """Messages dropped since the start, per ``<what>.<reason>``."""
+        out: Counter[str] = Counter()
+        for what, dec in self._decoders:
+            for reason, count in dec.rejected.items():
+                out[f"{what}.{reason.value}"] += count
+        return out
+
+    # -- health ---------------------------------------------------------------------------------------
+    def open_health(self, robot: str, role: str, neighbours: Sequence[str] = (),
+                    others: Sequence[str] = ()) -> RobotHealthMonitor:
+        """Start the health report of ``robot`` (``role`` defender or attacker) on ``/diagnostics``:
+        ``neighbours`` are the team-mates it should hear, ``others`` the bodies whose poses it uses.  The
+        node feeds ``self.health`` with its own arrivals; ticks, rejections and the base's battery
+        (``battery_topic_template``) are fed here."""
+        p = self.p
+        th = HealthThresholds(stale_timeout=p["stale_timeout"],
+                              neighbour_timeout=p.get("neighbour_timeout", p["stale_timeout"]),
+                              pose_rate_hz=p["expected_pose_rate"], tick_rate_hz=p["rate_hz"],
+                              clock_offset_warn=p["clock_offset_warn"],
+                              battery_warn=max(p["battery_warn"], p["battery_error"]),
+                              battery_error=p["battery_error"])
+        self.health = RobotHealthMonitor(robot, role, th, neighbours, others, t_start=self.now())
+        self._health_name = f"formpursuit/{robot}/{role}"
+        self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
+        if p["battery_topic_template"]:
+            self.create_subscription(BatteryState, battery_topic(robot, p["battery_topic_template"]),
+                                     self._on_battery, BATTERY_QOS)
+        self.create_timer(p["diagnostics_period"], self.publish_health)
+        return self.health
+
+    def health_of_pose(self, pose: PlanarPose, other: str | None = None) -> None:
+        """A decoded mocap pose arrived now: the own one (``other`` None) or that of body ``other``."""
+        if self.health is None:
+            return
+        if other is None:
+            self.health.own_pose(pose.stamp, self.now())
+        else:
+            self.health.other_pose(other, pose.stamp, self.now())
+
+    def _on_battery(self, msg: BatteryState) -> None:
+        if self.health is not None:
+            self.health.battery_state(msg.percentage, msg.voltage, self.now())
+
+    def publish_health(self) -> None:
+        """Publish the health report now."""
+        if self.health is None:
+            return
+        now = self.now()
+        report = self.health.report(now, self.rejected(), name=self._health_name)
+        self._diag_pub.publish(encode_health(now, [report]))
 
     def fresh(self, pose: PlanarPose | None, now: float) -> bool:
         """:func:`pose_is_fresh` with this node's ``stale_timeout``."""
@@ -159,13 +233,21 @@ class RobotNode(EpisodeNode):
         self.create_timer(self.schedule.timer_period, self._on_timer)
 
     def _on_timer(self) -> None:
-        if self.schedule.on_timer(self.now()):  # pose-driven: only when the poses stop
+        now = self.now()
+        if self.schedule.on_timer(now):  # pose-driven: only when the poses stop
+            self._ticked(now)
             self._on_tick()
+
+    def _ticked(self, now: float) -> None:
+        if self.health is not None:
+            self.health.tick(now)
 
     def tick_if_due(self, stamp: float, now: float | None = None) -> None:
         """A pose of a complete frame stamped ``stamp`` arrived (at ``now``; default: the clock): run the
         tick at once if it is due."""
-        if self.schedule.on_pose(self.now() if now is None else now, stamp):
+        t = self.now() if now is None else now
+        if self.schedule.on_pose(t, stamp):
+            self._ticked(t)
             self._on_tick()
 
     def _on_tick(self) -> None:

@@ -1,8 +1,9 @@
 """Recorder: every topic of a run into one MCAP file that ROS 2 tools and Foxglove open.
 
 Subscribes to the wire contract's topics of a run (``recording.run_topics``: poses, ``cmd_vel``, shape
-estimates, shape-rate commands, episode status, ``/clock``), each with its contract QoS, and every second
-also to any other topic of a contract message type that discovery shows.  Subscriptions are raw: the CDR
+estimates, shape-rate commands, episode status, ``/clock``, the health reports on ``/diagnostics`` and
+the live view on ``/formpursuit/markers``), each with its contract QoS, and every second also to any
+other topic of a contract message type that discovery shows.  Subscriptions are raw: the CDR
 bytes are written as they arrived (what ``rclpy.serialization.serialize_message`` of the message gives), so
 the recorder never deserialises.  Schemas (``ros2msg``) and channels are registered on a topic's first
 message; the file is finished (summary, index) on SIGINT/SIGTERM.  Once every robot's pose, command and

@@ -4,7 +4,8 @@ A recording is an MCAP file in the ROS 2 convention (profile ``ros2``): one sche
 encoding ``ros2msg`` (the dependency-expanded ``.msg`` text, ``formpursuit_msgs_py.msgdefs``), one channel per
 topic with message encoding ``cdr`` (the serialized message exactly as it travelled) and the rosbag2 channel
 metadata ``offered_qos_profiles``, plus two formpursuit keys per channel: ``formpursuit_kind`` (``pose``,
-``cmd``, ``shape``, ``shape_rate``, ``status``, ``clock`` or ``other``) and ``formpursuit_robot`` (the robot
+``cmd``, ``shape``, ``shape_rate``, ``status``, ``clock``,
+``diagnostics``, ``markers`` or ``other``) and ``formpursuit_robot`` (the robot
 name for per-robot topics, else empty).  A metadata record ``formpursuit_run`` carries the launcher's settings
 (scenario, seed, defenders, policy, ...).  Log times are the recorder's wall-clock receive times [ns].
 """
@@ -17,16 +18,22 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Final
 
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray, String
+from visualization_msgs.msg import MarkerArray
 
 from formpursuit_msgs_py import (
     CLOCK_QOS,
     CLOCK_TOPIC,
     COMMAND_QOS,
+    DIAGNOSTICS_QOS,
+    DIAGNOSTICS_TOPIC,
     EPISODE_STATUS_TOPIC,
+    MARKERS_QOS,
+    MARKERS_TOPIC,
     POSE_QOS,
     SHAPE_ESTIMATE_QOS,
     SHAPE_RATE_COMMAND_QOS,
@@ -58,7 +65,8 @@ __all__ = [
 RUN_METADATA: Final = "formpursuit_run"
 """Name of the MCAP metadata record holding the launcher's settings."""
 
-KNOWN_TYPES: Final = (PoseStamped, TwistStamped, Twist, Float64MultiArray, String, Clock)
+KNOWN_TYPES: Final = (PoseStamped, TwistStamped, Twist, Float64MultiArray, String, Clock, DiagnosticArray,
+                      MarkerArray)
 """Message types of the wire contract (the recorder also picks up other topics of these types)."""
 
 DISCOVERY_QOS: Final = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
@@ -73,6 +81,8 @@ KIND_QOS: Final[dict[str, QoSProfile]] = {
     "shape_rate": SHAPE_RATE_COMMAND_QOS,
     "status": STATUS_QOS,
     "clock": CLOCK_QOS,
+    "diagnostics": DIAGNOSTICS_QOS,
+    "markers": MARKERS_QOS,
     "other": DISCOVERY_QOS,
 }
 """The wire contract's QoS of each kind of topic (used to record and to replay)."""
@@ -115,6 +125,8 @@ def run_topics(
         out.append(TopicSpec(shape_rate_command_topic(robot), Float64MultiArray, "shape_rate", robot))
     out.append(TopicSpec(SHAPE_RATE_COMMAND_TOPIC, Float64MultiArray, "shape_rate"))
     out.append(TopicSpec(EPISODE_STATUS_TOPIC, String, "status"))
+    out.append(TopicSpec(DIAGNOSTICS_TOPIC, DiagnosticArray, "diagnostics"))
+    out.append(TopicSpec(MARKERS_TOPIC, MarkerArray, "markers"))
     if clock:
         out.append(TopicSpec(CLOCK_TOPIC, Clock, "clock"))
     return out

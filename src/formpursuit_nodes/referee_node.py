@@ -3,11 +3,13 @@
 With real robots (``formpursuit-launch --real``) no simulator decides the episode; this node does, from
 the mocap poses (``/vrpn_mocap/<robot>/pose``) of every defender and the attacker, with the rule of the
 batched simulator and the simulator node (``formpursuit.sim.referee.Referee``).  It announces the start
-once every robot's pose is fresh and every robot's node is up (it has published on its ``cmd_vel``: the
-nodes send zero commands while they wait), plus ``start_delay`` (the robots hold still until then);
-judges capture (``r_cap``), breach (``rho_p``) and timeout at ``rate_hz`` from the fresh poses; publishes
-the status (the robots stop at the end), writes the outcome to ``result_file`` and exits ``linger`` s
-later.
+once every robot's pose is fresh, every robot's node is up (it has published on its ``cmd_vel``: the
+nodes send zero commands while they wait) and every robot's health report on ``/diagnostics`` says it is
+healthy (``wait_for_health``; ``formpursuit.monitor.health.TeamHealth``: a recent report from each robot,
+none at ``ERROR``, every defender heard by its team-mates; until then it logs why every 2 s), plus
+``start_delay`` (the robots hold still until then); judges capture (``r_cap``), breach (``rho_p``) and
+timeout at ``rate_hz`` from the fresh poses; publishes the status (the robots stop at the end), writes the
+outcome to ``result_file`` and exits ``linger`` s later.
 
 Run: ``python -m formpursuit_nodes.referee_node --ros-args -p team_size:=6 -p config:=config/lab.yaml``.
 """
@@ -32,6 +34,7 @@ from formpursuit_msgs_py import (
     pose_topic,
 )
 from formpursuit_nodes.common import (
+    HealthGate,
     ParamSpec,
     RecorderGate,
     declare_all,
@@ -56,6 +59,8 @@ PARAMS: list[ParamSpec] = [
     ParamSpec("attacker_commands", True, "wait for the attacker's commands as well (false: a driver the "
               "referee does not hear, e.g. a human with a joystick)"),
     ParamSpec("stamped_cmd", True, "the robots' cmd_vel type: TwistStamped (true) or Twist (false)"),
+    ParamSpec("wait_for_health", True, "hold the start until every robot's /diagnostics report is healthy"),
+    ParamSpec("health_report_age", 3.0, "a health report older than this counts as missing [s]", 0.1, 60.0),
     ParamSpec("ready_timeout", 120.0, "abort if not every pose is fresh after this long [s]", 1.0, 3600.0),
     ParamSpec("episode", 0, "episode number in the status messages", 0, 2**31 - 1),
     *episode_param_specs(),
@@ -85,6 +90,9 @@ class RefereeNode(Node):
         if not p["attacker_commands"]:
             self.commanded[-1] = True
         self.recorder = RecorderGate(self, p["wait_for_recorder"])
+        self.health = HealthGate(self, p["wait_for_health"], self.names[:-1],
+                                 [p["attacker_robot"]] if p["attacker_commands"] else [],
+                                 p["health_report_age"])
         cmd_type = TwistStamped if p["stamped_cmd"] else Twist
         for k, name in enumerate(self.names):
             if not self.commanded[k]:
@@ -121,17 +129,24 @@ class RefereeNode(Node):
         ref = self.referee
         if ref.state is None:
             ready = [f and c for f, c in zip(fresh, self.commanded, strict=True)]
-            if not all(ready) or not self.recorder.ready:
+            unhealthy = self.health.problems()
+            if not all(ready) or not self.recorder.ready or unhealthy:
                 self.t_ready = None
+                missing = [f"{nm} ({'no fresh pose' if not f else 'node not up'})"
+                           for nm, f, r in zip(self.names, fresh, ready, strict=True) if not r]
+                missing += [] if self.recorder.ready else ["the recorder"]
+                why = "; ".join([*([f"not ready: {', '.join(missing)}"] if missing else []),
+                                 *(["unhealthy: " + "; ".join(unhealthy)] if unhealthy else [])])
                 if now - self.t_created > self.p["ready_timeout"]:
-                    missing = [f"{nm} ({'no fresh pose' if not f else 'node not up'})"
-                               for nm, f, r in zip(self.names, fresh, ready, strict=True) if not r]
-                    missing += [] if self.recorder.ready else ["the recorder"]
-                    ref.end(EpisodeState.ABORTED, f"not ready: {', '.join(missing)}")
+                    ref.end(EpisodeState.ABORTED, why)
+                else:
+                    self.warn.warn("hold", f"holding the start: {why}")
                 return
             if self.t_ready is None:
                 self.t_ready = now
-                self.get_logger().info("every robot is ready (fresh pose, node up)")
+                warnings = self.health.warnings()
+                self.get_logger().info("every robot is ready (fresh pose, node up); health reports "
+                                       + ("OK" if not warnings else "warn: " + "; ".join(warnings)))
             if now - self.t_ready >= self.p["start_delay"]:
                 self.t_start = now
                 ref.start()

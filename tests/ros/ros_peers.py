@@ -6,7 +6,7 @@ messages arrived or at ``--max-seconds``.
 
 ``mocap``: play a fake vrpn_mocap for robots ``--robots`` (name=x,y,yaw; fixed poses stamped now, 30 Hz, on
 ``/vrpn_mocap/<robot>/pose``, best effort) and record every ``cmd_vel`` of the robots in ``--listen`` for
-``--seconds``; writes the commands to ``--out``.
+``--seconds``; writes the commands to ``--out``.  ``--late name=seconds`` starts that robot's poses late.
 
 ``jam``: publish malformed shape estimates (wrong length, wrong layout version, a NaN, an unknown sender)
 on ``--topics`` at 15 Hz for ``--seconds``; writes how many of each it sent to ``--out``.
@@ -116,6 +116,7 @@ def run_mocap(args: argparse.Namespace) -> int:
             TwistStamped, f"/{r}/cmd_vel",
             lambda m, r=r: cmds.append([time.monotonic() - t0, r, *decode_command(m)]), COMMAND_QOS)
     t_pub = 0.0
+    late = {name: float(sec) for name, sec in (item.split("=") for item in args.late.split(";") if item)}
     try:
         while not flag.stop and time.monotonic() - t0 < args.seconds:
             rclpy.spin_once(node, timeout_sec=0.005)
@@ -124,7 +125,8 @@ def run_mocap(args: argparse.Namespace) -> int:
                 t_pub = now
                 stamp = node.get_clock().now().nanoseconds * 1e-9
                 for r, (x, y, yaw) in robots.items():
-                    pubs[r].publish(encode_pose(stamp, x, y, yaw))
+                    if now - t0 >= late.get(r, 0.0):
+                        pubs[r].publish(encode_pose(stamp, x, y, yaw))
     finally:
         _write(args.out, {"cmds": cmds})
         node.destroy_node()
@@ -249,6 +251,7 @@ def main() -> int:
     mocap.add_argument("--listen", required=True, help="robots whose cmd_vel to record")
     mocap.add_argument("--out", type=Path, required=True)
     mocap.add_argument("--seconds", type=float, default=10.0)
+    mocap.add_argument("--late", default="", help="name=seconds;...: publish these robots' poses late")
     jam = sub.add_parser("jam")
     jam.add_argument("--topics", required=True)
     jam.add_argument("--out", type=Path, required=True)

@@ -80,9 +80,9 @@ def test_ranges_become_descriptors() -> None:
 def test_launcher_command_lines(tmp_path: Path, cfg: Config) -> None:
     args = launch.parse_args(["--defenders", "4", "--seed", "7", "--timeout", "20"])
     children = launch.build_children(args, tmp_path / "r.json")
-    assert [c.name for c in children] == ["sim", "a", "d0", "d1", "d2", "d3"]
+    assert [c.name for c in children] == ["sim", "a", "d0", "d1", "d2", "d3", "view"]
     s0 = initial_state(cfg, 4, episode_rngs(7, 1))
-    for i, child in enumerate(children[2:]):
+    for i, child in enumerate(children[2:-1]):
         argv = child.argv
         assert "formpursuit_nodes.defender_node" in argv and f"__ns:=/d{i}" in argv
         theta = next(a for a in argv if a.startswith("initial_theta:="))
@@ -90,6 +90,8 @@ def test_launcher_command_lines(tmp_path: Path, cfg: Config) -> None:
         np.testing.assert_array_equal(values, s0.theta[0, i])  # repr round-trips floats exactly
     sim = children[0].argv
     assert "sim_bridge.sim_node" in sim and "seed:=7" in sim and "episode_timeout:=20.0" in sim
+    assert "wait_for_health:=true" in sim  # the simulator starts only a healthy team
+    assert "formpursuit_nodes.view_node" in children[-1].argv and "team_size:=4" in children[-1].argv
     env = launch.child_env({"PATH": "/bin"})
     assert env["RCUTILS_COLORIZED_OUTPUT"] == "0"
 

@@ -35,11 +35,12 @@ PEERS = Path(__file__).with_name("ros_peers.py")
 LAB_LIMITS = {"d0": (0.1, 1.2), "d1": (0.1, 1.2), "a": (0.15, 2.4)}  # config/ros_lab.yaml
 
 
-def _real_run(tmp_path: Path, robots: str, *extra: str, timeout_s: float = 9.0) -> tuple[int, str, list]:
+def _real_run(tmp_path: Path, robots: str, *extra: str, timeout_s: float = 9.0,
+              late: str = "") -> tuple[int, str, list]:
     """Fake mocap (fixed poses) + ``formpursuit-launch --real`` with 2 defenders in one loopback namespace;
     returns the launcher's exit status, its log and every recorded command ``[t, robot, v, omega]``."""
     out = tmp_path / "mocap.json"
-    mocap = ProcessSpec("mocap", [sys.executable, str(PEERS), "mocap", "--robots", robots,
+    mocap = ProcessSpec("mocap", [sys.executable, str(PEERS), "mocap", "--robots", robots, "--late", late,
                                   "--listen", "d0,d1,a", "--out", str(out), "--seconds", str(timeout_s + 12)],
                         wait=True, stderr=str(tmp_path / "mocap.err"))
     launch = ProcessSpec("launch", [sys.executable, "-m", "formpursuit_nodes.launch", "--real",
@@ -111,3 +112,29 @@ def test_real_mode_without_referee_drives_bases_until_the_timeout(tmp_path: Path
     assert rc == 0, log[-3000:]
     assert "[ref]" not in log and "real run of 2 defenders stopped" in log
     _check_commands(cmds, log)
+
+
+def test_real_mode_referee_holds_the_start_while_a_robot_is_unhealthy(tmp_path: Path) -> None:
+    # the attacker's mocap body appears 8 s late: its node reports "no pose" (ERROR) on /diagnostics and the
+    # defenders miss it; the referee holds the start and says why, then starts once every report is healthy
+    # (the attacker stands 0.15 m from d1: captured as soon as the episode runs)
+    slow_start = tmp_path / "slow_start.yaml"
+    slow_start.write_text("/**/referee:\n  ros__parameters:\n    start_delay: 3.0\n")
+    rc, log, cmds = _real_run(tmp_path, "d0=-0.6,-1.2,0.0;d1=0.6,-1.2,3.0;a=0.6,-1.05,-1.57",
+                              "--params-file", str(slow_start), late="a=8", timeout_s=9.0)
+    ref = _ref_lines(log)
+    holds = [k for k, ln in enumerate(ref) if "holding the start" in ln]
+    ready = next((k for k, ln in enumerate(ref) if "every robot is ready" in ln), None)
+    running = next((k for k, ln in enumerate(ref) if "episode running" in ln), None)
+    assert holds and ready is not None and running is not None, ref
+    assert max(holds) < ready < running, ref
+    assert any("not ready: a (no fresh pose)" in ref[k] for k in holds), ref
+    # the last hold comes after the attacker's pose is fresh: its health report still says no pose, and the
+    # defenders (no estimate without an attacker to face) are not heard by each other yet
+    why = ref[holds[-1]]
+    assert "unhealthy: a: no pose of a yet" in why and "d0: not heard by d1" in why, why
+    assert "health reports" in ref[ready]
+    assert rc == 0 and "formpursuit-launch: captured" in log, log[-3000:]
+    t_first_att = min(c[0] for c in cmds if c[1] == "a")
+    moving = [c for c in cmds if c[1] in ("d0", "d1") and abs(c[2]) + abs(c[3]) > 0.0]
+    assert all(c[0] > t_first_att for c in moving)  # nothing moved before the attacker was seen

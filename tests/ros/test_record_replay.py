@@ -186,3 +186,78 @@ def test_plot_run_writes_pngs(recording: Path, tmp_path: Path) -> None:
     for p in pngs:
         data = p.read_bytes()
         assert len(data) > 10_000 and data[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_recording_holds_health_reports_and_the_live_view(recording: Path) -> None:
+    """``/diagnostics`` carries every robot's and every simulated base's report, the episode started only
+    after each robot had reported healthy, and ``/formpursuit/markers`` draws each defender's own estimate:
+    its slots on its arc, its own slot, the protected disk and the radii of the run's world."""
+    from formpursuit.monitor.health import Level
+    from formpursuit.settings.config import load_config
+    from formpursuit.world.formation import formation
+    from formpursuit_msgs_py import decode_shape_estimate, decode_status
+    from formpursuit_msgs_py.diagnostics import decode_health
+    from formpursuit_nodes.recording import iter_recording
+
+    world = load_config(None, scenario="paper").world
+    robots = [f"d{i}" for i in range(N)] + ["a"]
+    first_healthy: dict[str, int] = {}
+    heard_all: set[str] = set()
+    bases: set[str] = set()
+    t_running = None
+    markers = []
+    estimates: dict[int, list] = {}
+    kinds = {}
+    for m in iter_recording(recording):
+        kinds[m.topic] = m.kind
+        if m.topic == "/formpursuit/episode_status" and t_running is None:
+            if decode_status(m.decode()).state.value == "running":
+                t_running = m.log_time_ns
+        elif m.topic == "/diagnostics":
+            for r in decode_health(m.decode()):
+                role = r.value("role")
+                assert r.hardware_id in robots and role in ("defender", "attacker", "base"), r
+                assert r.message and (r.level is Level.OK) == (r.message == "OK"), r
+                if role == "base":
+                    bases.add(r.hardware_id)
+                    continue
+                assert r.name == f"formpursuit/{r.hardware_id}/{role}"
+                if r.level < Level.ERROR:
+                    first_healthy.setdefault(r.hardware_id, m.log_time_ns)
+                    age = float(r.value("pose_age_s") or "nan")
+                    assert 0.0 <= age <= 0.5, r  # a healthy report has a fresh pose
+                if role == "defender":
+                    mates = [x for x in robots[:-1] if x != r.hardware_id]
+                    assert r.names("neighbours_expected") == mates
+                    if r.names("neighbours_heard") == mates:
+                        heard_all.add(r.hardware_id)
+        elif m.topic == "/formpursuit/markers":
+            markers.append(m.decode())
+        elif m.topic.endswith("/shape_estimate"):
+            e = decode_shape_estimate(m.decode())
+            estimates.setdefault(e.sender_id, []).append(e)
+    assert kinds["/diagnostics"] == "diagnostics" and kinds["/formpursuit/markers"] == "markers"
+    assert bases == set(robots)
+    assert heard_all == set(robots[:-1])
+    assert t_running is not None and set(first_healthy) == set(robots), first_healthy
+    assert all(t < t_running for t in first_healthy.values())  # the simulator waited for health
+
+    assert len(markers) > 10
+    last = {(mk.ns, mk.id): mk for mk in markers[-1].markers}
+    disk = last[("protected_disk", 0)]
+    assert disk.header.frame_id == "world" and disk.scale.x == pytest.approx(2 * world.rho_p)
+    for i in range(N):
+        slots = np.array([[p.x, p.y] for p in last[(f"d{i}/slots", 0)].points])
+        arc = np.array([[p.x, p.y] for p in last[(f"d{i}/arc", 0)].points])
+        own = last[(f"d{i}/own_slot", 0)].pose.position
+        assert slots.shape == (N, 2) and np.allclose([own.x, own.y], slots[i])
+        assert np.allclose(arc[0], slots[0], atol=1e-9) and np.allclose(arc[-1], slots[-1], atol=1e-9)
+        # the slots are those of an estimate the defender published
+        assert any(np.allclose(formation(e.theta, N), slots, atol=1e-9) for e in estimates[i][-40:])
+        capture = np.array([[p.x, p.y] for p in last[(f"d{i}/capture", 0)].points])
+        comm = np.array([[p.x, p.y] for p in last[(f"d{i}/comm", 0)].points])
+        for circle, radius in ((capture, world.r_cap), (comm, world.r_com)):  # closed: last = first
+            centre = circle[:-1].mean(axis=0)
+            assert np.allclose(np.hypot(*(circle - centre).T), radius, rtol=1e-9)
+            assert np.allclose(circle[0], circle[-1])
+    assert ("a", 0) in last
