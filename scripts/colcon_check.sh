@@ -20,17 +20,30 @@ export COLCON_HOME="$tmp/colcon_home"  # no user-wide colcon defaults or mixins
 export COLCON_LOG_PATH="$tmp/log"
 "$colcon" build --base-paths ros2_ws/src --build-base "$tmp/build" --install-base "$tmp/install" \
   --event-handlers console_direct- summary+
-for pkg in formpursuit_msgs_py formpursuit_nodes sim_bridge; do
+for pkg in formpursuit_msgs_py formpursuit_nodes sim_bridge formpursuit_bringup; do
   test -f "$tmp/install/$pkg/share/$pkg/package.xml" || { echo "colcon_check: $pkg not installed" >&2; exit 1; }
   test -f "$tmp/install/$pkg/share/ament_index/resource_index/packages/$pkg" \
     || { echo "colcon_check: $pkg has no ament index marker" >&2; exit 1; }
 done
 test -f "$tmp/install/formpursuit_nodes/share/formpursuit_nodes/ros/fastdds_loopback.xml"
-for exe in defender team referee attacker commander recorder launch replay plot_run; do
+for exe in defender team referee attacker commander recorder launch replay plot_run view; do
   test -x "$tmp/install/formpursuit_nodes/lib/formpursuit_nodes/$exe" \
     || { echo "colcon_check: executable $exe missing" >&2; exit 1; }
 done
 test -x "$tmp/install/sim_bridge/lib/sim_bridge/sim"
+share="$tmp/install/formpursuit_bringup/share/formpursuit_bringup"
+for f in launch/sim_team.launch.py launch/real_team.launch.py launch/robot.launch.py config/paper.yaml \
+    config/lab.yaml config/ros_lab.yaml config/scenarios/paper.yaml; do
+  test -f "$share/$f" || { echo "colcon_check: formpursuit_bringup does not install $f" >&2; exit 1; }
+done
+# The installed configuration is found from the install prefix alone (a robot without the source tree).
+"$py" -c '
+import sys
+from formpursuit.settings.config import installed_config_dir
+found = installed_config_dir([sys.argv[1]])
+assert found is not None and (found / "scenarios" / "arena.yaml").is_file(), found
+print("installed config:", found)
+' "$tmp/install/formpursuit_bringup"
 # The installed copies import from the install prefix (not from the source tree) and find the profile there.
 site=$(find "$tmp/install/formpursuit_nodes/lib" -maxdepth 2 -type d -name site-packages | head -n 1)
 (cd "$tmp" && AMENT_PREFIX_PATH="$tmp/install/formpursuit_nodes" PYTHONPATH="$site" \
@@ -40,4 +53,4 @@ import formpursuit_nodes.processes as pr
 assert pr.__file__.startswith(sys.argv[1]), pr.__file__
 print("installed profile:", pr.find_loopback_profile())
 ' "$tmp/install")
-echo "colcon_check: OK (3 packages)"
+echo "colcon_check: OK (4 packages)"

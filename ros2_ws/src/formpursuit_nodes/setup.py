@@ -35,6 +35,7 @@ setup(
             "launch = formpursuit_nodes.launch:main",
             "replay = formpursuit_nodes.replay:main",
             "plot_run = formpursuit_nodes.plot_run:main",
+            "view = formpursuit_nodes.view_node:main",
         ],
     },
 )

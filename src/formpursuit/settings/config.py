@@ -529,12 +529,40 @@ def apply_overrides(data: dict[str, Any], overrides: Iterable[str]) -> None:
         node[parts[-1]] = value
 
 
+INSTALLED_CONFIG = Path("share") / "formpursuit_bringup" / "config"
+"""Where a ROS 2 installation keeps ``config/``, under each prefix of ``AMENT_PREFIX_PATH`` (the
+``formpursuit_bringup`` package of ``ros2_ws`` installs it there)."""
+
+
+def _is_config_dir(path: Path) -> bool:
+    return (path / "paper.yaml").is_file() and (path / "scenarios").is_dir()
+
+
+def installed_config_dir(prefixes: Iterable[str | Path] | None = None) -> Path | None:
+    """``config/`` as a ROS 2 installation holds it: the first ``<prefix>/share/formpursuit_bringup/config``
+    with ``paper.yaml`` and ``scenarios/`` among ``prefixes`` (default: ``AMENT_PREFIX_PATH``); ``None`` if
+    no prefix has one."""
+    if prefixes is None:
+        prefixes = [p for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
+    for prefix in prefixes:
+        path = Path(prefix) / INSTALLED_CONFIG
+        if _is_config_dir(path):
+            return path
+    return None
+
+
 def config_dir() -> Path:
-    """The folder holding ``paper.yaml`` and ``scenarios/`` (env ``FORMPURSUIT_CONFIG_DIR`` overrides)."""
+    """The folder holding ``paper.yaml``, ``scenarios/`` and the node parameter files: the environment's
+    ``FORMPURSUIT_CONFIG_DIR`` if set, else the source tree's ``config/`` (a checkout or an editable
+    install), else the one a ROS 2 installation holds (:func:`installed_config_dir`).  Without any, the
+    source tree's path (reading it then fails with the path named)."""
     env = os.environ.get("FORMPURSUIT_CONFIG_DIR")
     if env:
         return Path(env)
-    return Path(__file__).resolve().parents[3] / "config"
+    source = Path(__file__).resolve().parents[3] / "config"
+    if _is_config_dir(source):
+        return source
+    return installed_config_dir() or source
 
 
 def scenario_names() -> list[str]:
