@@ -35,8 +35,9 @@ COPY . /opt/formpursuit
 # --no-deps: the dependencies above come from apt, rclpy from /opt/ros/jazzy.
 RUN pip3 install --break-system-packages --no-deps --no-build-isolation -e /opt/formpursuit
 
-# The colcon workspace (ament_python packages formpursuit_msgs_py, formpursuit_nodes, sim_bridge; their
-# modules are symlinks into src/ and sim_bridge/), built into /opt/formpursuit_ws.
+# The colcon workspace (ament_python packages formpursuit_msgs_py, formpursuit_nodes, sim_bridge, whose
+# modules are symlinks into src/ and sim_bridge/, and formpursuit_bringup: the ros2 launch files and
+# config/), built into /opt/formpursuit_ws; e.g. ros2 launch formpursuit_bringup sim_team.launch.py.
 RUN source /opt/ros/jazzy/setup.bash \
     && colcon build --base-paths ros2_ws/src \
         --build-base /opt/formpursuit_ws/build --install-base /opt/formpursuit_ws/install \
