@@ -204,15 +204,18 @@ def test_recording_holds_health_reports_and_the_live_view(recording: Path) -> No
     first_healthy: dict[str, int] = {}
     heard_all: set[str] = set()
     bases: set[str] = set()
-    t_running = None
+    t_running = t_end = None
     markers = []
     estimates: dict[int, list] = {}
     kinds = {}
     for m in iter_recording(recording):
         kinds[m.topic] = m.kind
-        if m.topic == "/formpursuit/episode_status" and t_running is None:
-            if decode_status(m.decode()).state.value == "running":
+        if m.topic == "/formpursuit/episode_status":
+            state = decode_status(m.decode()).state.value
+            if state == "running" and t_running is None:
                 t_running = m.log_time_ns
+            elif state != "running" and t_end is None:
+                t_end = m.log_time_ns
         elif m.topic == "/diagnostics":
             for r in decode_health(m.decode()):
                 role = r.value("role")
@@ -232,7 +235,7 @@ def test_recording_holds_health_reports_and_the_live_view(recording: Path) -> No
                     if r.names("neighbours_heard") == mates:
                         heard_all.add(r.hardware_id)
         elif m.topic == "/formpursuit/markers":
-            markers.append(m.decode())
+            markers.append((m.log_time_ns, m.decode()))
         elif m.topic.endswith("/shape_estimate"):
             e = decode_shape_estimate(m.decode())
             estimates.setdefault(e.sender_id, []).append(e)
@@ -242,8 +245,10 @@ def test_recording_holds_health_reports_and_the_live_view(recording: Path) -> No
     assert t_running is not None and set(first_healthy) == set(robots), first_healthy
     assert all(t < t_running for t in first_healthy.values())  # the simulator waited for health
 
-    assert len(markers) > 10
-    last = {(mk.ns, mk.id): mk for mk in markers[-1].markers}
+    assert t_end is not None
+    during = [msg for t, msg in markers if t_running < t < t_end]  # the simulator publishes every pose
+    assert len(during) > 10
+    last = {(mk.ns, mk.id): mk for mk in during[-1].markers}
     disk = last[("protected_disk", 0)]
     assert disk.header.frame_id == "world" and disk.scale.x == pytest.approx(2 * world.rho_p)
     for i in range(N):
@@ -253,7 +258,7 @@ def test_recording_holds_health_reports_and_the_live_view(recording: Path) -> No
         assert slots.shape == (N, 2) and np.allclose([own.x, own.y], slots[i])
         assert np.allclose(arc[0], slots[0], atol=1e-9) and np.allclose(arc[-1], slots[-1], atol=1e-9)
         # the slots are those of an estimate the defender published
-        assert any(np.allclose(formation(e.theta, N), slots, atol=1e-9) for e in estimates[i][-40:])
+        assert any(np.allclose(formation(e.theta, N), slots, atol=1e-9) for e in estimates[i])
         capture = np.array([[p.x, p.y] for p in last[(f"d{i}/capture", 0)].points])
         comm = np.array([[p.x, p.y] for p in last[(f"d{i}/comm", 0)].points])
         for circle, radius in ((capture, world.r_cap), (comm, world.r_com)):  # closed: last = first
