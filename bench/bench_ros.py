@@ -107,7 +107,7 @@ def node_name(pid: int) -> str | None:
     ns = next((a.split(":=/")[1] for a in args if a.startswith("__ns:=/")), "")
     short = {"sim_bridge.sim_node": "sim", "formpursuit_nodes.attacker_node": "attacker",
              "formpursuit_nodes.defender_node": ns, "formpursuit_nodes.recorder_node": "recorder",
-             "formpursuit_nodes.team_node": "team",
+             "formpursuit_nodes.team_node": "team", "formpursuit_nodes.view_node": "view",
              "formpursuit_nodes.launch": "launcher"}.get(module)
     if short == "launcher" and "--inside-namespace" not in args:
         return "launcher(outer)"
