@@ -2,13 +2,15 @@
 ``visualization_msgs/MarkerArray`` on ``/formpursuit/markers`` (frame: the mocap frame), for Foxglove or
 RViz, and for the recording.
 
-The node hears what the team says on the wire (mocap poses, each defender's shape estimate) and publishes
-at ``rate_hz``, per defender ``<robot>``: namespace ``<robot>/arc`` (its own estimate's arc from the first
-slot to the last, ``formpursuit.monitor.view.arc_of``: centre, radius and angular span from ``theta``),
+The node hears what the team says on the wire (each defender's shape estimate, which carries the defender's
+position, and the attacker's mocap pose; not the defenders' 30 Hz poses, to stay cheap) and publishes at
+``rate_hz``, per defender ``<robot>``: namespace ``<robot>/arc`` (its own estimate's arc from the first slot
+to the last, ``formpursuit.monitor.view.arc_of``: centre, radius and angular span from ``theta``),
 ``<robot>/slots`` (the n slots of that estimate), ``<robot>/own_slot`` (the slot it tracks, its id),
-``<robot>/capture`` (a circle of ``r_cap`` around its pose) and ``<robot>/comm`` (``r_com``); namespace
-``protected_disk`` (``rho_p`` around the origin) and ``<attacker>`` (its pose).  Every marker lives
-``lifetime`` s, so a robot that falls silent drops out of the view.  Nothing here decides anything.
+``<robot>/capture`` (a flat disk of radius ``r_cap`` around the position in its estimate) and
+``<robot>/comm`` (``r_com``); namespace ``protected_disk`` (``rho_p`` around the origin) and ``<attacker>``
+(its pose). Every marker lives ``lifetime`` s, so a robot that falls silent drops out of the view. Nothing
+here decides anything.
 
 Run: ``python -m formpursuit_nodes.view_node --ros-args -p team_size:=6 -p config:=config/lab.yaml``.
 """
@@ -23,7 +25,7 @@ from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
 from visualization_msgs.msg import Marker, MarkerArray
 
-from formpursuit.monitor.view import arc_of, arc_points, circle_points
+from formpursuit.monitor.view import arc_of, arc_points
 from formpursuit_msgs_py import (
     MARKERS_QOS,
     MARKERS_TOPIC,
@@ -54,12 +56,14 @@ PARAMS: list[ParamSpec] = [
 ]
 
 # sizes in units of r_cap, so the view reads the same at paper and at lab scale
-ARC_WIDTH, SLOT_SIZE, OWN_SLOT_SIZE, ATTACKER_SIZE = 0.1, 0.3, 0.5, 0.6
-CAPTURE_WIDTH, COMM_WIDTH = 0.075, 0.05
+ARC_WIDTH, SLOT_SIZE, OWN_SLOT_SIZE, ATTACKER_SIZE, DISK_HEIGHT = 0.1, 0.3, 0.5, 0.6, 0.02
+ARC_SAMPLES = 24
+"""Points of each arc's line strip (every point is a message object: the view's cost is mostly these; the
+circles are flat cylinders, which cost none)."""
 DEFENDER = (0.1, 0.45, 0.9, 1.0)
 SLOTS = (0.1, 0.45, 0.9, 0.5)
-CAPTURE = (0.9, 0.6, 0.0, 0.9)
-COMM = (0.5, 0.5, 0.5, 0.35)
+CAPTURE = (0.9, 0.6, 0.0, 0.35)
+COMM = (0.5, 0.5, 0.5, 0.08)
 DISK = (0.85, 0.1, 0.1, 0.3)
 ATTACKER = (0.85, 0.1, 0.1, 1.0)
 
@@ -81,9 +85,9 @@ class ViewNode(Node):
         self._dec_pose: SafeDecoder[PoseStamped, PlanarPose] = SafeDecoder(
             lambda m: decode_pose(m, expected_frame_id=frame), log, what="mocap pose")
         self._dec_shape = ShapeEstimateFilter(log, known_ids=range(n))
-        for name in [*self.defenders, p["attacker_robot"]]:
-            self.create_subscription(PoseStamped, pose_topic(name, p["pose_topic_template"]),
-                                     functools.partial(self._on_pose, name), POSE_QOS)
+        att = p["attacker_robot"]
+        self.create_subscription(PoseStamped, pose_topic(att, p["pose_topic_template"]),
+                                 functools.partial(self._on_pose, att), POSE_QOS)
         for name in self.defenders:
             self.create_subscription(Float64MultiArray, shape_estimate_topic(name, p["shape_topic_template"]),
                                      self._on_shape, SHAPE_ESTIMATE_QOS)
@@ -113,17 +117,14 @@ class ViewNode(Node):
             est = self.estimates.get(i)
             if est is not None and abs(now - est.stamp) <= stale:
                 arc = arc_of(est.theta, self.n)
-                out += [line_strip(f"{name}/arc", 0, fr, now, arc_points(arc), ARC_WIDTH * u, DEFENDER, life),
+                xy = (float(est.position[0]), float(est.position[1]))
+                out += [line_strip(f"{name}/arc", 0, fr, now, arc_points(arc, ARC_SAMPLES), ARC_WIDTH * u,
+                                   DEFENDER, life),
                         sphere_list(f"{name}/slots", 0, fr, now, arc.slots, SLOT_SIZE * u, SLOTS, life),
                         sphere(f"{name}/own_slot", 0, fr, now, arc.slots[i], OWN_SLOT_SIZE * u, DEFENDER,
-                               life)]
-            pose = self.poses.get(name)
-            if pose is not None and abs(now - pose.stamp) <= stale:
-                xy = (pose.x, pose.y)
-                out += [line_strip(f"{name}/capture", 0, fr, now, circle_points(xy, w.r_cap),
-                                   CAPTURE_WIDTH * u, CAPTURE, life),
-                        line_strip(f"{name}/comm", 0, fr, now, circle_points(xy, w.r_com), COMM_WIDTH * u,
-                                   COMM, life)]
+                               life),
+                        cylinder(f"{name}/capture", 0, fr, now, xy, w.r_cap, DISK_HEIGHT * u, CAPTURE, life),
+                        cylinder(f"{name}/comm", 0, fr, now, xy, w.r_com, DISK_HEIGHT * u, COMM, life)]
         att = self.poses.get(p["attacker_robot"])
         if att is not None and abs(now - att.stamp) <= stale:
             out.append(sphere(p["attacker_robot"], 0, fr, now, (att.x, att.y), ATTACKER_SIZE * u, ATTACKER,

@@ -257,12 +257,13 @@ def test_recording_holds_health_reports_and_the_live_view(recording: Path) -> No
         own = last[(f"d{i}/own_slot", 0)].pose.position
         assert slots.shape == (N, 2) and np.allclose([own.x, own.y], slots[i])
         assert np.allclose(arc[0], slots[0], atol=1e-9) and np.allclose(arc[-1], slots[-1], atol=1e-9)
-        # the slots are those of an estimate the defender published
-        assert any(np.allclose(formation(e.theta, N), slots, atol=1e-9) for e in estimates[i])
-        capture = np.array([[p.x, p.y] for p in last[(f"d{i}/capture", 0)].points])
-        comm = np.array([[p.x, p.y] for p in last[(f"d{i}/comm", 0)].points])
-        for circle, radius in ((capture, world.r_cap), (comm, world.r_com)):  # closed: last = first
-            centre = circle[:-1].mean(axis=0)
-            assert np.allclose(np.hypot(*(circle - centre).T), radius, rtol=1e-9)
-            assert np.allclose(circle[0], circle[-1])
+        # the slots are those of an estimate the defender published; its circles sit at that estimate's
+        # position
+        drawn = [e for e in estimates[i] if np.allclose(formation(e.theta, N), slots, atol=1e-9)]
+        assert drawn
+        for ns, radius in (("capture", world.r_cap), ("comm", world.r_com)):  # flat disks at its position
+            disk_i = last[(f"d{i}/{ns}", 0)]
+            at = disk_i.pose.position
+            assert disk_i.type == disk_i.CYLINDER and disk_i.scale.x == pytest.approx(2 * radius)
+            assert any(np.allclose([at.x, at.y], e.position, atol=1e-9) for e in drawn)
     assert ("a", 0) in last
