@@ -108,6 +108,29 @@ def test_nothing_is_forwarded_during_the_start_hold() -> None:
     assert out is not None and out.reason is Reason.FORWARDED
 
 
+def test_a_joining_gate_takes_the_newest_of_the_held_history_per_source() -> None:
+    # a late gate receives every sender's last message at once, in any order: a stop that another sender
+    # released later must not stick because it happened to arrive last
+    g = SafetyGate(LIM, cmd_timeout=0.5, start_hold_until=11.0)
+    assert g.estop(10.1, "/estop", EstopAction.RELEASE, stamp=4.0) is None
+    assert g.estop(10.1, "/estop", EstopAction.STOP, stamp=1.5) is None  # older: already released
+    assert not g.stopped
+    assert g.estop(10.2, "/d2/estop", EstopAction.STOP, stamp=1.0) is not None  # another source: its own
+    assert g.holds == {"/d2/estop": "e-stop"}
+    # in the other order the newest (the stop) is the state
+    h = SafetyGate(LIM, cmd_timeout=0.5, start_hold_until=11.0)
+    h.estop(10.1, "/estop", EstopAction.RELEASE, stamp=1.0)
+    h.estop(10.1, "/estop", EstopAction.STOP, stamp=2.0)
+    assert h.stopped
+
+
+def test_after_the_start_a_live_stop_counts_whatever_its_stamp() -> None:
+    g = SafetyGate(LIM, cmd_timeout=0.5, start_hold_until=11.0)
+    g.estop(10.1, "/estop", EstopAction.RELEASE, stamp=50.0)
+    out = g.estop(12.0, "/estop", EstopAction.STOP, stamp=1.0)  # a sender whose clock is far behind
+    assert out is not None and out.is_zero and g.stopped
+
+
 def test_shutdown_is_final() -> None:
     g = gate()
     g.command(0.0, 0.1, 0.0, stamp=0.0)

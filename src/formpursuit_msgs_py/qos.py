@@ -19,6 +19,12 @@ volatile publisher. Using one constant on both sides makes every pair compatible
   receives no history).
 - ``ESTOP_QOS``: reliable, transient local, keep last 1: a safety node that starts (or restarts) while the
   sender of a stop is still up receives it; the latest message of each sender is what counts.
+- ``DIAGNOSTICS_QOS``: reliable, volatile, keep last 10, what ``diagnostic_updater`` publishes with, so
+  ``diagnostic_aggregator`` and monitors accept both.
+- ``MARKERS_QOS``: reliable, volatile, keep last 5 (RViz's and Foxglove's MarkerArray subscribers are
+  reliable by default); each array replaces the previous one.
+- ``BATTERY_QOS``: best effort, keep last 5 for the subscriber: it accepts ``turtlebot3_node``'s
+  publisher whatever its reliability.
 - ``CLOCK_QOS``: reliable publisher, keep last 1. rclpy's own ``/clock`` subscription (its time source) is
   best effort keep last 1, which accepts it.
 """
@@ -30,9 +36,12 @@ from typing import Final
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 __all__ = [
+    "BATTERY_QOS",
     "CLOCK_QOS",
     "COMMAND_QOS",
+    "DIAGNOSTICS_QOS",
     "ESTOP_QOS",
+    "MARKERS_QOS",
     "POSE_QOS",
     "SHAPE_ESTIMATE_QOS",
     "SHAPE_RATE_COMMAND_QOS",
@@ -94,3 +103,27 @@ ESTOP_QOS: Final = QoSProfile(
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
 """Emergency stop: reliable, transient local, keep last 1 (late joiners get each sender's latest)."""
+
+DIAGNOSTICS_QOS: Final = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=10,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+"""Health reports on ``/diagnostics``: reliable, volatile, keep last 10."""
+
+MARKERS_QOS: Final = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=5,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+"""Live-view markers: reliable, volatile, keep last 5."""
+
+BATTERY_QOS: Final = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=5,
+    reliability=ReliabilityPolicy.BEST_EFFORT,
+    durability=DurabilityPolicy.VOLATILE,
+)
+"""Subscriber of the base's ``battery_state``: best effort accepts any publisher."""

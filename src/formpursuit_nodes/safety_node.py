@@ -138,7 +138,7 @@ class SafetyNode(Node):
             self._send(self.gate.estop(now, topic, EstopAction.STOP, "misaddressed message"))
             return
         was = self.gate.stopped
-        self._send(self.gate.estop(now, topic, est.action, f"{est.sender} #{est.seq}"))
+        self._send(self.gate.estop(now, topic, est.action, f"{est.sender} #{est.seq}", est.stamp))
         if est.action is EstopAction.STOP:
             self.log.warning(f"E-STOP from {topic} ({est.sender} #{est.seq}): holding zero until released")
         elif was and self.gate.stopped:

@@ -109,6 +109,6 @@ def test_only_selects_one_computers_processes(tmp_path: Path) -> None:
     assert [c.name for c in one] == ["d3_safety", "d3"]
     assert [c.argv for c in one] == [c.argv for c in whole if c.host == "d3"]  # the team's very parameters
     station = build_children(parse_args([*base, "--only", "station,a"]), tmp_path / "r.json", tmp_path)
-    assert sorted(c.name for c in station) == ["a", "a_safety", "sim"]
+    assert sorted(c.name for c in station) == ["a", "a_safety", "sim", "view"]  # the live view: station
     with pytest.raises(SystemExit):
         parse_args([*base, "--only", "d6"])  # not a robot of a team of 6

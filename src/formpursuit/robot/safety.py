@@ -99,6 +99,7 @@ class SafetyGate:
     _last_forward: float = field(default=-math.inf, repr=False)
     _released_at: float = field(default=-math.inf, repr=False)
     _shutdown: bool = field(default=False, repr=False)
+    _joining_stamps: dict[str, float] = field(default_factory=dict, repr=False)
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.cmd_timeout) and self.cmd_timeout > 0.0):
@@ -159,11 +160,21 @@ class SafetyGate:
         return self._zero(Reason.NO_FRESH_COMMAND)
 
     def estop(self, now: float, source: str, action: EstopAction | str,
-              reason: str = "") -> GateOutput | None:
+              reason: str = "", stamp: float | None = None) -> GateOutput | None:
         """An e-stop message from ``source`` (a topic, say): ``stop`` latches a hold and gives zero at once;
         ``release`` clears this source's hold (others stay) and forgets every command forwarded before it.
-        Returns the zero to send now for a stop, ``None`` for a release."""
+        Returns the zero to send now for a stop, ``None`` for a release (or an ignored message).
+
+        ``stamp`` (the sender's) orders only what arrives while the gate is starting: a gate that joins
+        late receives the history of *every* sender on the topic at once (transient local keeps each
+        sender's last message), in no defined order, so there the newest stamp per source is the state (a
+        stop released later by another sender is not re-applied).  After the start every message counts
+        in the order it arrives: a live stop is never ignored, whatever its sender's clock says."""
         act = EstopAction(action)
+        if stamp is not None and math.isfinite(stamp) and now < self.start_hold_until:
+            if stamp < self._joining_stamps.get(source, -math.inf):
+                return None
+            self._joining_stamps[source] = stamp
         if act is EstopAction.STOP:
             self.holds[source] = reason or "e-stop"
             self._last_forward = -math.inf
