@@ -342,7 +342,7 @@ def bench_commander() -> None:
         if not rec.is_file():
             print("no recording\n" + (tmp / "launch.log").read_text()[-2000:])
             return
-        from formpursuit_msgs_py import decode_shape_estimate, decode_shape_rates
+        from formpursuit_msgs_py import decode_shape_any, decode_shape_rates
         from formpursuit_nodes.recording import iter_recording
 
         commands: list[tuple[float, tuple[float, ...]]] = []
@@ -351,7 +351,8 @@ def bench_commander() -> None:
             if m.topic == "/formpursuit/shape_rate_cmd":
                 commands.append((m.log_time_ns * 1e-9, tuple(decode_shape_rates(m.decode()))))
             elif m.kind == "shape":
-                ticks.setdefault(decode_shape_estimate(m.decode()).sender_id, []).append(m.log_time_ns * 1e-9)
+                sender = decode_shape_any(m.decode()).estimate.sender_id
+                ticks.setdefault(sender, []).append(m.log_time_ns * 1e-9)
     print(f"\n=== shape commander (3 defenders; {os.cpu_count()} CPUs) ===")
     changes = [(t, r) for k, (t, r) in enumerate(commands) if k == 0 or r != commands[k - 1][1]]
     for (t, r), nxt in zip(changes, [*changes[1:], (None, None)], strict=True):

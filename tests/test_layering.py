@@ -42,6 +42,7 @@ def test_core_import_loads_neither_rclpy_nor_torch() -> None:
 # layers below it; layers of one rank do not import each other.
 LAYERS: dict[str, int] = {
     "progress": 0,
+    "security": 0,
     "settings": 0,
     "world": 1,
     "policies": 2,

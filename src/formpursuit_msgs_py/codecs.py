@@ -18,6 +18,7 @@ from __future__ import annotations
 import json
 import math
 import operator
+import struct
 import time
 from collections import Counter
 from collections.abc import Callable, Collection, Iterable, Mapping
@@ -32,6 +33,7 @@ from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout, String
 
+from formpursuit.security.auth import MAC_BYTES, Drop, Signer, TrustCounters, Verifier
 from formpursuit.sim.referee import EpisodeState  # the states the referee decides are the wire's states
 
 __all__ = [
@@ -41,7 +43,11 @@ __all__ = [
     "SHAPE_MESSAGE_LENGTH",
     "SHAPE_RATE_LAYOUT_LABEL",
     "SHAPE_RATE_MESSAGE_LENGTH",
+    "SHAPE_V2_LABEL",
+    "SHAPE_V2_LENGTH",
+    "SHAPE_V2_VERSION",
     "STATUS_SCHEMA",
+    "STATUS_SCHEMA_V2",
     "DecodeError",
     "DecodeReason",
     "EpisodeState",
@@ -52,21 +58,27 @@ __all__ = [
     "ShapeEstimate",
     "ShapeEstimateFilter",
     "ShapeIndex",
+    "SignedShape",
+    "SignedStatus",
     "ThrottledWarner",
     "UnicycleCommand",
     "command_stamp",
     "decode_clock",
     "decode_command",
     "decode_pose",
+    "decode_shape_any",
     "decode_shape_estimate",
     "decode_shape_rates",
     "decode_status",
+    "decode_status_any",
     "encode_clock",
     "encode_command",
     "encode_pose",
     "encode_shape_estimate",
+    "encode_shape_estimate_v2",
     "encode_shape_rates",
     "encode_status",
+    "encode_status_v2",
     "quaternion_from_yaw",
     "seconds_to_time",
     "time_to_seconds",
@@ -99,6 +111,8 @@ class DecodeReason(StrEnum):
     QUATERNION = "quaternion"
     JSON = "json"
     SCHEMA = "schema"
+    COUNTER = "counter"
+    MAC_FORMAT = "mac_format"
 
 
 class DecodeError(ValueError):
@@ -678,10 +692,13 @@ class SafeDecoder(Generic[MsgT, ValueT]):
         what: str = "message",
         throttle_period_s: float = 5.0,
         clock: Callable[[], float] = time.monotonic,
+        counters: TrustCounters | None = None,
     ) -> None:
         self._decode = decode
         self._what = what
         self._warner = ThrottledWarner(logger, throttle_period_s, clock)
+        self.counters = counters
+        """Where rejections are counted too (``formpursuit.security.auth.TrustCounters``), if given."""
         self.accepted: int = 0
         """Number of messages decoded successfully."""
         self.rejected: Counter[DecodeReason] = Counter()
@@ -693,6 +710,8 @@ class SafeDecoder(Generic[MsgT, ValueT]):
             value = self._decode(msg)
         except DecodeError as exc:
             self.rejected[exc.reason] += 1
+            if self.counters is not None:
+                self.counters.drop(exc.reason.value)
             self._warner.warn(exc.reason.value, f"dropped {self._what}: {exc}")
             return None
         self.accepted += 1
@@ -719,3 +738,180 @@ class ShapeEstimateFilter(SafeDecoder[Float64MultiArray, ShapeEstimate]):
 
     def _decode_known(self, msg: Float64MultiArray) -> ShapeEstimate:
         return decode_shape_estimate(msg, self.known_ids)
+
+
+# ----------------------------------------------------------------------------------------------------
+# Authenticated team messages: shape estimate layout version 2, status schema version 2
+# ----------------------------------------------------------------------------------------------------
+SHAPE_V2_VERSION: Final = 2
+SHAPE_V2_LABEL: Final = "formpursuit_shape_v2"
+SHAPE_V2_LENGTH: Final = 19
+"""``[2, sender_id, stamp, counter, x, y, p_cx, p_cy, phi, zeta, beta, mac_0 .. mac_7]``: version 1's values
+plus the sender's message counter and its HMAC-SHA256 code as eight 32-bit words (all zero: unsigned)."""
+
+_MAC_WORDS: Final = MAC_BYTES // 4
+_V2_COUNTER: Final = 3
+_V2_PAYLOAD: Final = slice(4, 11)
+_V2_MAC: Final = slice(11, 19)
+SHAPE_KIND: Final = "shape"
+STATUS_KIND: Final = "status"
+STATUS_SCHEMA_V2: Final = "formpursuit_status_v2"
+_STATUS_V2_KEYS: Final = _STATUS_KEYS | {"sender", "counter", "mac"}
+
+
+@dataclass(frozen=True, eq=False)
+class SignedShape:
+    """A decoded shape estimate of either layout: ``version`` 1 (no counter, no code) or 2."""
+
+    estimate: ShapeEstimate
+    version: int
+    counter: int = 0
+    mac: bytes = b""
+
+    def verify(self, verifier: Verifier, sender_name: str, now: float) -> Drop | None:
+        """:meth:`Verifier.verify` for this estimate under the principal ``sender_name``; a version-1
+        estimate is dropped as ``old_version`` when the verifier requires codes (counted)."""
+        if self.version != SHAPE_V2_VERSION:
+            if verifier.required:
+                return Drop(verifier.counters.drop(Drop.OLD_VERSION, sender_name))
+            return verifier.verify(SHAPE_KIND, 1, sender_name, 0, self.estimate.stamp, b"", b"", now)
+        return verifier.verify(SHAPE_KIND, SHAPE_V2_VERSION, sender_name, self.counter, self.estimate.stamp,
+                               _shape_body(self.estimate), self.mac, now)
+
+
+def _shape_body(est: ShapeEstimate) -> bytes:
+    return struct.pack("<q7d", est.sender_id, *est.position.tolist(), *est.theta.tolist())
+
+
+def encode_shape_estimate_v2(sender_id: int, stamp: float, position: npt.ArrayLike, theta: npt.ArrayLike,
+                             signer: Signer | None = None) -> Float64MultiArray:
+    """A shape estimate in layout version 2, signed by ``signer`` (``None``: unsigned, counter 0).
+    Raises ``ValueError`` as :func:`encode_shape_estimate` does."""
+    est = ShapeEstimate(sender_id=sender_id, stamp=stamp, position=position, theta=theta)  # type: ignore[arg-type]
+    counter, mac = (0, bytes(MAC_BYTES)) if signer is None else signer.sign(
+        SHAPE_KIND, SHAPE_V2_VERSION, est.stamp, _shape_body(est))
+    words = struct.unpack(f">{_MAC_WORDS}I", mac)
+    values = [float(SHAPE_V2_VERSION), float(est.sender_id), est.stamp, float(counter),
+              *est.position.tolist(), *est.theta.tolist(), *(float(w) for w in words)]
+    return Float64MultiArray(layout=_layout(SHAPE_V2_LABEL, SHAPE_V2_LENGTH), data=values)
+
+
+def _integer_in(value: float, hi: float) -> bool:
+    return math.isfinite(value) and value.is_integer() and 0 <= value < hi
+
+
+def decode_shape_any(msg: Float64MultiArray, known_ids: Collection[int] | None = None) -> SignedShape:
+    """A shape estimate of layout version 1 (:func:`decode_shape_estimate`) or 2.
+
+    Version 2 raises ``DecodeError`` as version 1 does, and ``COUNTER`` (not an integer in ``[0, 2**53)``)
+    or ``MAC_FORMAT`` (a code word that is not a 32-bit unsigned integer).  Never raises anything else
+    for any message (wrong types inside ``data`` included).
+    """
+    try:
+        data = np.array(msg.data, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError) as exc:
+        raise DecodeError(DecodeReason.LENGTH, f"data is not an array of numbers: {exc}") from None
+    if data.size != SHAPE_V2_LENGTH or data[0] != SHAPE_V2_VERSION:
+        return SignedShape(decode_shape_estimate(msg, known_ids), version=SHAPE_LAYOUT_VERSION)
+    _check_layout(msg, SHAPE_V2_LABEL, SHAPE_V2_LENGTH)
+    if not np.all(np.isfinite(data)):
+        raise DecodeError(DecodeReason.NON_FINITE, "non-finite value in a version-2 shape estimate")
+    raw_id = float(data[1])
+    if not _integer_in(raw_id, MAX_SENDER_ID + 1):
+        raise DecodeError(DecodeReason.SENDER_NOT_INTEGER, f"sender id {raw_id!r} is not an integer >= 0")
+    sender_id = int(raw_id)
+    if known_ids is not None and sender_id not in known_ids:
+        raise DecodeError(DecodeReason.SENDER_UNKNOWN, f"sender id {sender_id} is not a known defender")
+    stamp = float(data[2])
+    if stamp < 0.0:
+        raise DecodeError(DecodeReason.STAMP, f"stamp must be >= 0 s, got {stamp}")
+    counter = float(data[_V2_COUNTER])
+    if not _integer_in(counter, 2.0**53):
+        raise DecodeError(DecodeReason.COUNTER, f"counter {counter!r} is not an integer in [0, 2**53)")
+    words = data[_V2_MAC]
+    if not all(_integer_in(float(w), 2.0**32) for w in words):
+        raise DecodeError(DecodeReason.MAC_FORMAT, "code words must be integers in [0, 2**32)")
+    payload = data[_V2_PAYLOAD]
+    est = ShapeEstimate(sender_id=sender_id, stamp=stamp, position=payload[:2], theta=payload[2:])
+    mac = struct.pack(f">{_MAC_WORDS}I", *(int(w) for w in words))
+    return SignedShape(est, SHAPE_V2_VERSION, int(counter), mac)
+
+
+@dataclass(frozen=True)
+class SignedStatus:
+    """A decoded status of schema version 1 (``sender`` empty, no code) or 2."""
+
+    status: EpisodeStatus
+    version: int
+    sender: str = ""
+    counter: int = 0
+    mac: bytes = b""
+    body: bytes = b""
+
+    def verify(self, verifier: Verifier, now: float) -> Drop | None:
+        """:meth:`Verifier.verify` of this status; version 1 is ``old_version`` when codes are required."""
+        if self.version != 2:
+            if verifier.required:
+                return Drop(verifier.counters.drop(Drop.OLD_VERSION, self.sender))
+            return None  # no authentication asked for: a status needs no freshness either (it is latched)
+        return verifier.verify(STATUS_KIND, 2, self.sender, self.counter, self.status.stamp, self.body,
+                               self.mac, now)
+
+
+def _status_body(payload: Mapping[str, Any]) -> bytes:
+    unsigned = {k: v for k, v in payload.items() if k != "mac"}
+    return json.dumps(unsigned, sort_keys=True, separators=(",", ":"), allow_nan=False).encode()
+
+
+def encode_status_v2(status: EpisodeStatus, sender: str, signer: Signer | None = None) -> String:
+    """``EpisodeStatus`` -> schema ``formpursuit_status_v2``: version 1's keys plus ``sender`` (the
+    publishing principal, e.g. ``sim``), ``counter`` and ``mac`` (hex; empty: unsigned)."""
+    if signer is not None and signer.name != sender:
+        raise ValueError(f"signer {signer.name!r} cannot sign for {sender!r}")
+    payload: dict[str, Any] = {
+        "schema": STATUS_SCHEMA_V2, "state": status.state.value, "stamp": status.stamp,
+        "episode": status.episode, "capturer_id": status.capturer_id, "detail": status.detail,
+        "sender": sender, "counter": 0,
+    }
+    mac = b""
+    if signer is not None:
+        payload["counter"] = signer.counter.next()
+        from formpursuit.security.auth import canonical, mac_of
+
+        mac = mac_of(signer.key, canonical(STATUS_KIND, 2, sender, payload["counter"], status.stamp,
+                                           _status_body(payload)))
+    payload["mac"] = mac.hex()
+    return String(data=json.dumps(payload, sort_keys=True, allow_nan=False))
+
+
+def decode_status_any(msg: String) -> SignedStatus:
+    """A status of schema version 1 (:func:`decode_status`) or 2; ``DecodeError`` for anything else."""
+    text = msg.data
+    if not isinstance(text, str):
+        raise DecodeError(DecodeReason.JSON, "status data is not a string")
+    try:
+        payload = json.loads(text, parse_constant=_reject_constant)
+    except (ValueError, RecursionError) as exc:
+        raise DecodeError(DecodeReason.JSON, f"invalid status JSON: {exc}") from None
+    if not isinstance(payload, dict) or payload.get("schema") != STATUS_SCHEMA_V2:
+        return SignedStatus(decode_status(msg), version=1)
+    if set(payload) != _STATUS_V2_KEYS:
+        raise DecodeError(DecodeReason.SCHEMA, "a version-2 status has the wrong keys")
+    sender, counter, mac_hex = payload["sender"], payload["counter"], payload["mac"]
+    if not isinstance(sender, str) or not isinstance(mac_hex, str):
+        raise DecodeError(DecodeReason.SCHEMA, "sender and mac must be strings")
+    if isinstance(counter, bool) or not isinstance(counter, int) or not 0 <= counter < 2**64:
+        raise DecodeError(DecodeReason.COUNTER, f"counter {counter!r} is not an integer in [0, 2**64)")
+    try:
+        mac = bytes.fromhex(mac_hex)
+    except ValueError:
+        raise DecodeError(DecodeReason.MAC_FORMAT, "mac is not hex") from None
+    if len(mac) not in (0, MAC_BYTES):
+        raise DecodeError(DecodeReason.MAC_FORMAT, f"mac must be {MAC_BYTES} bytes or empty")
+    v1 = {k: payload[k] for k in _STATUS_KEYS} | {"schema": STATUS_SCHEMA}
+    status = decode_status(String(data=json.dumps(v1)))
+    try:
+        body = _status_body(payload)
+    except ValueError as exc:  # an integer too large for canonical JSON, say
+        raise DecodeError(DecodeReason.SCHEMA, str(exc)) from None
+    return SignedStatus(status, 2, sender, counter, mac, body)

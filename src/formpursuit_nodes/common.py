@@ -43,14 +43,17 @@ __all__ = [
     "ParamSpec",
     "RecorderGate",
     "StopFlag",
+    "auth_param_specs",
     "build_policy",
     "declare_all",
     "episode_param_specs",
     "init_ros",
+    "load_auth",
     "load_node_config",
     "make_executor",
     "pose_param_specs",
     "run_nodes",
+    "signer_for",
     "split_executor_arg",
     "status_announcer",
 ]
@@ -278,9 +281,11 @@ def episode_param_specs() -> list[ParamSpec]:
     ]
 
 
-def status_announcer(node: Node, stamp: Callable[[], float]) -> Callable[[Announcement], None]:
+def status_announcer(node: Node, stamp: Callable[[], float], signer: Any = None,
+                     sender: str = "") -> Callable[[Announcement], None]:
     """The episode-status publisher of a node that judges episodes (simulator, referee): each
-    ``formpursuit.sim.referee.Announcement`` goes out as a status message stamped ``stamp()`` [s]."""
+    ``formpursuit.sim.referee.Announcement`` goes out as a status message stamped ``stamp()`` [s];
+    signed by ``signer`` (``formpursuit.security.auth.Signer``, schema version 2) when given."""
     from std_msgs.msg import String
 
     from formpursuit_msgs_py import (
@@ -289,13 +294,14 @@ def status_announcer(node: Node, stamp: Callable[[], float]) -> Callable[[Announ
         EpisodeState,
         EpisodeStatus,
         encode_status,
+        encode_status_v2,
     )
 
     pub = node.create_publisher(String, EPISODE_STATUS_TOPIC, STATUS_QOS)
 
     def announce(a: Announcement) -> None:
         status = EpisodeStatus(EpisodeState(a.state.value), stamp(), a.episode, a.capturer_id, a.detail)
-        pub.publish(encode_status(status))
+        pub.publish(encode_status(status) if signer is None else encode_status_v2(status, sender, signer))
 
     return announce
 
@@ -318,6 +324,44 @@ class RecorderGate:
         if getattr(msg, "data", None) == "ready" and not self.ready:
             self.ready = True
             self._node.get_logger().info("the recorder is ready")
+
+
+def auth_param_specs() -> list[ParamSpec]:
+    """Message authentication (README, "Security"): the key directory and the freshness window."""
+    return [
+        ParamSpec("keys_dir", "", "directory of key files (formpursuit keys init); empty: team messages are "
+                  "not authenticated"),
+        ParamSpec("key_name", "", "this node's principal name in keys_dir (empty: the node's default)"),
+        ParamSpec("status_senders", "sim,ref", "principals whose signed episode status is obeyed "
+                  "(comma list)"),
+        ParamSpec("future_tolerance", 0.2, "a message or pose stamped further ahead of this node's clock is "
+                  "dropped [s]", 0.0, 10.0),
+        ParamSpec("status_max_age", 60.0, "an authenticated status older than this is dropped [s]", 0.1, 1e6),
+    ]
+
+
+def load_auth(node: Node, p: dict[str, Any]) -> Any:
+    """The ``KeyRing`` of ``keys_dir`` (``None`` when it is empty); a clear error for unusable key files."""
+    from formpursuit.security.keys import load_keyring
+
+    if not p.get("keys_dir"):
+        return None
+    ring = load_keyring(p["keys_dir"])
+    node.get_logger().info(f"authenticated team messages: keys of {', '.join(ring)}")
+    return ring
+
+
+def signer_for(ring: Any, p: dict[str, Any], default_name: str) -> Any:
+    """The ``Signer`` of this node (``key_name``, else ``default_name``) when ``ring`` holds its key."""
+    from formpursuit.security.auth import Signer
+
+    if ring is None:
+        return None
+    name = p.get("key_name") or default_name
+    if name not in ring:
+        raise ValueError(f"no key named {name!r} in {p['keys_dir']} to sign with (add it with "
+                         f"`formpursuit keys add {p['keys_dir']} {name}`)")
+    return Signer.from_ring(ring, name)
 
 
 def pose_param_specs() -> list[ParamSpec]:

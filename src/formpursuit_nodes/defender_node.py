@@ -20,7 +20,7 @@ from __future__ import annotations
 import json
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -31,26 +31,32 @@ from std_msgs.msg import Float64MultiArray
 from formpursuit.policies.base import Policy
 from formpursuit.policies.commanded import CommandedRatePolicy
 from formpursuit.robot.agent import DefenderAgent, initial_guess
+from formpursuit.robot.trust import NeighbourTable, PeerBounds
+from formpursuit.security.auth import Freshness, Verifier
 from formpursuit_msgs_py import (
     POSE_QOS,
     SHAPE_ESTIMATE_QOS,
     SHAPE_RATE_COMMAND_QOS,
     PlanarPose,
     SafeDecoder,
-    ShapeEstimate,
-    ShapeEstimateFilter,
+    SignedShape,
+    ThrottledWarner,
+    decode_pose,
+    decode_shape_any,
     decode_shape_rates,
-    encode_shape_estimate,
+    encode_shape_estimate_v2,
     pose_topic,
     shape_estimate_topic,
     shape_rate_command_topic,
 )
 from formpursuit_nodes.common import (
     ParamSpec,
+    auth_param_specs,
     build_policy,
     load_node_config,
     pose_param_specs,
     run_nodes,
+    signer_for,
 )
 from formpursuit_nodes.lifecycle import RobotNode
 
@@ -82,6 +88,15 @@ PARAMS: list[ParamSpec] = [
               "mocap frame are in (latency = compute time); the timer then only covers missing poses. "
               "false: ticks on the timer alone"),
     ParamSpec("debug_timing", False, "log tick periods, compute times and pose-to-command latencies at exit"),
+    ParamSpec("trim_f", 0, "W-MSR F: per shape component the F largest and F smallest neighbour values are "
+              "left out of eq. 3 (0: plain eq. 3)", 0, 64),
+    ParamSpec("peer_margin", -1.0, "a teammate's centre and position must lie within the field plus this "
+              "margin [m] (negative: a quarter of the field's smaller side)", -1.0, 1e3),
+    ParamSpec("check_peer_mocap", True, "drop a teammate's estimate whose position disagrees with its own "
+              "mocap pose (subscribes to the teammates' poses)"),
+    ParamSpec("mocap_tolerance", 0.5, "largest distance of a teammate's broadcast position from its mocap "
+              "pose, plus its top speed times their time apart [m]", 0.0, 100.0),
+    *auth_param_specs(),
     ParamSpec("initial_theta", Parameter.Type.DOUBLE_ARRAY, "initial estimate [p_cx, p_cy, phi, zeta, beta] "
               "(unset: centred on the robot, facing the attacker)"),
     *pose_param_specs(),
@@ -127,7 +142,15 @@ class DefenderNode(RobotNode):
         self.attacker: PlanarPose | None = None
         self.own_vel = self.velocity_estimator()
         self.att_vel = self.velocity_estimator()
-        self.neighbours: dict[int, ShapeEstimate] = {}
+        self.neighbours = NeighbourTable()
+        """Accepted teammates' broadcasts (authenticated when ``keys_dir`` is set, within bounds)."""
+        self.signer = signer_for(self.keyring, p, self.robot)
+        margin = None if p["peer_margin"] < 0 else p["peer_margin"]
+        self.bounds = PeerBounds.from_config(self.cfg, margin=margin, mocap_tolerance=p["mocap_tolerance"])
+        window = Freshness(p["neighbour_timeout"], p["future_tolerance"])
+        self._shape_verifier = Verifier(self.keyring, window, self.trust)
+        self._peer_mocap: dict[int, tuple[float, float, float]] = {}
+        self._drop_warn = ThrottledWarner(self.get_logger(), 5.0)
         self.ticks = 0
         self.timing: dict[str, list[float]] | None = (
             {"tick_wall": [], "compute": [], "latency": []} if p["debug_timing"] else None)
@@ -135,19 +158,28 @@ class DefenderNode(RobotNode):
         self._dec_own = self.pose_decoder(f"pose of {self.robot}")
         self._dec_att = self.pose_decoder("attacker pose")
         team = [j for j in range(self.n) if j != self.id]
-        self._dec_shape = ShapeEstimateFilter(log, known_ids=team)
+        self._dec_shape: SafeDecoder[Float64MultiArray, SignedShape] = SafeDecoder(
+            lambda m: decode_shape_any(m, known_ids=team), log,
+                                      what="shape estimate", counters=self.trust)
 
         tmpl = p["pose_topic_template"]
-        self.create_subscription(PoseStamped, pose_topic(self.robot, tmpl), self._on_own_pose, POSE_QOS)
-        self.create_subscription(PoseStamped, pose_topic(p["attacker_robot"], tmpl), self._on_attacker_pose,
+        guard = self._guarded
+        self.create_subscription(PoseStamped, pose_topic(self.robot, tmpl), guard(self._on_own_pose),
                                  POSE_QOS)
+        self.create_subscription(PoseStamped, pose_topic(p["attacker_robot"], tmpl),
+                                 guard(self._on_attacker_pose), POSE_QOS)
         for j in team:
             topic = shape_estimate_topic(f"{p['robot_prefix']}{j}", p["shape_topic_template"])
-            self.create_subscription(Float64MultiArray, topic, self._on_shape, SHAPE_ESTIMATE_QOS)
+            self.create_subscription(Float64MultiArray, topic, guard(self._on_shape), SHAPE_ESTIMATE_QOS)
+            if p["check_peer_mocap"]:
+                self.create_subscription(PoseStamped, pose_topic(f"{p['robot_prefix']}{j}", tmpl),
+                                         guard(self._peer_pose_callback(j)), POSE_QOS)
         if self.commanded is not None:
-            self._dec_rates = SafeDecoder(decode_shape_rates, log, what="shape-rate command")
+            self._dec_rates = SafeDecoder(decode_shape_rates, log, what="shape-rate command",
+                                          counters=self.trust)
             for topic in (shape_rate_command_topic(), shape_rate_command_topic(self.robot)):
-                self.create_subscription(Float64MultiArray, topic, self._on_rates, SHAPE_RATE_COMMAND_QOS)
+                self.create_subscription(Float64MultiArray, topic, guard(self._on_rates),
+                                         SHAPE_RATE_COMMAND_QOS)
         self.open_commands(self.robot)
         self.shape_pub = self.create_publisher(
             Float64MultiArray, shape_estimate_topic(self.robot, p["shape_topic_template"]), SHAPE_ESTIMATE_QOS
@@ -185,13 +217,42 @@ class DefenderNode(RobotNode):
             return
         self.tick_if_due(max(own.stamp, att.stamp))
 
+    def _peer_pose_callback(self, j: int) -> Callable[[PoseStamped], None]:
+        def on_peer_pose(msg: PoseStamped) -> None:
+            self._on_peer_pose(j, msg)
+
+        return on_peer_pose
+
+    def _on_peer_pose(self, j: int, msg: PoseStamped) -> None:
+        """A teammate's mocap pose: what its broadcast position is checked against."""
+        try:
+            pose = decode_pose(msg, expected_frame_id=self.p["frame_id"] or None)
+        except ValueError:
+            return  # counted by that teammate's own node; here it only means no check
+        if self.fresh(pose, self.now()):
+            self._peer_mocap[j] = (pose.stamp, pose.x, pose.y)
+
     def _on_shape(self, msg: Float64MultiArray) -> None:
-        est = self._dec_shape(msg)
-        if est is None:
+        signed = self._dec_shape(msg)
+        if signed is None:
             return
-        old = self.neighbours.get(est.sender_id)
-        if old is None or est.stamp >= old.stamp:
-            self.neighbours[est.sender_id] = est
+        est = signed.estimate
+        sender = f"{self.p['robot_prefix']}{est.sender_id}"
+        now = self.now()
+        why = signed.verify(self._shape_verifier, sender, now)
+        if why is None:
+            seen = self._peer_mocap.get(est.sender_id)
+            if seen is not None and not self.fresh(PlanarPose(seen[0], seen[1], seen[2], 0.0), now):
+                seen = None
+            mocap = None if seen is None else seen[1:]
+            dt = 0.0 if seen is None else seen[0] - est.stamp
+            why = self.bounds.check(est.position, est.theta, mocap, dt)
+            if why is not None:
+                self.trust.drop(why, sender)
+        if why is not None:
+            self._drop_warn.warn(why.value, f"dropped shape estimate of {sender}: {why.value}")
+            return
+        self.neighbours.offer(est.sender_id, est.stamp, est.position, est.theta)
 
     def _on_rates(self, msg: Float64MultiArray) -> None:
         rates = self._dec_rates(msg)
@@ -253,14 +314,15 @@ class DefenderNode(RobotNode):
         assert att is not None
         if self.agent is None:
             theta0 = self.theta0 if self.theta0 is not None else initial_guess(pos, [att.x, att.y], self.cfg)
-            self.agent = DefenderAgent(self.cfg, self.n, self.id, self.policy, theta0)
+            self.agent = DefenderAgent(self.cfg, self.n, self.id, self.policy, theta0,
+                                       trim_f=self.p["trim_f"])
             self.agent.reset(self.rng)
         if not self.started or self.finished:
             self.publish_command(0.0, 0.0)
             self._broadcast(now, pos)
             return None
         timeout = self.p["neighbour_timeout"]
-        nbs = [(e.position, e.theta) for e in self.neighbours.values() if abs(now - e.stamp) <= timeout]
+        nbs = [(b.position, b.theta) for b in self.neighbours.recent(now, timeout)]
         s_a = np.concatenate([[att.x, att.y], self.att_vel.velocity])
         if self.commanded is not None:
             self.commanded.refresh(now)
@@ -279,7 +341,7 @@ class DefenderNode(RobotNode):
             theta = self.theta0
         else:
             return
-        self.shape_pub.publish(encode_shape_estimate(self.id, now, pos, theta))
+        self.shape_pub.publish(encode_shape_estimate_v2(self.id, now, pos, theta, self.signer))
 
 
 def main(args: Sequence[str] | None = None) -> int:

@@ -21,7 +21,7 @@ defaults and descriptions.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
@@ -29,11 +29,16 @@ from rclpy.node import Node
 from std_msgs.msg import String
 
 from formpursuit.robot.agent import TickScheduler, VelocityEstimator
+from formpursuit.robot.trust import stamp_is_plausible
+from formpursuit.security.auth import Drop, Freshness, TrustCounters, Verifier
+from formpursuit.security.keys import KeyRing
 from formpursuit.world.unicycle import HeadingController, UnicycleLimits
 from formpursuit_msgs_py import (
     COMMAND_QOS,
     EPISODE_STATUS_TOPIC,
     STATUS_QOS,
+    DecodeError,
+    DecodeReason,
     EpisodeState,
     EpisodeStatus,
     PlanarPose,
@@ -41,10 +46,10 @@ from formpursuit_msgs_py import (
     ThrottledWarner,
     command_topic,
     decode_pose,
-    decode_status,
+    decode_status_any,
     encode_command,
 )
-from formpursuit_nodes.common import ParamSpec, declare_all
+from formpursuit_nodes.common import ParamSpec, declare_all, load_auth
 
 __all__ = ["EpisodeNode", "RobotNode", "clock_seconds", "pose_is_fresh"]
 
@@ -77,17 +82,47 @@ class EpisodeNode(Node):
         self.p: dict[str, Any] = declare_all(self, params)
         self.started = not self.p["wait_for_start"]
         self.finished = False
-        self._dec_status = SafeDecoder(decode_status, self.get_logger(), what="episode status")
-        self.create_subscription(String, EPISODE_STATUS_TOPIC, self._on_status, STATUS_QOS)
+        self.trust = TrustCounters()
+        """What this node dropped (by reason) and accepted, and the clock offset per sender (read-only)."""
+        self.keyring: KeyRing | None = load_auth(self, self.p)
+        names = str(self.p.get("status_senders", "sim,ref")).split(",")
+        senders = frozenset(s.strip() for s in names if s.strip())
+        self._status_verifier = Verifier(
+            self.keyring, Freshness(self.p.get("status_max_age", 60.0), self.p.get("future_tolerance", 0.2)),
+            self.trust, allowed=senders if self.keyring is not None else None)
+        self._dec_status = SafeDecoder(decode_status_any, self.get_logger(), what="episode status",
+                                       counters=self.trust)
+        self._status_warn = ThrottledWarner(self.get_logger(), 5.0)
+        self.create_subscription(String, EPISODE_STATUS_TOPIC, self._guarded(self._on_status), STATUS_QOS)
 
     def now(self) -> float:
         """This node's ROS clock [s]."""
         return clock_seconds(self)
 
+    def _guarded(self, callback: Callable[[Any], None]) -> Callable[[Any], None]:
+        """``callback`` for a subscription: an exception it raises is logged (throttled) and counted as
+        ``error``, and the node keeps running."""
+        warner = ThrottledWarner(self.get_logger(), 5.0)
+
+        def run(msg: Any) -> None:
+            try:
+                callback(msg)
+            except Exception as exc:  # no input may end the node
+                self.trust.drop(Drop.ERROR)
+                warner.warn(type(exc).__name__, f"{callback.__name__} failed on a message: {exc!r}")
+
+        return run
+
     def _on_status(self, msg: String) -> None:
-        status = self._dec_status(msg)
-        if status is None:
+        signed = self._dec_status(msg)
+        if signed is None:
             return
+        why = signed.verify(self._status_verifier, self.now())
+        if why is not None:
+            who = signed.sender or "?"
+            self._status_warn.warn(why.value, f"dropped episode status from {who}: {why.value}")
+            return
+        status = signed.status
         if status.state is EpisodeState.RUNNING and not self.started:
             self.get_logger().info("episode running")
             self.started = True
@@ -124,7 +159,15 @@ class RobotNode(EpisodeNode):
     def pose_decoder(self, what: str) -> SafeDecoder[PoseStamped, PlanarPose]:
         """A never-raising decoder of mocap poses in the frame ``frame_id`` (empty: any frame)."""
         frame = self.p["frame_id"] or None
-        return SafeDecoder(lambda m: decode_pose(m, expected_frame_id=frame), self.get_logger(), what=what)
+        tolerance = float(self.p.get("future_tolerance", 0.2))
+
+        def decode(m: PoseStamped) -> PlanarPose:
+            pose = decode_pose(m, expected_frame_id=frame)
+            if not stamp_is_plausible(pose.stamp, self.now(), tolerance):  # it would freeze the estimates
+                raise DecodeError(DecodeReason.STAMP, f"pose stamped {pose.stamp - self.now():.3g} s ahead")
+            return pose
+
+        return SafeDecoder(decode, self.get_logger(), what=what, counters=self.trust)
 
     def fresh(self, pose: PlanarPose | None, now: float) -> bool:
         """:func:`pose_is_fresh` with this node's ``stale_timeout``."""
@@ -160,13 +203,30 @@ class RobotNode(EpisodeNode):
 
     def _on_timer(self) -> None:
         if self.schedule.on_timer(self.now()):  # pose-driven: only when the poses stop
-            self._on_tick()
+            self._safe_tick()
 
     def tick_if_due(self, stamp: float, now: float | None = None) -> None:
         """A pose of a complete frame stamped ``stamp`` arrived (at ``now``; default: the clock): run the
         tick at once if it is due."""
         if self.schedule.on_pose(self.now() if now is None else now, stamp):
+            self._safe_tick()
+
+    tick_errors = 0
+    """Ticks that raised (each gave a zero command)."""
+
+    def _safe_tick(self) -> None:
+        """:meth:`_on_tick`; if it raises, a zero command and a throttled error, and the node keeps
+        running (no input may stop a robot's node and leave its base on the last command)."""
+        try:
             self._on_tick()
+        except Exception as exc:
+            self.tick_errors += 1
+            self.trust.drop(Drop.ERROR)
+            self.warn.warn("tick_error", f"tick failed ({exc!r}): zero command")
+            try:
+                self.publish_command(0.0, 0.0)
+            except Exception as exc2:  # a failing publisher: nothing more to do
+                self.warn.warn("zero_failed", f"zero command failed: {exc2!r}")
 
     def _on_tick(self) -> None:
         raise NotImplementedError

@@ -32,7 +32,7 @@ _OUTCOMES = {"captured": Outcome.CAPTURE, "breached": Outcome.BREACH, "timeout":
 def trajectories_from_recording(path: str | Path, dt: float = 1.0 / 15.0, robot_prefix: str | None = None,
                                 attacker: str | None = None) -> Trajectories:
     """A one-episode ``Trajectories`` (batch 1) from a recording; see the module doc."""
-    from formpursuit_msgs_py import decode_pose, decode_shape_estimate, decode_status
+    from formpursuit_msgs_py import decode_pose, decode_shape_any, decode_status
 
     info = read_run_info(path)
     prefix = robot_prefix if robot_prefix is not None else str(info.get("robot_prefix", "d"))
@@ -47,7 +47,7 @@ def trajectories_from_recording(path: str | Path, dt: float = 1.0 / 15.0, robot_
             p = decode_pose(m.decode())
             poses[m.robot].append((t, p.x, p.y))
         elif m.kind == "shape":
-            est = decode_shape_estimate(m.decode())
+            est = decode_shape_any(m.decode()).estimate
             shapes[est.sender_id].append((t, np.asarray(est.theta)))
         elif m.kind == "status":
             status = decode_status(m.decode())

@@ -64,7 +64,7 @@ def run_listen(args: argparse.Namespace) -> int:
         SHAPE_ESTIMATE_QOS,
         decode_command,
         decode_pose,
-        decode_shape_estimate,
+        decode_shape_any,
     )
 
     rclpy, flag = _init()
@@ -76,7 +76,7 @@ def run_listen(args: argparse.Namespace) -> int:
         got.append([time.monotonic(), topic, p.stamp, p.x, p.y, p.yaw])
 
     def on_shape(topic: str, msg: Float64MultiArray) -> None:
-        e = decode_shape_estimate(msg)
+        e = decode_shape_any(msg).estimate
         got.append([time.monotonic(), topic, e.stamp, e.sender_id, *e.theta.tolist()])
 
     def on_cmd(topic: str, msg: TwistStamped) -> None:
@@ -190,7 +190,7 @@ def run_far(args: argparse.Namespace) -> int:
     from formpursuit_msgs_py import (
         POSE_QOS,
         SHAPE_ESTIMATE_QOS,
-        decode_shape_estimate,
+        decode_shape_any,
         encode_pose,
         encode_shape_estimate,
     )
@@ -211,7 +211,7 @@ def run_far(args: argparse.Namespace) -> int:
         node.create_subscription(
             Float64MultiArray, f"/{r}/shape_estimate",
             lambda m, r=r: got.append([time.monotonic() - t0, phase[0], r,
-                                       *decode_shape_estimate(m).theta.tolist()]), SHAPE_ESTIMATE_QOS)
+                                       *decode_shape_any(m).estimate.theta.tolist()]), SHAPE_ESTIMATE_QOS)
     t_pose = t_shape = 0.0
     total = args.far_seconds + args.near_seconds
     try:

@@ -73,7 +73,7 @@ def _team_mean(samples: dict[int, list[tuple[float, np.ndarray]]], t: float) -> 
 
 
 def test_team_shape_follows_commanded_rates(tmp_path: Path) -> None:
-    from formpursuit_msgs_py import decode_shape_estimate, decode_shape_rates
+    from formpursuit_msgs_py import decode_shape_any, decode_shape_rates
     from formpursuit_nodes.recording import iter_recording
 
     script = tmp_path / "script.yaml"
@@ -102,7 +102,7 @@ def test_team_shape_follows_commanded_rates(tmp_path: Path) -> None:
         if m.topic == "/formpursuit/shape_rate_cmd":
             commands.append((m.log_time_ns * 1e-9, np.asarray(decode_shape_rates(m.decode()))))
         elif m.kind == "shape":
-            e = decode_shape_estimate(m.decode())
+            e = decode_shape_any(m.decode()).estimate
             shapes.setdefault(e.sender_id, []).append((m.log_time_ns * 1e-9, np.array(e.theta)))
     assert sorted(shapes) == list(range(N)) and commands
     for series in shapes.values():  # unwrap phi along each defender's own series

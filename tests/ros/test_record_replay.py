@@ -84,7 +84,7 @@ def test_recording_holds_every_topic_and_decodes(recording: Path) -> None:
     from mcap_ros2.decoder import DecoderFactory
     from rclpy.serialization import deserialize_message
 
-    from formpursuit_msgs_py import decode_command, decode_pose, decode_shape_estimate, decode_status
+    from formpursuit_msgs_py import decode_command, decode_pose, decode_shape_any, decode_status
     from formpursuit_msgs_py.msgdefs import message_class
 
     with open(recording, "rb") as stream:
@@ -114,7 +114,7 @@ def test_recording_holds_every_topic_and_decodes(recording: Path) -> None:
                 c = decode_command(msg)
                 assert decoded.twist.linear.x == c.v and np.isfinite(c.omega)
             elif channel.topic.endswith("/shape_estimate"):
-                e = decode_shape_estimate(msg)
+                e = decode_shape_any(msg).estimate
                 senders.add(e.sender_id)
                 assert channel.topic == f"/d{e.sender_id}/shape_estimate"
                 assert list(decoded.data) == list(msg.data)

@@ -65,7 +65,7 @@ def test_team_captures_through_bad_messages_agrees_and_stops_clean(tmp_path: Pat
         EpisodeState,
         command_stamp,
         decode_command,
-        decode_shape_estimate,
+        decode_shape_any,
         decode_status,
     )
     from formpursuit_nodes.recording import iter_recording
@@ -124,7 +124,7 @@ def test_team_captures_through_bad_messages_agrees_and_stops_clean(tmp_path: Pat
     for m in msgs:
         if m.topic.endswith("/shape_estimate") and t_run <= m.log_time_ns <= t_end:
             try:
-                est = decode_shape_estimate(m.decode(), known_ids=range(N))
+                est = decode_shape_any(m.decode(), known_ids=range(N)).estimate
             except ValueError:
                 continue  # a jammed message on the same topic
             latest[est.sender_id] = est.theta
@@ -150,10 +150,10 @@ def test_a_defender_beyond_r_com_does_not_pull_the_others(tmp_path: Path, cfg: C
                 "-r", "__node:=defender", "-p", f"id:={i}", *common, "-p", f"initial_theta:={theta}"]
         specs.append(ProcessSpec(f"d{i}", argv, stdout=str(tmp_path / f"d{i}.log"),
                                  stderr=str(tmp_path / f"d{i}.err")))
-    far = (40.0, 40.0)
+    far = (14.0, 14.0)  # beyond r_com, but on the field: a broadcast from outside it is dropped (trust.py)
     assert np.hypot(far[0], far[1] + 1.0) > 2 * r_com
     peer = ProcessSpec("far", [sys.executable, str(PEERS), "far", "--robots", poses, "--sender", "2",
-                               "--theta", "30.0,30.0,1.57,1.5,0.0", "--far", f"{far[0]},{far[1]}",
+                               "--theta", "14.0,14.0,1.57,1.5,0.0", "--far", f"{far[0]},{far[1]}",
                                "--near", "0.5,-0.5", "--far-seconds", "7", "--near-seconds", "3",
                                "--listen", "d0,d1", "--out", str(tmp_path / "far.json")],
                        wait=True, start_delay_s=0.5, stderr=str(tmp_path / "far.err"))
@@ -165,7 +165,7 @@ def test_a_defender_beyond_r_com_does_not_pull_the_others(tmp_path: Path, cfg: C
     near_phase = [e for e in est if e[1] == "near"]
     assert len(far_phase) > 20 and len(near_phase) > 20, (len(far_phase), len(near_phase))
     pc_far = np.array([e[3:5] for e in far_phase])
-    # beyond r_com: the two only negotiate with each other (to their mean (0.5, 0)), never towards (30, 30)
+    # beyond r_com: the two only negotiate with each other (to their mean (0.5, 0)), never towards (14, 14)
     assert np.abs(pc_far - [0.5, 0.0]).max() < 0.6, pc_far[-3:]
     # within r_com of both: pulled hard towards the third estimate
     pc_near = np.array([e[3:5] for e in near_phase[-6:]])

@@ -32,15 +32,26 @@ from formpursuit.policies.base import Observation, Policy
 from formpursuit.settings.config import Config
 from formpursuit.world.control import (
     advance_estimate,
+    bound_rate,
     clip_rates,
     negotiation_for,
     neighbours_of,
     project_theta,
+    resilient_negotiation_for,
     tracking_input,
     tracking_velocity,
 )
-from formpursuit.world.dynamics import Array
+from formpursuit.world.dynamics import Array, saturate
 from formpursuit.world.formation import THETA_DIM, own_slot_reference
+
+NEGOTIATION_BOUND_FACTOR = 10.0
+"""The negotiation term of one tick is bounded by this many times the policy's rate bound ``a_max`` (per
+component): far above what honest estimates produce (they start within ``init_noise`` of each other), so
+it changes nothing for an honest team, and it keeps what any neighbour can do to the estimate bounded."""
+
+V_DES_FACTOR = 5.0
+"""The velocity the tick commands is bounded by this many times the defenders' top speed (the base then
+clips it to its own limit)."""
 
 Neighbour = tuple[ArrayLike, ArrayLike]
 """A neighbour's ``(position [2] m, theta [5])`` as received from its broadcast."""
@@ -125,9 +136,15 @@ class DefenderAgent:
         slot: this defender's slot index in ``0..n-1``.
         policy: a shape policy (``theta_dot`` actions); called with this defender's estimate only.
         theta0: the initial estimate ``[p_cx, p_cy, phi, zeta, beta]``; projected into the admissible set.
+        trim_f: W-MSR's ``F``: per component, the ``F`` largest and ``F`` smallest neighbour values
+            (relative to the own one) are left out of eq. 3 (0: eq. 3 as the batched simulator sums it).
+
+    Whatever the inputs, the negotiation term is bounded (:data:`NEGOTIATION_BOUND_FACTOR`) and so is
+    ``v_des`` (:data:`V_DES_FACTOR`): every number the tick returns is finite and within those bounds.
     """
 
-    def __init__(self, cfg: Config, n: int, slot: int, policy: Policy, theta0: ArrayLike) -> None:
+    def __init__(self, cfg: Config, n: int, slot: int, policy: Policy, theta0: ArrayLike,
+                 trim_f: int = 0) -> None:
         if n < 1 or not 0 <= slot < n:
             raise ValueError(f"slot {slot} is not in a team of {n}")
         self.cfg = cfg
@@ -140,6 +157,11 @@ class DefenderAgent:
         self.step = 0
         """Number of ticks done (the policy's ``Observation.step``)."""
         self._a_max = np.asarray(cfg.rates.a_max)
+        if trim_f < 0:
+            raise ValueError(f"trim_f must be >= 0, got {trim_f}")
+        self.trim_f = int(trim_f)
+        self.negotiation_bound = NEGOTIATION_BOUND_FACTOR * self._a_max
+        self.v_des_max = V_DES_FACTOR * cfg.defender.v_max
 
     def reset(self, rng: np.random.Generator) -> None:
         """Start an episode: the policy's per-episode memory is cleared and the step counter restarts."""
@@ -191,12 +213,15 @@ class DefenderAgent:
         keep = neighbours_within(p, neighbours, self.cfg.world.r_com)
         theta_nb = np.array([_vector(neighbours[k][1], THETA_DIM, "neighbour theta") for k in keep])
         theta_nb = theta_nb.reshape(len(keep), THETA_DIM)
-        theta_dot = rates + consensus_term(self.theta, theta_nb, self.cfg.negotiation.c_neg)
+        c_neg = self.cfg.negotiation.c_neg
+        neg = (consensus_term(self.theta, theta_nb, c_neg) if self.trim_f == 0
+               else resilient_negotiation_for(self.theta, theta_nb, c_neg, self.trim_f))
+        theta_dot = rates + bound_rate(neg, self.negotiation_bound)
         f, d = self.cfg.formation, self.cfg.defender
         theta_next, applied = advance_estimate(self.theta, theta_dot, dt, f.zeta_min, f.zeta_max, f.beta_max)
         p_ref, v_ref = slot_reference(theta_next, applied, self.n, self.slot)
         u = tracking_input(p, p_ref, v_ref, d.k_p, d.drag, d.u_max)
-        v_des = tracking_velocity(p, p_ref, v_ref, d.k_p)
+        v_des = saturate(np.nan_to_num(tracking_velocity(p, p_ref, v_ref, d.k_p), nan=0.0), self.v_des_max)
         self.theta = theta_next
         self.step += 1
         return TickResult(theta_next.copy(), theta_dot, p_ref, v_ref, u, v_des)
@@ -328,6 +353,8 @@ class TickScheduler:
 
 
 __all__ = [
+    "NEGOTIATION_BOUND_FACTOR",
+    "V_DES_FACTOR",
     "DefenderAgent",
     "Neighbour",
     "TickResult",

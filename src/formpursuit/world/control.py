@@ -65,6 +65,55 @@ def negotiation_for(theta_i: Array, theta_neighbours: Array, c_neg: float) -> Ar
     return np.asarray(negotiation_term(team, star, c_neg)[0])
 
 
+def trimmed_mask(theta: Array, adj: Array, f: int) -> Array:
+    """W-MSR's choice (resilient consensus): which neighbour values each defender keeps, per component.
+
+    ``theta [..., n, 5]``, ``adj [..., n, n]`` -> bool ``[..., n, n, 5]``: ``adj`` with, for every defender
+    ``i`` and component, the ``f`` neighbours of largest difference ``theta_j - theta_i > 0`` dropped (all
+    of them when fewer than ``f`` are above) and likewise the ``f`` most negative ones.  Values equal to
+    the own one are always kept.  Ties go to the lower index.  ``f = 0`` keeps exactly ``adj``.
+    """
+    if f < 0:
+        raise ValueError(f"f must be >= 0, got {f}")
+    mask = np.asarray(adj, dtype=bool)[..., None]
+    keep: np.ndarray = np.broadcast_to(mask, (*adj.shape, theta.shape[-1])).copy()
+    if f == 0:
+        return keep
+    diff = theta_difference(theta[..., None, :, :], theta[..., :, None, :])  # [..., i, j, 5]
+    for sign in (1.0, -1.0):
+        side = keep & (sign * diff > 0)
+        score = np.where(side, sign * diff, -np.inf)
+        order = np.argsort(-score, axis=-2, kind="stable")  # largest first along j
+        rank = np.argsort(order, axis=-2, kind="stable")
+        keep &= ~(side & (rank < f))
+    return keep
+
+
+def resilient_negotiation_term(theta: Array, adj: Array, c_neg: float, f: int) -> Array:
+    """Eq. 3 with W-MSR trimming: ``c_neg sum_j (theta_j - theta_i)`` over the values :func:`trimmed_mask`
+    keeps.  Up to ``f`` misbehaving neighbours cannot pull a component beyond the range of the honest
+    ones (with at least ``2 f + 1`` neighbours).  ``f = 0`` is :func:`negotiation_term`, bit for bit (the
+    same products and the same sum, with the mask in place of ``adj``)."""
+    diff = theta_difference(theta[..., None, :, :], theta[..., :, None, :])  # [..., i, j, 5]
+    return c_neg * (trimmed_mask(theta, adj, f) * diff).sum(axis=-2)
+
+
+def resilient_negotiation_for(theta_i: Array, theta_neighbours: Array, c_neg: float, f: int) -> Array:
+    """:func:`resilient_negotiation_term` for one defender and its neighbours ``[m, 5]`` (row 0 of the
+    star graph, as :func:`negotiation_for`)."""
+    nb = np.asarray(theta_neighbours, dtype=np.float64).reshape(-1, theta_i.shape[-1])
+    team = np.concatenate([theta_i[None], nb])
+    star = np.zeros((team.shape[0], team.shape[0]), dtype=bool)
+    star[0, 1:] = True
+    return np.asarray(resilient_negotiation_term(team, star, c_neg, f)[0])
+
+
+def bound_rate(rate: Array, bound: Array) -> Array:
+    """Clip a rate to ``[-bound, bound]`` per component, NaN to 0 (a term that reaches the estimate is
+    finite whatever came in)."""
+    return np.clip(np.nan_to_num(rate, nan=0.0, posinf=np.inf, neginf=-np.inf), -bound, bound)
+
+
 def disagreement(theta: Array) -> Array:
     """Largest pairwise disagreement of the estimates, per component: ``[..., n, 5]`` -> ``[..., 5]``.
 
