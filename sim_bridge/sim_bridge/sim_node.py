@@ -66,7 +66,9 @@ from formpursuit_nodes.common import (
     load_node_config,
     pose_param_specs,
     run_nodes,
+    signing_param_specs,
     status_announcer,
+    status_signer,
 )
 from formpursuit_nodes.lifecycle import clock_seconds
 
@@ -113,6 +115,7 @@ PARAMS: list[ParamSpec] = [
     ParamSpec("ready_timeout", 60.0, "abort if not every robot is up after this long [s]", 1.0, 3600.0),
     *episode_param_specs(),
     *pose_param_specs(),
+    *signing_param_specs("sim"),
 ]
 
 
@@ -153,7 +156,8 @@ class SimNode(Node):
         log = self.get_logger()
         self.referee = Referee(
             self.cfg.world, self.timeout, self.names[:-1], p["episode"],
-            announce=status_announcer(self, self._stamp), log=lambda text: log.info(text),
+            announce=status_announcer(self, self._stamp, *status_signer(self, p)),
+            log=lambda text: log.info(text),
             result_file=p["result_file"],
             result_extra=lambda: {"seed": p["seed"], "attacker_pose": list(self.poses[-1]),
                                   "defender_poses": [list(q) for q in self.poses[:-1]],

@@ -375,6 +375,38 @@ def cmd_select(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _key_names(args: argparse.Namespace) -> list[str]:
+    names = [n.strip() for n in (args.names or "").split(",") if n.strip()]
+    if getattr(args, "defenders", None):
+        names += [f"{args.robot_prefix}{i}" for i in range(args.defenders)] + [args.attacker_robot, "sim",
+                                                                                "ref", "cmdr"]
+    if not names:
+        raise UsageError("give --names a,b,... and/or --defenders N")
+    return list(dict.fromkeys(names))
+
+
+def cmd_keys(args: argparse.Namespace) -> int:
+    """``keys init|add|show``: the key files of authenticated team messages (README, Security)."""
+    from formpursuit.security.keys import KeyFileError, add_keys, fingerprint, init_keys, load_keyring
+
+    try:
+        if args.keys_command == "init":
+            paths = init_keys(args.dir, _key_names(args))
+        elif args.keys_command == "add":
+            paths = add_keys(args.dir, _key_names(args))
+        else:
+            ring = load_keyring(args.dir)
+            for name in ring:
+                print(f"{name}  {fingerprint(ring.get(name) or b'')}")
+            return EXIT_OK
+    except KeyFileError as exc:
+        raise UsageError(str(exc)) from None
+    for path in paths:
+        print(f"wrote {path} (mode 0600)")
+    print("copy each robot's own key and the keys it verifies to that robot only (README, Security)")
+    return EXIT_OK
+
+
 def cmd_figures(args: argparse.Namespace) -> int:
     """The paper's figures from a trained policy: Fig. 4 (losses), 5 (expert vs actor), 6 (shapes), 7 (n)."""
     from formpursuit.evaluation.plots import plot_episode
@@ -560,6 +592,22 @@ def build_parser() -> argparse.ArgumentParser:
                    help="snapshots re-validated: the K best by their training score (default 8)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_select)
+
+    p = sub.add_parser("keys", help="key files of authenticated team messages: init, add, show")
+    ks = p.add_subparsers(dest="keys_command", required=True)
+    for name, text in (("init", "make a key directory (mode 0700) with one key per name (files 0600)"),
+                       ("add", "add keys to a key directory (never replaces one)")):
+        q = ks.add_parser(name, help=text)
+        q.add_argument("dir", metavar="DIR")
+        q.add_argument("--names", default="", help="comma-separated principal names (d0,d1,a,sim,ref)")
+        q.add_argument("--defenders", type=_positive_int, default=0, metavar="N",
+                       help="also the names of a run of N defenders: <prefix>0..N-1, the attacker, sim, ref, "
+                            "cmdr")
+        q.add_argument("--robot-prefix", default="d")
+        q.add_argument("--attacker-robot", default="a")
+    q = ks.add_parser("show", help="list the names and public fingerprints (never the secrets)")
+    q.add_argument("dir", metavar="DIR")
+    p.set_defaults(func=cmd_keys)
 
     p = sub.add_parser("figures", parents=[common], help="the paper's Figs. 4-7 for a trained actor (PNG)")
     p.add_argument("--weights", metavar="FILE.npz", default=None, help="actor (default: the shipped one)")

@@ -21,7 +21,13 @@ from geometry_msgs.msg import PoseStamped
 
 from formpursuit.world.attacker import AttackerParams, attacker_input, nearest_defender
 from formpursuit_msgs_py import POSE_QOS, PlanarPose, pose_topic
-from formpursuit_nodes.common import ParamSpec, load_node_config, pose_param_specs, run_nodes
+from formpursuit_nodes.common import (
+    ParamSpec,
+    auth_param_specs,
+    load_node_config,
+    pose_param_specs,
+    run_nodes,
+)
 from formpursuit_nodes.lifecycle import RobotNode
 
 PARAMS: list[ParamSpec] = [
@@ -43,6 +49,7 @@ PARAMS: list[ParamSpec] = [
     ParamSpec("tick_on_pose", True, "run a due tick as soon as the own pose arrives (the simulator publishes "
               "it after the defenders' of the same frame); false: ticks on the timer alone"),
     *pose_param_specs(),
+    *auth_param_specs(),
 ]
 
 

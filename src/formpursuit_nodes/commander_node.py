@@ -32,7 +32,7 @@ import yaml
 from std_msgs.msg import Float64MultiArray
 
 from formpursuit_msgs_py import SHAPE_RATE_COMMAND_QOS, encode_shape_rates, shape_rate_command_topic
-from formpursuit_nodes.common import ParamSpec, load_node_config, run_nodes
+from formpursuit_nodes.common import ParamSpec, auth_param_specs, load_node_config, run_nodes
 from formpursuit_nodes.lifecycle import EpisodeNode
 
 __all__ = ["Segment", "ShapeScript", "load_script"]
@@ -101,6 +101,7 @@ PARAMS: list[ParamSpec] = [
     ParamSpec("exit_when_done", False, "exit after the script (and a short zero-rate tail)"),
     ParamSpec("config", "", "formpursuit YAML merged over the scenario (for the a_max check)"),
     ParamSpec("scenario", "paper", "formpursuit scenario name"),
+    *auth_param_specs(),
 ]
 
 

@@ -54,8 +54,10 @@ __all__ = [
     "pose_param_specs",
     "run_nodes",
     "signer_for",
+    "signing_param_specs",
     "split_executor_arg",
     "status_announcer",
+    "status_signer",
 ]
 
 
@@ -338,6 +340,21 @@ def auth_param_specs() -> list[ParamSpec]:
                   "dropped [s]", 0.0, 10.0),
         ParamSpec("status_max_age", 60.0, "an authenticated status older than this is dropped [s]", 0.1, 1e6),
     ]
+
+
+def signing_param_specs(default_name: str) -> list[ParamSpec]:
+    """What a node that only signs (the simulator, the referee: they publish the episode status) reads."""
+    return [
+        ParamSpec("keys_dir", "", "directory of key files (formpursuit keys init); empty: the status is not "
+                  "signed"),
+        ParamSpec("key_name", default_name, "the principal this node signs as (its key file in keys_dir)"),
+    ]
+
+
+def status_signer(node: Node, p: dict[str, Any]) -> tuple[Any, str]:
+    """``(Signer | None, principal name)`` of a status publisher (:func:`signing_param_specs`)."""
+    ring = load_auth(node, p)
+    return signer_for(ring, p, p["key_name"]), p["key_name"]
 
 
 def load_auth(node: Node, p: dict[str, Any]) -> Any:

@@ -261,6 +261,8 @@ class DefenderNode(RobotNode):
 
     # -- the tick -------------------------------------------------------------------------------------
     def on_exit(self) -> None:
+        self.get_logger().info(f"trust {json.dumps(self.trust.snapshot(), sort_keys=True)} "
+                               f"tick_errors {self.tick_errors} ticks {self.ticks}")
         summary = self.timing_summary()
         if summary:
             self.get_logger().info(f"timing {summary}")

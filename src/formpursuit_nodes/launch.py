@@ -123,6 +123,9 @@ def build_children(args: argparse.Namespace, result_file: Path, workdir: Path | 
     common: dict[str, object] = {"scenario": args.scenario}
     if args.config:
         common["config"] = str(Path(args.config).resolve())
+    keys = keys_dir_of(args, workdir or result_file.parent)
+    if keys is not None:
+        common["keys_dir"] = str(keys)
     py = sys.executable
     ex = ["--executor", args.executor]
     dp, att = args.robot_prefix, args.attacker_robot
@@ -167,6 +170,8 @@ def build_children(args: argparse.Namespace, result_file: Path, workdir: Path | 
     for i in range(n):
         params = {**common, **start, "id": i, "team_size": n, "policy": args.policy, "seed": args.seed + i,
                   "robot_prefix": dp, "attacker_robot": att}
+        if args.trim_f is not None:
+            params["trim_f"] = args.trim_f
         if not args.real:  # the simulator places the robots where episode --episode of --seed starts
             params["initial_theta"] = s0.theta[0, i].tolist()
         if args.weights:
@@ -180,6 +185,29 @@ def build_children(args: argparse.Namespace, result_file: Path, workdir: Path | 
         children += [Child(f"{dp}{i}", [py, "-m", "formpursuit_nodes.defender_node", *ex, *ros])
                      for i, ros in enumerate(team)]
     return children
+
+
+KEY_NAMES_EXTRA = ("sim", "ref", "cmdr")
+"""Principals of a run besides the robots: the simulator and the referee (they sign the episode status)
+and the shape commander."""
+
+
+def keys_dir_of(args: argparse.Namespace, workdir: Path) -> Path | None:
+    """The run's key directory: ``--keys DIR``; with ``--auth`` alone a fresh one in ``workdir`` (keys for
+    every robot and for :data:`KEY_NAMES_EXTRA`, gone with the run); else ``None`` (no authentication)."""
+    if args.no_auth:
+        return None
+    if args.keys:
+        return Path(args.keys).resolve()
+    if not args.auth:
+        return None
+    from formpursuit.security.keys import init_keys
+
+    d = workdir / "keys"
+    if not d.is_dir():
+        names = [f"{args.robot_prefix}{i}" for i in range(args.defenders)]
+        init_keys(d, [*names, args.attacker_robot, *KEY_NAMES_EXTRA])
+    return d.resolve()
 
 
 def child_env(base: dict[str, str]) -> dict[str, str]:
@@ -323,6 +351,17 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
     ap.add_argument("--domain-id", type=int, default=0,
                     help="ROS_DOMAIN_ID of the run, 1..101 (default: a free one); with --no-netns it lets "
                          "other processes of this machine's loopback join the run (tests, tools)")
+    ap.add_argument("--auth", action="store_true",
+                    help="authenticate the team's messages (shape estimates, episode status) with fresh keys "
+                         "made for this run (default with --real, which needs --keys)")
+    ap.add_argument("--keys", default="", metavar="DIR",
+                    help="key directory of the run (formpursuit keys init DIR --names ...); implies --auth")
+    ap.add_argument("--no-auth", action="store_true",
+                    help="no message authentication, even with --real (anyone on the domain can then steer "
+                         "and start or stop the team: README, Security)")
+    ap.add_argument("--trim-f", type=int, default=None, metavar="F",
+                    help="W-MSR F of every defender: the F most extreme neighbour values per shape component "
+                         "on each side are left out of eq. 3 (default: the node's, 0)")
     ap.add_argument(INNER_FLAG, dest="inner", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.defenders < 1:
@@ -337,6 +376,15 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
         ap.error("--no-referee needs --real (in simulation the simulator judges the episode)")
     if not args.real and args.no_attacker:
         ap.error("--no-attacker needs --real (the simulator waits for the attacker node)")
+    if args.no_auth and (args.auth or args.keys):
+        ap.error("--no-auth contradicts --auth/--keys")
+    if args.real and not args.no_auth and not args.keys:
+        ap.error("--real authenticates the team's messages: give --keys DIR (make it with `formpursuit keys "
+                 "init DIR --names d0,d1,...,a,ref`) or, knowing what it means (README, Security), --no-auth")
+    if args.keys and not Path(args.keys).is_dir():
+        ap.error(f"--keys {args.keys}: no such directory (make it with `formpursuit keys init`)")
+    if args.trim_f is not None and args.trim_f < 0:
+        ap.error("--trim-f must be >= 0")
     if args.policy is None:
         args.policy = "commander" if args.commander else "schedule"
     problem = robot_settings_problem(args)

@@ -39,7 +39,9 @@ from formpursuit_nodes.common import (
     load_node_config,
     pose_param_specs,
     run_nodes,
+    signing_param_specs,
     status_announcer,
+    status_signer,
 )
 from formpursuit_nodes.lifecycle import clock_seconds, pose_is_fresh
 
@@ -60,6 +62,7 @@ PARAMS: list[ParamSpec] = [
     ParamSpec("episode", 0, "episode number in the status messages", 0, 2**31 - 1),
     *episode_param_specs(),
     *pose_param_specs(),
+    *signing_param_specs("ref"),
 ]
 
 
@@ -92,7 +95,8 @@ class RefereeNode(Node):
                                          functools.partial(self._on_cmd, k), COMMAND_QOS)
         timeout = p["episode_timeout"] or cfg.world.timeout_s
         self.referee = Referee(cfg.world, timeout, self.names[:-1], p["episode"],
-                               announce=status_announcer(self, self._now), log=lambda text: log.info(text),
+                               announce=status_announcer(self, self._now, *status_signer(self, p)),
+                               log=lambda text: log.info(text),
                                result_file=p["result_file"])
         self.t_created = self._now()
         self.t_ready: float | None = None

@@ -42,8 +42,13 @@ def _real_run(tmp_path: Path, robots: str, *extra: str, timeout_s: float = 9.0) 
     mocap = ProcessSpec("mocap", [sys.executable, str(PEERS), "mocap", "--robots", robots,
                                   "--listen", "d0,d1,a", "--out", str(out), "--seconds", str(timeout_s + 12)],
                         wait=True, stderr=str(tmp_path / "mocap.err"))
+    from formpursuit.security.keys import init_keys
+
+    keys = tmp_path / "keys"
+    if not keys.is_dir():
+        init_keys(keys, ["d0", "d1", "a", "ref"])  # --real authenticates the team's messages
     launch = ProcessSpec("launch", [sys.executable, "-m", "formpursuit_nodes.launch", "--real",
-                                    "--defenders", "2", "--config", str(REPO / "config" / "lab.yaml"),
+                                    "--keys", str(keys), "--defenders", "2", "--config", str(REPO / "config" / "lab.yaml"),
                                     "--params-file", str(REPO / "config" / "ros_lab.yaml"),
                                     "--timeout", str(timeout_s), "--grace", "2", *extra],
                          wait=True, stdout=str(tmp_path / "launch.log"), stderr=str(tmp_path / "launch.err"))
