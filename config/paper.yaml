@@ -133,3 +133,13 @@ train:                        # imitation learning (Section III-C); `formpursuit
                               #   problem is symmetric under both mirrors); false = the paper's samples only
   validate_select: mean       # chosen: "mean" or "min" success over the parts below picks actor.npz
   validate_select_parts: []   # chosen: labels <scenario>_n<size> of the validation parts scored ([] = all)
+
+resilience:                   # faults and their defence in the batched simulator (README, Security); these
+                              #   defaults are the paper's honest team
+  trim_f: 0                   # W-MSR F of eq. 3: the F most extreme neighbour values per component and side
+                              #   are left out (0: eq. 3)
+  rogue: -1                   # index of a defender that broadcasts adversarial estimates (-1: none)
+  dropout: -1                 # index of a defender that dies (stops and falls silent) (-1: none)
+  dropout_time_s: 0.0         # s; when it dies
+  reform: true                # the others re-form with n-1 slots (rank among the alive ids) after the timeout
+  membership_timeout_s: 0.5   # s; silence after which a defender leaves the team (the nodes' neighbour_timeout)

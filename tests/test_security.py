@@ -10,12 +10,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from formpursuit.robot.agent import NEGOTIATION_BOUND_FACTOR, V_DES_FACTOR, DefenderAgent
+from formpursuit.robot.agent import V_DES_FACTOR, DefenderAgent
 from formpursuit.robot.trust import NeighbourTable, PeerBounds, stamp_is_plausible
 from formpursuit.security.auth import Drop, Freshness, MessageCounter, Signer, TrustCounters, Verifier
 from formpursuit.security.keys import KeyFileError, add_keys, fingerprint, init_keys, load_keyring
 from formpursuit.settings.config import load_config
 from formpursuit.world.control import (
+    NEGOTIATION_BOUND_FACTOR,
     comm_graph,
     negotiation_for,
     negotiation_term,

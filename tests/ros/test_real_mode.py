@@ -48,7 +48,8 @@ def _real_run(tmp_path: Path, robots: str, *extra: str, timeout_s: float = 9.0) 
     if not keys.is_dir():
         init_keys(keys, ["d0", "d1", "a", "ref"])  # --real authenticates the team's messages
     launch = ProcessSpec("launch", [sys.executable, "-m", "formpursuit_nodes.launch", "--real",
-                                    "--keys", str(keys), "--defenders", "2", "--config", str(REPO / "config" / "lab.yaml"),
+                                    "--keys", str(keys), "--defenders", "2",
+                                    "--config", str(REPO / "config" / "lab.yaml"),
                                     "--params-file", str(REPO / "config" / "ros_lab.yaml"),
                                     "--timeout", str(timeout_s), "--grace", "2", *extra],
                          wait=True, stdout=str(tmp_path / "launch.log"), stderr=str(tmp_path / "launch.err"))

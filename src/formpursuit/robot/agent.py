@@ -31,6 +31,7 @@ from numpy.typing import ArrayLike
 from formpursuit.policies.base import Observation, Policy
 from formpursuit.settings.config import Config
 from formpursuit.world.control import (
+    NEGOTIATION_BOUND_FACTOR,
     advance_estimate,
     bound_rate,
     clip_rates,
@@ -43,11 +44,6 @@ from formpursuit.world.control import (
 )
 from formpursuit.world.dynamics import Array, saturate
 from formpursuit.world.formation import THETA_DIM, own_slot_reference
-
-NEGOTIATION_BOUND_FACTOR = 10.0
-"""The negotiation term of one tick is bounded by this many times the policy's rate bound ``a_max`` (per
-component): far above what honest estimates produce (they start within ``init_noise`` of each other), so
-it changes nothing for an honest team, and it keeps what any neighbour can do to the estimate bounded."""
 
 V_DES_FACTOR = 5.0
 """The velocity the tick commands is bounded by this many times the defenders' top speed (the base then

@@ -219,6 +219,42 @@ class ExpertConfig:
 
 
 @dataclass(frozen=True)
+class ResilienceConfig:
+    """Faults and their defence in the batched simulator (README, "Security"); the defaults are an honest
+    team of the paper."""
+
+    trim_f: int
+    """W-MSR ``F`` of eq. 3: per component the ``F`` largest and ``F`` smallest neighbour values are left
+    out (0: eq. 3)."""
+    rogue: int
+    """Index of a defender that broadcasts adversarial estimates and drives by them (-1: none)."""
+    dropout: int
+    """Index of a defender that dies (stops, falls silent) at ``dropout_time_s`` (-1: none)."""
+    dropout_time_s: float
+    """When it dies [s]."""
+    reform: bool
+    """Whether the others re-form with ``n - 1`` slots once it was silent for ``membership_timeout_s``."""
+    membership_timeout_s: float
+    """Silence after which a defender leaves the team [s]."""
+
+    @property
+    def active(self) -> bool:
+        return self.trim_f > 0 or self.rogue >= 0 or self.dropout >= 0
+
+    def validate(self) -> None:
+        if self.trim_f < 0:
+            raise ConfigError("resilience.trim_f: must be >= 0")
+        if self.rogue < -1 or self.dropout < -1:
+            raise ConfigError("resilience.rogue/dropout: a defender index or -1")
+        if self.rogue >= 0 and self.rogue == self.dropout:
+            raise ConfigError("resilience.rogue: the rogue and the dropout must be different defenders")
+        if not (math.isfinite(self.dropout_time_s) and self.dropout_time_s >= 0):
+            raise ConfigError("resilience.dropout_time_s: must be finite and >= 0")
+        if not (math.isfinite(self.membership_timeout_s) and self.membership_timeout_s >= 0):
+            raise ConfigError("resilience.membership_timeout_s: must be finite and >= 0")
+
+
+@dataclass(frozen=True)
 class TrainConfig:
     defenders: int
     """Team size during training."""
@@ -341,6 +377,7 @@ class Config:
     negotiation: NegotiationConfig
     expert: ExpertConfig
     train: TrainConfig
+    resilience: ResilienceConfig
 
     def validate(self) -> None:
         for f in fields(self):

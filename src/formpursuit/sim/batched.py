@@ -213,6 +213,9 @@ def step(
         step=state.step,
     )
     action = policy.act(obs, rng)
+    faults = cfg.resilience
+    if faults.active and action.u is None:  # the fault experiments run on the numpy path only
+        return _step_faulty(cfg, state, act_idx, obs, action, params, info)
     if kernel == "compiled" and action.u is None:
         return _step_compiled(cfg, state, act_idx, ap, dp, action, params, info)
     if action.u is not None:
@@ -237,6 +240,81 @@ def step(
     k = state.step + 1
     started = 0 if state.start_step is None else state.start_step[act_idx]
     outcome_a = judge(dp, ap, w)
+    timed_out = (k - started) >= w.max_steps
+    outcome_a[(outcome_a == Outcome.RUNNING) & timed_out] = Outcome.TIMEOUT
+    new = state.advanced_copy(k)
+    new.defender_pos[act_idx] = dp
+    new.defender_vel[act_idx] = dv
+    new.attacker_pos[act_idx] = ap
+    new.attacker_vel[act_idx] = av
+    new.theta[act_idx] = theta_next
+    new.outcome[act_idx] = outcome_a
+    new.end_step[act_idx] = k
+    return new, info
+
+
+def _step_faulty(cfg: Config, state: State, act_idx: np.ndarray, obs: Observation, action: PolicyAction,
+                 params: AttackerParams, info: StepInfo) -> tuple[State, StepInfo]:
+    """:func:`step` with ``cfg.resilience``'s faults and defence (README, "Security"), after the policy.
+
+    - ``rogue``: that defender's broadcast (what its neighbours' eq. 3 sees) is
+      :func:`formpursuit.policies.adversary.adversarial_estimate`, and it drives to its slot of the lie;
+    - ``dropout`` from ``dropout_time_s``: that defender stops (no input, it coasts to rest under drag)
+      and falls silent (no neighbour hears it); with ``reform`` the others take ``n - 1`` slots after
+      ``membership_timeout_s``, each the rank of its id among the alive ids;
+    - eq. 3 is W-MSR-trimmed with ``trim_f`` (:func:`formpursuit.world.control.resilient_negotiation_term`)
+      and bounded as a robot bounds it (``robot.agent.NEGOTIATION_BOUND_FACTOR``);
+    - neither the rogue nor the dead defender can capture (the team's success is the honest robots').
+    """
+    from formpursuit.policies.adversary import adversarial_estimate
+    from formpursuit.world.control import NEGOTIATION_BOUND_FACTOR, bound_rate, resilient_negotiation_term
+
+    w, dc, ac, f, res = cfg.world, cfg.defender, cfg.attacker, cfg.formation, cfg.resilience
+    n = state.n
+    for name in ("rogue", "dropout"):
+        if getattr(res, name) >= n:
+            raise ValueError(f"resilience.{name} = {getattr(res, name)} is not a defender of a team of {n}")
+    dp, dv, theta = obs.defender_pos, obs.defender_vel, obs.theta
+    ap, av = obs.attacker[:, :2], obs.attacker[:, 2:]
+    t = state.step * w.dt
+    dead = res.dropout >= 0 and t >= res.dropout_time_s
+    assert action.theta_dot is not None
+    rates = clip_rates(action.theta_dot, np.asarray(cfg.rates.a_max))
+    info.theta_dot_policy = rates
+    adj = comm_graph(dp, w.r_com)
+    if dead:
+        adj[..., res.dropout, :] = False
+        adj[..., :, res.dropout] = False
+    heard = theta.copy()
+    if res.rogue >= 0:
+        heard[:, res.rogue] = adversarial_estimate(ap, cfg)
+    neg = resilient_negotiation_term(heard, adj, cfg.negotiation.c_neg, res.trim_f)
+    bound = NEGOTIATION_BOUND_FACTOR * np.asarray(cfg.rates.a_max)
+    theta_next, applied = advance_estimate(theta, rates + bound_rate(neg, bound), w.dt, f.zeta_min,
+                                           f.zeta_max, f.beta_max)
+    if res.rogue >= 0:
+        theta_next[:, res.rogue] = heard[:, res.rogue]
+        applied[:, res.rogue] = 0.0
+    p_ref, v_ref = own_slots(theta_next, applied)
+    if dead and res.reform and n > 1 and t >= res.dropout_time_s + res.membership_timeout_s:
+        alive = [i for i in range(n) if i != res.dropout]
+        p_ref[:, alive], v_ref[:, alive] = own_slots(theta_next[:, alive], applied[:, alive])
+    u = tracking_input(dp, p_ref, v_ref, dc.k_p, dc.drag, dc.u_max)
+    if dead:
+        u[:, res.dropout] = 0.0
+    ua = _attacker_input(ap, dp, params, ac.u_max, info)
+    dp, dv = integrate(dp, dv, u, dc.drag, w.dt)
+    ap, av = integrate(ap, av, ua, ac.drag, w.dt)
+    if w.walls:
+        dp, dv = clamp_to_field(dp, dv, w.field_x / 2, w.field_y / 2)
+        ap, av = clamp_to_field(ap, av, w.field_x / 2, w.field_y / 2)
+    k = state.step + 1
+    started = 0 if state.start_step is None else state.start_step[act_idx]
+    judged = dp.copy()
+    for i in (res.rogue, res.dropout if dead else -1):
+        if i >= 0:
+            judged[:, i] = np.inf  # cannot capture
+    outcome_a = judge(judged, ap, w)
     timed_out = (k - started) >= w.max_steps
     outcome_a[(outcome_a == Outcome.RUNNING) & timed_out] = Outcome.TIMEOUT
     new = state.advanced_copy(k)

@@ -108,6 +108,12 @@ def resilient_negotiation_for(theta_i: Array, theta_neighbours: Array, c_neg: fl
     return np.asarray(resilient_negotiation_term(team, star, c_neg, f)[0])
 
 
+NEGOTIATION_BOUND_FACTOR = 10.0
+"""A robot bounds its negotiation term by this many times the policy's rate bound ``a_max`` (per
+component): far above what honest estimates produce (they start within ``init_noise`` of each other), so
+it changes nothing for an honest team, and it keeps what any neighbour can do to the estimate bounded."""
+
+
 def bound_rate(rate: Array, bound: Array) -> Array:
     """Clip a rate to ``[-bound, bound]`` per component, NaN to 0 (a term that reaches the estimate is
     finite whatever came in)."""
