@@ -142,4 +142,4 @@ resilience:                   # faults and their defence in the batched simulato
   dropout: -1                 # index of a defender that dies (stops and falls silent) (-1: none)
   dropout_time_s: 0.0         # s; when it dies
   reform: true                # the others re-form with n-1 slots (rank among the alive ids) after the timeout
-  membership_timeout_s: 0.5   # s; silence after which a defender leaves the team (the nodes' neighbour_timeout)
+  membership_timeout_s: 1.0   # s; silence after which a defender leaves the team (as the nodes' membership_timeout)

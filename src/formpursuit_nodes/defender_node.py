@@ -28,9 +28,11 @@ from geometry_msgs.msg import PoseStamped
 from rclpy.parameter import Parameter
 from std_msgs.msg import Float64MultiArray
 
+from formpursuit.policies.adversary import adversarial_estimate
 from formpursuit.policies.base import Policy
 from formpursuit.policies.commanded import CommandedRatePolicy
 from formpursuit.robot.agent import DefenderAgent, initial_guess
+from formpursuit.robot.membership import Membership
 from formpursuit.robot.trust import NeighbourTable, PeerBounds
 from formpursuit.security.auth import Freshness, Verifier
 from formpursuit_msgs_py import (
@@ -88,14 +90,25 @@ PARAMS: list[ParamSpec] = [
               "mocap frame are in (latency = compute time); the timer then only covers missing poses. "
               "false: ticks on the timer alone"),
     ParamSpec("debug_timing", False, "log tick periods, compute times and pose-to-command latencies at exit"),
-    ParamSpec("trim_f", 0, "W-MSR F: per shape component the F largest and F smallest neighbour values are "
-              "left out of eq. 3 (0: plain eq. 3)", 0, 64),
+    ParamSpec("trim_f", 1, "W-MSR F: per shape component the F largest and F smallest neighbour values are "
+              "left out of eq. 3, so one misbehaving teammate cannot steer the estimate (0: plain eq. 3)", 0, 64),
     ParamSpec("peer_margin", -1.0, "a teammate's centre and position must lie within the field plus this "
               "margin [m] (negative: a quarter of the field's smaller side)", -1.0, 1e3),
     ParamSpec("check_peer_mocap", True, "drop a teammate's estimate whose position disagrees with its own "
               "mocap pose (subscribes to the teammates' poses)"),
     ParamSpec("mocap_tolerance", 0.5, "largest distance of a teammate's broadcast position from its mocap "
               "pose, plus its top speed times their time apart [m]", 0.0, 100.0),
+    ParamSpec("membership", True, "live membership: a teammate silent for membership_timeout leaves the "
+              "team and the others re-form with fewer slots (rank among the alive ids); it re-joins "
+              "when heard again"),
+    ParamSpec("membership_timeout", 1.0, "silence after which a teammate leaves the team [s]", 0.05, 60.0),
+    ParamSpec("rejoin_s", 0.5, "a returning teammate re-joins after being heard this long [s]", 0.0, 60.0),
+    ParamSpec("adversary", "", "fault experiments only: 'away' makes this defender broadcast (signed) the "
+              "most harmful possible estimate and drive by it (policies.adversary); empty: honest"),
+    ParamSpec("pose_input_template", "", "template of the pose topics this node reads (empty: "
+              "pose_topic_template); the fault relay's prefix goes here"),
+    ParamSpec("shape_input_template", "", "template of the teammates' shape topics this node reads (empty: "
+              "shape_topic_template)"),
     *auth_param_specs(),
     ParamSpec("initial_theta", Parameter.Type.DOUBLE_ARRAY, "initial estimate [p_cx, p_cy, phi, zeta, beta] "
               "(unset: centred on the robot, facing the attacker)"),
@@ -150,6 +163,10 @@ class DefenderNode(RobotNode):
         window = Freshness(p["neighbour_timeout"], p["future_tolerance"])
         self._shape_verifier = Verifier(self.keyring, window, self.trust)
         self._peer_mocap: dict[int, tuple[float, float, float]] = {}
+        if p["adversary"] not in ("", "away"):
+            raise ValueError(f"adversary must be '' or 'away', got {p['adversary']!r}")
+        self.membership = Membership(range(self.n), self.id, p["membership_timeout"], p["rejoin_s"])
+        """Who is in the team as this defender sees it (``membership``)."""
         self._drop_warn = ThrottledWarner(self.get_logger(), 5.0)
         self.ticks = 0
         self.timing: dict[str, list[float]] | None = (
@@ -162,14 +179,15 @@ class DefenderNode(RobotNode):
             lambda m: decode_shape_any(m, known_ids=team), log,
                                       what="shape estimate", counters=self.trust)
 
-        tmpl = p["pose_topic_template"]
+        tmpl = p["pose_input_template"] or p["pose_topic_template"]
+        shape_in = p["shape_input_template"] or p["shape_topic_template"]
         guard = self._guarded
         self.create_subscription(PoseStamped, pose_topic(self.robot, tmpl), guard(self._on_own_pose),
                                  POSE_QOS)
         self.create_subscription(PoseStamped, pose_topic(p["attacker_robot"], tmpl),
                                  guard(self._on_attacker_pose), POSE_QOS)
         for j in team:
-            topic = shape_estimate_topic(f"{p['robot_prefix']}{j}", p["shape_topic_template"])
+            topic = shape_estimate_topic(f"{p['robot_prefix']}{j}", shape_in)
             self.create_subscription(Float64MultiArray, topic, guard(self._on_shape), SHAPE_ESTIMATE_QOS)
             if p["check_peer_mocap"]:
                 self.create_subscription(PoseStamped, pose_topic(f"{p['robot_prefix']}{j}", tmpl),
@@ -253,6 +271,20 @@ class DefenderNode(RobotNode):
             self._drop_warn.warn(why.value, f"dropped shape estimate of {sender}: {why.value}")
             return
         self.neighbours.offer(est.sender_id, est.stamp, est.position, est.theta)
+        self.membership.heard(est.sender_id, now)
+
+    def on_episode_start(self) -> None:
+        self.membership.start(self.now())
+
+    def _reform(self, now: float) -> None:
+        """Live membership: the formation's size and this defender's slot from the team it sees now."""
+        assert self.agent is not None
+        self.membership.start(now)  # wait_for_start false: the first tick starts the grace period
+        view = self.membership.view(now)
+        if (view.n, view.slot) != (self.agent.n, self.agent.slot):
+            self.get_logger().info(f"team re-formed: members {list(view.members)}, n = {view.n}, "
+                                   f"slot {view.slot}")
+            self.agent.n, self.agent.slot = view.n, view.slot
 
     def _on_rates(self, msg: Float64MultiArray) -> None:
         rates = self._dec_rates(msg)
@@ -328,8 +360,13 @@ class DefenderNode(RobotNode):
         s_a = np.concatenate([[att.x, att.y], self.att_vel.velocity])
         if self.commanded is not None:
             self.commanded.refresh(now)
+        if self.p["membership"]:
+            self._reform(now)
         res = self.agent.tick(pos, self.own_vel.velocity, s_a, nbs, self.dt, self.rng)
-        v, omega = self.controller.command(res.v_des, own.yaw)
+        v_des = res.v_des
+        if self.p["adversary"]:
+            v_des = self.agent.track(adversarial_estimate([att.x, att.y], self.cfg), pos)
+        v, omega = self.controller.command(v_des, own.yaw)
         self.publish_command(v, omega)
         latency = self.now() - own.stamp  # the pose's stamp to the command it caused
         self._broadcast(now, pos)

@@ -59,6 +59,7 @@ from typing import IO
 
 from formpursuit.settings.config import config_dir, load_config
 from formpursuit.sim.batched import episode_rngs, initial_state
+from formpursuit_msgs_py.topics import DEFAULT_POSE_TOPIC_TEMPLATE, DEFAULT_SHAPE_ESTIMATE_TOPIC_TEMPLATE
 from formpursuit_nodes.processes import (
     caught_stop_signals,
     loopback_env,
@@ -69,6 +70,8 @@ from formpursuit_nodes.processes import (
 )
 
 INNER_FLAG = "--inside-namespace"
+FAULTY_PREFIX = "/faulty"
+"""``--faults``: the relay republishes every pose and shape topic under this prefix for the defenders."""
 REFEREE = "ref"
 """Name of the referee child of a real run (it decides the episode, as the simulator does in simulation)."""
 RECORDER = "rec"
@@ -166,12 +169,28 @@ def build_children(args: argparse.Namespace, result_file: Path, workdir: Path | 
         att_params = {**common, **start, "team_size": n, "robot": att, "defender_prefix": dp}
         children.append(Child(att, [py, "-m", "formpursuit_nodes.attacker_node", *ex,
                                     *_ros_args(pfile("ros_attacker.yaml"), "attacker", att, att_params)]))
+    if args.faults:
+        relay = {"team_size": n, "robot_prefix": dp, "attacker_robot": att, "prefix": FAULTY_PREFIX,
+                 "faults": args.faults, "seed": args.seed}
+        children.append(Child("relay", [py, "-m", "formpursuit_nodes.relay_node", *ex,
+                                        *_ros_args(extra, "fault_relay", "relay", relay)]))
+    if args.rogue:
+        modes, _, victim = args.rogue.partition(":")
+        rogue = {**{k: v for k, v in common.items() if k != "keys_dir"}, "mode": modes,
+                 "victim": int(victim or 0), "team_size": n, "robot_prefix": dp, "attacker_robot": att}
+        children.append(Child("rogue", [py, "-m", "formpursuit_nodes.rogue_node", *ex,
+                                        *_ros_args(extra, "rogue", "rogue", rogue)]))
     team: list[list[str]] = []
     for i in range(n):
         params = {**common, **start, "id": i, "team_size": n, "policy": args.policy, "seed": args.seed + i,
                   "robot_prefix": dp, "attacker_robot": att}
         if args.trim_f is not None:
             params["trim_f"] = args.trim_f
+        if args.faults:
+            params["pose_input_template"] = FAULTY_PREFIX + DEFAULT_POSE_TOPIC_TEMPLATE
+            params["shape_input_template"] = FAULTY_PREFIX + DEFAULT_SHAPE_ESTIMATE_TOPIC_TEMPLATE
+        if args.rogue_defender == i:
+            params["adversary"] = "away"
         if not args.real:  # the simulator places the robots where episode --episode of --seed starts
             params["initial_theta"] = s0.theta[0, i].tolist()
         if args.weights:
@@ -225,13 +244,34 @@ def child_env(base: dict[str, str]) -> dict[str, str]:
     return env
 
 
-def _pump(name: str, stream: IO[bytes], out: IO[str], lock: threading.Lock) -> None:
+def _pump(name: str, stream: IO[bytes], out: IO[str], lock: threading.Lock,
+          started: threading.Event | None = None) -> None:
     for raw in iter(stream.readline, b""):
         line = raw.decode(errors="replace").rstrip("\n")
+        if started is not None and name in ("sim", REFEREE) and "episode running" in line:
+            started.set()
         with lock:
             out.write(f"[{name}] {line}\n")
             out.flush()
     stream.close()
+
+
+def _kill_later(procs: dict[str, subprocess.Popen[bytes]], name: str, after_s: float,
+                started: threading.Event, stop: threading.Event, out: IO[str], lock: threading.Lock) -> None:
+    """``--kill``: SIGKILL ``name``'s process group ``after_s`` after the episode started (no final command:
+    the robot died)."""
+    import signal
+
+    while not started.wait(0.05):
+        if stop.is_set():
+            return
+    if stop.wait(after_s) or name not in procs:
+        return
+    with contextlib.suppress(ProcessLookupError):
+        os.killpg(procs[name].pid, signal.SIGKILL)
+    with lock:
+        out.write(f"formpursuit-launch: killed {name} {after_s:.2f} s after the start\n")
+        out.flush()
 
 
 def run_inside(args: argparse.Namespace, env: dict[str, str]) -> int:
@@ -239,6 +279,7 @@ def run_inside(args: argparse.Namespace, env: dict[str, str]) -> int:
     procs: dict[str, subprocess.Popen[bytes]] = {}
     threads: list[threading.Thread] = []
     lock = threading.Lock()
+    started, stopping = threading.Event(), threading.Event()
     with caught_stop_signals() as flag, tempfile.TemporaryDirectory(prefix="formpursuit_launch_") as tmp:
         result_file = Path(args.result_file) if args.result_file else Path(tmp) / "result.json"
         with contextlib.suppress(FileNotFoundError):
@@ -253,10 +294,13 @@ def run_inside(args: argparse.Namespace, env: dict[str, str]) -> int:
                                         env=child_env(env), start_new_session=True)
                 procs[child.name] = proc
                 assert proc.stdout is not None
-                th = threading.Thread(target=_pump, args=(child.name, proc.stdout, sys.stdout, lock),
+                th = threading.Thread(target=_pump, args=(child.name, proc.stdout, sys.stdout, lock, started),
                                       daemon=True)
                 th.start()
                 threads.append(th)
+            if args.kill_at is not None:
+                kill_args = (procs, *args.kill_at, started, stopping, sys.stdout, lock)
+                threading.Thread(target=_kill_later, args=kill_args, daemon=True).start()
             sim = procs.get("sim") or procs.get(REFEREE)  # whoever decides the episode's end
             if sim is None:  # --real --no-referee: nobody decides the end: run until Ctrl-C or --timeout
                 deadline = time.monotonic() + bound
@@ -266,6 +310,7 @@ def run_inside(args: argparse.Namespace, env: dict[str, str]) -> int:
             reason = ("interrupted" if flag.stop else "episode ended" if sim_done
                       else "wall-time bound reached")
         finally:  # a second signal only sets the flag again: it cannot interrupt this clean-up
+            stopping.set()
             stop_processes([p for k, p in procs.items() if k != RECORDER], args.grace, whole_group=True)
             stop_processes([p for k, p in procs.items() if k == RECORDER], args.grace, whole_group=True)
             for th in threads:
@@ -362,6 +407,17 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
     ap.add_argument("--trim-f", type=int, default=None, metavar="F",
                     help="W-MSR F of every defender: the F most extreme neighbour values per shape component "
                          "on each side are left out of eq. 3 (default: the node's, 0)")
+    ap.add_argument("--faults", default="", metavar="SPEC",
+                    help="fault-injection relay between the poses and shape topics and the defenders: "
+                         "loss=P,burst=L,delay=S,jitter=S,reorder=P,duplicate=P (formpursuit.sim.faults)")
+    ap.add_argument("--rogue", default="", metavar="MODES[:ID]",
+                    help="a rogue publisher without the team's keys: spoof, replay, absurd, status (comma "
+                         "list), impersonating defender ID (formpursuit_nodes.rogue_node)")
+    ap.add_argument("--rogue-defender", type=int, default=-1, metavar="ID",
+                    help="defender ID misbehaves with a valid key: it broadcasts the most harmful possible "
+                         "estimate and drives by it (defender parameter adversary)")
+    ap.add_argument("--kill", default="", metavar="NAME@T",
+                    help="SIGKILL robot NAME's process T s after the episode started (a robot that dies)")
     ap.add_argument(INNER_FLAG, dest="inner", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.defenders < 1:
@@ -385,6 +441,25 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
         ap.error(f"--keys {args.keys}: no such directory (make it with `formpursuit keys init`)")
     if args.trim_f is not None and args.trim_f < 0:
         ap.error("--trim-f must be >= 0")
+    if args.faults:
+        from formpursuit.sim.faults import FaultSpec
+
+        try:
+            FaultSpec.parse(args.faults)
+        except ValueError as exc:
+            ap.error(f"--faults: {exc}")
+    if args.kill:
+        name, _, when = args.kill.partition("@")
+        try:
+            args.kill_at = (name, float(when))
+        except ValueError:
+            ap.error("--kill wants NAME@SECONDS, e.g. d2@1.5")
+        if args.single_process:
+            ap.error("--kill needs one process per robot (drop --single-process)")
+    else:
+        args.kill_at = None
+    if args.real and (args.faults or args.rogue or args.rogue_defender >= 0 or args.kill):
+        ap.error("the fault experiments (--faults, --rogue, --rogue-defender, --kill) are for simulation")
     if args.policy is None:
         args.policy = "commander" if args.commander else "schedule"
     problem = robot_settings_problem(args)

@@ -223,6 +223,17 @@ class DefenderAgent:
         return TickResult(theta_next.copy(), theta_dot, p_ref, v_ref, u, v_des)
 
 
+    def track(self, theta: ArrayLike, own_pos: ArrayLike) -> Array:
+        """Take ``theta`` as the own estimate (projected) and return the bounded velocity toward its still
+        slot: what a defender that broadcasts a given estimate and drives by it commands (the fault
+        experiments' misbehaving defender, ``policies.adversary``)."""
+        f, d = self.cfg.formation, self.cfg.defender
+        self.theta = project_theta(_vector(theta, THETA_DIM, "theta"), f.zeta_min, f.zeta_max, f.beta_max)
+        p = _vector(own_pos, 2, "own_pos")
+        p_ref, v_ref = slot_reference(self.theta, np.zeros(THETA_DIM), self.n, self.slot)
+        return saturate(np.nan_to_num(tracking_velocity(p, p_ref, v_ref, d.k_p), nan=0.0), self.v_des_max)
+
+
 class VelocityEstimator:
     """Planar velocity from successive position measurements (mocap poses), by smoothed differences.
 

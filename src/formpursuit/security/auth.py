@@ -8,9 +8,10 @@ A message kind (``shape``, ``status``, ``estop``, ...) is authenticated as
 (``counter`` as a little-endian uint64, ``stamp`` as a little-endian float64, ``body`` the kind's canonical
 bytes), so a code made for one kind, version or sender never verifies for another.  A :class:`Verifier`
 accepts a message only when, in this order: it carries a code; the claimed sender has a key here; the
-code verifies; the stamp lies within ``[now - max_age, now + future_tolerance]`` of the receiver's clock;
-and the counter is above the last one accepted from that sender.  A forged message therefore never moves a
-counter, and a future stamp is refused without touching the sender's state, so it cannot silence it.
+code verifies; the counter is above the last one seen from that sender; and the stamp lies within
+``[now - max_age, now + future_tolerance]`` of the receiver's clock.  A forged message therefore never
+moves a counter; a genuine message with a future stamp is refused but its counter is recorded, so the
+sender's next messages (higher counters, true stamps) pass: a future stamp cannot silence a sender.
 
 :class:`TrustCounters` is the plain record a node reads for its diagnostics: drops by reason, accepted
 messages and the measured clock offset (receiver's clock minus sender's stamp, which includes the
@@ -202,14 +203,14 @@ class Verifier:
             if len(mac) != MAC_BYTES or not hmac.compare_digest(
                     mac, mac_of(key, canonical(kind, version, sender, counter, stamp, body))):
                 return Drop(c.drop(Drop.BAD_MAC, sender))
-        c.offset(sender, now - stamp)
-        stale = self.freshness.check(stamp, now)
-        if stale is not None:
-            return Drop(c.drop(stale, sender))
         if self.ring is not None:
             if counter <= self.last_counter.get(sender, -1):
                 return Drop(c.drop(Drop.REPLAY, sender))
-            self.last_counter[sender] = counter
+            self.last_counter[sender] = counter  # genuine and new: later ones must be newer still
+        c.offset(sender, now - stamp)  # of genuine new messages only (a replay's age is not an offset)
+        stale = self.freshness.check(stamp, now)
+        if stale is not None:
+            return Drop(c.drop(stale, sender))
         c.accept(sender)
         return None
 
