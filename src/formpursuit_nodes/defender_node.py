@@ -91,7 +91,8 @@ PARAMS: list[ParamSpec] = [
               "false: ticks on the timer alone"),
     ParamSpec("debug_timing", False, "log tick periods, compute times and pose-to-command latencies at exit"),
     ParamSpec("trim_f", 1, "W-MSR F: per shape component the F largest and F smallest neighbour values are "
-              "left out of eq. 3, so one misbehaving teammate cannot steer the estimate (0: plain eq. 3)", 0, 64),
+              "left out of eq. 3, so one misbehaving teammate cannot steer the estimate (0: plain eq. 3)",
+              0, 64),
     ParamSpec("peer_margin", -1.0, "a teammate's centre and position must lie within the field plus this "
               "margin [m] (negative: a quarter of the field's smaller side)", -1.0, 1e3),
     ParamSpec("check_peer_mocap", True, "drop a teammate's estimate whose position disagrees with its own "
