@@ -1,0 +1,58 @@
+"""The generated SROS2 access-control policy: each robot may publish only its own topics."""
+
+from __future__ import annotations
+
+from xml.etree import ElementTree as ET
+
+import pytest
+
+pytest.importorskip("std_msgs")
+
+from formpursuit_nodes.sros2_policy import ROS_TOPICS, main, policy_xml
+
+
+def _grants(xml: str) -> dict[str, dict[str, set[str]]]:
+    root = ET.fromstring(xml)
+    assert root.tag == "policy" and root.get("version") == "0.2.0"
+    out: dict[str, dict[str, set[str]]] = {}
+    for enclave in root.iter("enclave"):
+        name = enclave.get("path", "").rsplit("/", 1)[-1]
+        g = out.setdefault(name, {"publish": set(), "subscribe": set()})
+        for topics in enclave.iter("topics"):
+            kind = "publish" if topics.get("publish") == "ALLOW" else "subscribe"
+            assert topics.get(kind) == "ALLOW"
+            g[kind] |= {t.text or "" for t in topics.iter("topic")}
+    return out
+
+
+@pytest.mark.parametrize("real", [False, True])
+def test_each_robot_publishes_only_its_own_topics(real: bool) -> None:
+    g = _grants(policy_xml(4, real=real))
+    for i in range(4):
+        own = g[f"d{i}"]["publish"] - set(ROS_TOPICS)
+        assert own == {f"/d{i}/shape_estimate", f"/d{i}/cmd_vel"}
+        assert f"/d{(i + 1) % 4}/shape_estimate" in g[f"d{i}"]["subscribe"]
+        assert f"/d{i}/shape_estimate" not in g[f"d{i}"]["subscribe"]
+    assert g["a"]["publish"] - set(ROS_TOPICS) == {"/a/cmd_vel"}
+    judge = "ref" if real else "sim"
+    status = {name for name, v in g.items() if "/formpursuit/episode_status" in v["publish"]}
+    assert status == {judge}  # nobody else may start or stop the team
+    poses = {name for name, v in g.items() if "/vrpn_mocap/d0/pose" in v["publish"]}
+    assert poses == ({"mocap"} if real else {"sim"})
+    cmd = {name for name, v in g.items() if "/d2/cmd_vel" in v["publish"]}
+    assert cmd == {"d2"}
+    published = set().union(*(v["publish"] for v in g.values()))
+    wanted = set().union(*(v["subscribe"] for v in g.values())) - {"/clock"} if real else set()
+    assert wanted <= published  # every stream someone reads has a writer
+
+
+def test_the_command_writes_the_file(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    out = tmp_path / "policy.xml"
+    assert main(["--defenders", "3", "--out", str(out)]) == 0
+    assert set(_grants(out.read_text())) == {"d0", "d1", "d2", "a", "sim", "cmdr", "rec"}
+
+
+def test_a_defender_reads_only_the_team_rates_and_its_own() -> None:
+    g = _grants(policy_xml(3))
+    assert {t for t in g["d1"]["subscribe"] if t.endswith("shape_rate_cmd")} == {
+        "/formpursuit/shape_rate_cmd", "/d1/shape_rate_cmd"}
