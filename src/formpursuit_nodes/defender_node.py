@@ -10,7 +10,17 @@ within ``r_com`` only, ids outside the team dropped), converts the tracking law'
 Safety: a stale own or attacker pose (older than ``stale_timeout``, or stamped that far in the future: the
 clocks disagree), a missing attacker, an episode not yet
 started (``wait_for_start``) or already finished gives a zero command; SIGINT/SIGTERM publish a final zero
-command before the node exits.
+command before the node exits.  A tick or callback that raises gives a zero command and a throttled error,
+and the node keeps running.
+
+Trust (README, "Security"): with ``keys_dir`` every teammate's estimate and the episode status must carry a
+valid code of its sender, a new counter and a stamp within the freshness window (``future_tolerance``
+0.2 s ahead, ``neighbour_timeout`` behind); poses stamped beyond ``future_tolerance`` are dropped too.
+Every accepted estimate must be physically possible (``formpursuit.robot.trust.PeerBounds``, against the
+sender's own mocap pose with ``check_peer_mocap``); eq. 3 is W-MSR-trimmed (``trim_f``) and bounded.
+Drops by reason and clock offsets per sender are ``self.trust`` (logged at exit).  Live membership
+(``membership``): a teammate silent for ``membership_timeout`` leaves the team and the formation re-forms
+with one slot fewer (``formpursuit.robot.membership``); it re-joins when heard again.
 
 Run: ``python -m formpursuit_nodes.defender_node --ros-args --params-file config/ros_defender.yaml -p id:=0``.
 """
