@@ -221,3 +221,18 @@ def test_the_tick_stays_finite_and_bounded_whatever_the_neighbours_say(cfg) -> N
                 assert np.all(np.isfinite(value))
             assert np.all(np.abs(res.theta_dot) <= a_max * (1 + NEGOTIATION_BOUND_FACTOR) + 1e-9)
             assert np.hypot(*res.v_des) <= V_DES_FACTOR * cfg.defender.v_max + 1e-9
+
+
+def test_the_json_hook_signs_and_verifies_any_kind() -> None:
+    """The hook an e-stop codec uses: a code for one kind never verifies as another."""
+    pytest.importorskip("std_msgs")
+    from formpursuit.security.keys import KeyRing
+    from formpursuit_msgs_py.codecs import sign_json_payload, verify_json_payload
+
+    signer = Signer("ref", KEY)
+    v = Verifier(KeyRing({"ref": KEY}), Freshness(1.0, 0.2))
+    msg = sign_json_payload("estop", {"stop": True, "stamp": 3.0}, "ref", 3.0, signer)
+    assert verify_json_payload("status", msg, 3.0, v, 3.1) is Drop.BAD_MAC
+    assert verify_json_payload("estop", {**msg, "stop": False}, 3.0, v, 3.1) is Drop.BAD_MAC
+    assert verify_json_payload("estop", msg, 3.0, v, 3.1) is None
+    assert verify_json_payload("estop", msg, 3.0, v, 3.1) is Drop.REPLAY

@@ -81,7 +81,9 @@ __all__ = [
     "encode_status_v2",
     "quaternion_from_yaw",
     "seconds_to_time",
+    "sign_json_payload",
     "time_to_seconds",
+    "verify_json_payload",
     "yaw_from_quaternion",
 ]
 
@@ -861,6 +863,44 @@ class SignedStatus:
 def _status_body(payload: Mapping[str, Any]) -> bytes:
     unsigned = {k: v for k, v in payload.items() if k != "mac"}
     return json.dumps(unsigned, sort_keys=True, separators=(",", ":"), allow_nan=False).encode()
+
+
+def sign_json_payload(kind: str, payload: dict[str, Any], sender: str, stamp: float,
+                      signer: Signer | None) -> dict[str, Any]:
+    """The hook for any JSON message of the team (the episode status here; an e-stop command next): adds
+    ``sender``, ``counter`` and ``mac`` (hex of the code over the canonical JSON of every other key; empty
+    when ``signer`` is ``None``) to a copy of ``payload``.  Check it with :func:`verify_json_payload`."""
+    if signer is not None and signer.name != sender:
+        raise ValueError(f"signer {signer.name!r} cannot sign for {sender!r}")
+    out = {**payload, "sender": sender, "counter": 0}
+    mac = b""
+    if signer is not None:
+        from formpursuit.security.auth import canonical, mac_of
+
+        out["counter"] = signer.counter.next()
+        mac = mac_of(signer.key, canonical(kind, 2, sender, out["counter"], stamp, _status_body(out)))
+    out["mac"] = mac.hex()
+    return out
+
+
+def verify_json_payload(kind: str, payload: Mapping[str, Any], stamp: float, verifier: Verifier,
+                        now: float) -> Drop | None:
+    """:meth:`Verifier.verify` of a payload made by :func:`sign_json_payload` (``DecodeError`` when its
+    ``sender``, ``counter`` or ``mac`` are malformed)."""
+    sender, counter, mac_hex = payload.get("sender"), payload.get("counter"), payload.get("mac")
+    if not isinstance(sender, str) or not isinstance(mac_hex, str):
+        raise DecodeError(DecodeReason.SCHEMA, "sender and mac must be strings")
+    if isinstance(counter, bool) or not isinstance(counter, int) or not 0 <= counter < 2**64:
+        raise DecodeError(DecodeReason.COUNTER, f"counter {counter!r} is not an integer in [0, 2**64)")
+    try:
+        mac = bytes.fromhex(mac_hex)
+    except ValueError:
+        raise DecodeError(DecodeReason.MAC_FORMAT, "mac is not hex") from None
+    try:
+        body = _status_body(payload)
+    except ValueError as exc:
+        raise DecodeError(DecodeReason.SCHEMA, str(exc)) from None
+    return verifier.verify(kind, 2, sender, counter, stamp, body, mac, now)
 
 
 def encode_status_v2(status: EpisodeStatus, sender: str, signer: Signer | None = None) -> String:
