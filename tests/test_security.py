@@ -211,7 +211,8 @@ def test_the_tick_stays_finite_and_bounded_whatever_the_neighbours_say(cfg) -> N
     rng = np.random.default_rng(7)
     a_max = np.asarray(cfg.rates.a_max)
     for trim in (0, 1):
-        agent = DefenderAgent(cfg, 6, 0, make_policy("schedule", cfg), [0.0, 0.0, 1.0, 1.5, 0.0], trim_f=trim)
+        agent = DefenderAgent(cfg, 6, 0, make_policy("schedule", cfg), [0.0, 0.0, 1.0, 1.5, 0.0], trim_f=trim,
+                              bound_negotiation=True)
         agent.reset(rng)
         for _ in range(100):
             nbs = [(rng.uniform(-1, 1, size=2),
@@ -220,7 +221,7 @@ def test_the_tick_stays_finite_and_bounded_whatever_the_neighbours_say(cfg) -> N
             for value in res:
                 assert np.all(np.isfinite(value))
             assert np.all(np.abs(res.theta_dot) <= a_max * (1 + NEGOTIATION_BOUND_FACTOR) + 1e-9)
-            assert np.hypot(*res.v_des) <= V_DES_FACTOR * cfg.defender.v_max + 1e-9
+            assert np.hypot(*res.v_cmd) <= V_DES_FACTOR * cfg.defender.v_max + 1e-9
 
 
 def test_the_json_hook_signs_and_verifies_any_kind() -> None:

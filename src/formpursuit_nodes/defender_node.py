@@ -360,7 +360,7 @@ class DefenderNode(RobotNode):
         if self.agent is None:
             theta0 = self.theta0 if self.theta0 is not None else initial_guess(pos, [att.x, att.y], self.cfg)
             self.agent = DefenderAgent(self.cfg, self.n, self.id, self.policy, theta0,
-                                       trim_f=self.p["trim_f"])
+                                       trim_f=self.p["trim_f"], bound_negotiation=True)
             self.agent.reset(self.rng)
         if not self.started or self.finished:
             self.publish_command(0.0, 0.0)
@@ -374,7 +374,7 @@ class DefenderNode(RobotNode):
         if self.p["membership"]:
             self._reform(now)
         res = self.agent.tick(pos, self.own_vel.velocity, s_a, nbs, self.dt, self.rng)
-        v_des = res.v_des
+        v_des = res.v_cmd
         if self.p["adversary"]:
             v_des = self.agent.track(adversarial_estimate([att.x, att.y], self.cfg), pos)
         v, omega = self.controller.command(v_des, own.yaw)

@@ -121,6 +121,9 @@ class TickResult(NamedTuple):
     """Planar input ``[2]`` [m/s^2] (eq. 2, saturated at ``u_max``)."""
     v_des: Array
     """Velocity the tracking law relaxes to, ``k_p (p_i* - p_i) + v_i*`` ``[2]`` [m/s] (not saturated)."""
+    v_cmd: Array
+    """``v_des`` bounded to :data:`V_DES_FACTOR` times the defenders' top speed (NaN as 0): what a robot
+    hands its heading controller."""
 
 
 class DefenderAgent:
@@ -134,13 +137,15 @@ class DefenderAgent:
         theta0: the initial estimate ``[p_cx, p_cy, phi, zeta, beta]``; projected into the admissible set.
         trim_f: W-MSR's ``F``: per component, the ``F`` largest and ``F`` smallest neighbour values
             (relative to the own one) are left out of eq. 3 (0: eq. 3 as the batched simulator sums it).
+        bound_negotiation: bound the negotiation term to ``NEGOTIATION_BOUND_FACTOR`` times ``a_max`` per
+            component, as a robot node does (false: eq. 3 unbounded, as the plain batched simulator).
 
-    Whatever the inputs, the negotiation term is bounded (:data:`NEGOTIATION_BOUND_FACTOR`) and so is
-    ``v_des`` (:data:`V_DES_FACTOR`): every number the tick returns is finite and within those bounds.
+    Whatever the inputs, the velocity a robot commands, ``TickResult.v_cmd``, is finite and bounded
+    (:data:`V_DES_FACTOR`).
     """
 
     def __init__(self, cfg: Config, n: int, slot: int, policy: Policy, theta0: ArrayLike,
-                 trim_f: int = 0) -> None:
+                 trim_f: int = 0, bound_negotiation: bool = False) -> None:
         if n < 1 or not 0 <= slot < n:
             raise ValueError(f"slot {slot} is not in a team of {n}")
         self.cfg = cfg
@@ -156,7 +161,7 @@ class DefenderAgent:
         if trim_f < 0:
             raise ValueError(f"trim_f must be >= 0, got {trim_f}")
         self.trim_f = int(trim_f)
-        self.negotiation_bound = NEGOTIATION_BOUND_FACTOR * self._a_max
+        self.negotiation_bound = NEGOTIATION_BOUND_FACTOR * self._a_max if bound_negotiation else None
         self.v_des_max = V_DES_FACTOR * cfg.defender.v_max
 
     def reset(self, rng: np.random.Generator) -> None:
@@ -212,15 +217,18 @@ class DefenderAgent:
         c_neg = self.cfg.negotiation.c_neg
         neg = (consensus_term(self.theta, theta_nb, c_neg) if self.trim_f == 0
                else resilient_negotiation_for(self.theta, theta_nb, c_neg, self.trim_f))
-        theta_dot = rates + bound_rate(neg, self.negotiation_bound)
+        if self.negotiation_bound is not None:
+            neg = bound_rate(neg, self.negotiation_bound)
+        theta_dot = rates + neg
         f, d = self.cfg.formation, self.cfg.defender
         theta_next, applied = advance_estimate(self.theta, theta_dot, dt, f.zeta_min, f.zeta_max, f.beta_max)
         p_ref, v_ref = slot_reference(theta_next, applied, self.n, self.slot)
         u = tracking_input(p, p_ref, v_ref, d.k_p, d.drag, d.u_max)
-        v_des = saturate(np.nan_to_num(tracking_velocity(p, p_ref, v_ref, d.k_p), nan=0.0), self.v_des_max)
+        v_des = tracking_velocity(p, p_ref, v_ref, d.k_p)
+        v_cmd = saturate(np.nan_to_num(v_des, nan=0.0), self.v_des_max)
         self.theta = theta_next
         self.step += 1
-        return TickResult(theta_next.copy(), theta_dot, p_ref, v_ref, u, v_des)
+        return TickResult(theta_next.copy(), theta_dot, p_ref, v_ref, u, v_des, v_cmd)
 
 
     def track(self, theta: ArrayLike, own_pos: ArrayLike) -> Array:
