@@ -35,6 +35,15 @@ the exit status says whether the attacker was captured.  ``--no-referee``: nobod
 robots move as soon as their poses are fresh and run until Ctrl-C or ``--timeout``.  Each node sends a final
 zero command; initial estimates are each robot's own guess (centred on itself, facing the attacker).
 
+Authentication (README, "Security"): ``--keys DIR`` (made by ``formpursuit keys init``) gives every node
+the key directory, so shape estimates and the episode status are signed and verified; ``--auth`` makes
+fresh keys for a simulated run; ``--real`` refuses to start without ``--keys`` unless ``--no-auth``.
+Fault experiments (simulation only): ``--rogue MODES[:ID]`` (a publisher without keys,
+``formpursuit_nodes.rogue_node``), ``--rogue-defender ID`` (a teammate that lies with its valid key),
+``--kill NAME@T`` (SIGKILL a robot T s after the start), ``--faults SPEC`` (a relay with loss, delay,
+jitter, reordering and duplication between the poses and shape topics and the defenders,
+``formpursuit_nodes.relay_node``); ``--trim-f F`` sets the defenders' W-MSR trimming.
+
 Initial estimates (simulation): defender ``i`` starts from ``theta_i`` of episode ``--episode`` of
 ``--seed`` in ``formpursuit.sim.batched.initial_state`` (the simulator node places the robots from the same
 call).
