@@ -143,7 +143,8 @@ def test_a_defender_beyond_r_com_does_not_pull_the_others(tmp_path: Path, cfg: C
     r_com = cfg.world.r_com  # 4 m
     poses = "d0=0.0,-1.0,0.0;d1=1.0,-1.0,0.0;a=0.0,9.0,-1.57"
     common = ["-p", "team_size:=3", "-p", "policy:=commander", "-p", "wait_for_start:=false",
-              "-p", "stale_timeout:=0.5"]
+              "-p", "stale_timeout:=0.5",
+              "-p", "trim_f:=0"]  # the r_com rule of plain eq. 3 (trimming would drop the lone third value)
     specs = []
     for i, theta in ((0, "[0.0,0.0,1.57,1.5,0.0]"), (1, "[1.0,0.0,1.57,1.5,0.0]")):
         argv = [sys.executable, "-m", "formpursuit_nodes.defender_node", "--ros-args", "-r", f"__ns:=/d{i}",
