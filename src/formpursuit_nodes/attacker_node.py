@@ -23,6 +23,7 @@ from formpursuit.world.attacker import AttackerParams, attacker_input, nearest_d
 from formpursuit_msgs_py import POSE_QOS, PlanarPose, pose_topic
 from formpursuit_nodes.common import (
     ParamSpec,
+    auth_param_specs,
     health_param_specs,
     load_node_config,
     pose_param_specs,
@@ -52,6 +53,7 @@ PARAMS: list[ParamSpec] = [
     *pose_param_specs(),
     *safety_param_specs(),
     *health_param_specs(),
+    *auth_param_specs(),
 ]
 
 

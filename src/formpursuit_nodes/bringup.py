@@ -20,6 +20,7 @@ import argparse
 import ast
 import os
 import sys
+import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -88,6 +89,15 @@ def _config_ref(text: str, cfg: Path) -> str | None:
         return None
 
 
+class _Keys:
+    """The team's key directory, read when the launch file runs from ``FORMPURSUIT_KEYS_DIR`` (written as
+    ``_keys()``; never a path in the package: keys are made per team with ``formpursuit keys init`` and stay
+    on the robots' computers)."""
+
+    def __repr__(self) -> str:
+        return "_keys()"
+
+
 class _Config:
     """A reference to a file of the installed ``config/`` (written as ``_config(name)``)."""
 
@@ -129,6 +139,9 @@ def node_spec(child: Child, exes: dict[str, tuple[str, str]], cfg: Path) -> dict
             parsed = yaml.safe_load(text)
             if key == "result_file":
                 continue  # the launcher's own temporary file
+            if key == "keys_dir":
+                params[key] = _Keys()  # this run's keys: the lab's own, named where the file is launched
+                continue
             if isinstance(parsed, str) and (ref := _config_ref(parsed, cfg)) is not None:
                 params[key] = _Config(ref)
             elif isinstance(parsed, str) and Path(parsed).is_absolute() and Path(parsed).exists():
@@ -158,8 +171,12 @@ def _plan(entry: LaunchFile) -> tuple[argparse.Namespace, list[Child]]:
     cwd = Path.cwd()
     try:
         os.chdir(REPO)  # the command lines name config/ relative to the repository
-        args = parse_args(list(entry.argv))
-        children = build_children(args, RESULT_PLACEHOLDER)
+        argv = list(entry.argv)
+        with tempfile.TemporaryDirectory() as keys:  # --real needs keys: the file names them at launch
+            if "--real" in argv and not {"--keys", "--no-auth"} & set(argv):
+                argv += ["--keys", keys]
+            args = parse_args(argv)
+            children = build_children(args, RESULT_PLACEHOLDER)
     finally:
         os.chdir(cwd)
     bad = [c.name for c in children if c.name in (RECORDER, TEAM)]
@@ -208,6 +225,15 @@ from launch_ros.actions import Node
 def _config(name):
     """A file of config/ as the formpursuit_bringup package installs it."""
     return os.path.join(get_package_share_directory("formpursuit_bringup"), "config", name)
+
+
+def _keys():
+    """The team's key directory (`formpursuit keys init DIR ...`), from the environment."""
+    path = os.environ.get("FORMPURSUIT_KEYS_DIR", "")
+    if not path:
+        raise RuntimeError("set FORMPURSUIT_KEYS_DIR to the team's key directory (formpursuit keys init "
+                           "DIR --names ...): a real team authenticates its messages")
+    return path
 
 
 '''

@@ -44,17 +44,22 @@ __all__ = [
     "ParamSpec",
     "RecorderGate",
     "StopFlag",
+    "auth_param_specs",
     "build_policy",
     "declare_all",
     "episode_param_specs",
     "health_param_specs",
     "init_ros",
+    "load_auth",
     "load_node_config",
     "make_executor",
     "pose_param_specs",
     "run_nodes",
+    "signer_for",
+    "signing_param_specs",
     "split_executor_arg",
     "status_announcer",
+    "status_signer",
 ]
 
 
@@ -295,9 +300,11 @@ def episode_param_specs() -> list[ParamSpec]:
     ]
 
 
-def status_announcer(node: Node, stamp: Callable[[], float]) -> Callable[[Announcement], None]:
+def status_announcer(node: Node, stamp: Callable[[], float], signer: Any = None,
+                     sender: str = "") -> Callable[[Announcement], None]:
     """The episode-status publisher of a node that judges episodes (simulator, referee): each
-    ``formpursuit.sim.referee.Announcement`` goes out as a status message stamped ``stamp()`` [s]."""
+    ``formpursuit.sim.referee.Announcement`` goes out as a status message stamped ``stamp()`` [s];
+    signed by ``signer`` (``formpursuit.security.auth.Signer``, schema version 2) when given."""
     from std_msgs.msg import String
 
     from formpursuit_msgs_py import (
@@ -306,13 +313,14 @@ def status_announcer(node: Node, stamp: Callable[[], float]) -> Callable[[Announ
         EpisodeState,
         EpisodeStatus,
         encode_status,
+        encode_status_v2,
     )
 
     pub = node.create_publisher(String, EPISODE_STATUS_TOPIC, STATUS_QOS)
 
     def announce(a: Announcement) -> None:
         status = EpisodeStatus(EpisodeState(a.state.value), stamp(), a.episode, a.capturer_id, a.detail)
-        pub.publish(encode_status(status))
+        pub.publish(encode_status(status) if signer is None else encode_status_v2(status, sender, signer))
 
     return announce
 
@@ -349,6 +357,59 @@ def safety_param_specs() -> list[ParamSpec]:
                   "(true: formpursuit-launch sets it) instead of on the base's command_topic_template"),
         ParamSpec("team_topic_template", DEFAULT_TEAM_COMMAND_TOPIC_TEMPLATE, "the safety layer's input"),
     ]
+
+
+def auth_param_specs() -> list[ParamSpec]:
+    """Message authentication (README, "Security"): the key directory and the freshness window."""
+    return [
+        ParamSpec("keys_dir", "", "directory of key files (formpursuit keys init); empty: team messages are "
+                  "not authenticated"),
+        ParamSpec("key_name", "", "this node's principal name in keys_dir (empty: the node's default)"),
+        ParamSpec("status_senders", "sim,ref", "principals whose signed episode status is obeyed "
+                  "(comma list)"),
+        ParamSpec("future_tolerance", 0.2, "a message or pose stamped further ahead of this node's clock is "
+                  "dropped [s]", 0.0, 10.0),
+        ParamSpec("status_max_age", 60.0, "an authenticated status older than this is dropped [s]", 0.1, 1e6),
+    ]
+
+
+def signing_param_specs(default_name: str) -> list[ParamSpec]:
+    """What a node that only signs (the simulator, the referee: they publish the episode status) reads."""
+    return [
+        ParamSpec("keys_dir", "", "directory of key files (formpursuit keys init); empty: the status is not "
+                  "signed"),
+        ParamSpec("key_name", default_name, "the principal this node signs as (its key file in keys_dir)"),
+    ]
+
+
+def status_signer(node: Node, p: dict[str, Any]) -> tuple[Any, str]:
+    """``(Signer | None, principal name)`` of a status publisher (:func:`signing_param_specs`)."""
+    ring = load_auth(node, p)
+    return signer_for(ring, p, p["key_name"]), p["key_name"]
+
+
+def load_auth(node: Node, p: dict[str, Any]) -> Any:
+    """The ``KeyRing`` of ``keys_dir`` (``None`` when it is empty); a clear error for unusable key files."""
+    from formpursuit.security.keys import load_keyring
+
+    if not p.get("keys_dir"):
+        return None
+    ring = load_keyring(p["keys_dir"])
+    node.get_logger().info(f"authenticated team messages: keys of {', '.join(ring)}")
+    return ring
+
+
+def signer_for(ring: Any, p: dict[str, Any], default_name: str) -> Any:
+    """The ``Signer`` of this node (``key_name``, else ``default_name``) when ``ring`` holds its key."""
+    from formpursuit.security.auth import Signer
+
+    if ring is None:
+        return None
+    name = p.get("key_name") or default_name
+    if name not in ring:
+        raise ValueError(f"no key named {name!r} in {p['keys_dir']} to sign with (add it with "
+                         f"`formpursuit keys add {p['keys_dir']} {name}`)")
+    return Signer.from_ring(ring, name)
 
 
 def pose_param_specs() -> list[ParamSpec]:

@@ -10,7 +10,17 @@ within ``r_com`` only, ids outside the team dropped), converts the tracking law'
 Safety: a stale own or attacker pose (older than ``stale_timeout``, or stamped that far in the future: the
 clocks disagree), a missing attacker, an episode not yet
 started (``wait_for_start``) or already finished gives a zero command; SIGINT/SIGTERM publish a final zero
-command before the node exits.
+command before the node exits.  A tick or callback that raises gives a zero command and a throttled error,
+and the node keeps running.
+
+Trust (README, "Security"): with ``keys_dir`` every teammate's estimate and the episode status must carry a
+valid code of its sender, a new counter and a stamp within the freshness window (``future_tolerance``
+0.2 s ahead, ``neighbour_timeout`` behind); poses stamped beyond ``future_tolerance`` are dropped too.
+Every accepted estimate must be physically possible (``formpursuit.robot.trust.PeerBounds``, against the
+sender's own mocap pose with ``check_peer_mocap``); eq. 3 is W-MSR-trimmed (``trim_f``) and bounded.
+Drops by reason and clock offsets per sender are ``self.trust`` (logged at exit).  Live membership
+(``membership``): a teammate silent for ``membership_timeout`` leaves the team and the formation re-forms
+with one slot fewer (``formpursuit.robot.membership``); it re-joins when heard again.
 
 Run: ``python -m formpursuit_nodes.defender_node --ros-args --params-file config/ros_defender.yaml -p id:=0``.
 """
@@ -20,7 +30,7 @@ from __future__ import annotations
 import json
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -28,31 +38,39 @@ from geometry_msgs.msg import PoseStamped
 from rclpy.parameter import Parameter
 from std_msgs.msg import Float64MultiArray
 
+from formpursuit.policies.adversary import adversarial_estimate
 from formpursuit.policies.base import Policy
 from formpursuit.policies.commanded import CommandedRatePolicy
 from formpursuit.robot.agent import DefenderAgent, initial_guess
+from formpursuit.robot.membership import Membership
+from formpursuit.robot.trust import NeighbourTable, PeerBounds
+from formpursuit.security.auth import Freshness, Verifier
 from formpursuit_msgs_py import (
     POSE_QOS,
     SHAPE_ESTIMATE_QOS,
     SHAPE_RATE_COMMAND_QOS,
     PlanarPose,
     SafeDecoder,
-    ShapeEstimate,
-    ShapeEstimateFilter,
+    SignedShape,
+    ThrottledWarner,
+    decode_pose,
+    decode_shape_any,
     decode_shape_rates,
-    encode_shape_estimate,
+    encode_shape_estimate_v2,
     pose_topic,
     shape_estimate_topic,
     shape_rate_command_topic,
 )
 from formpursuit_nodes.common import (
     ParamSpec,
+    auth_param_specs,
     build_policy,
     health_param_specs,
     load_node_config,
     pose_param_specs,
     run_nodes,
     safety_param_specs,
+    signer_for,
 )
 from formpursuit_nodes.lifecycle import RobotNode
 
@@ -84,6 +102,27 @@ PARAMS: list[ParamSpec] = [
               "mocap frame are in (latency = compute time); the timer then only covers missing poses. "
               "false: ticks on the timer alone"),
     ParamSpec("debug_timing", False, "log tick periods, compute times and pose-to-command latencies at exit"),
+    ParamSpec("trim_f", 1, "W-MSR F: per shape component the F largest and F smallest neighbour values are "
+              "left out of eq. 3, so one misbehaving teammate cannot steer the estimate (0: plain eq. 3)",
+              0, 64),
+    ParamSpec("peer_margin", -1.0, "a teammate's centre and position must lie within the field plus this "
+              "margin [m] (negative: a quarter of the field's smaller side)", -1.0, 1e3),
+    ParamSpec("check_peer_mocap", True, "drop a teammate's estimate whose position disagrees with its own "
+              "mocap pose (subscribes to the teammates' poses)"),
+    ParamSpec("mocap_tolerance", 0.5, "largest distance of a teammate's broadcast position from its mocap "
+              "pose, plus its top speed times their time apart [m]", 0.0, 100.0),
+    ParamSpec("membership", True, "live membership: a teammate silent for membership_timeout leaves the "
+              "team and the others re-form with fewer slots (rank among the alive ids); it re-joins "
+              "when heard again"),
+    ParamSpec("membership_timeout", 1.0, "silence after which a teammate leaves the team [s]", 0.05, 60.0),
+    ParamSpec("rejoin_s", 0.5, "a returning teammate re-joins after being heard this long [s]", 0.0, 60.0),
+    ParamSpec("adversary", "", "fault experiments only: 'away' makes this defender broadcast (signed) the "
+              "most harmful possible estimate and drive by it (policies.adversary); empty: honest"),
+    ParamSpec("pose_input_template", "", "template of the pose topics this node reads (empty: "
+              "pose_topic_template); the fault relay's prefix goes here"),
+    ParamSpec("shape_input_template", "", "template of the teammates' shape topics this node reads (empty: "
+              "shape_topic_template)"),
+    *auth_param_specs(),
     ParamSpec("initial_theta", Parameter.Type.DOUBLE_ARRAY, "initial estimate [p_cx, p_cy, phi, zeta, beta] "
               "(unset: centred on the robot, facing the attacker)"),
     *pose_param_specs(),
@@ -131,7 +170,19 @@ class DefenderNode(RobotNode):
         self.attacker: PlanarPose | None = None
         self.own_vel = self.velocity_estimator()
         self.att_vel = self.velocity_estimator()
-        self.neighbours: dict[int, ShapeEstimate] = {}
+        self.neighbours = NeighbourTable()
+        """Accepted teammates' broadcasts (authenticated when ``keys_dir`` is set, within bounds)."""
+        self.signer = signer_for(self.keyring, p, self.robot)
+        margin = None if p["peer_margin"] < 0 else p["peer_margin"]
+        self.bounds = PeerBounds.from_config(self.cfg, margin=margin, mocap_tolerance=p["mocap_tolerance"])
+        window = Freshness(p["neighbour_timeout"], p["future_tolerance"])
+        self._shape_verifier = Verifier(self.keyring, window, self.trust)
+        self._peer_mocap: dict[int, tuple[float, float, float]] = {}
+        if p["adversary"] not in ("", "away"):
+            raise ValueError(f"adversary must be '' or 'away', got {p['adversary']!r}")
+        self.membership = Membership(range(self.n), self.id, p["membership_timeout"], p["rejoin_s"])
+        """Who is in the team as this defender sees it (``membership``)."""
+        self._drop_warn = ThrottledWarner(self.get_logger(), 5.0)
         self.ticks = 0
         self.timing: dict[str, list[float]] | None = (
             {"tick_wall": [], "compute": [], "latency": []} if p["debug_timing"] else None)
@@ -139,23 +190,33 @@ class DefenderNode(RobotNode):
         self._dec_own = self.pose_decoder(f"pose of {self.robot}")
         self._dec_att = self.pose_decoder("attacker pose")
         team = [j for j in range(self.n) if j != self.id]
-        self._dec_shape = ShapeEstimateFilter(log, known_ids=team)
+        self._dec_shape: SafeDecoder[Float64MultiArray, SignedShape] = SafeDecoder(
+            lambda m: decode_shape_any(m, known_ids=team), log,
+                                      what="shape estimate", counters=self.trust)
         self.count_rejections("shape_estimate", self._dec_shape)
         self.open_health(self.robot, "defender", neighbours=[f"{p['robot_prefix']}{j}" for j in team],
                          others=[p["attacker_robot"]])
 
-        tmpl = p["pose_topic_template"]
-        self.create_subscription(PoseStamped, pose_topic(self.robot, tmpl), self._on_own_pose, POSE_QOS)
-        self.create_subscription(PoseStamped, pose_topic(p["attacker_robot"], tmpl), self._on_attacker_pose,
+        tmpl = p["pose_input_template"] or p["pose_topic_template"]
+        shape_in = p["shape_input_template"] or p["shape_topic_template"]
+        guard = self._guarded
+        self.create_subscription(PoseStamped, pose_topic(self.robot, tmpl), guard(self._on_own_pose),
                                  POSE_QOS)
+        self.create_subscription(PoseStamped, pose_topic(p["attacker_robot"], tmpl),
+                                 guard(self._on_attacker_pose), POSE_QOS)
         for j in team:
-            topic = shape_estimate_topic(f"{p['robot_prefix']}{j}", p["shape_topic_template"])
-            self.create_subscription(Float64MultiArray, topic, self._on_shape, SHAPE_ESTIMATE_QOS)
+            topic = shape_estimate_topic(f"{p['robot_prefix']}{j}", shape_in)
+            self.create_subscription(Float64MultiArray, topic, guard(self._on_shape), SHAPE_ESTIMATE_QOS)
+            if p["check_peer_mocap"]:
+                self.create_subscription(PoseStamped, pose_topic(f"{p['robot_prefix']}{j}", tmpl),
+                                         guard(self._peer_pose_callback(j)), POSE_QOS)
         if self.commanded is not None:
-            self._dec_rates = SafeDecoder(decode_shape_rates, log, what="shape-rate command")
+            self._dec_rates = SafeDecoder(decode_shape_rates, log, what="shape-rate command",
+                                          counters=self.trust)
             self.count_rejections("shape_rate_command", self._dec_rates)
             for topic in (shape_rate_command_topic(), shape_rate_command_topic(self.robot)):
-                self.create_subscription(Float64MultiArray, topic, self._on_rates, SHAPE_RATE_COMMAND_QOS)
+                self.create_subscription(Float64MultiArray, topic, guard(self._on_rates),
+                                         SHAPE_RATE_COMMAND_QOS)
         self.open_commands(self.robot)
         self.shape_pub = self.create_publisher(
             Float64MultiArray, shape_estimate_topic(self.robot, p["shape_topic_template"]), SHAPE_ESTIMATE_QOS
@@ -195,15 +256,58 @@ class DefenderNode(RobotNode):
             return
         self.tick_if_due(max(own.stamp, att.stamp))
 
+    def _peer_pose_callback(self, j: int) -> Callable[[PoseStamped], None]:
+        def on_peer_pose(msg: PoseStamped) -> None:
+            self._on_peer_pose(j, msg)
+
+        return on_peer_pose
+
+    def _on_peer_pose(self, j: int, msg: PoseStamped) -> None:
+        """A teammate's mocap pose: what its broadcast position is checked against."""
+        try:
+            pose = decode_pose(msg, expected_frame_id=self.p["frame_id"] or None)
+        except ValueError:
+            return  # counted by that teammate's own node; here it only means no check
+        if self.fresh(pose, self.now()):
+            self._peer_mocap[j] = (pose.stamp, pose.x, pose.y)
+
     def _on_shape(self, msg: Float64MultiArray) -> None:
-        est = self._dec_shape(msg)
-        if est is None:
+        signed = self._dec_shape(msg)
+        if signed is None:
+            return
+        est = signed.estimate
+        sender = f"{self.p['robot_prefix']}{est.sender_id}"
+        now = self.now()
+        why = signed.verify(self._shape_verifier, sender, now)
+        if why is None:
+            seen = self._peer_mocap.get(est.sender_id)
+            if seen is not None and not self.fresh(PlanarPose(seen[0], seen[1], seen[2], 0.0), now):
+                seen = None
+            mocap = None if seen is None else seen[1:]
+            dt = 0.0 if seen is None else seen[0] - est.stamp
+            why = self.bounds.check(est.position, est.theta, mocap, dt)
+            if why is not None:
+                self.trust.drop(why, sender)
+        if why is not None:
+            self._drop_warn.warn(why.value, f"dropped shape estimate of {sender}: {why.value}")
             return
         if self.health is not None:
-            self.health.neighbour(f"{self.p['robot_prefix']}{est.sender_id}", est.stamp, self.now())
-        old = self.neighbours.get(est.sender_id)
-        if old is None or est.stamp >= old.stamp:
-            self.neighbours[est.sender_id] = est
+            self.health.neighbour(sender, est.stamp, now)
+        self.neighbours.offer(est.sender_id, est.stamp, est.position, est.theta)
+        self.membership.heard(est.sender_id, now)
+
+    def on_episode_start(self) -> None:
+        self.membership.start(self.now())
+
+    def _reform(self, now: float) -> None:
+        """Live membership: the formation's size and this defender's slot from the team it sees now."""
+        assert self.agent is not None
+        self.membership.start(now)  # wait_for_start false: the first tick starts the grace period
+        view = self.membership.view(now)
+        if (view.n, view.slot) != (self.agent.n, self.agent.slot):
+            self.get_logger().info(f"team re-formed: members {list(view.members)}, n = {view.n}, "
+                                   f"slot {view.slot}")
+            self.agent.n, self.agent.slot = view.n, view.slot
 
     def _on_rates(self, msg: Float64MultiArray) -> None:
         rates = self._dec_rates(msg)
@@ -212,6 +316,8 @@ class DefenderNode(RobotNode):
 
     # -- the tick -------------------------------------------------------------------------------------
     def on_exit(self) -> None:
+        self.get_logger().info(f"trust {json.dumps(self.trust.snapshot(), sort_keys=True)} "
+                               f"tick_errors {self.tick_errors} ticks {self.ticks}")
         summary = self.timing_summary()
         if summary:
             self.get_logger().info(f"timing {summary}")
@@ -265,19 +371,25 @@ class DefenderNode(RobotNode):
         assert att is not None
         if self.agent is None:
             theta0 = self.theta0 if self.theta0 is not None else initial_guess(pos, [att.x, att.y], self.cfg)
-            self.agent = DefenderAgent(self.cfg, self.n, self.id, self.policy, theta0)
+            self.agent = DefenderAgent(self.cfg, self.n, self.id, self.policy, theta0,
+                                       trim_f=self.p["trim_f"], bound_negotiation=True)
             self.agent.reset(self.rng)
         if not self.started or self.finished:
             self.publish_command(0.0, 0.0)
             self._broadcast(now, pos)
             return None
         timeout = self.p["neighbour_timeout"]
-        nbs = [(e.position, e.theta) for e in self.neighbours.values() if abs(now - e.stamp) <= timeout]
+        nbs = [(b.position, b.theta) for b in self.neighbours.recent(now, timeout)]
         s_a = np.concatenate([[att.x, att.y], self.att_vel.velocity])
         if self.commanded is not None:
             self.commanded.refresh(now)
+        if self.p["membership"]:
+            self._reform(now)
         res = self.agent.tick(pos, self.own_vel.velocity, s_a, nbs, self.dt, self.rng)
-        v, omega = self.controller.command(res.v_des, own.yaw)
+        v_des = res.v_cmd
+        if self.p["adversary"]:
+            v_des = self.agent.track(adversarial_estimate([att.x, att.y], self.cfg), pos)
+        v, omega = self.controller.command(v_des, own.yaw)
         self.publish_command(v, omega)
         latency = self.now() - own.stamp  # the pose's stamp to the command it caused
         self._broadcast(now, pos)
@@ -291,7 +403,7 @@ class DefenderNode(RobotNode):
             theta = self.theta0
         else:
             return
-        self.shape_pub.publish(encode_shape_estimate(self.id, now, pos, theta))
+        self.shape_pub.publish(encode_shape_estimate_v2(self.id, now, pos, theta, self.signer))
 
 
 def main(args: Sequence[str] | None = None) -> int:

@@ -54,6 +54,15 @@ robot limits within the ``--base`` model's (``real_problem``) or without an aren
 robots move as soon as their poses are fresh and run until Ctrl-C or ``--timeout``.  Each node sends a final
 zero command; initial estimates are each robot's own guess (centred on itself, facing the attacker).
 
+Authentication (README, "Security"): ``--keys DIR`` (made by ``formpursuit keys init``) gives every node
+the key directory, so shape estimates and the episode status are signed and verified; ``--auth`` makes
+fresh keys for a simulated run; ``--real`` refuses to start without ``--keys`` unless ``--no-auth``.
+Fault experiments (simulation only): ``--rogue MODES[:ID]`` (a publisher without keys,
+``formpursuit_nodes.rogue_node``), ``--rogue-defender ID`` (a teammate that lies with its valid key),
+``--kill NAME@T`` (SIGKILL a robot T s after the start), ``--faults SPEC`` (a relay with loss, delay,
+jitter, reordering and duplication between the poses and shape topics and the defenders,
+``formpursuit_nodes.relay_node``); ``--trim-f F`` sets the defenders' W-MSR trimming.
+
 Initial estimates (simulation): defender ``i`` starts from ``theta_i`` of episode ``--episode`` of
 ``--seed`` in ``formpursuit.sim.batched.initial_state`` (the simulator node places the robots from the same
 call).
@@ -79,7 +88,11 @@ from typing import IO
 
 from formpursuit.settings.config import config_dir, load_config
 from formpursuit.sim.batched import episode_rngs, initial_state
-from formpursuit_msgs_py.topics import DEFAULT_TEAM_COMMAND_TOPIC_TEMPLATE
+from formpursuit_msgs_py.topics import (
+    DEFAULT_POSE_TOPIC_TEMPLATE,
+    DEFAULT_SHAPE_ESTIMATE_TOPIC_TEMPLATE,
+    DEFAULT_TEAM_COMMAND_TOPIC_TEMPLATE,
+)
 from formpursuit_nodes.processes import (
     WATCHDOG_FD_VARIABLE,
     caught_stop_signals,
@@ -94,6 +107,8 @@ from formpursuit_nodes.processes import (
 )
 
 INNER_FLAG = "--inside-namespace"
+FAULTY_PREFIX = "/faulty"
+"""``--faults``: the relay republishes every pose and shape topic under this prefix for the defenders."""
 REFEREE = "ref"
 """Name of the referee child of a real run (it decides the episode, as the simulator does in simulation)."""
 RECORDER = "rec"
@@ -191,6 +206,9 @@ def build_children(args: argparse.Namespace, result_file: Path, workdir: Path | 
     common: dict[str, object] = {"scenario": args.scenario}
     if args.config:
         common["config"] = str(Path(args.config).resolve())
+    keys = keys_dir_of(args, workdir or result_file.parent)
+    if keys is not None:
+        common["keys_dir"] = str(keys)
     py = sys.executable
     ex = ["--executor", args.executor]
     dp, att = args.robot_prefix, args.attacker_robot
@@ -245,10 +263,28 @@ def build_children(args: argparse.Namespace, result_file: Path, workdir: Path | 
         children.append(Child(att, [py, "-m", "formpursuit_nodes.attacker_node", *ex,
                                     *_ros_args(pfile("ros_attacker.yaml"), "attacker", att, att_params)],
                               host=att))
+    if args.faults:
+        relay = {"team_size": n, "robot_prefix": dp, "attacker_robot": att, "prefix": FAULTY_PREFIX,
+                 "faults": args.faults, "seed": args.seed}
+        children.append(Child("relay", [py, "-m", "formpursuit_nodes.relay_node", *ex,
+                                        *_ros_args(extra, "fault_relay", "relay", relay)]))
+    if args.rogue:
+        modes, _, victim = args.rogue.partition(":")
+        rogue = {**{k: v for k, v in common.items() if k != "keys_dir"}, "mode": modes,
+                 "victim": int(victim or 0), "team_size": n, "robot_prefix": dp, "attacker_robot": att}
+        children.append(Child("rogue", [py, "-m", "formpursuit_nodes.rogue_node", *ex,
+                                        *_ros_args(extra, "rogue", "rogue", rogue)]))
     team: list[list[str]] = []
     for i in range(n):
         params = {**common, **start, "id": i, "team_size": n, "policy": args.policy, "seed": args.seed + i,
                   "robot_prefix": dp, "attacker_robot": att}
+        if args.trim_f is not None:
+            params["trim_f"] = args.trim_f
+        if args.faults:
+            params["pose_input_template"] = FAULTY_PREFIX + DEFAULT_POSE_TOPIC_TEMPLATE
+            params["shape_input_template"] = FAULTY_PREFIX + DEFAULT_SHAPE_ESTIMATE_TOPIC_TEMPLATE
+        if args.rogue_defender == i:
+            params["adversary"] = "away"
         if not args.real:  # the simulator places the robots where episode --episode of --seed starts
             params["initial_theta"] = s0.theta[0, i].tolist()
         if args.weights:
@@ -271,6 +307,29 @@ def build_children(args: argparse.Namespace, result_file: Path, workdir: Path | 
     return children
 
 
+KEY_NAMES_EXTRA = ("sim", "ref", "cmdr")
+"""Principals of a run besides the robots: the simulator and the referee (they sign the episode status)
+and the shape commander."""
+
+
+def keys_dir_of(args: argparse.Namespace, workdir: Path) -> Path | None:
+    """The run's key directory: ``--keys DIR``; with ``--auth`` alone a fresh one in ``workdir`` (keys for
+    every robot and for :data:`KEY_NAMES_EXTRA`, gone with the run); else ``None`` (no authentication)."""
+    if args.no_auth:
+        return None
+    if args.keys:
+        return Path(args.keys).resolve()
+    if not args.auth:
+        return None
+    from formpursuit.security.keys import init_keys
+
+    d = workdir / "keys"
+    if not d.is_dir():
+        names = [f"{args.robot_prefix}{i}" for i in range(args.defenders)]
+        init_keys(d, [*names, args.attacker_robot, *KEY_NAMES_EXTRA])
+    return d.resolve()
+
+
 def child_env(base: dict[str, str]) -> dict[str, str]:
     """``base`` plus ``sim_bridge`` on ``PYTHONPATH`` when it is not installed (a source checkout)."""
     env = dict(base)
@@ -286,13 +345,34 @@ def child_env(base: dict[str, str]) -> dict[str, str]:
     return env
 
 
-def _pump(name: str, stream: IO[bytes], out: IO[str], lock: threading.Lock) -> None:
+def _pump(name: str, stream: IO[bytes], out: IO[str], lock: threading.Lock,
+          started: threading.Event | None = None) -> None:
     for raw in iter(stream.readline, b""):
         line = raw.decode(errors="replace").rstrip("\n")
+        if started is not None and name in ("sim", REFEREE) and "episode running" in line:
+            started.set()
         with lock:
             out.write(f"[{name}] {line}\n")
             out.flush()
     stream.close()
+
+
+def _kill_later(procs: dict[str, subprocess.Popen[bytes]], name: str, after_s: float,
+                started: threading.Event, stop: threading.Event, out: IO[str], lock: threading.Lock) -> None:
+    """``--kill``: SIGKILL ``name``'s process group ``after_s`` after the episode started (no final command:
+    the robot died)."""
+    import signal
+
+    while not started.wait(0.05):
+        if stop.is_set():
+            return
+    if stop.wait(after_s) or name not in procs:
+        return
+    with contextlib.suppress(ProcessLookupError):
+        os.killpg(procs[name].pid, signal.SIGKILL)
+    with lock:
+        out.write(f"formpursuit-launch: killed {name} {after_s:.2f} s after the start\n")
+        out.flush()
 
 
 def run_inside(args: argparse.Namespace, env: dict[str, str]) -> int:
@@ -300,6 +380,7 @@ def run_inside(args: argparse.Namespace, env: dict[str, str]) -> int:
     procs: dict[str, subprocess.Popen[bytes]] = {}
     threads: list[threading.Thread] = []
     lock = threading.Lock()
+    started, stopping = threading.Event(), threading.Event()
     with caught_stop_signals(hangup=True) as flag, \
             tempfile.TemporaryDirectory(prefix="formpursuit_launch_") as tmp:
         watch_parent(lambda: flag(signal.SIGHUP, None))  # the outer launcher is gone: stop as on a hang-up
@@ -320,10 +401,13 @@ def run_inside(args: argparse.Namespace, env: dict[str, str]) -> int:
                 procs[child.name] = proc
                 print(f"formpursuit-launch: started {child.name} (pid {proc.pid})", flush=True)
                 assert proc.stdout is not None
-                th = threading.Thread(target=_pump, args=(child.name, proc.stdout, sys.stdout, lock),
+                th = threading.Thread(target=_pump, args=(child.name, proc.stdout, sys.stdout, lock, started),
                                       daemon=True)
                 th.start()
                 threads.append(th)
+            if args.kill_at is not None:
+                kill_args = (procs, *args.kill_at, started, stopping, sys.stdout, lock)
+                threading.Thread(target=_kill_later, args=kill_args, daemon=True).start()
             sim = procs.get("sim") or procs.get(REFEREE)  # whoever decides the episode's end
             if sim is None and not args.only:  # --real --no-referee: nobody decides the end: run until
                 deadline = time.monotonic() + bound  # Ctrl-C or --timeout (a robot computer: + start-up)
@@ -333,6 +417,7 @@ def run_inside(args: argparse.Namespace, env: dict[str, str]) -> int:
             reason = ("interrupted" if flag.stop else "episode ended" if sim_done
                       else "wall-time bound reached")
         finally:  # a second signal only sets the flag again: it cannot interrupt this clean-up
+            stopping.set()
             # the robots' nodes first, then their safety layers (the last word to a base is theirs: zero),
             # the recorder last (it hears both)
             last = {k for k in procs if k.endswith(SAFETY_SUFFIX)} | {RECORDER}
@@ -441,6 +526,28 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
     ap.add_argument("--base", default="burger", choices=sorted(BASE_LIMITS),
                     help="--real: the TurtleBot3 model, whose top speed and turn rate bound the robots' "
                          "limits (burger 0.22 m/s 2.84 rad/s; waffle, waffle_pi 0.26 m/s 1.82 rad/s)")
+    ap.add_argument("--auth", action="store_true",
+                    help="authenticate the team's messages (shape estimates, episode status) with fresh keys "
+                         "made for this run (default with --real, which needs --keys)")
+    ap.add_argument("--keys", default="", metavar="DIR",
+                    help="key directory of the run (formpursuit keys init DIR --names ...); implies --auth")
+    ap.add_argument("--no-auth", action="store_true",
+                    help="no message authentication, even with --real (anyone on the domain can then steer "
+                         "and start or stop the team: README, Security)")
+    ap.add_argument("--trim-f", type=int, default=None, metavar="F",
+                    help="W-MSR F of every defender: the F most extreme neighbour values per shape component "
+                         "on each side are left out of eq. 3 (default: the node's, 0)")
+    ap.add_argument("--faults", default="", metavar="SPEC",
+                    help="fault-injection relay between the poses and shape topics and the defenders: "
+                         "loss=P,burst=L,delay=S,jitter=S,reorder=P,duplicate=P (formpursuit.sim.faults)")
+    ap.add_argument("--rogue", default="", metavar="MODES[:ID]",
+                    help="a rogue publisher without the team's keys: spoof, replay, absurd, status (comma "
+                         "list), impersonating defender ID (formpursuit_nodes.rogue_node)")
+    ap.add_argument("--rogue-defender", type=int, default=-1, metavar="ID",
+                    help="defender ID misbehaves with a valid key: it broadcasts the most harmful possible "
+                         "estimate and drives by it (defender parameter adversary)")
+    ap.add_argument("--kill", default="", metavar="NAME@T",
+                    help="SIGKILL robot NAME's process T s after the episode started (a robot that dies)")
     ap.add_argument(INNER_FLAG, dest="inner", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.defenders < 1:
@@ -455,6 +562,34 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
         ap.error("--no-referee needs --real (in simulation the simulator judges the episode)")
     if not args.real and args.no_attacker:
         ap.error("--no-attacker needs --real (the simulator waits for the attacker node)")
+    if args.no_auth and (args.auth or args.keys):
+        ap.error("--no-auth contradicts --auth/--keys")
+    if args.real and not args.no_auth and not args.keys:
+        ap.error("--real authenticates the team's messages: give --keys DIR (make it with `formpursuit keys "
+                 "init DIR --names d0,d1,...,a,ref`) or, knowing what it means (README, Security), --no-auth")
+    if args.keys and not Path(args.keys).is_dir():
+        ap.error(f"--keys {args.keys}: no such directory (make it with `formpursuit keys init`)")
+    if args.trim_f is not None and args.trim_f < 0:
+        ap.error("--trim-f must be >= 0")
+    if args.faults:
+        from formpursuit.sim.faults import FaultSpec
+
+        try:
+            FaultSpec.parse(args.faults)
+        except ValueError as exc:
+            ap.error(f"--faults: {exc}")
+    if args.kill:
+        name, _, when = args.kill.partition("@")
+        try:
+            args.kill_at = (name, float(when))
+        except ValueError:
+            ap.error("--kill wants NAME@SECONDS, e.g. d2@1.5")
+        if args.single_process:
+            ap.error("--kill needs one process per robot (drop --single-process)")
+    else:
+        args.kill_at = None
+    if args.real and (args.faults or args.rogue or args.rogue_defender >= 0 or args.kill):
+        ap.error("the fault experiments (--faults, --rogue, --rogue-defender, --kill) are for simulation")
     if args.policy is None:
         args.policy = "commander" if args.commander else "schedule"
     hosts = [h.strip() for h in f"{args.only},{args.only_robot}".split(",") if h.strip()]

@@ -25,7 +25,7 @@ defaults and descriptions.
 from __future__ import annotations
 
 from collections import Counter
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -36,6 +36,9 @@ from std_msgs.msg import String
 
 from formpursuit.monitor.health import HealthThresholds, RobotHealthMonitor
 from formpursuit.robot.agent import TickScheduler, VelocityEstimator
+from formpursuit.robot.trust import stamp_is_plausible
+from formpursuit.security.auth import Drop, Freshness, TrustCounters, Verifier
+from formpursuit.security.keys import KeyRing
 from formpursuit.world.unicycle import HeadingController, UnicycleLimits
 from formpursuit_msgs_py import (
     BATTERY_QOS,
@@ -44,6 +47,8 @@ from formpursuit_msgs_py import (
     DIAGNOSTICS_TOPIC,
     EPISODE_STATUS_TOPIC,
     STATUS_QOS,
+    DecodeError,
+    DecodeReason,
     EpisodeState,
     EpisodeStatus,
     PlanarPose,
@@ -51,14 +56,18 @@ from formpursuit_msgs_py import (
     ThrottledWarner,
     command_topic,
     decode_pose,
-    decode_status,
+    decode_status_any,
     encode_command,
 )
 from formpursuit_msgs_py.diagnostics import encode_health
 from formpursuit_msgs_py.topics import battery_topic
-from formpursuit_nodes.common import ParamSpec, declare_all
+from formpursuit_nodes.common import ParamSpec, declare_all, load_auth
 
 __all__ = ["EpisodeNode", "RobotNode", "clock_seconds", "pose_is_fresh"]
+
+_TRUST_REASONS = frozenset(d.value for d in Drop)
+"""The trust counters' own drop reasons (authentication, bounds, errors); decoders' reasons are counted per
+stream by the decoders themselves."""
 
 
 def clock_seconds(node: Node) -> float:
@@ -89,17 +98,47 @@ class EpisodeNode(Node):
         self.p: dict[str, Any] = declare_all(self, params)
         self.started = not self.p["wait_for_start"]
         self.finished = False
-        self._dec_status = SafeDecoder(decode_status, self.get_logger(), what="episode status")
-        self.create_subscription(String, EPISODE_STATUS_TOPIC, self._on_status, STATUS_QOS)
+        self.trust = TrustCounters()
+        """What this node dropped (by reason) and accepted, and the clock offset per sender (read-only)."""
+        self.keyring: KeyRing | None = load_auth(self, self.p)
+        names = str(self.p.get("status_senders", "sim,ref")).split(",")
+        senders = frozenset(s.strip() for s in names if s.strip())
+        self._status_verifier = Verifier(
+            self.keyring, Freshness(self.p.get("status_max_age", 60.0), self.p.get("future_tolerance", 0.2)),
+            self.trust, allowed=senders if self.keyring is not None else None)
+        self._dec_status = SafeDecoder(decode_status_any, self.get_logger(), what="episode status",
+                                       counters=self.trust)
+        self._status_warn = ThrottledWarner(self.get_logger(), 5.0)
+        self.create_subscription(String, EPISODE_STATUS_TOPIC, self._guarded(self._on_status), STATUS_QOS)
 
     def now(self) -> float:
         """This node's ROS clock [s]."""
         return clock_seconds(self)
 
+    def _guarded(self, callback: Callable[[Any], None]) -> Callable[[Any], None]:
+        """``callback`` for a subscription: an exception it raises is logged (throttled) and counted as
+        ``error``, and the node keeps running."""
+        warner = ThrottledWarner(self.get_logger(), 5.0)
+
+        def run(msg: Any) -> None:
+            try:
+                callback(msg)
+            except Exception as exc:  # no input may end the node
+                self.trust.drop(Drop.ERROR)
+                warner.warn(type(exc).__name__, f"{callback.__name__} failed on a message: {exc!r}")
+
+        return run
+
     def _on_status(self, msg: String) -> None:
-        status = self._dec_status(msg)
-        if status is None:
+        signed = self._dec_status(msg)
+        if signed is None:
             return
+        why = signed.verify(self._status_verifier, self.now())
+        if why is not None:
+            who = signed.sender or "?"
+            self._status_warn.warn(why.value, f"dropped episode status from {who}: {why.value}")
+            return
+        status = signed.status
         if status.state is EpisodeState.RUNNING and not self.started:
             self.get_logger().info("episode running")
             self.started = True
@@ -139,8 +178,16 @@ class RobotNode(EpisodeNode):
         """A never-raising decoder of mocap poses in the frame ``frame_id`` (empty: any frame); its
         rejections are counted in the health report."""
         frame = self.p["frame_id"] or None
-        dec: SafeDecoder[PoseStamped, PlanarPose] = SafeDecoder(
-            lambda m: decode_pose(m, expected_frame_id=frame), self.get_logger(), what=what)
+        tolerance = float(self.p.get("future_tolerance", 0.2))
+
+        def decode(m: PoseStamped) -> PlanarPose:
+            pose = decode_pose(m, expected_frame_id=frame)
+            if not stamp_is_plausible(pose.stamp, self.now(), tolerance):  # it would freeze the estimates
+                raise DecodeError(DecodeReason.STAMP, f"pose stamped {pose.stamp - self.now():.3g} s ahead")
+            return pose
+
+        dec: SafeDecoder[PoseStamped, PlanarPose] = SafeDecoder(decode, self.get_logger(), what=what,
+                                                              counters=self.trust)
         self.count_rejections("pose", dec)
         return dec
 
@@ -154,6 +201,9 @@ class RobotNode(EpisodeNode):
         for what, dec in self._decoders:
             for reason, count in dec.rejected.items():
                 out[f"{what}.{reason.value}"] += count
+        for why, n in self.trust.dropped.items():  # authentication, bounds, errors (not decoding)
+            if why in _TRUST_REASONS:
+                out[f"trust.{why}"] += n
         return out
 
     # -- health ---------------------------------------------------------------------------------------
@@ -236,7 +286,7 @@ class RobotNode(EpisodeNode):
         now = self.now()
         if self.schedule.on_timer(now):  # pose-driven: only when the poses stop
             self._ticked(now)
-            self._on_tick()
+            self._safe_tick()
 
     def _ticked(self, now: float) -> None:
         if self.health is not None:
@@ -248,7 +298,24 @@ class RobotNode(EpisodeNode):
         t = self.now() if now is None else now
         if self.schedule.on_pose(t, stamp):
             self._ticked(t)
+            self._safe_tick()
+
+    tick_errors = 0
+    """Ticks that raised (each gave a zero command)."""
+
+    def _safe_tick(self) -> None:
+        """:meth:`_on_tick`; if it raises, a zero command and a throttled error, and the node keeps
+        running (no input may stop a robot's node and leave its base on the last command)."""
+        try:
             self._on_tick()
+        except Exception as exc:
+            self.tick_errors += 1
+            self.trust.drop(Drop.ERROR)
+            self.warn.warn("tick_error", f"tick failed ({exc!r}): zero command")
+            try:
+                self.publish_command(0.0, 0.0)
+            except Exception as exc2:  # a failing publisher: nothing more to do
+                self.warn.warn("zero_failed", f"zero command failed: {exc2!r}")
 
     def _on_tick(self) -> None:
         raise NotImplementedError

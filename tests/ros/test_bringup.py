@@ -50,8 +50,14 @@ class _Ref:
         return f"_config({self.name!r})"
 
 
+KEYS = "<the team's key directory, read at launch>"
+
+
 def _literal(node: ast.AST) -> Any:
     """``ast.literal_eval`` that also reads ``_config('name')`` calls (as ``_Ref``)."""
+    if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id == "_keys":
+        assert not node.args
+        return KEYS
     if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id == "_config":
         (arg,) = node.args
         assert isinstance(arg, ast.Constant)
@@ -90,7 +96,9 @@ def _expected(child: bringup.Child) -> dict[str, Any]:
     for flag, value in pairs:
         if flag == "-p":
             key, _, text = value.partition(":=")
-            if key != "result_file":
+            if key == "keys_dir":
+                params[key] = KEYS  # a launch file never carries a machine's key directory
+            elif key != "result_file":
                 parsed = yaml.safe_load(text)
                 params[key] = ref(parsed) if isinstance(parsed, str) else parsed
     return {"module": argv[2], "arguments": argv[3:ros],

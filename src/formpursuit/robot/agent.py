@@ -31,16 +31,23 @@ from numpy.typing import ArrayLike
 from formpursuit.policies.base import Observation, Policy
 from formpursuit.settings.config import Config
 from formpursuit.world.control import (
+    NEGOTIATION_BOUND_FACTOR,
     advance_estimate,
+    bound_rate,
     clip_rates,
     negotiation_for,
     neighbours_of,
     project_theta,
+    resilient_negotiation_for,
     tracking_input,
     tracking_velocity,
 )
-from formpursuit.world.dynamics import Array
+from formpursuit.world.dynamics import Array, saturate
 from formpursuit.world.formation import THETA_DIM, own_slot_reference
+
+V_DES_FACTOR = 5.0
+"""The velocity the tick commands is bounded by this many times the defenders' top speed (the base then
+clips it to its own limit)."""
 
 Neighbour = tuple[ArrayLike, ArrayLike]
 """A neighbour's ``(position [2] m, theta [5])`` as received from its broadcast."""
@@ -114,6 +121,9 @@ class TickResult(NamedTuple):
     """Planar input ``[2]`` [m/s^2] (eq. 2, saturated at ``u_max``)."""
     v_des: Array
     """Velocity the tracking law relaxes to, ``k_p (p_i* - p_i) + v_i*`` ``[2]`` [m/s] (not saturated)."""
+    v_cmd: Array
+    """``v_des`` bounded to :data:`V_DES_FACTOR` times the defenders' top speed (NaN as 0): what a robot
+    hands its heading controller."""
 
 
 class DefenderAgent:
@@ -125,9 +135,17 @@ class DefenderAgent:
         slot: this defender's slot index in ``0..n-1``.
         policy: a shape policy (``theta_dot`` actions); called with this defender's estimate only.
         theta0: the initial estimate ``[p_cx, p_cy, phi, zeta, beta]``; projected into the admissible set.
+        trim_f: W-MSR's ``F``: per component, the ``F`` largest and ``F`` smallest neighbour values
+            (relative to the own one) are left out of eq. 3 (0: eq. 3 as the batched simulator sums it).
+        bound_negotiation: bound the negotiation term to ``NEGOTIATION_BOUND_FACTOR`` times ``a_max`` per
+            component, as a robot node does (false: eq. 3 unbounded, as the plain batched simulator).
+
+    Whatever the inputs, the velocity a robot commands, ``TickResult.v_cmd``, is finite and bounded
+    (:data:`V_DES_FACTOR`).
     """
 
-    def __init__(self, cfg: Config, n: int, slot: int, policy: Policy, theta0: ArrayLike) -> None:
+    def __init__(self, cfg: Config, n: int, slot: int, policy: Policy, theta0: ArrayLike,
+                 trim_f: int = 0, bound_negotiation: bool = False) -> None:
         if n < 1 or not 0 <= slot < n:
             raise ValueError(f"slot {slot} is not in a team of {n}")
         self.cfg = cfg
@@ -140,6 +158,11 @@ class DefenderAgent:
         self.step = 0
         """Number of ticks done (the policy's ``Observation.step``)."""
         self._a_max = np.asarray(cfg.rates.a_max)
+        if trim_f < 0:
+            raise ValueError(f"trim_f must be >= 0, got {trim_f}")
+        self.trim_f = int(trim_f)
+        self.negotiation_bound = NEGOTIATION_BOUND_FACTOR * self._a_max if bound_negotiation else None
+        self.v_des_max = V_DES_FACTOR * cfg.defender.v_max
 
     def reset(self, rng: np.random.Generator) -> None:
         """Start an episode: the policy's per-episode memory is cleared and the step counter restarts."""
@@ -191,15 +214,32 @@ class DefenderAgent:
         keep = neighbours_within(p, neighbours, self.cfg.world.r_com)
         theta_nb = np.array([_vector(neighbours[k][1], THETA_DIM, "neighbour theta") for k in keep])
         theta_nb = theta_nb.reshape(len(keep), THETA_DIM)
-        theta_dot = rates + consensus_term(self.theta, theta_nb, self.cfg.negotiation.c_neg)
+        c_neg = self.cfg.negotiation.c_neg
+        neg = (consensus_term(self.theta, theta_nb, c_neg) if self.trim_f == 0
+               else resilient_negotiation_for(self.theta, theta_nb, c_neg, self.trim_f))
+        if self.negotiation_bound is not None:
+            neg = bound_rate(neg, self.negotiation_bound)
+        theta_dot = rates + neg
         f, d = self.cfg.formation, self.cfg.defender
         theta_next, applied = advance_estimate(self.theta, theta_dot, dt, f.zeta_min, f.zeta_max, f.beta_max)
         p_ref, v_ref = slot_reference(theta_next, applied, self.n, self.slot)
         u = tracking_input(p, p_ref, v_ref, d.k_p, d.drag, d.u_max)
         v_des = tracking_velocity(p, p_ref, v_ref, d.k_p)
+        v_cmd = saturate(np.nan_to_num(v_des, nan=0.0), self.v_des_max)
         self.theta = theta_next
         self.step += 1
-        return TickResult(theta_next.copy(), theta_dot, p_ref, v_ref, u, v_des)
+        return TickResult(theta_next.copy(), theta_dot, p_ref, v_ref, u, v_des, v_cmd)
+
+
+    def track(self, theta: ArrayLike, own_pos: ArrayLike) -> Array:
+        """Take ``theta`` as the own estimate (projected) and return the bounded velocity toward its still
+        slot: what a defender that broadcasts a given estimate and drives by it commands (the fault
+        experiments' misbehaving defender, ``policies.adversary``)."""
+        f, d = self.cfg.formation, self.cfg.defender
+        self.theta = project_theta(_vector(theta, THETA_DIM, "theta"), f.zeta_min, f.zeta_max, f.beta_max)
+        p = _vector(own_pos, 2, "own_pos")
+        p_ref, v_ref = slot_reference(self.theta, np.zeros(THETA_DIM), self.n, self.slot)
+        return saturate(np.nan_to_num(tracking_velocity(p, p_ref, v_ref, d.k_p), nan=0.0), self.v_des_max)
 
 
 class VelocityEstimator:
@@ -328,6 +368,8 @@ class TickScheduler:
 
 
 __all__ = [
+    "NEGOTIATION_BOUND_FACTOR",
+    "V_DES_FACTOR",
     "DefenderAgent",
     "Neighbour",
     "TickResult",

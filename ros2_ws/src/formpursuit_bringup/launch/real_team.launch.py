@@ -22,6 +22,15 @@ def _config(name):
     return os.path.join(get_package_share_directory("formpursuit_bringup"), "config", name)
 
 
+def _keys():
+    """The team's key directory (`formpursuit keys init DIR ...`), from the environment."""
+    path = os.environ.get("FORMPURSUIT_KEYS_DIR", "")
+    if not path:
+        raise RuntimeError("set FORMPURSUIT_KEYS_DIR to the team's key directory (formpursuit keys init "
+                           "DIR --names ...): a real team authenticates its messages")
+    return path
+
+
 END_WITH = 'ref'
 
 NODES = [
@@ -36,6 +45,7 @@ NODES = [
         'parameters': {
             'scenario': 'paper',
             'config': _config('lab.yaml'),
+            'keys_dir': _keys(),
             'team_size': 6,
             'robot_prefix': 'd',
             'attacker_robot': 'a',
@@ -74,6 +84,7 @@ NODES = [
         'parameters': {
             'scenario': 'paper',
             'config': _config('lab.yaml'),
+            'keys_dir': _keys(),
             'via_safety': True,
             'team_topic_template': '/{robot}/cmd_vel_team',
             'team_size': 6,
@@ -200,6 +211,7 @@ NODES = [
         'parameters': {
             'scenario': 'paper',
             'config': _config('lab.yaml'),
+            'keys_dir': _keys(),
             'via_safety': True,
             'team_topic_template': '/{robot}/cmd_vel_team',
             'id': 0,
@@ -221,6 +233,7 @@ NODES = [
         'parameters': {
             'scenario': 'paper',
             'config': _config('lab.yaml'),
+            'keys_dir': _keys(),
             'via_safety': True,
             'team_topic_template': '/{robot}/cmd_vel_team',
             'id': 1,
@@ -242,6 +255,7 @@ NODES = [
         'parameters': {
             'scenario': 'paper',
             'config': _config('lab.yaml'),
+            'keys_dir': _keys(),
             'via_safety': True,
             'team_topic_template': '/{robot}/cmd_vel_team',
             'id': 2,
@@ -263,6 +277,7 @@ NODES = [
         'parameters': {
             'scenario': 'paper',
             'config': _config('lab.yaml'),
+            'keys_dir': _keys(),
             'via_safety': True,
             'team_topic_template': '/{robot}/cmd_vel_team',
             'id': 3,
@@ -284,6 +299,7 @@ NODES = [
         'parameters': {
             'scenario': 'paper',
             'config': _config('lab.yaml'),
+            'keys_dir': _keys(),
             'via_safety': True,
             'team_topic_template': '/{robot}/cmd_vel_team',
             'id': 4,
@@ -305,6 +321,7 @@ NODES = [
         'parameters': {
             'scenario': 'paper',
             'config': _config('lab.yaml'),
+            'keys_dir': _keys(),
             'via_safety': True,
             'team_topic_template': '/{robot}/cmd_vel_team',
             'id': 5,
@@ -326,6 +343,7 @@ NODES = [
         'parameters': {
             'scenario': 'paper',
             'config': _config('lab.yaml'),
+            'keys_dir': _keys(),
             'team_size': 6,
             'robot_prefix': 'd',
             'attacker_robot': 'a',

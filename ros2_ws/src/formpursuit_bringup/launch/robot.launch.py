@@ -22,6 +22,15 @@ def _config(name):
     return os.path.join(get_package_share_directory("formpursuit_bringup"), "config", name)
 
 
+def _keys():
+    """The team's key directory (`formpursuit keys init DIR ...`), from the environment."""
+    path = os.environ.get("FORMPURSUIT_KEYS_DIR", "")
+    if not path:
+        raise RuntimeError("set FORMPURSUIT_KEYS_DIR to the team's key directory (formpursuit keys init "
+                           "DIR --names ...): a real team authenticates its messages")
+    return path
+
+
 END_WITH = None
 DEFAULT_ROBOT = 'd0'
 
@@ -56,6 +65,7 @@ ROBOTS = {
             'parameters': {
                 'scenario': 'paper',
                 'config': _config('lab.yaml'),
+                'keys_dir': _keys(),
                 'via_safety': True,
                 'team_topic_template': '/{robot}/cmd_vel_team',
                 'id': 0,
@@ -97,6 +107,7 @@ ROBOTS = {
             'parameters': {
                 'scenario': 'paper',
                 'config': _config('lab.yaml'),
+                'keys_dir': _keys(),
                 'via_safety': True,
                 'team_topic_template': '/{robot}/cmd_vel_team',
                 'id': 1,
@@ -138,6 +149,7 @@ ROBOTS = {
             'parameters': {
                 'scenario': 'paper',
                 'config': _config('lab.yaml'),
+                'keys_dir': _keys(),
                 'via_safety': True,
                 'team_topic_template': '/{robot}/cmd_vel_team',
                 'id': 2,
@@ -179,6 +191,7 @@ ROBOTS = {
             'parameters': {
                 'scenario': 'paper',
                 'config': _config('lab.yaml'),
+                'keys_dir': _keys(),
                 'via_safety': True,
                 'team_topic_template': '/{robot}/cmd_vel_team',
                 'id': 3,
@@ -220,6 +233,7 @@ ROBOTS = {
             'parameters': {
                 'scenario': 'paper',
                 'config': _config('lab.yaml'),
+                'keys_dir': _keys(),
                 'via_safety': True,
                 'team_topic_template': '/{robot}/cmd_vel_team',
                 'id': 4,
@@ -261,6 +275,7 @@ ROBOTS = {
             'parameters': {
                 'scenario': 'paper',
                 'config': _config('lab.yaml'),
+                'keys_dir': _keys(),
                 'via_safety': True,
                 'team_topic_template': '/{robot}/cmd_vel_team',
                 'id': 5,
@@ -302,6 +317,7 @@ ROBOTS = {
             'parameters': {
                 'scenario': 'paper',
                 'config': _config('lab.yaml'),
+                'keys_dir': _keys(),
                 'via_safety': True,
                 'team_topic_template': '/{robot}/cmd_vel_team',
                 'team_size': 6,

@@ -22,6 +22,15 @@ def _config(name):
     return os.path.join(get_package_share_directory("formpursuit_bringup"), "config", name)
 
 
+def _keys():
+    """The team's key directory (`formpursuit keys init DIR ...`), from the environment."""
+    path = os.environ.get("FORMPURSUIT_KEYS_DIR", "")
+    if not path:
+        raise RuntimeError("set FORMPURSUIT_KEYS_DIR to the team's key directory (formpursuit keys init "
+                           "DIR --names ...): a real team authenticates its messages")
+    return path
+
+
 END_WITH = 'sim'
 
 NODES = [
