@@ -29,6 +29,9 @@ attacker:
   r_avo: 10.0                 # m; paper Table I (r_ad^avo)
   spawn_margin: 2.0           # m; chosen: "attacker randomly generated close to the boundary": uniform in the
                               #   band of this width inside the field's edge
+  strategy: eq1               # docs/attackers.md: the paper's eq. 1 (docs/paper.md #1); a registered name,
+                              #   module:Class or path/to/file.py:Class
+  params: {}                  # the strategy's own parameters (eq1 has none: its numbers are the keys above)
 
 formation:
   zeta_min: 0.3               # m; chosen: closest spacing of neighbouring slots (robots are ~0.2 m wide at lab scale)

@@ -45,6 +45,7 @@ LAYERS: dict[str, int] = {
     "settings": 0,
     "world": 1,
     "policies": 2,
+    "attackers": 2,
     "robot": 3,
     "sim": 3,
     "learn": 4,

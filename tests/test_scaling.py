@@ -145,9 +145,11 @@ DIMENSIONLESS = {
     "world.walls", "formation.beta_max", "expert.n_p", "expert.n_c", "expert.particles", "expert.iterations",
     "expert.c1", "expert.c2", "expert.inertia", "expert.init_velocity_frac", "expert.init_sigma_frac",
     "expert.capture_model", "expert.k_cap", "expert.k_pro", "expert.k_dis", "expert.k_ali", "expert.k_ene",
+    "attacker.strategy", "attacker.params",
 }
 """Every key that is not in DIMENSIONS, with the reason it is a pure number: a flag, an angle, a count,
-PSO settings, and cost weights of scale-free terms (formpursuit.policies.cost)."""
+PSO settings, cost weights of scale-free terms (formpursuit.policies.cost), the attacker strategy's name and
+its parameters (the suite's are stated in the units r_cap and r_cap / v_d_max, docs/attackers.md)."""
 
 
 def test_every_config_key_has_a_dimension() -> None:

@@ -29,8 +29,13 @@ def record(kernel: str) -> dict[str, np.ndarray]:
     for scenario, policy, n in CASES:
         cfg = load_config(scenario=scenario)
         last: list[State] = []
+
+        def keep_final(_prev: State, new: State, _info: object, last: list[State] = last) -> None:
+            if not new.active.any():
+                last.append(new)
+
         res = run_batch(cfg, make_policy(policy, cfg), n, SEED, EPISODES, offset=OFFSET, kernel=kernel,
-                        on_step=lambda _prev, new, _info: last.append(new) if not new.active.any() else None)
+                        on_step=keep_final)
         key = f"{scenario}_{policy}_{n}"
         out[f"{key}_outcome"] = res.outcome
         out[f"{key}_end_step"] = res.end_step

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import abc
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -57,6 +57,11 @@ class Policy(abc.ABC):
 
     def reset(self, batch: int, n: int, rng: np.random.Generator) -> None:  # noqa: B027 (optional hook)
         """Start a batch of ``batch`` episodes with ``n`` defenders (clears per-episode memory)."""
+
+    def offer_attacker_model(self, model: Any) -> None:  # noqa: B027 (optional hook)
+        """The attacker's strategy offers a model of itself for prediction
+        (:class:`formpursuit.world.attacker.AttackerModel`); a policy that predicts the attacker may use it
+        instead of its own model, the others ignore it."""
 
     @abc.abstractmethod
     def act(self, obs: Observation, rng: np.random.Generator) -> PolicyAction:

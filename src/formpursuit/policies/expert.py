@@ -194,6 +194,7 @@ class ExpertPolicy(Policy):
     ) -> None:
         self.cfg = cfg
         self.model = model
+        self._given_model = model is not None
         self.guess_fn = guess_fn
         e = cfg.expert
         self.n_c = e.n_c
@@ -218,6 +219,12 @@ class ExpertPolicy(Policy):
         """
         self.model = model
         self._rollouts.clear()
+
+    def offer_attacker_model(self, model: AttackerModel) -> None:
+        """Predict with the attacker strategy's own model when none was given at construction (the plain
+        ``expert``); ``expert+actor`` keeps its learned model."""
+        if not self._given_model:
+            self.set_model(model)
 
     def rollout(self, n: int) -> Rollout:
         """The (cached) rollout for a team of ``n``."""

@@ -109,6 +109,13 @@ class AttackerConfig:
     """Distance at which avoidance starts, r_ad^avo [m]."""
     spawn_margin: float
     """Width of the spawn band inside the field's edge [m]."""
+    strategy: str = "eq1"
+    """The attacker's strategy (docs/attackers.md): a registered name (``eq1``, the paper's, by default), a
+    ``module:Class`` or a ``path/to/file.py:Class`` of the user's.  Resolved and checked by
+    :func:`formpursuit.attackers.registry.make_strategy`."""
+    params: dict[str, Any] = dataclasses.field(default_factory=dict, hash=False)
+    """The strategy's own parameters (names and meanings: its documentation).  A layer that sets
+    ``strategy`` without ``params`` starts from none; ``--set attacker.params.NAME=VALUE`` adds one."""
 
     @property
     def v_max(self) -> float:
@@ -120,6 +127,8 @@ class AttackerConfig:
         _non_negative("attacker", self, ("k_ap", "k_ad"))
         if self.r_avo <= self.r_safe:
             raise ConfigError("attacker.r_avo: must exceed attacker.r_safe")
+        if not self.strategy.strip():
+            raise ConfigError("attacker.strategy: must name a strategy (eq1 is the paper's)")
 
 
 @dataclass(frozen=True)
@@ -441,6 +450,8 @@ def _coerce(key: str, hint: Any, value: Any) -> Any:
             raise ConfigError(f"{key}: expected a string, got {value!r}")
         return value
     origin = getattr(hint, "__origin__", None)
+    if origin is dict:
+        return _coerce_params(key, value)
     if origin is tuple and len(hint.__args__) == 2 and hint.__args__[1] is Ellipsis:
         if not isinstance(value, list | tuple):
             raise ConfigError(f"{key}: expected a list, got {value!r}")
@@ -451,6 +462,34 @@ def _coerce(key: str, hint: Any, value: Any) -> Any:
             raise ConfigError(f"{key}: expected a list of {len(args)} numbers, got {value!r}")
         return tuple(_coerce(f"{key}[{i}]", a, v) for i, (a, v) in enumerate(zip(args, value, strict=True)))
     raise TypeError(f"unsupported config type {hint!r} for {key}")  # a bug in this module, not user input
+
+
+def _coerce_params(key: str, value: Any) -> dict[str, Any]:
+    """An open mapping of named parameters (``attacker.params``): string names, each a number, a boolean, a
+    string or a list of numbers (what a YAML file or ``--set`` can state plainly)."""
+    if value is None:
+        return {}
+    if not isinstance(value, Mapping):
+        raise ConfigError(f"{key}: expected a mapping of parameter names to values, got {value!r}")
+    out: dict[str, Any] = {}
+    for name, v in value.items():
+        if not isinstance(name, str) or not name.isidentifier():
+            raise ConfigError(f"{key}: parameter name {name!r} is not an identifier")
+        scalar = isinstance(v, bool | int | float | str)
+        numbers = isinstance(v, list | tuple) and all(
+            isinstance(x, int | float) and not isinstance(x, bool) for x in v)
+        if not (scalar or numbers):
+            raise ConfigError(f"{key}.{name}: expected a number, a boolean, a string or a list of numbers, "
+                              f"got {v!r}")
+        if isinstance(v, float) and not math.isfinite(v):
+            raise ConfigError(f"{key}.{name}: must be finite, got {v!r}")
+        out[name] = list(v) if isinstance(v, list | tuple) else v
+    return out
+
+
+OPEN_MAPPINGS = ("attacker.params",)
+"""Keys whose value is a mapping of names the base file cannot list (a strategy's own parameters): a layer
+replaces the whole mapping, ``--set key.NAME=VALUE`` adds or changes one name."""
 
 
 def _build(cls: type[T], data: Any, prefix: str) -> T:
@@ -494,11 +533,17 @@ def from_dict(data: Mapping[str, Any]) -> Config:
 
 def _merge(base: dict[str, Any], override: Mapping[str, Any], where: str, prefix: str = "") -> None:
     """Deep-merge ``override`` into ``base``; keys absent from ``base`` are errors (no silent typos)."""
+    if prefix == "attacker" and "strategy" in override and "params" not in override and "params" in base:
+        base["params"] = {}  # a strategy's parameters belong to the layer that names it
     for key, value in override.items():
         dotted = f"{prefix}.{key}" if prefix else str(key)
         if key not in base:
             raise ConfigError(f"{dotted}: unknown key in {where}")
-        if isinstance(base[key], dict):
+        if dotted in OPEN_MAPPINGS:
+            if value is not None and not isinstance(value, Mapping):
+                raise ConfigError(f"{dotted}: expected a mapping in {where}")
+            base[key] = dict(value or {})
+        elif isinstance(base[key], dict):
             if not isinstance(value, Mapping):
                 raise ConfigError(f"{dotted}: expected a mapping in {where}")
             _merge(base[key], value, where, dotted)
@@ -524,8 +569,11 @@ def apply_overrides(data: dict[str, Any], overrides: Iterable[str]) -> None:
             if not isinstance(node, dict) or part not in node:
                 raise ConfigError(f"{'.'.join(parts[: i + 1])}: unknown key in --set")
             node = node[part]
-        if not isinstance(node, dict) or parts[-1] not in node:
+        open_mapping = ".".join(parts[:-1]) in OPEN_MAPPINGS
+        if not isinstance(node, dict) or (parts[-1] not in node and not open_mapping):
             raise ConfigError(f"{dotted}: unknown key in --set")
+        if dotted == "attacker.strategy" and isinstance(node.get("params"), dict):
+            node["params"] = {}  # the parameters of the strategy it replaces do not carry over
         node[parts[-1]] = value
 
 
@@ -592,8 +640,12 @@ def load_config(
     path: str | Path | None = None,
     scenario: str | None = "paper",
     overrides: Iterable[str] = (),
+    strategy: str | None = None,
 ) -> Config:
     """Load ``config/paper.yaml``, then the scenario, then the file ``path``, then ``--set`` overrides.
+
+    ``strategy`` (the command line's ``--attacker``) names the attacker's strategy after the file and
+    before the overrides, with no parameters but those the overrides give (``attacker.params.NAME=V``).
 
     ``path`` may be a complete configuration or a partial one: it is merged over the scenario, so a lab
     profile keeps only the keys it changes.  The scenario's values are stated in the paper's units and are
@@ -614,5 +666,7 @@ def load_config(
         _merge(base, scenario_in_units(scenario_data, units_of_data(probe)), f"scenario {scenario}")
     if profile is not None:
         _merge(base, profile, str(path))
+    if strategy is not None:
+        _merge(base, {"attacker": {"strategy": strategy}}, "--attacker")
     apply_overrides(base, overrides)
     return from_dict(base)

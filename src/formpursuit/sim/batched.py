@@ -2,7 +2,9 @@
 
 One step (``dt``): the policy gives each defender's shape rate; negotiation (eq. 3) over the current
 communication graph is added; each defender integrates its *own* ``theta_i`` and tracks slot ``i`` of
-``F(theta_i, n)``; the attacker plays eq. 1 against the nearest defender; both sides integrate exactly;
+``F(theta_i, n)``; the attacker plays its strategy (:mod:`formpursuit.world.strategy`,
+``cfg.attacker.strategy``: eq. 1 against the nearest defender by default), computed with numpy before the
+defenders' part of the step so that any strategy runs with either kernel; both sides integrate exactly;
 then capture (``r_cap``), breach (``rho_p``) and timeout are decided.  A breach in the same step as a
 capture counts as a breach (the conservative reading).  Finished episodes are frozen and leave the
 active batch, so long episodes do not pay for short ones.
@@ -19,9 +21,10 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from numpy.typing import ArrayLike
 
+from formpursuit.attackers.registry import attacker_rngs, make_strategy
 from formpursuit.policies.base import Observation, Policy, PolicyAction
 from formpursuit.settings.config import Config, WorldConfig
-from formpursuit.world.attacker import AttackerParams, attacker_input, nearest_defender
+from formpursuit.world.attacker import AttackerParams, nearest_defender
 from formpursuit.world.compiled import scalar
 from formpursuit.world.control import (
     advance_estimate,
@@ -34,6 +37,13 @@ from formpursuit.world.control import (
 )
 from formpursuit.world.dynamics import Array, clamp_to_field, integrate, saturate, step_gains, wrap_angle
 from formpursuit.world.formation import _coefficients
+from formpursuit.world.strategy import (
+    AttackerStrategy,
+    AttackerView,
+    Eq1Strategy,
+    StrategyError,
+    checked_input,
+)
 
 
 class Outcome(enum.IntEnum):
@@ -186,15 +196,22 @@ def step(
     rng: np.random.Generator,
     attacker_params: AttackerParams | None = None,
     kernel: str = "auto",
+    attacker: AttackerStrategy | None = None,
 ) -> tuple[State, StepInfo]:
     """Advance every active episode by one ``dt``; finished episodes stay frozen.
 
     ``kernel`` (:data:`KERNELS`): ``"numpy"`` (array operations, the reference), ``"compiled"`` (the same
     step as one compiled loop, :mod:`formpursuit.sim.kernel`; needs numba) or ``"auto"``.
+
+    ``attacker``: the attacker's strategy, begun for this batch (:func:`run_batch` does that; its rows are
+    the batch's episodes).  Without it, ``cfg.attacker.strategy`` is built for this step, which only a
+    stateless strategy allows (eq. 1 with ``attacker_params`` instead of the configuration's numbers when
+    those are given).
     """
     kernel = resolve_kernel(kernel)
     w, dc, ac = cfg.world, cfg.defender, cfg.attacker
-    params = attacker_params or AttackerParams.from_config(ac)
+    if attacker is None:
+        attacker = _stateless_strategy(cfg, attacker_params)
     act_idx = np.flatnonzero(state.active)
     info = StepInfo(active=act_idx)
     if act_idx.size == 0:
@@ -213,8 +230,9 @@ def step(
         step=state.step,
     )
     action = policy.act(obs, rng)
+    ua = _attacker_input(cfg, state, act_idx, ap, av, dp, dv, attacker, info)
     if kernel == "compiled" and action.u is None:
-        return _step_compiled(cfg, state, act_idx, ap, dp, action, params, info)
+        return _step_compiled(cfg, state, act_idx, action, ua, info)
     if action.u is not None:
         u = saturate(action.u, dc.u_max)
         theta_next = theta
@@ -228,7 +246,6 @@ def step(
         theta_next, applied = advance_estimate(theta, theta_dot, w.dt, f.zeta_min, f.zeta_max, f.beta_max)
         p_ref, v_ref = own_slots(theta_next, applied)
         u = tracking_input(dp, p_ref, v_ref, dc.k_p, dc.drag, dc.u_max)
-    ua = _attacker_input(ap, dp, params, ac.u_max, info)
     dp, dv = integrate(dp, dv, u, dc.drag, w.dt)
     ap, av = integrate(ap, av, ua, ac.drag, w.dt)
     if w.walls:
@@ -277,23 +294,40 @@ def resolve_kernel(kernel: str) -> str:
     return kernel
 
 
-def _attacker_input(ap: Array, dp: Array, params: AttackerParams, u_max: float, info: StepInfo) -> Array:
-    """Eq. 1 against the nearest defender, before the step; recorded in ``info``."""
-    near, _ = nearest_defender(ap, dp)
-    info.nearest = near
-    p_near = np.take_along_axis(dp, near[:, None, None], axis=1)[:, 0, :]
-    ua = attacker_input(ap, p_near, params, u_max)
+def _stateless_strategy(cfg: Config, attacker_params: AttackerParams | None) -> AttackerStrategy:
+    """The strategy of one :func:`step` called without one: the configured strategy if it keeps no memory."""
+    strategy = make_strategy(cfg)
+    if not strategy.stateless:
+        raise StrategyError(f"attacker strategy {cfg.attacker.strategy!r} keeps per-episode memory: pass it "
+                            "to step(attacker=...) after its begin() and restart() (run_batch does)")
+    if attacker_params is not None:
+        if not isinstance(strategy, Eq1Strategy):
+            raise StrategyError(f"attacker_params are eq. 1's numbers; the configured strategy is "
+                                f"{cfg.attacker.strategy!r}")
+        strategy.eq1 = attacker_params
+    return strategy
+
+
+def _attacker_input(cfg: Config, state: State, act_idx: np.ndarray, ap: Array, av: Array, dp: Array,
+                    dv: Array, attacker: AttackerStrategy, info: StepInfo) -> Array:
+    """The strategy's input for the active episodes, before the step, within the attacker's limit; recorded
+    in ``info`` with the nearest defender (the learning loop's model samples)."""
+    started = 0 if state.start_step is None else state.start_step[act_idx]
+    view = AttackerView(position=ap, velocity=av, defender_pos=dp, defender_vel=dv,
+                        time_s=(state.step - np.asarray(started)) * cfg.world.dt + np.zeros(act_idx.size),
+                        episode=act_idx)
+    ua = checked_input(attacker.name, attacker.act(view), act_idx.size, cfg.attacker.u_max)
+    info.nearest, _ = nearest_defender(ap, dp)
     info.attacker_input = ua
     return ua
 
 
 def _step_compiled(
-    cfg: Config, state: State, act_idx: np.ndarray, ap: Array, dp: Array, action: PolicyAction,
-    params: AttackerParams, info: StepInfo,
+    cfg: Config, state: State, act_idx: np.ndarray, action: PolicyAction, ua: Array, info: StepInfo,
 ) -> tuple[State, StepInfo]:
-    """:func:`step` after the policy (``ap``, ``dp``: the active episodes' positions it gathered), with the
-    defenders, the physics and the outcome in one compiled loop (same order of operations as the numpy
-    path; ``tests/test_kernels.py`` checks the two agree)."""
+    """:func:`step` after the policy and the attacker's input ``ua``, with the defenders, the physics and
+    the outcome in one compiled loop (same order of operations as the numpy path; ``tests/test_kernels.py``
+    checks the two agree)."""
     from formpursuit.sim import kernel as compiled
 
     w, dc, ac, f = cfg.world, cfg.defender, cfg.attacker, cfg.formation
@@ -302,7 +336,6 @@ def _step_compiled(
     info.theta_dot_policy = rates
     # the loop indexes [episode, defender, component]: give it the full shape a numpy step broadcasts to
     rates = np.broadcast_to(rates, (act_idx.size, state.n, 5))
-    ua = _attacker_input(ap, dp, params, ac.u_max, info)
     k = state.step + 1
     n = state.n
     c, m = _coefficients(n) if n > 1 else (np.zeros(0), np.zeros((1, 0)))
@@ -380,10 +413,14 @@ def run_batch(
     on_step: Callable[[State, State, StepInfo], None] | None = None,
     on_done: Callable[[int], None] | None = None,
     kernel: str = "auto",
+    attacker: AttackerStrategy | None = None,
 ) -> BatchResult:
     """Run ``episodes`` episodes (ids ``offset..offset+episodes-1`` of ``seed``) to their end.
 
-    ``kernel`` is :func:`step`'s (:data:`KERNELS`).
+    ``kernel`` is :func:`step`'s (:data:`KERNELS`).  ``attacker``: the strategy (default: built from
+    ``cfg.attacker``); it is begun for this batch and each episode restarted with its own generator
+    (:func:`formpursuit.attackers.registry.attacker_rngs`).  A strategy that offers a model for prediction
+    (``prediction_model``) is offered to the policy (``Policy.offer_attacker_model``).
 
     ``on_step(prev, new, info)`` sees every step (the learning loop uses it); ``on_done(k)`` is told how
     many episodes finished in a step (the progress bar uses it).
@@ -392,6 +429,12 @@ def run_batch(
     state = initial_state(cfg, n, episode_rngs(seed, episodes, offset))
     rng = np.random.default_rng(np.random.SeedSequence([seed, offset, 1]))
     policy.reset(episodes, n, rng)
+    attacker = make_strategy(cfg) if attacker is None else attacker
+    attacker.begin(episodes, n)
+    attacker.restart(np.arange(episodes), attacker_rngs(seed, episodes, offset))
+    model = attacker.prediction_model(cfg.expert.prediction_step(cfg.world.dt))
+    if model is not None:
+        policy.offer_attacker_model(model)
     frames: list[tuple[Array, ...]] = []
 
     def snap(s: State) -> None:
@@ -406,7 +449,7 @@ def run_batch(
         snap(state)
     while state.active.any():
         prev = state
-        state, info = step(cfg, state, policy, rng, kernel=kernel)
+        state, info = step(cfg, state, policy, rng, kernel=kernel, attacker=attacker)
         if record:
             snap(state)
         if on_step is not None:
