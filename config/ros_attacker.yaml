@@ -5,6 +5,7 @@
     defender_prefix: "d"
     team_size: 6
     scenario: "paper"
+    strategy: ""                # empty: the configuration's attacker.strategy (docs/attackers.md)
     rate_hz: 15.0
     stale_timeout: 0.5
     velocity_tau: 0.05

@@ -22,12 +22,14 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 from formpursuit import __version__
+from formpursuit.attackers.registry import make_strategy, strategy_specs
 from formpursuit.evaluation.evaluate import EvalResult, evaluate
 from formpursuit.policies.registry import PolicyError, best_policy, make_policy, policy_specs
 from formpursuit.progress import ProgressCallback, episode_bar
 from formpursuit.settings.config import Config, ConfigError, load_config, scenario_names
 from formpursuit.settings.units import SimilarityWarning
 from formpursuit.world.compiled import KernelUnavailable
+from formpursuit.world.strategy import StrategyError
 
 EXIT_OK, EXIT_FAILURE, EXIT_USAGE = 0, 1, 2
 
@@ -75,7 +77,20 @@ def _one_line(exc: BaseException) -> str:
 
 
 def _load(args: argparse.Namespace, scenario: str | None = None) -> Config:
-    return load_config(args.config, scenario or args.scenario, args.overrides)
+    cfg = load_config(args.config, scenario or args.scenario, args.overrides, strategy=_attacker_spec(args))
+    make_strategy(cfg)  # StrategyError: one line naming the problem
+    return cfg
+
+
+def _attacker_spec(args: argparse.Namespace) -> str | None:
+    """``--attacker``, with a ``file.py:Class`` made absolute (worker processes and nodes get the same)."""
+    spec: str | None = getattr(args, "attacker", None)
+    if spec is None:
+        return None
+    where, sep, cls = spec.rpartition(":")
+    if sep and where.endswith(".py"):
+        return f"{Path(where).expanduser().resolve()}:{cls}"
+    return spec
 
 
 LEARNED = ("actor", "expert+actor")
@@ -119,19 +134,24 @@ def _fmt_time(value: float | None) -> str:
     return "n/a" if value is None else f"{value:.2f}"
 
 
+def _fmt_rate(value: float | None) -> str:
+    return "n/a" if value is None else f"{value:.3f}"
+
+
 def results_table(results: Sequence[EvalResult]) -> str:
     """Markdown table, one row per (policy, scenario) evaluation, with a caption of the shared settings."""
     lines = [
         "| policy | scenario | success | 95% CI (Wilson) | mean capture time [s] | median [s] "
-        "| breach | timeout |",
-        "| --- | --- | ---: | :---: | ---: | ---: | ---: | ---: |",
+        "| breach | timeout | stoppable | success / stoppable |",
+        "| --- | --- | ---: | :---: | ---: | ---: | ---: | ---: | ---: | ---: |",
     ]
     for r in results:
         lo, hi = r.success_ci95
         lines.append(
             f"| {r.policy} | {r.scenario or 'custom'} | {r.success_rate:.3f} | [{lo:.3f}, {hi:.3f}] | "
             f"{_fmt_time(r.mean_capture_time_s)} | {_fmt_time(r.median_capture_time_s)} | "
-            f"{r.breach_rate:.3f} | {r.timeout_rate:.3f} |"
+            f"{r.breach_rate:.3f} | {r.timeout_rate:.3f} | {_fmt_rate(r.stoppable_rate)} | "
+            f"{_fmt_rate(r.success_per_stoppable)} |"
         )
     if results:
         first = results[0]
@@ -427,6 +447,14 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="NAME",
         help=f"scenario file of config/scenarios (default paper; known: {', '.join(scenario_names())})",
     )
+    cfg_group.add_argument(
+        "--attacker",
+        default=None,
+        metavar="NAME|module:Class|file.py:Class",
+        help="the attacker's strategy, replacing the scenario's (attacker.strategy; its parameters by --set "
+             f"attacker.params.NAME=VALUE; registered: {', '.join(s.name for s in strategy_specs())}; "
+             "docs/attackers.md)",
+    )
 
     run = _Parser(add_help=False)
     run.add_argument(
@@ -602,7 +630,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ConfigError as exc:
         print(f"formpursuit: config error: {_one_line(exc)}", file=sys.stderr)
         return EXIT_USAGE
-    except (PolicyError, KernelUnavailable) as exc:
+    except (PolicyError, KernelUnavailable, StrategyError) as exc:
         print(f"formpursuit: error: {_one_line(exc)}", file=sys.stderr)
         return EXIT_USAGE
     except OSError as exc:

@@ -1,12 +1,17 @@
-"""The attacker robot: eq. 1 (``formpursuit.world.attacker.attacker_input``) from mocap poses, as a unicycle.
+"""The attacker robot: its strategy (``formpursuit.world.strategy``; eq. 1 by default) from mocap poses, as a
+unicycle.
 
-At ``rate_hz`` (by default on the own pose that makes a tick due) the node takes its own pose and the
-defenders' poses, computes the attacker input ``u_a`` against the nearest defender, and steers its base
-toward the velocity the damped double integrator relaxes to, ``u_a / C_a`` (at most ``v_a_max``), with
-``formpursuit.world.unicycle.HeadingController``.
+At ``rate_hz`` (by default on the own pose that makes a tick due) the node takes its own pose and velocity
+estimate and every fresh defender's pose and velocity estimate, calls the same strategy object the batched
+simulator uses with a batch of one (``cfg.attacker.strategy``, or the ``strategy`` parameter: a registered
+name, ``module:Class`` or ``file.py:Class``), and steers its base toward the velocity the damped double
+integrator relaxes to, ``u_a / C_a`` (at most ``v_a_max``), with
+``formpursuit.world.unicycle.HeadingController``.  The strategy's memory starts when the episode does, with
+the generator of episode ``episode`` of ``seed`` (the batched simulator's for the same episode).
 
 Safety as for the defenders: a stale own pose, no fresh defender pose, an episode not started
-(``wait_for_start``) or finished gives a zero command; SIGINT/SIGTERM publish a final zero command.
+(``wait_for_start``) or finished, or a strategy that fails or returns a non-finite input gives a zero
+command; SIGINT/SIGTERM publish a final zero command.
 """
 
 from __future__ import annotations
@@ -19,7 +24,9 @@ from typing import Any
 import numpy as np
 from geometry_msgs.msg import PoseStamped
 
-from formpursuit.world.attacker import AttackerParams, attacker_input, nearest_defender
+from formpursuit.attackers.registry import attacker_rngs, make_strategy
+from formpursuit.robot.agent import VelocityEstimator
+from formpursuit.world.strategy import AttackerView, StrategyError, checked_input
 from formpursuit_msgs_py import POSE_QOS, PlanarPose, pose_topic
 from formpursuit_nodes.common import ParamSpec, load_node_config, pose_param_specs, run_nodes
 from formpursuit_nodes.lifecycle import RobotNode
@@ -30,6 +37,11 @@ PARAMS: list[ParamSpec] = [
     ParamSpec("team_size", 6, "number of defenders (ids 0..team_size-1)", 1, 1024),
     ParamSpec("config", "", "formpursuit YAML merged over the scenario (empty: none)"),
     ParamSpec("scenario", "paper", "formpursuit scenario name (config/scenarios)"),
+    ParamSpec("strategy", "", "attacker strategy: a registered name, module:Class or file.py:Class (empty: "
+              "the configuration's attacker.strategy with its attacker.params)"),
+    ParamSpec("seed", 0, "seed of the strategy's random stream (the batched simulator's episode seed)",
+              0, 2**31 - 1),
+    ParamSpec("episode", 0, "episode index within the seed", 0, 2**31 - 1),
     ParamSpec("rate_hz", 15.0, "tick rate [Hz]", 1.0, 200.0),
     ParamSpec("stale_timeout", 0.5, "a pose older than this is ignored; own stale pose: zero command [s]",
               0.01, 10.0),
@@ -47,14 +59,20 @@ PARAMS: list[ParamSpec] = [
 
 
 class AttackerNode(RobotNode):
-    """Eq. 1 against the nearest fresh defender, around ``RobotNode``'s life cycle (clock, episode status,
-    fresh poses, commands, final zero)."""
+    """The attacker's strategy against the fresh defenders, around ``RobotNode``'s life cycle (clock,
+    episode status, fresh poses, commands, final zero)."""
 
     def __init__(self, node_name: str = "attacker", **node_kw: Any) -> None:
         super().__init__(node_name, PARAMS, **node_kw)
         p = self.p
         self.cfg = load_node_config(p["config"], p["scenario"])
-        self.params = AttackerParams.from_config(self.cfg.attacker)
+        spec = p["strategy"] or None
+        self.strategy = make_strategy(self.cfg, spec, {} if spec else None)  # StrategyError: a clear exit
+        self.strategy.begin(1, p["team_size"])
+        self._t0: float | None = None
+        if self.started:  # no start to wait for
+            self._restart_strategy()
+        self.def_vel: dict[int, VelocityEstimator] = {}
         self.controller = self.heading_controller()
         self.own: PlanarPose | None = None
         self.own_vel = self.velocity_estimator()
@@ -69,7 +87,7 @@ class AttackerNode(RobotNode):
         self.open_commands(p["robot"])
         self._used_stamp = -math.inf  # own pose stamp of the last tick
         self.start_ticks()
-        log.info(f"attacker {p['robot']} vs {p['team_size']} defenders, k_ap {self.params.k_ap:g}")
+        log.info(f"attacker {p['robot']} vs {p['team_size']} defenders, strategy {self.strategy.name}")
 
     def _on_own(self, msg: PoseStamped) -> None:
         pose = self._dec_pose(msg)
@@ -82,7 +100,16 @@ class AttackerNode(RobotNode):
         pose = self._dec_pose(msg)
         if pose is not None:
             self.defenders[j] = pose
+            self.def_vel.setdefault(j, self.velocity_estimator()).update(pose.stamp, [pose.x, pose.y])
             self._tick_if_frame_complete()
+
+    def _restart_strategy(self) -> None:
+        p = self.p
+        self.strategy.restart([0], attacker_rngs(p["seed"], 1, p["episode"]))
+        self._t0 = None  # the episode's time starts at the first tick that acts
+
+    def on_episode_start(self) -> None:
+        self._restart_strategy()
 
     def _tick_if_frame_complete(self) -> None:
         """A due tick runs once the own pose and every defender's pose (of those heard from) are newer than
@@ -105,18 +132,43 @@ class AttackerNode(RobotNode):
             self.publish_command(0.0, 0.0)
             return
         assert own is not None
-        fresh = [(d.x, d.y) for d in self.defenders.values() if self.fresh(d, now)]
-        if not fresh or not self.started or self.finished:
-            if not fresh:
+        ids = sorted(j for j, d in self.defenders.items() if self.fresh(d, now))
+        if not ids or not self.started or self.finished:
+            if not ids:
                 self.warn.warn("defenders", "no fresh defender pose: zero command")
             self.publish_command(0.0, 0.0)
             return
-        p_a = np.array([own.x, own.y])
-        p_d = np.array(fresh)
-        near, _ = nearest_defender(p_a, p_d)
-        u = attacker_input(p_a, p_d[int(near)], self.params, self.cfg.attacker.u_max)
+        u = self.strategy_input(own, ids, now)
+        if u is None:
+            self.publish_command(0.0, 0.0)
+            return
         v, omega = self.controller.command(u / self.cfg.attacker.drag, own.yaw)
         self.publish_command(v, omega)
+
+    def strategy_input(self, own: PlanarPose, ids: list[int], now: float) -> np.ndarray | None:
+        """The strategy's input ``[2]`` for this tick (a batch of one), or ``None`` (with a throttled
+        warning) when it fails or returns a non-finite input."""
+        if self._t0 is None:
+            self._t0 = now
+        view = AttackerView(
+            position=np.array([[own.x, own.y]]),
+            velocity=self.own_vel.velocity[None, :],
+            defender_pos=np.array([[[self.defenders[j].x, self.defenders[j].y] for j in ids]]),
+            defender_vel=np.array([[self.def_vel[j].velocity for j in ids]]),
+            time_s=np.array([now - self._t0]),
+            episode=np.zeros(1, dtype=np.int64),
+        )
+        try:
+            u = checked_input(self.strategy.name, self.strategy.act(view), 1, self.cfg.attacker.u_max)
+        except StrategyError as exc:
+            self.warn.warn("strategy", f"{exc}: zero command")
+            return None
+        except Exception as exc:  # a user's strategy may fail in any way: the robot stops, the node lives
+            self.warn.warn("strategy", f"attacker strategy {self.strategy.name!r} failed "
+                                       f"({type(exc).__name__}: {exc}): zero command")
+            return None
+        out: np.ndarray = u[0]
+        return out
 
 
 def main(args: Sequence[str] | None = None) -> int:

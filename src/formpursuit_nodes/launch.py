@@ -160,7 +160,12 @@ def build_children(args: argparse.Namespace, result_file: Path, workdir: Path | 
         children.append(Child("sim", [py, "-m", "sim_bridge.sim_node", *ex,
                                       *_ros_args(pfile("ros_sim.yaml"), "sim_bridge", "sim", sim_params)]))
     if not args.no_attacker:
-        att_params = {**common, **start, "team_size": n, "robot": att, "defender_prefix": dp}
+        att_params = {**common, **start, "team_size": n, "robot": att, "defender_prefix": dp,
+                      "seed": args.seed, "episode": args.episode}
+        if args.attacker:
+            where, sep, cls = args.attacker.rpartition(":")
+            att_params["strategy"] = (f"{Path(where).resolve()}:{cls}" if sep and where.endswith(".py")
+                                      else args.attacker)
         children.append(Child(att, [py, "-m", "formpursuit_nodes.attacker_node", *ex,
                                     *_ros_args(pfile("ros_attacker.yaml"), "attacker", att, att_params)]))
     team: list[list[str]] = []
@@ -286,6 +291,8 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
     ap.add_argument("--weights", default="", help="exported actor .npz for --policy actor")
     ap.add_argument("--config", default=None, help="formpursuit YAML merged over the scenario")
     ap.add_argument("--scenario", default="paper", help="scenario name (config/scenarios)")
+    ap.add_argument("--attacker", default="", metavar="NAME|module:Class|file.py:Class",
+                    help="the attacker node's strategy (default: the configuration's attacker.strategy)")
     ap.add_argument("--seed", type=int, default=0, help="seed of the initial state")
     ap.add_argument("--episode", type=int, default=0, help="episode index within the seed")
     ap.add_argument("--timeout", type=float, default=0.0,

@@ -13,7 +13,10 @@ Definitions (reported with every result, since the paper leaves the timeout open
   ``world.timeout_s``; a breach in the same step as a capture counts as a breach (``sim.batched.judge``);
 - capture time = ``end_step * dt`` [s] of a successful episode; the mean and the median are over the
   successful episodes only (``None`` if there are none);
-- 95% interval of the success rate: Wilson score interval.
+- 95% interval of the success rate: Wilson score interval;
+- stoppable = the fraction of episodes whose initial state lets some defender meet the attacker's straight
+  run to the disk (:mod:`formpursuit.evaluation.attackers`, docs/attackers.md); ``success / stoppable`` reads
+  the success rate against what is possible.
 """
 
 from __future__ import annotations
@@ -30,6 +33,8 @@ from typing import Any
 import numpy as np
 
 from formpursuit import __version__
+from formpursuit.attackers.registry import make_strategy
+from formpursuit.evaluation.attackers import stoppable_episodes
 from formpursuit.evaluation.memory import keep_freed_memory
 from formpursuit.policies.registry import make_policy
 from formpursuit.progress import ProgressCallback, episode_bar
@@ -85,6 +90,30 @@ class EvalResult:
     trajectories: Trajectories | None = None
     kernel: str = "numpy"
     """The simulator's kernel that ran (``numpy`` or ``compiled``; both give the same numbers)."""
+    stoppable: np.ndarray | None = None
+    """Per episode ``[episodes]`` (bool): whether its initial state is stoppable (module doc)."""
+
+    @property
+    def attacker(self) -> str:
+        """The attacker's strategy (``attacker.strategy``)."""
+        return self.config.attacker.strategy
+
+    @property
+    def stoppable_rate(self) -> float | None:
+        return None if self.stoppable is None else float(np.mean(self.stoppable))
+
+    @property
+    def success_per_stoppable(self) -> float | None:
+        """The success rate over the stoppable fraction (``None`` when there is none)."""
+        rate = self.stoppable_rate
+        return None if not rate else self.success_rate / rate
+
+    @property
+    def stoppable_captured(self) -> float | None:
+        """The fraction of the stoppable episodes that ended in a capture."""
+        if self.stoppable is None or not self.stoppable.any():
+            return None
+        return float(np.mean(self.outcome[self.stoppable] == Outcome.CAPTURE))
 
     @property
     def dt(self) -> float:
@@ -155,6 +184,10 @@ class EvalResult:
             "successes": self.successes,
             "breaches": self.breaches,
             "timeouts": self.timeouts,
+            "attacker": self.attacker,
+            "stoppable_rate": self.stoppable_rate,
+            "success_per_stoppable": self.success_per_stoppable,
+            "stoppable_captured": self.stoppable_captured,
             "timeout_s": self.timeout_s,
             "dt": self.dt,
             "batch_size": self.batch_size,
@@ -172,8 +205,13 @@ class EvalResult:
         times = "n/a (no capture)" if mean is None else f"{mean:.2f} s (median {median:.2f} s)"
         head = (
             f"policy {self.policy}, {self.defenders} defenders, scenario {self.scenario or 'custom'}, "
-            f"{self.episodes} episodes, seed {self.seed}"
+            f"attacker {self.attacker}, {self.episodes} episodes, seed {self.seed}"
         )
+        stop = self.stoppable_rate
+        ratio = self.success_per_stoppable
+        stop_line = "stoppable: n/a" if stop is None else (
+            f"stoppable episodes: {stop:.3f} (success / stoppable "
+            f"{'n/a' if ratio is None else f'{ratio:.3f}'}; docs/attackers.md)")
         return [
             head,
             f"timeout: {self.timeout_s:g} s (world.timeout_s; the paper gives none), dt {self.dt:.4g} s",
@@ -182,6 +220,7 @@ class EvalResult:
             f"mean capture time of successful episodes: {times}",
             f"breach rate: {self.breach_rate:.3f} ({self.breaches}/{self.episodes})",
             f"timeout rate: {self.timeout_rate:.3f} ({self.timeouts}/{self.episodes})",
+            stop_line,
             f"wall time: {self.wall_time_s:.1f} s",
         ]
 
@@ -322,6 +361,7 @@ def evaluate(
     size = min(size, episodes)
     kwargs = dict(policy_kwargs or {})
     make_policy(policy_name, cfg, **kwargs)  # fail fast on a bad name or arguments, before any work
+    make_strategy(cfg)  # and on an attacker strategy that cannot be built
     kernel = resolve_kernel(kernel)
     keep_freed_memory()
     jobs = [
@@ -374,6 +414,8 @@ def evaluate(
         wall_time_s=wall,
         trajectories=traj,
         kernel=kernel,
+        stoppable=np.concatenate([stoppable_episodes(cfg, n, seed, cnt, off)
+                                  for off, cnt in chunk_bounds(episodes, size)]),
     )
 
 

@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from formpursuit.attackers.registry import attacker_rngs, make_strategy
 from formpursuit.learn import nets
 from formpursuit.learn.buffers import ReplayBuffer, model_buffer
 from formpursuit.policies.base import Observation, Policy, PolicyAction
@@ -27,6 +28,7 @@ from formpursuit.sim.batched import State, episode_rngs, initial_state
 from formpursuit.world.attacker import AttackerParams
 from formpursuit.world.control import project_theta
 from formpursuit.world.dynamics import saturate, wrap_angle
+from formpursuit.world.strategy import AttackerStrategy
 
 
 def split_episodes(total: int, groups: int) -> list[int]:
@@ -73,11 +75,15 @@ class ActorDrivenExpert(Policy):
         return PolicyAction(theta_dot=rates, u=None)
 
 
-def restart_finished(cfg: Config, state: State, seed: int, first_id: int) -> tuple[State, int]:
-    """Replace every finished episode by a fresh one (episode ids ``first_id, first_id + 1, ...``)."""
+def restart_finished(cfg: Config, state: State, seed: int, first_id: int,
+                     attacker: AttackerStrategy | None = None) -> tuple[State, int]:
+    """Replace every finished episode by a fresh one (episode ids ``first_id, first_id + 1, ...``); the
+    ``attacker`` strategy's memory of those slots restarts with each new episode's own generator."""
     done = np.flatnonzero(~state.active)
     if done.size == 0:
         return state, first_id
+    if attacker is not None:
+        attacker.restart(done, attacker_rngs(seed, done.size, offset=first_id))
     fresh = initial_state(cfg, state.n, episode_rngs(seed, done.size, offset=first_id))
     arrays = {}
     for f in ("defender_pos", "defender_vel", "attacker_pos", "attacker_vel", "theta", "outcome", "end_step"):
@@ -174,6 +180,11 @@ class Group:
         self.model_buf: ReplayBuffer = model_buffer(t.buffer_capacity)
         self.state = initial_state(cfg, n, episode_rngs(episode_seed, episodes))
         self.expert.reset(episodes, n, rng)
+        self.attacker = make_strategy(cfg)
+        """The attacker's strategy (eq. 1 unless the group's configuration names another); a stateful
+        one's memory is not in the checkpoint: after a resume it restarts with the running episodes."""
+        self.attacker.begin(episodes, n)
+        self.attacker.restart(np.arange(episodes), attacker_rngs(episode_seed, episodes))
 
     def expert_uses_model(self) -> None:
         """The expert predicts the attacker with the model's current numbers."""

@@ -389,7 +389,7 @@ class Trainer:
     def _step_group(self, gi: int, group: Group) -> None:
         p = self.progress
         prev = group.state
-        new, info = step(group.cfg, prev, group.policy, self.rng)
+        new, info = step(group.cfg, prev, group.policy, self.rng, attacker=group.attacker)
         labels = info.theta_dot_policy
         if isinstance(group.policy, ActorDrivenExpert) and group.policy.labels is not None:
             labels = clip_rates(group.policy.labels, np.asarray(group.cfg.rates.a_max))
@@ -402,7 +402,7 @@ class Trainer:
         if ended.any():
             group.expert.valid[np.flatnonzero(ended)] = False  # a new episode has no warm start
         group.state, p.next_episode[gi] = restart_finished(group.cfg, new, group.episode_seed,
-                                                           p.next_episode[gi])
+                                                           p.next_episode[gi], attacker=group.attacker)
 
     def _one_step(self, writer: csv.DictWriter, fh: Any, start: float,
                   on_round: Callable[[dict[str, float]], None] | None) -> None:
