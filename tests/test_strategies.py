@@ -323,3 +323,23 @@ def test_restart_gives_the_rows_a_fresh_memory(cfg: Config, name: str) -> None:
     # the two generators carry on identically too
     assert [g.uniform() for g in (used.rngs[1], used.rngs[3])] == [g.uniform() for g in (fresh.rngs[1],
                                                                                        fresh.rngs[3])]
+
+
+def test_command_line_attacker_and_sanity_rows(capsys: pytest.CaptureFixture[str],
+                                              monkeypatch: pytest.MonkeyPatch) -> None:
+    from formpursuit.cli import main
+
+    assert main(["table", "--policies", "schedule", "--scenarios", "orbit,feint", "--episodes", "3", "--sanity",
+                 "--set", "world.timeout_s=20", "--no-progress"]) == 0
+    out = capsys.readouterr().out
+    rows = {tuple(c.strip() for c in line.split("|")[1:3]): [c.strip() for c in line.split("|")[3:-1]]
+            for line in out.splitlines() if line.startswith("| ") and "---" not in line}
+    assert rows[("no defenders", "orbit")][5] == "1.000"  # timeout column: the orbit never commits
+    assert rows[("no defenders", "feint")][4] == "1.000"  # breach column: alone, the feint gets in
+    assert ("schedule", "feint") in rows and "stoppable" in out
+    assert main(["evaluate", "--policy", "schedule", "--attacker", f"{EXAMPLE}:Nope", "--episodes", "2"]) == 2
+    assert "defines no 'Nope'" in capsys.readouterr().err
+    monkeypatch.chdir(ROOT)  # a relative file is made absolute for the workers
+    assert main(["evaluate", "--policy", "schedule", "--attacker", "examples/zigzag_attacker.py:Zigzag",
+                 "--episodes", "2", "--no-progress", "--set", "attacker.params.period=2"]) == 0
+    assert f"attacker {EXAMPLE}:Zigzag" in capsys.readouterr().out

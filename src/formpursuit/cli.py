@@ -226,6 +226,8 @@ def cmd_table(args: argparse.Namespace) -> int:
     _check_writable("--out", args.out)
     _check_writable("--json", args.json)
     results = _run_table(args, policies, scenarios, cfgs)
+    if args.sanity:
+        results += [_free_run_row(cfgs[s], s, args) for s in scenarios]
     table = results_table(results)
     print(table)
     if args.out is not None:
@@ -235,6 +237,19 @@ def cmd_table(args: argparse.Namespace) -> int:
         _write_json(args.json, [_provenance(args, r) for r in results])
         print(f"wrote {args.json}")
     return EXIT_OK
+
+
+def _free_run_row(cfg: Config, scenario: str, args: argparse.Namespace) -> EvalResult:
+    """The sanity row of a scenario: its attacker with no defender (docs/attackers.md), as a result row."""
+    import time
+
+    from formpursuit.evaluation.attackers import free_run
+
+    start = time.perf_counter()
+    outcome, end = free_run(cfg, args.seed, args.episodes)
+    return EvalResult(policy="no defenders", defenders=0, episodes=args.episodes, seed=args.seed,
+                      scenario=scenario, config=cfg, outcome=outcome, end_step=end, batch_size=args.episodes,
+                      workers=1, wall_time_s=time.perf_counter() - start)
 
 
 def _run_table(
@@ -531,6 +546,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--episodes", type=_positive_int, default=1000, metavar="E", help="per row (default 1000)")
     p.add_argument("--out", metavar="FILE.md", help="also write the table here")
     p.add_argument("--json", metavar="FILE", help="write every row's metrics as a JSON list")
+    p.add_argument("--sanity", action="store_true",
+                   help="add a row per scenario with its attacker alone, no defender (it must breach, "
+                        "except one that never commits)")
     p.set_defaults(func=cmd_table)
 
     p = sub.add_parser("plot", parents=[common], help="figures of one recorded episode (PNG)")
