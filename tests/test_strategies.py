@@ -329,8 +329,8 @@ def test_command_line_attacker_and_sanity_rows(capsys: pytest.CaptureFixture[str
                                               monkeypatch: pytest.MonkeyPatch) -> None:
     from formpursuit.cli import main
 
-    assert main(["table", "--policies", "schedule", "--scenarios", "orbit,feint", "--episodes", "3", "--sanity",
-                 "--set", "world.timeout_s=20", "--no-progress"]) == 0
+    assert main(["table", "--policies", "schedule", "--scenarios", "orbit,feint", "--episodes", "3",
+                 "--sanity", "--set", "world.timeout_s=20", "--no-progress"]) == 0
     out = capsys.readouterr().out
     rows = {tuple(c.strip() for c in line.split("|")[1:3]): [c.strip() for c in line.split("|")[3:-1]]
             for line in out.splitlines() if line.startswith("| ") and "---" not in line}
