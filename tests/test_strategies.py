@@ -343,3 +343,23 @@ def test_command_line_attacker_and_sanity_rows(capsys: pytest.CaptureFixture[str
     assert main(["evaluate", "--policy", "schedule", "--attacker", "examples/zigzag_attacker.py:Zigzag",
                  "--episodes", "2", "--no-progress", "--set", "attacker.params.period=2"]) == 0
     assert f"attacker {EXAMPLE}:Zigzag" in capsys.readouterr().out
+
+
+def test_constant_velocity_model_and_the_offered_model(cfg: Config) -> None:
+    from formpursuit.world.attacker import ConstantVelocityModel
+
+    s_a = np.array([[1.0, 2.0, 0.5, -1.0]])
+    np.testing.assert_array_equal(ConstantVelocityModel(0.1).predict(s_a, s_a), [[1.05, 1.9, 0.5, -1.0]])
+    offered = ConstantVelocityModel(cfg.world.dt)
+
+    class Offering(Eq1Strategy):
+        def prediction_model(self, dt: float) -> ConstantVelocityModel:
+            return offered
+
+    short = cfg.replace(**{"world.timeout_s": "0.2"})
+    plain, given = make_policy("expert", short), make_policy("expert_cv", short)
+    for policy in (plain, given):
+        run_batch(short, policy, 3, 0, 2, attacker=Offering(short), kernel="numpy")
+    assert plain.model is offered  # type: ignore[attr-defined]  # the plain expert takes the offer
+    assert given.model is not offered  # type: ignore[attr-defined]  # a policy built with a model keeps it
+    assert isinstance(given.model, ConstantVelocityModel)  # type: ignore[attr-defined]

@@ -98,6 +98,15 @@ def _schedule(cfg: Config, **kw: Any) -> Policy:
     return _hand_designed("ShapeSchedule", cfg, kw)
 
 
+def _expert_cv(cfg: Config, **kw: Any) -> Policy:
+    from formpursuit.world.attacker import ConstantVelocityModel
+
+    kw.setdefault("model", ConstantVelocityModel(cfg.expert.prediction_step(cfg.world.dt)))
+    policy = _expert(cfg, **kw)
+    policy.name = "expert_cv"
+    return policy
+
+
 def _expert(cfg: Config, **kw: Any) -> Policy:
     from formpursuit.settings.units import suite_reference, warn_if_not_similar
 
@@ -216,6 +225,12 @@ def _builtin_specs() -> list[PolicySpec]:
             "expert",
             "PSO-MPC expert over the shape rates (Sec. III-B)",
             _expert,
+            check=_module_check("formpursuit.policies.expert", "ExpertPolicy"),
+        ),
+        PolicySpec(
+            "expert_cv",
+            "the PSO expert predicting the attacker at constant velocity (no model of its strategy)",
+            _expert_cv,
             check=_module_check("formpursuit.policies.expert", "ExpertPolicy"),
         ),
         PolicySpec(

@@ -127,6 +127,18 @@ class AnalyticAttackerModel:
         return np.concatenate([p, v], axis=-1)
 
 
+@dataclass(frozen=True)
+class ConstantVelocityModel:
+    """The attacker keeps its velocity: ``p' = p + v dt``, ``v' = v``.  It assumes nothing about the
+    strategy, so it serves an attacker whose strategy is unknown (docs/attackers.md: against the suite's
+    strategies it predicts the next ``N_p`` steps far better than eq. 1 with the paper's numbers)."""
+
+    dt: float
+
+    def predict(self, s_a: Array, s_d: Array) -> Array:
+        return np.concatenate([s_a[..., :2] + s_a[..., 2:] * self.dt, s_a[..., 2:]], axis=-1)
+
+
 class ComplexAttacker:
     """The expert's fast path of :meth:`AnalyticAttackerModel.predict` against the nearest of ``n`` slots.
 
