@@ -46,6 +46,7 @@ LAYERS: dict[str, int] = {
     "settings": 0,
     "world": 1,
     "policies": 2,
+    "attackers": 2,
     "monitor": 2,
     "robot": 3,
     "sim": 3,

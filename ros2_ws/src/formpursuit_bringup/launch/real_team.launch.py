@@ -90,6 +90,8 @@ NODES = [
             'team_size': 6,
             'robot': 'a',
             'defender_prefix': 'd',
+            'seed': 0,
+            'episode': 0,
         },
     },
     {

@@ -323,6 +323,8 @@ ROBOTS = {
                 'team_size': 6,
                 'robot': 'a',
                 'defender_prefix': 'd',
+                'seed': 0,
+                'episode': 0,
             },
         },
     ],
