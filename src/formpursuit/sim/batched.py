@@ -15,12 +15,14 @@ import json
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from formpursuit.policies.base import Observation, Policy, PolicyAction
 from formpursuit.settings.config import Config, WorldConfig
+from formpursuit.world import compiled
 from formpursuit.world.attacker import AttackerParams, attacker_input, nearest_defender
 from formpursuit.world.compiled import scalar
 from formpursuit.world.control import (
@@ -192,7 +194,18 @@ def step(
     ``kernel`` (:data:`KERNELS`): ``"numpy"`` (array operations, the reference), ``"compiled"`` (the same
     step as one compiled loop, :mod:`formpursuit.sim.kernel`; needs numba) or ``"auto"``.
     """
-    kernel = resolve_kernel(kernel)
+    return _step(cfg, state, policy, rng, attacker_params, resolve_kernel(kernel))
+
+
+def _step(
+    cfg: Config,
+    state: State,
+    policy: Policy,
+    rng: np.random.Generator,
+    attacker_params: AttackerParams | None,
+    kernel: str,
+) -> tuple[State, StepInfo]:
+    """:func:`step` with a resolved ``kernel`` (``numpy`` or ``compiled``): a run resolves it once."""
     w, dc, ac = cfg.world, cfg.defender, cfg.attacker
     params = attacker_params or AttackerParams.from_config(ac)
     act_idx = np.flatnonzero(state.active)
@@ -250,7 +263,7 @@ def step(
     return new, info
 
 
-KERNELS = ("auto", "numpy", "compiled")
+KERNELS = compiled.KERNELS
 """How :func:`step` computes: numpy array operations, one compiled loop (:mod:`formpursuit.sim.kernel`,
 needs numba), or ``auto``: compiled where numba is installed.  They give the same numbers."""
 
@@ -258,23 +271,7 @@ needs numba), or ``auto``: compiled where numba is installed.  They give the sam
 def resolve_kernel(kernel: str) -> str:
     """``numpy`` or ``compiled`` for a kernel name; a clear error for an unknown one, or for ``compiled``
     without numba.  The first use of ``compiled`` in a process compiles the scalar forms."""
-    from formpursuit.world import compiled
-
-    if kernel not in KERNELS:
-        raise ValueError(f"kernel must be one of {', '.join(KERNELS)}, got {kernel!r}")
-    wanted = kernel
-    if kernel == "auto":
-        kernel = "compiled" if compiled.AVAILABLE else "numpy"
-    if kernel == "compiled":
-        from formpursuit.sim import kernel as _kernel  # noqa: F401  (registers the loop before compiling)
-
-        try:
-            compiled.compile_all()
-        except compiled.KernelUnavailable:
-            if wanted != "auto":
-                raise
-            kernel = "numpy"
-    return kernel
+    return compiled.resolve(kernel, "formpursuit.sim.kernel")
 
 
 def _attacker_input(ap: Array, dp: Array, params: AttackerParams, u_max: float, info: StepInfo) -> Array:
@@ -287,6 +284,44 @@ def _attacker_input(ap: Array, dp: Array, params: AttackerParams, u_max: float, 
     return ua
 
 
+class _LoopConstants(NamedTuple):
+    """The compiled loop's arguments that stay the same for every step of a run (one configuration and
+    team size): built once, not at every step."""
+
+    world: np.ndarray  # [10]; entry 9 (the step) is set per step on a copy
+    formation: np.ndarray
+    defender: np.ndarray
+    gains: np.ndarray
+    coeff_c: np.ndarray
+    coeff_m: np.ndarray
+
+
+_LOOP_CONSTANTS: dict[tuple[int, int], tuple[Config, _LoopConstants]] = {}
+
+
+def _loop_constants(cfg: Config, n: int) -> _LoopConstants:
+    """:class:`_LoopConstants` of ``cfg`` and ``n`` (cached by the configuration's identity)."""
+    hit = _LOOP_CONSTANTS.get((id(cfg), n))
+    if hit is not None and hit[0] is cfg:
+        return hit[1]
+    w, dc, ac, f = cfg.world, cfg.defender, cfg.attacker, cfg.formation
+    c, m = _coefficients(n) if n > 1 else (np.zeros(0), np.zeros((1, 0)))
+    gd, ga = step_gains(dc.drag, w.dt), step_gains(ac.drag, w.dt)
+    consts = _LoopConstants(
+        world=np.array([w.dt, w.r_com, cfg.negotiation.c_neg, float(w.walls), w.field_x / 2, w.field_y / 2,
+                        w.r_cap, w.rho_p, float(w.max_steps), 0.0]),
+        formation=np.array([f.zeta_min, f.zeta_max, f.beta_max]),
+        defender=np.array([dc.k_p, dc.drag, dc.u_max]),
+        gains=np.array([gd.decay, gd.b_v, ga.decay, ga.b_v]),
+        coeff_c=np.ascontiguousarray(c),
+        coeff_m=np.ascontiguousarray(m),
+    )
+    if len(_LOOP_CONSTANTS) > 64:  # many configurations in one process (a parameter sweep)
+        _LOOP_CONSTANTS.clear()
+    _LOOP_CONSTANTS[(id(cfg), n)] = (cfg, consts)
+    return consts
+
+
 def _step_compiled(
     cfg: Config, state: State, act_idx: np.ndarray, ap: Array, dp: Array, action: PolicyAction,
     params: AttackerParams, info: StepInfo,
@@ -294,9 +329,9 @@ def _step_compiled(
     """:func:`step` after the policy (``ap``, ``dp``: the active episodes' positions it gathered), with the
     defenders, the physics and the outcome in one compiled loop (same order of operations as the numpy
     path; ``tests/test_kernels.py`` checks the two agree)."""
-    from formpursuit.sim import kernel as compiled
+    from formpursuit.sim import kernel as loop
 
-    w, dc, ac, f = cfg.world, cfg.defender, cfg.attacker, cfg.formation
+    ac = cfg.attacker
     assert action.theta_dot is not None
     rates = clip_rates(action.theta_dot, np.asarray(cfg.rates.a_max))
     info.theta_dot_policy = rates
@@ -304,19 +339,16 @@ def _step_compiled(
     rates = np.broadcast_to(rates, (act_idx.size, state.n, 5))
     ua = _attacker_input(ap, dp, params, ac.u_max, info)
     k = state.step + 1
-    n = state.n
-    c, m = _coefficients(n) if n > 1 else (np.zeros(0), np.zeros((1, 0)))
-    gd, ga = step_gains(dc.drag, w.dt), step_gains(ac.drag, w.dt)
-    world = np.array([w.dt, w.r_com, cfg.negotiation.c_neg, float(w.walls), w.field_x / 2, w.field_y / 2,
-                      w.r_cap, w.rho_p, float(w.max_steps), float(k)])
+    consts = _loop_constants(cfg, state.n)
+    world = consts.world.copy()
+    world[9] = float(k)
     started = np.zeros(state.batch, dtype=np.int64) if state.start_step is None else state.start_step
     new = state.advanced_copy(k)
-    compiled.advance(
+    loop.advance(
         act_idx.astype(np.int64), state.theta, np.ascontiguousarray(rates, dtype=np.float64),
         state.defender_pos, state.defender_vel, state.attacker_pos, state.attacker_vel,
-        np.ascontiguousarray(ua, dtype=np.float64), world, np.array([f.zeta_min, f.zeta_max, f.beta_max]),
-        np.array([dc.k_p, dc.drag, dc.u_max]), np.array([gd.decay, gd.b_v, ga.decay, ga.b_v]), ac.drag,
-        np.ascontiguousarray(c), np.ascontiguousarray(m), np.asarray(started, dtype=np.int64), new.theta,
+        np.ascontiguousarray(ua, dtype=np.float64), world, consts.formation, consts.defender, consts.gains,
+        ac.drag, consts.coeff_c, consts.coeff_m, np.asarray(started, dtype=np.int64), new.theta,
         new.defender_pos, new.defender_vel, new.attacker_pos, new.attacker_vel, new.outcome, new.end_step,
     )
     return new, info
@@ -406,7 +438,7 @@ def run_batch(
         snap(state)
     while state.active.any():
         prev = state
-        state, info = step(cfg, state, policy, rng, kernel=kernel)
+        state, info = _step(cfg, state, policy, rng, None, kernel)
         if record:
             snap(state)
         if on_step is not None:
