@@ -453,8 +453,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--kernel",
         choices=("auto", "numpy", "compiled"),
         default="auto",
-        help="the simulator's kernel: numpy arrays, or one compiled loop (needs numba, the 'fast' extra); "
-        "auto (default) takes the compiled one where numba is installed. Same results either way",
+        help="the simulator's kernel and the expert's cost kernel: numpy arrays, or one compiled loop (needs "
+        "numba, the 'fast' extra); auto (default) takes the compiled one where numba is installed. The "
+        "simulator gives the same results either way; the expert's costs agree to rounding",
     )
     run.add_argument(
         "--no-progress", action="store_true", help="no progress bar (it is off anyway off a TTY)"

@@ -84,7 +84,8 @@ class EvalResult:
     wall_time_s: float
     trajectories: Trajectories | None = None
     kernel: str = "numpy"
-    """The simulator's kernel that ran (``numpy`` or ``compiled``; both give the same numbers)."""
+    """The kernel that ran (``numpy`` or ``compiled``): the simulator's (both give the same numbers) and the
+    expert's cost (to rounding; an expert with a non-eq. 1 attacker model always runs numpy)."""
 
     @property
     def dt(self) -> float:
@@ -241,7 +242,7 @@ def _run_chunk(job: _Chunk, on_done: ProgressCallback | None) -> BatchResult:
     # (or in what order) runs them.
     with warnings.catch_warnings():  # evaluate() warned once, when it checked the policy
         warnings.simplefilter("ignore", SimilarityWarning)
-        policy = make_policy(job.policy, job.cfg, **job.policy_kwargs)
+        policy = make_policy(job.policy, job.cfg, kernel=job.kernel, **job.policy_kwargs)
     return run_batch(
         job.cfg, policy, job.n, job.seed, job.count, offset=job.offset, record=job.record, on_done=on_done,
         kernel=job.kernel,
@@ -310,8 +311,8 @@ def evaluate(
     ``progress``: ``True`` shows a bar of finished episodes on stderr when it is a terminal; a callable
     is told instead how many more episodes finished (one bar shared by several evaluations).
     ``scenario`` only labels the result; ``cfg`` is the resolved configuration.  ``kernel`` is the
-    simulator's (:data:`formpursuit.sim.batched.KERNELS`; ``auto`` takes the compiled one where numba is
-    installed; the numbers are the same).
+    simulator's and the expert's (:data:`formpursuit.sim.batched.KERNELS`; ``auto`` takes the compiled one
+    where numba is installed; the simulator's numbers are the same, the expert's costs agree to rounding).
     """
     for label, value in (("n", n), ("episodes", episodes), ("workers", workers)):
         if value < 1:
@@ -321,8 +322,8 @@ def evaluate(
         raise ValueError(f"batch_size must be >= 1, got {size}")
     size = min(size, episodes)
     kwargs = dict(policy_kwargs or {})
-    make_policy(policy_name, cfg, **kwargs)  # fail fast on a bad name or arguments, before any work
     kernel = resolve_kernel(kernel)
+    make_policy(policy_name, cfg, kernel=kernel, **kwargs)  # fail fast on a bad name or arguments
     keep_freed_memory()
     jobs = [
         _Chunk(cfg, policy_name, kwargs, n, seed, off, cnt, record, kernel)

@@ -51,9 +51,10 @@ from numpy.typing import NDArray
 
 from formpursuit.settings.config import CaptureModel, Config
 from formpursuit.world.attacker import AnalyticAttackerModel, AttackerModel, ComplexAttacker, nearest_defender
+from formpursuit.world.compiled import scalar
 from formpursuit.world.control import OpenLoopEstimates
 from formpursuit.world.dynamics import EPS, Array, wrap_angle
-from formpursuit.world.formation import ComplexFormation, reference_velocity
+from formpursuit.world.formation import ComplexFormation, _coefficients, reference_velocity
 
 CArray = NDArray[np.complex128]
 
@@ -91,6 +92,41 @@ def _covered(start: Array, length: Array, width: Array) -> Array:
     e = np.minimum(np.maximum(e, m), w)
     gaps = np.maximum(e[..., 1:] - np.maximum(s[..., 1:], e[..., :-1]), 0.0)
     return np.add.reduce(gaps, axis=-1) + (e[..., 0] - s[..., 0]) + m[..., 0]
+
+
+@scalar
+def covered_scalar(start: Array, length: Array, width: float, s: Array, e: Array) -> float:
+    """:func:`_covered` of one row: ``start, length [K]``, window ``width``; ``s, e [K]`` scratch space.
+
+    The same steps in the same order: the starts and the ends sorted (insertion sort, K is the team
+    size), the wrapped part ``M``, the clip to ``[M, width]``, the gaps summed in order, then the first
+    piece and ``M``.
+    """
+    k_count = start.shape[0]
+    for k in range(k_count):
+        s[k] = start[k]
+        e[k] = start[k] + length[k]
+    for k in range(1, k_count):  # insertion sorts: stable, and exact (they only move numbers)
+        a = s[k]
+        j = k - 1
+        while j >= 0 and s[j] > a:
+            s[j + 1] = s[j]
+            j -= 1
+        s[j + 1] = a
+        a = e[k]
+        j = k - 1
+        while j >= 0 and e[j] > a:
+            e[j + 1] = e[j]
+            j -= 1
+        e[j + 1] = a
+    m = min(max(e[k_count - 1] - TWO_PI, 0.0), width)
+    for k in range(k_count):
+        s[k] = min(max(s[k], m), width)
+        e[k] = min(max(e[k], m), width)
+    gaps = 0.0
+    for k in range(1, k_count):
+        gaps += max(e[k] - max(s[k], e[k - 1]), 0.0)
+    return gaps + (e[0] - s[0]) + m
 
 
 def window_measure(b: Array, w: Array, c: Array | float, h: Array | float) -> Array:
@@ -183,6 +219,55 @@ def _terms_complex(pa: CArray, pd: CArray, pc: CArray, r_cap: float, rho_p: floa
     return StepTerms(cov[..., 0], phi_pro, phi_da, np.add.reduce(r, axis=-1) * (1.0 / rel.shape[-1]))
 
 
+@scalar
+def fmod_two_pi(x: float) -> float:
+    """``fmod(x, TWO_PI)``, the same number: for ``0 <= x < 4 TWO_PI`` (every start of
+    :func:`_terms_complex`) by at most two subtractions, each exact (Sterbenz: ``x - y`` is exact for
+    ``y / 2 <= x <= 2 y``), so the remainder is fmod's exact one at a fraction of its time."""
+    if not 0.0 <= x < 4.0 * TWO_PI:
+        return float(np.fmod(x, TWO_PI))
+    if x >= 2.0 * TWO_PI:
+        x -= 2.0 * TWO_PI
+    if x >= TWO_PI:
+        x -= TWO_PI
+    return x
+
+
+@scalar
+def terms_scalar(pax: float, pay: float, xs: Array, ys: Array, r: Array, pcx: float, pcy: float,
+                 geometry: Array, scratch: Array) -> tuple[float, float, float, float]:
+    """:func:`_terms_complex` of one step: the attacker at ``(pax, pay)``, the defenders at ``xs, ys [n]``
+    at distances ``r [n]`` from it (:func:`~formpursuit.world.attacker.nearest_scalar`), their centroid
+    ``(pcx, pcy)``; ``geometry = [r_cap, rho_p, add]``; ``scratch [5, n]``.  Returns
+    ``(phi_cap, phi_pro, phi_da, mean_dist)`` (:class:`StepTerms`), each quantity formed in the same order
+    as the array form; its transcendental functions are libm's where numpy has its own, so the two agree
+    to rounding.
+    """
+    r_cap, rho_p, add = geometry[0], geometry[1], geometry[2]
+    n = xs.shape[0]
+    start0, start1, length, s, e = scratch[0], scratch[1], scratch[2], scratch[3], scratch[4]
+    to_p = math.atan2(-pay, -pax)
+    h_p = math.asin(min(rho_p / max(math.sqrt(pax * pax + pay * pay), EPS), 1.0))
+    win0 = -PI - 2 * TWO_PI
+    win1 = to_p - (h_p + 2 * TWO_PI)
+    total = 0.0
+    for i in range(n):
+        bearing = math.atan2(ys[i] - pay, xs[i] - pax)
+        half = math.asin(min(r_cap / max(r[i], EPS), 1.0))
+        if add:
+            half = min(half + add, PI)
+        if r[i] <= r_cap:
+            half = PI
+        start0[i] = fmod_two_pi((bearing - half) - win0)
+        start1[i] = fmod_two_pi((bearing - half) - win1)
+        length[i] = 2.0 * half
+        total += r[i]
+    width1 = h_p * 2.0
+    phi_cap = covered_scalar(start0, length, TWO_PI, s, e)
+    phi_pro = max(width1 - covered_scalar(start1, length, width1, s, e), 0.0)
+    return phi_cap, phi_pro, math.atan2(pay - pcy, pax - pcx), total * (1.0 / n)
+
+
 def _half_width_add(cfg: Config) -> float:
     """The constant added to the capture-disk half-width: ``asin(lambda)`` for ``speed_ratio``, else 0."""
     if cfg.expert.capture_model is CaptureModel.SPEED_RATIO:
@@ -237,10 +322,15 @@ class Rollout:
     ``model`` predicts the attacker (default: the analytic model of ``cfg.attacker``).  For the analytic
     model (exactly that class) the recursion runs its complex-number fast path
     (:class:`~formpursuit.world.attacker.ComplexAttacker`); any other model is called through the
-    :class:`AttackerModel` protocol with the nearest slot's ``[p, v]``.
+    :class:`AttackerModel` protocol with the nearest slot's ``[p, v]``.  ``kernel="compiled"`` (resolved
+    by :func:`formpursuit.world.compiled.resolve`) adds :meth:`start_compiled` and :meth:`cost_compiled`,
+    the same costs from one compiled loop (:mod:`formpursuit.policies.cost_kernel`), for the analytic
+    model only.
     """
 
-    def __init__(self, cfg: Config, n: int, model: AttackerModel | None = None) -> None:
+    def __init__(
+        self, cfg: Config, n: int, model: AttackerModel | None = None, kernel: str = "numpy"
+    ) -> None:
         if n < 1:
             raise ValueError(f"need at least one defender, got n={n}")
         self.cfg = cfg
@@ -266,6 +356,19 @@ class Rollout:
         if self._analytic:
             assert isinstance(self.model, AnalyticAttackerModel)
             self.attacker = ComplexAttacker(self.model, n)
+        if kernel not in ("numpy", "compiled"):
+            raise ValueError(f"kernel must be 'numpy' or 'compiled' (resolved), got {kernel!r}")
+        self.kernel = kernel if self._analytic else "numpy"
+        """``compiled`` where it was asked for and the attacker model is eq. 1's; every other model's
+        prediction goes through numpy (:meth:`cost`)."""
+        if self.kernel == "compiled":
+            c, m = _coefficients(n) if n > 1 else (np.zeros(0), np.zeros((1, 0)))
+            self._loop_args = (
+                np.ascontiguousarray(c), np.ascontiguousarray(m), self.estimates.constants(),
+                np.array([self.r_cap, self.rho_p, self.add]), np.array(self.k), np.array(self.k_ene_a2),
+                np.array(self.attacker.consts),
+            )
+            self._hold = self.hold.astype(np.int64)
 
     def expand(self, controls: Array) -> Array:
         """``[..., N_c, 5]`` control rates -> ``[..., N_p, 5]`` actions (the last one held,
@@ -293,6 +396,34 @@ class Rollout:
             s_a0[..., 0] + 1j * s_a0[..., 1], s_a0[..., 2] + 1j * s_a0[..., 3], pd0, 1
         )
         return Start(pa, va)
+
+    def start_compiled(self, theta0: Array, s_a0: Array) -> Array:
+        """:meth:`start` by the compiled kernel: ``theta0 [C, 5]``, ``s_a0 [C, 4]`` -> the attacker's state
+        ``[C, 4]`` after the first step."""
+        from formpursuit.policies import cost_kernel
+
+        c, m, *_, att = self._loop_args
+        out = np.empty((theta0.shape[0], 4))
+        cost_kernel.attacker_starts(
+            np.ascontiguousarray(theta0, dtype=np.float64), np.ascontiguousarray(s_a0, dtype=np.float64),
+            c, m, att, out,
+        )
+        return out
+
+    def cost_compiled(self, theta0: Array, start: Array, controls: Array) -> Array:
+        """:meth:`cost` by the compiled kernel (``kernel="compiled"``): ``theta0 [C, 5]``, ``start [C, 4]``
+        (:meth:`start_compiled`), ``controls [C, P, N_c, 5]`` (or ``[C, P, N_c * 5]``; held over the
+        ``N_p`` steps inside) -> ``[C, P]``."""
+        from formpursuit.policies import cost_kernel
+
+        count, particles = controls.shape[:2]
+        flat = np.ascontiguousarray(controls, dtype=np.float64).reshape(count, particles, -1)
+        out = np.empty((count, particles))
+        cost_kernel.rollout_costs(
+            np.ascontiguousarray(theta0, dtype=np.float64), np.ascontiguousarray(start, dtype=np.float64),
+            flat, self._hold, *self._loop_args, out,
+        )
+        return out
 
     def _predict_model(self, sa0: Array, th: Array, actions: Array, pd: CArray) -> CArray:
         """Attacker positions after each step through ``model.predict`` (nearest slot's ``[p, v]``)."""

@@ -25,6 +25,7 @@ import numpy as np
 from formpursuit.policies.base import Observation, Policy, PolicyAction
 from formpursuit.policies.cost import Rollout
 from formpursuit.settings.config import Config
+from formpursuit.world import compiled
 from formpursuit.world.attacker import AttackerModel
 from formpursuit.world.dynamics import Array
 
@@ -185,16 +186,27 @@ def shift_solution(previous: Array) -> Array:
 
 class ExpertPolicy(Policy):
     """PSO-MPC expert (module doc).  ``model`` predicts the attacker (default: the analytic eq. 1 of
-    ``cfg``); ``guess_fn`` is an optional actor whose output seeds the particles ("expert+actor")."""
+    ``cfg``); ``guess_fn`` is an optional actor whose output seeds the particles ("expert+actor").
+
+    ``kernel`` (:data:`formpursuit.world.compiled.KERNELS`) computes the rollout costs: ``numpy`` (the
+    reference), ``compiled`` (one compiled loop, :mod:`formpursuit.policies.cost_kernel`; needs numba) or
+    ``auto`` (compiled where numba is installed).  The compiled loop serves an eq. 1 model
+    (:class:`~formpursuit.world.attacker.AnalyticAttackerModel`, the default and the learned structured
+    model); any other model is predicted through numpy.  The two agree to rounding, not bit for bit, so a
+    near-tie between particles may resolve the other way; the random stream is the same.
+    """
 
     name = "expert"
 
     def __init__(
-        self, cfg: Config, model: AttackerModel | None = None, guess_fn: GuessFn | None = None
+        self, cfg: Config, model: AttackerModel | None = None, guess_fn: GuessFn | None = None,
+        kernel: str = "auto",
     ) -> None:
         self.cfg = cfg
         self.model = model
         self.guess_fn = guess_fn
+        self.kernel = compiled.resolve(kernel, "formpursuit.policies.cost_kernel")
+        """The resolved kernel, ``numpy`` or ``compiled`` (:meth:`rollout` tells which a team's uses)."""
         e = cfg.expert
         self.n_c = e.n_c
         a_max = np.asarray(cfg.rates.a_max, dtype=np.float64)
@@ -223,7 +235,7 @@ class ExpertPolicy(Policy):
         """The (cached) rollout for a team of ``n``."""
         r = self._rollouts.get(n)
         if r is None:
-            r = self._rollouts[n] = Rollout(self.cfg, n, self.model)
+            r = self._rollouts[n] = Rollout(self.cfg, n, self.model, self.kernel)
         return r
 
     def reset(self, batch: int, n: int, rng: np.random.Generator) -> None:
@@ -296,13 +308,20 @@ class ExpertPolicy(Policy):
             batch_shape=theta.shape[:-1],
             previous_mask=previous_mask,
         )
-        th0 = theta[..., None, :]  # broadcast over particles
-        sa0 = s_a[..., None, :]
-        start = ro.start(th0, sa0)  # the attacker's first step is the same for every particle
-        shape = (*theta.shape[:-1], e.particles, e.n_c, 5)
+        if ro.kernel == "compiled":
+            first = ro.start_compiled(theta, s_a)  # the attacker's first step is the same for every particle
 
-        def cost(x: Array) -> Array:
-            return ro.cost(th0, sa0, ro.expand(x.reshape(shape)), start)
+            def cost(x: Array) -> Array:
+                return ro.cost_compiled(theta, first, x)
+
+        else:
+            th0 = theta[..., None, :]  # broadcast over particles
+            sa0 = s_a[..., None, :]
+            start = ro.start(th0, sa0)
+            shape = (*theta.shape[:-1], e.particles, e.n_c, 5)
+
+            def cost(x: Array) -> Array:
+                return ro.cost(th0, sa0, ro.expand(x.reshape(shape)), start)
 
         res = pso_minimize(
             cost,

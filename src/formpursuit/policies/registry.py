@@ -47,6 +47,9 @@ class PolicySpec:
     """Returns why the policy cannot be built here (``None``: it can).  Called lazily, with the factory's
     keyword arguments when there are some (a ``weights=`` file makes the shipped one unnecessary)."""
     planned_note: str = "not implemented yet"
+    takes_kernel: bool = False
+    """Whether the factory takes ``kernel=`` (:data:`formpursuit.world.compiled.KERNELS`): a policy with
+    a compiled form of its own computation (the expert's cost) follows the run's ``--kernel``."""
 
     def unavailable_reason(self, **kw: Any) -> str | None:
         if self.factory is None:
@@ -217,6 +220,7 @@ def _builtin_specs() -> list[PolicySpec]:
             "PSO-MPC expert over the shape rates (Sec. III-B)",
             _expert,
             check=_module_check("formpursuit.policies.expert", "ExpertPolicy"),
+            takes_kernel=True,
         ),
         PolicySpec(
             "actor",
@@ -229,6 +233,7 @@ def _builtin_specs() -> list[PolicySpec]:
             "PSO expert seeded by the learned actor, predicting with the learned model (Sec. III-C)",
             _expert_actor,
             check=_shipped_check,
+            takes_kernel=True,
         ),
     ]
 
@@ -272,10 +277,12 @@ def _listing() -> str:
     return ", ".join(available_policies()) or "none"
 
 
-def make_policy(name: str, cfg: Config, **kw: Any) -> Policy:
+def make_policy(name: str, cfg: Config, *, kernel: str | None = None, **kw: Any) -> Policy:
     """Build the policy registered as ``name`` for configuration ``cfg``; ``kw`` goes to its constructor.
 
-    Raises :class:`PolicyError` naming the available policies if ``name`` is unknown or unavailable.
+    ``kernel`` (a run's kernel name) goes to a policy that takes one (:attr:`PolicySpec.takes_kernel`)
+    and is ignored by the others.  Raises :class:`PolicyError` naming the available policies if ``name`` is
+    unknown or unavailable.
     """
     spec = _REGISTRY.get(name)
     if spec is None:
@@ -283,6 +290,8 @@ def make_policy(name: str, cfg: Config, **kw: Any) -> Policy:
     reason = spec.unavailable_reason(**kw)
     if reason is not None or spec.factory is None:
         raise PolicyError(f"policy {name!r} is unavailable: {reason} (available: {_listing()})")
+    if kernel is not None and spec.takes_kernel:
+        kw = {**kw, "kernel": kernel}
     return spec.factory(cfg, **kw)
 
 

@@ -13,7 +13,8 @@ on top of its nearest defender no push.
 The reference is :func:`eq1` (numpy or torch through ``xp``; :func:`attacker_input` is its numpy form with
 :class:`AttackerParams`).  :class:`ComplexAttacker` beside it is the expert's fast path: the same eq. 1 and
 exact step on complex points (``x + i y``), regrouped to fewer numpy calls; ``tests/test_equations.py``
-holds it to the reference.
+holds it to the reference.  Its scalar form (:func:`complex_step_scalar`, with :func:`nearest_scalar`) is
+what the expert's compiled cost runs.
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from formpursuit.settings.config import AttackerConfig
+from formpursuit.world.compiled import scalar
 from formpursuit.world.dynamics import (
     EPS,
     NUMPY,
@@ -193,3 +195,44 @@ class ComplexAttacker:
             if out is not None:
                 out[..., first + m] = pa
         return pa, va
+
+
+# ---------------------------------------------------------------------------------------------------------
+# Scalar forms for the expert's compiled cost (formpursuit.world.compiled, formpursuit.policies.cost_kernel)
+# ---------------------------------------------------------------------------------------------------------
+
+
+@scalar
+def nearest_scalar(pax: float, pay: float, xs: Array, ys: Array, r: Array) -> int:
+    """Distances ``r [n]`` from the attacker at ``(pax, pay)`` to the points ``xs, ys [n]`` and the index of
+    the nearest (the first of equals, as ``argmin``)."""
+    best = 0
+    for i in range(xs.shape[0]):
+        dx = pax - xs[i]
+        dy = pay - ys[i]
+        r[i] = math.sqrt(dx * dx + dy * dy)
+        if r[i] < r[best]:
+            best = i
+    return best
+
+
+@scalar
+def complex_step_scalar(pax: float, pay: float, vax: float, vay: float, qx: float, qy: float, r: float,
+                        consts: Array) -> tuple[float, float, float, float]:
+    """One step of :meth:`ComplexAttacker.steps` against its nearest slot ``(qx, qy)`` at distance ``r``:
+    ``consts`` is :attr:`ComplexAttacker.consts` as an array; returns the attacker's ``(x, y, vx, vy)``.
+    The same operations in the same order, on the two coordinates of each complex number."""
+    k_ap, k_ad, r1, c_pi, vmax, u_max = consts[0], consts[1], consts[2], consts[3], consts[4], consts[5]
+    decay, one_m_decay, k1, dt_m_k1 = consts[6], consts[7], consts[8], consts[9]
+    ax = pax - qx
+    ay = pay - qy
+    x = max(r - r1, G_FLOOR * r1)
+    g = (math.cos(min(x * c_pi, math.pi)) + 1.0) * (k_ad / (x * max(r, EPS)))
+    pull = k_ap / max(math.sqrt(pax * pax + pay * pay), EPS)
+    ux = ax * g - pax * pull
+    uy = ay * g - pay * pull
+    scale = vmax / max(math.sqrt(ux * ux + uy * uy), u_max)
+    vix = ux * scale
+    viy = uy * scale
+    return (pax + vax * k1 + vix * dt_m_k1, pay + vay * k1 + viy * dt_m_k1,
+            vax * decay + vix * one_m_decay, vay * decay + viy * one_m_decay)

@@ -4,7 +4,8 @@ References: :func:`comm_graph` (who is a neighbour), :func:`negotiation_term` (e
 :func:`project_theta` and :func:`advance_estimate` (the admissible set of theta), :func:`tracking_input`
 (eq. 2 in its consistent form, docs/paper.md #3).  One defender's uses (a robot knows only its neighbours'
 broadcasts) call these: :func:`negotiation_for`, :func:`neighbours_of`.  :class:`OpenLoopEstimates` is the
-fast form of repeated :func:`advance_estimate` without negotiation, for the expert's rollout.
+fast form of repeated :func:`advance_estimate` without negotiation, for the expert's rollout
+(:func:`open_loop_scalar` its scalar form, for the expert's compiled cost).
 ``tests/test_equations.py`` holds every path to the reference.
 """
 
@@ -112,6 +113,11 @@ class OpenLoopEstimates:
         self.mid = (self.lo + self.hi) / 2
         self.half = (self.hi - self.lo) / 2
 
+    def constants(self) -> Array:
+        """``[dt, zeta_min, -beta_max, zeta_max, beta_max, mid, half]`` (9 numbers): what
+        :func:`open_loop_scalar` takes."""
+        return np.concatenate([[self.dt], self.lo, self.hi, self.mid, self.half])
+
     def __call__(self, theta0: Array, rates: Array) -> Array:
         """``theta0 [..., 5]``, ``rates [..., N, 5]`` -> ``[..., N + 1, 5]``."""
         steps = rates.shape[-2]
@@ -201,3 +207,33 @@ def tracking_scalar(px: float, py: float, rx: float, ry: float, vx: float, vy: f
                     drag: float, u_max: float) -> tuple[float, float]:
     """:func:`tracking_input` of one defender."""
     return saturate_scalar(drag * (k_p * (rx - px) + vx), drag * (k_p * (ry - py) + vy), u_max)
+
+
+@scalar
+def open_loop_scalar(theta0: Array, controls: Array, hold: Array, est: Array, th: Array) -> None:
+    """:class:`OpenLoopEstimates` of one rollout, into ``th [N + 1, 5]``: the rate of step ``m`` is
+    ``controls[5 hold[m] : 5 hold[m] + 5]`` (the expert's held controls), ``est`` is
+    :meth:`OpenLoopEstimates.constants`.  The same sums in the same order; the step-by-step projection runs
+    when this rollout's ``zeta`` or ``beta`` leaves its bounds (the array form checks its whole batch, so
+    where another rollout of the batch leaves them the two differ by rounding)."""
+    dt, lo_z, lo_b, hi_z, hi_b = est[0], est[1], est[2], est[3], est[4]
+    mid_z, mid_b, half_z, half_b = est[5], est[6], est[7], est[8]
+    steps = hold.shape[0]
+    out = abs(theta0[ZETA] - mid_z) > half_z or abs(theta0[BETA] - mid_b) > half_b
+    for q in range(5):
+        th[0, q] = theta0[q]
+        acc = 0.0
+        for m in range(steps):
+            acc += controls[5 * hold[m] + q] * dt
+            th[m + 1, q] = acc + theta0[q]
+    for m in range(steps):
+        out = out or abs(th[m + 1, ZETA] - mid_z) > half_z or abs(th[m + 1, BETA] - mid_b) > half_b
+    if out:
+        z = theta0[ZETA]
+        b = theta0[BETA]
+        for m in range(steps):
+            k = 5 * hold[m]
+            z = min(max(z + controls[k + ZETA] * dt, lo_z), hi_z)
+            b = min(max(b + controls[k + BETA] * dt, lo_b), hi_b)
+            th[m + 1, ZETA] = z
+            th[m + 1, BETA] = b

@@ -14,7 +14,8 @@ that lies in direction ``phi``; ``beta = -2 pi (n - 1) / n`` closes a regular n-
 The reference is :func:`formation` with :func:`formation_jacobian` and :func:`reference_velocity`.  Beside it,
 two fast forms of the same numbers (``tests/test_equations.py`` holds them to the reference):
 :func:`own_slot_reference` (each defender's own slot of its own estimate, without the ``n x n`` slots) and
-:class:`ComplexFormation` (the slots as complex numbers, for the expert's rollout).
+:class:`ComplexFormation` (the slots as complex numbers, for the expert's rollout), with
+:func:`slots_scalar`, its scalar form for the expert's compiled cost.
 """
 
 from __future__ import annotations
@@ -177,3 +178,29 @@ def own_slot_scalar(
         wx += w * (zeta_dot * cos + spin * -sin)
         wy += w * (zeta_dot * sin + spin * cos)
     return theta[0] + sx, theta[1] + sy, theta_dot[0] + wx, theta_dot[1] + wy
+
+
+@scalar
+def slots_scalar(theta: Array, c: Array, m: Array, xs: Array, ys: Array) -> None:
+    """:class:`ComplexFormation`'s slots of one estimate ``[5]`` written into ``xs, ys [n]``, with
+    ``c, m = _coefficients(n)``: the segments ``zeta (cos psi_k, sin psi_k)``, then slot ``i`` as
+    ``sum_k seg_k M[i, k]`` in segment order, plus ``p_c``.  (The complex form sums through a BLAS matmul,
+    whose order is the library's, so the two agree to rounding.)"""
+    n = xs.shape[0]
+    if n == 1:
+        xs[0] = theta[0]
+        ys[0] = theta[1]
+        return
+    for i in range(n):
+        xs[i] = 0.0
+        ys[i] = 0.0
+    for k in range(n - 1):
+        psi = (theta[PHI] + np.pi / 2) + c[k] * theta[BETA]
+        sx = math.cos(psi) * theta[ZETA]
+        sy = math.sin(psi) * theta[ZETA]
+        for i in range(n):
+            xs[i] += sx * m[i, k]
+            ys[i] += sy * m[i, k]
+    for i in range(n):
+        xs[i] += theta[0]
+        ys[i] += theta[1]
