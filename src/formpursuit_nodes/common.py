@@ -262,6 +262,7 @@ def build_policy(name: str, cfg: Config, weights: str, warn: Callable[[str], Non
             warn(str(w.message))
         else:
             warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    policy.prepare()  # e.g. the expert's compilation, before the first tick rather than in it
     return policy
 
 

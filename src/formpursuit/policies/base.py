@@ -58,6 +58,10 @@ class Policy(abc.ABC):
     def reset(self, batch: int, n: int, rng: np.random.Generator) -> None:  # noqa: B027 (optional hook)
         """Start a batch of ``batch`` episodes with ``n`` defenders (clears per-episode memory)."""
 
+    def prepare(self) -> None:  # noqa: B027 (optional hook)
+        """Do the start-up work now rather than in the first :meth:`act` (a robot node calls it before its
+        first tick; the expert compiles its cost kernel here)."""
+
     @abc.abstractmethod
     def act(self, obs: Observation, rng: np.random.Generator) -> PolicyAction:
         """The action for every active episode and defender."""

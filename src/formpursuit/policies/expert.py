@@ -231,6 +231,14 @@ class ExpertPolicy(Policy):
         self.model = model
         self._rollouts.clear()
 
+    def prepare(self) -> None:
+        """Compile the cost kernel now (numba compiles on a first call, 1-3 s) by solving one small
+        problem; nothing for the numpy kernel."""
+        if self.kernel == "compiled":
+            theta = np.array([0.0, 0.0, 0.0, self.cfg.formation.zeta_init, 0.0])
+            s_a = np.array([5.0, 0.0, 0.0, 0.0])
+            self.solve(theta, s_a, 2, np.random.default_rng(0))
+
     def rollout(self, n: int) -> Rollout:
         """The (cached) rollout for a team of ``n``."""
         r = self._rollouts.get(n)
