@@ -63,6 +63,10 @@ class Policy(abc.ABC):
         (:class:`formpursuit.world.attacker.AttackerModel`); a policy that predicts the attacker may use it
         instead of its own model, the others ignore it."""
 
+    def prepare(self) -> None:  # noqa: B027 (optional hook)
+        """Do the start-up work now rather than in the first :meth:`act` (a robot node calls it before its
+        first tick; the expert compiles its cost kernel here)."""
+
     @abc.abstractmethod
     def act(self, obs: Observation, rng: np.random.Generator) -> PolicyAction:
         """The action for every active episode and defender."""
