@@ -809,7 +809,8 @@ class SafeDecoder(Generic[MsgT, ValueT]):
 
 
 class ShapeEstimateFilter(SafeDecoder[Float64MultiArray, ShapeEstimate]):
-    """``SafeDecoder`` for shape estimates that only accepts senders in ``known_ids`` (``None``: any id)."""
+    """``SafeDecoder`` for shape estimates (layout version 1 or 2, the code unchecked) that only accepts
+    senders in ``known_ids`` (``None``: any id)."""
 
     def __init__(
         self,
@@ -827,7 +828,8 @@ class ShapeEstimateFilter(SafeDecoder[Float64MultiArray, ShapeEstimate]):
         )
 
     def _decode_known(self, msg: Float64MultiArray) -> ShapeEstimate:
-        return decode_shape_estimate(msg, self.known_ids)
+        # either layout (a display such as the live view reads what the team says; it checks no code)
+        return decode_shape_any(msg, self.known_ids).estimate
 
 
 # ----------------------------------------------------------------------------------------------------

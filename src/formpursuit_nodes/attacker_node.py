@@ -91,10 +91,11 @@ class AttackerNode(RobotNode):
         log = self.get_logger()
         self._dec_pose = self.pose_decoder("pose")
         tmpl = p["pose_topic_template"]
-        self.create_subscription(PoseStamped, pose_topic(p["robot"], tmpl), self._on_own, POSE_QOS)
-        for j in range(p["team_size"]):
+        self.create_subscription(PoseStamped, pose_topic(p["robot"], tmpl), self._guarded(self._on_own),
+                                 POSE_QOS)
+        for j in range(p["team_size"]):  # no input may end the node (a guarded callback logs and counts)
             self.create_subscription(PoseStamped, pose_topic(f"{p['defender_prefix']}{j}", tmpl),
-                                     functools.partial(self._on_defender, j), POSE_QOS)
+                                     self._guarded(functools.partial(self._on_defender, j)), POSE_QOS)
         self.open_commands(p["robot"])
         self.open_health(p["robot"], "attacker",
                          others=[f"{p['defender_prefix']}{j}" for j in range(p["team_size"])])

@@ -119,13 +119,14 @@ class EpisodeNode(Node):
         """``callback`` for a subscription: an exception it raises is logged (throttled) and counted as
         ``error``, and the node keeps running."""
         warner = ThrottledWarner(self.get_logger(), 5.0)
+        name = getattr(getattr(callback, "func", callback), "__name__", "callback")  # a partial's function
 
         def run(msg: Any) -> None:
             try:
                 callback(msg)
             except Exception as exc:  # no input may end the node
                 self.trust.drop(Drop.ERROR)
-                warner.warn(type(exc).__name__, f"{callback.__name__} failed on a message: {exc!r}")
+                warner.warn(type(exc).__name__, f"{name} failed on a message: {exc!r}")
 
         return run
 
@@ -225,7 +226,7 @@ class RobotNode(EpisodeNode):
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
         if p["battery_topic_template"]:
             self.create_subscription(BatteryState, battery_topic(robot, p["battery_topic_template"]),
-                                     self._on_battery, BATTERY_QOS)
+                                     self._guarded(self._on_battery), BATTERY_QOS)
         self.create_timer(p["diagnostics_period"], self.publish_health)
         return self.health
 

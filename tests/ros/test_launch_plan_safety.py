@@ -26,7 +26,10 @@ FIX = "--config config/lab.yaml --params-file config/ros_lab.yaml"
 
 
 def _refusal(*argv: str) -> str:
-    done = subprocess.run([sys.executable, "-m", "formpursuit_nodes.launch", *argv], capture_output=True,
+    """The launcher's refusal of ``argv`` (with ``--no-auth``: the key directory ``--real`` asks for is
+    another guard, whose message would come first)."""
+    done = subprocess.run([sys.executable, "-m", "formpursuit_nodes.launch", *argv, "--no-auth"],
+                          capture_output=True,
                           text=True, timeout=60, check=False)
     assert done.returncode == 2, (done.returncode, done.stdout[-2000:], done.stderr[-2000:])
     assert "[d0]" not in done.stdout and "started" not in done.stdout  # nothing ran
@@ -76,11 +79,16 @@ def test_real_refuses_limits_beyond_the_base(tmp_path: Path) -> None:
     assert "the attacker' limits 0.15 m/s 2.4 rad/s are not within the waffle's 0.26 m/s 1.82 rad/s" in err
 
 
-def test_real_with_the_lab_files_is_accepted() -> None:
-    args = parse_args(["--real", "--defenders", "2", "--config", LAB, "--params-file", ROS_LAB])
-    assert args.real and args.base == "burger"
+def test_real_with_the_lab_files_is_accepted(tmp_path: Path) -> None:
+    from formpursuit.security.keys import init_keys
+
+    keys = tmp_path / "keys"
+    init_keys(keys, ["d0", "d1", "a", "ref"])
     args = parse_args(["--real", "--defenders", "2", "--config", LAB, "--params-file", ROS_LAB,
-                       "--no-attacker", "--base", "waffle"])  # no attacker node: the defenders' limits only
+                       "--keys", str(keys)])
+    assert args.real and args.base == "burger"
+    args = parse_args(["--real", "--defenders", "2", "--config", LAB, "--params-file", ROS_LAB, "--keys",
+                       str(keys), "--no-attacker", "--base", "waffle"])  # no attacker: the defenders' limits
     assert args.no_attacker
 
 

@@ -133,7 +133,12 @@ def _check_recording(rec: Path) -> None:
 @pytest.mark.parametrize("sig", [signal.SIGHUP, signal.SIGKILL])
 def test_a_real_run_ends_with_its_launcher_whatever_the_signal(tmp_path: Path, sig: signal.Signals) -> None:
     rec = tmp_path / "real.mcap"
-    argv = ["--real", "--no-referee", "--defenders", "2", "--timeout", "120", "--grace", "2", *LAB]
+    from formpursuit.security.keys import init_keys
+
+    keys = tmp_path / "keys"
+    init_keys(keys, ["d0", "d1", "a", "ref"])  # --real authenticates the team's messages
+    argv = ["--real", "--no-referee", "--keys", str(keys), "--defenders", "2", "--timeout", "120", "--grace",
+            "2", *LAB]
     if sig is signal.SIGKILL:
         argv += ["--record", str(rec)]
     text = _check(tmp_path, argv, sig, real=True, ready="safety layer of d1")

@@ -195,7 +195,7 @@ def test_recording_holds_health_reports_and_the_live_view(recording: Path) -> No
     from formpursuit.monitor.health import Level
     from formpursuit.settings.config import load_config
     from formpursuit.world.formation import formation
-    from formpursuit_msgs_py import decode_shape_estimate, decode_status
+    from formpursuit_msgs_py import decode_shape_any, decode_status
     from formpursuit_msgs_py.diagnostics import decode_health
     from formpursuit_nodes.recording import iter_recording
 
@@ -237,7 +237,7 @@ def test_recording_holds_health_reports_and_the_live_view(recording: Path) -> No
         elif m.topic == "/formpursuit/markers":
             markers.append((m.log_time_ns, m.decode()))
         elif m.topic.endswith("/shape_estimate"):
-            e = decode_shape_estimate(m.decode())
+            e = decode_shape_any(m.decode()).estimate
             estimates.setdefault(e.sender_id, []).append(e)
     assert kinds["/diagnostics"] == "diagnostics" and kinds["/formpursuit/markers"] == "markers"
     assert bases == set(robots)
