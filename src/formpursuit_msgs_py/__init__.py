@@ -9,6 +9,7 @@ and isolated is not part of the contract: that is ``formpursuit_nodes.processes`
 
 from formpursuit_msgs_py.codecs import (
     ESTOP_SCHEMA,
+    ESTOP_SIGNED_SCHEMA,
     SHAPE_LAYOUT_LABEL,
     SHAPE_LAYOUT_VERSION,
     SHAPE_MESSAGE_LENGTH,
@@ -53,6 +54,7 @@ from formpursuit_msgs_py.codecs import (
     encode_status_v2,
     seconds_to_time,
     time_to_seconds,
+    verify_estop,
 )
 from formpursuit_msgs_py.qos import (
     BATTERY_QOS,
@@ -96,6 +98,7 @@ __all__ = [
     "EPISODE_STATUS_TOPIC",
     "ESTOP_QOS",
     "ESTOP_SCHEMA",
+    "ESTOP_SIGNED_SCHEMA",
     "ESTOP_TOPIC",
     "MARKERS_QOS",
     "MARKERS_TOPIC",
@@ -155,4 +158,5 @@ __all__ = [
     "shape_estimate_topic",
     "shape_rate_command_topic",
     "time_to_seconds",
+    "verify_estop",
 ]

@@ -39,6 +39,7 @@ from formpursuit.sim.referee import EpisodeState  # the states the referee decid
 
 __all__ = [
     "ESTOP_SCHEMA",
+    "ESTOP_SIGNED_SCHEMA",
     "MAX_SENDER_ID",
     "SHAPE_LAYOUT_LABEL",
     "SHAPE_LAYOUT_VERSION",
@@ -89,6 +90,7 @@ __all__ = [
     "seconds_to_time",
     "sign_json_payload",
     "time_to_seconds",
+    "verify_estop",
     "verify_json_payload",
     "yaw_from_quaternion",
 ]
@@ -631,10 +633,13 @@ def decode_status(msg: String) -> EpisodeStatus:
 # Emergency stop (std_msgs/String carrying JSON)
 # ----------------------------------------------------------------------------------------------------
 ESTOP_SCHEMA: Final = "formpursuit_estop_v1"
+ESTOP_SIGNED_SCHEMA: Final = "formpursuit_estop_v2"
+"""Version 1's keys plus ``principal``, ``counter`` and ``mac`` (hex): an e-stop signed with a team key."""
 """Value of the ``schema`` key of an e-stop message; bump it whenever the keys below change (an
 authentication field, for one, makes ``formpursuit_estop_v2``)."""
 
 _ESTOP_KEYS: Final = frozenset({"schema", "action", "robot", "stamp", "sender", "seq"})
+_ESTOP_SIGNED_KEYS: Final = _ESTOP_KEYS | {"principal", "counter", "mac"}
 
 
 @dataclass(frozen=True)
@@ -654,6 +659,12 @@ class EstopCommand:
     stamp: float = 0.0
     sender: str = ""
     seq: int = 0
+    principal: str = ""
+    """Signed messages (schema v2): the key's name (``""``: unsigned, schema v1)."""
+    counter: int = 0
+    """Signed messages: the principal's message counter (only increases)."""
+    mac: bytes = b""
+    """Signed messages: the code (:func:`verify_estop`)."""
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "action", EstopAction(self.action))
@@ -667,13 +678,31 @@ class EstopCommand:
             raise ValueError("robot and sender must be strings")
 
 
-def encode_estop(cmd: EstopCommand) -> String:
+def _estop_body(cmd: EstopCommand) -> bytes:
+    """The bytes an e-stop's code covers (with the kind, version, principal, counter and stamp)."""
+    fields = {"action": cmd.action.value, "robot": cmd.robot, "stamp": cmd.stamp, "sender": cmd.sender,
+              "seq": cmd.seq}
+    return json.dumps(fields, sort_keys=True, allow_nan=False).encode()
+
+
+def encode_estop(cmd: EstopCommand, signer: Signer | None = None) -> String:
     """``EstopCommand`` -> ``std_msgs/String`` holding one JSON object with sorted keys ``action``
     (``stop`` | ``release``), ``robot``, ``schema`` (``formpursuit_estop_v1``), ``sender``, ``seq`` and
-    ``stamp`` [s]."""
-    payload = {"schema": ESTOP_SCHEMA, "action": cmd.action.value, "robot": cmd.robot, "stamp": cmd.stamp,
-               "sender": cmd.sender, "seq": cmd.seq}
+    ``stamp`` [s]; with ``signer``, schema ``formpursuit_estop_v2`` adds ``principal`` (the key's name),
+    ``counter`` and ``mac`` (hex of the code, :func:`verify_estop`)."""
+    payload: dict[str, Any] = {"schema": ESTOP_SCHEMA, "action": cmd.action.value, "robot": cmd.robot,
+                               "stamp": cmd.stamp, "sender": cmd.sender, "seq": cmd.seq}
+    if signer is not None:
+        counter, mac = signer.sign("estop", 2, cmd.stamp, _estop_body(cmd))
+        payload.update(schema=ESTOP_SIGNED_SCHEMA, principal=signer.name, counter=counter, mac=mac.hex())
     return String(data=json.dumps(payload, sort_keys=True, allow_nan=False))
+
+
+def verify_estop(cmd: EstopCommand, verifier: Verifier, now: float) -> Drop | None:
+    """``None`` when ``cmd`` carries a valid code of an allowed principal and is fresh (stamp within the
+    verifier's window of ``now``, the sender's wall clock against the receiver's), else why not (an unsigned
+    message: ``unsigned``)."""
+    return verifier.verify("estop", 2, cmd.principal, cmd.counter, cmd.stamp, _estop_body(cmd), cmd.mac, now)
 
 
 def decode_estop(msg: String) -> EstopCommand:
@@ -689,12 +718,26 @@ def decode_estop(msg: String) -> EstopCommand:
         raise DecodeError(DecodeReason.JSON, f"invalid e-stop JSON: {exc}") from exc
     if not isinstance(payload, Mapping):
         raise DecodeError(DecodeReason.JSON, "e-stop JSON is not an object")
-    if payload.get("schema") != ESTOP_SCHEMA:
+    schema = payload.get("schema")
+    if schema not in (ESTOP_SCHEMA, ESTOP_SIGNED_SCHEMA):
         raise DecodeError(DecodeReason.SCHEMA,
-                          f"expected schema {ESTOP_SCHEMA!r}, got {payload.get('schema')!r}")
-    if set(payload) != _ESTOP_KEYS:
-        missing, unknown = sorted(_ESTOP_KEYS - set(payload)), sorted(set(payload) - _ESTOP_KEYS)
+                          f"expected schema {ESTOP_SCHEMA!r} or {ESTOP_SIGNED_SCHEMA!r}, got {schema!r}")
+    keys = _ESTOP_KEYS if schema == ESTOP_SCHEMA else _ESTOP_SIGNED_KEYS
+    if set(payload) != keys:
+        missing, unknown = sorted(keys - set(payload)), sorted(set(payload) - keys)
         raise DecodeError(DecodeReason.SCHEMA, f"missing keys {missing}, unknown keys {unknown}")
+    signature: dict[str, Any] = {}
+    if schema == ESTOP_SIGNED_SCHEMA:
+        principal, counter, mac_hex = payload["principal"], payload["counter"], payload["mac"]
+        if not isinstance(principal, str) or not isinstance(mac_hex, str):
+            raise DecodeError(DecodeReason.SCHEMA, "principal and mac must be strings")
+        if isinstance(counter, bool) or not isinstance(counter, int) or not 0 <= counter < 2**64:
+            raise DecodeError(DecodeReason.COUNTER, f"counter {counter!r} is not an integer in [0, 2**64)")
+        try:
+            mac = bytes.fromhex(mac_hex)
+        except ValueError:
+            raise DecodeError(DecodeReason.MAC_FORMAT, "mac is not hex") from None
+        signature = {"principal": principal, "counter": counter, "mac": mac}
     stamp, seq = payload["stamp"], payload["seq"]
     if isinstance(stamp, bool) or not isinstance(stamp, int | float):
         raise DecodeError(DecodeReason.SCHEMA, f"stamp must be a number, got {stamp!r}")
@@ -704,7 +747,7 @@ def decode_estop(msg: String) -> EstopCommand:
         raise DecodeError(DecodeReason.SCHEMA, "action, robot and sender must be strings")
     try:
         return EstopCommand(action=EstopAction(payload["action"]), robot=payload["robot"], stamp=float(stamp),
-                            sender=payload["sender"], seq=seq)
+                            sender=payload["sender"], seq=seq, **signature)
     except ValueError as exc:
         raise DecodeError(DecodeReason.SCHEMA, str(exc)) from exc
 

@@ -41,6 +41,10 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
     ap.add_argument("--ack-timeout", type=float, default=3.0,
                     help="wait at most this long for every subscriber's acknowledgement [s]")
     ap.add_argument("--hold", action="store_true", help="stay up (until Ctrl-C) for late joiners")
+    ap.add_argument("--keys", default="", metavar="DIR",
+                    help="the team's key directory: sign the message (safety layers with keys obey only a "
+                         "signed release; a stop is obeyed either way)")
+    ap.add_argument("--key-name", default="operator", help="the principal to sign as (its key in --keys)")
     args = ap.parse_args(argv)
     for name in args.robot:
         try:
@@ -61,6 +65,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     targets: list[str | None] = [*args.robot] if args.robot else []
     if args.all or not targets:
         targets.insert(0, None)
+    signer = None
+    if args.keys:
+        from formpursuit.security.auth import Signer
+        from formpursuit.security.keys import load_keyring
+
+        try:
+            signer = Signer.from_ring(load_keyring(args.keys), args.key_name)
+        except (OSError, ValueError) as exc:
+            hint = f"formpursuit keys add {args.keys} {args.key_name}"
+            print(f"formpursuit-estop: {exc} (add it with `{hint}`)", file=sys.stderr)
+            return 2
     flag = init_ros(None)
     node = rclpy.create_node("estop", namespace="/formpursuit")
     try:
@@ -76,7 +91,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         for k, (target, pub) in enumerate(pubs.items()):
             msg = EstopCommand(EstopAction(args.action), robot=target or "", stamp=stamp, sender=sender,
                                seq=k)
-            pub.publish(encode_estop(msg))
+            pub.publish(encode_estop(msg, signer))
         for target, pub in pubs.items():
             acked = pub.wait_for_all_acked(Duration(seconds=args.ack_timeout))
             reached[estop_topic(target)] = (pub.get_subscription_count(), acked)

@@ -242,6 +242,8 @@ def build_children(args: argparse.Namespace, result_file: Path, workdir: Path | 
         lim = robot_limits(args, robot, attacker)
         params = {**lim, "robot": robot, "team_topic_template": team_topic,
                   "cmd_timeout": float(args.cmd_timeout)}
+        if "keys_dir" in common:  # with keys, only a signed e-stop release frees the base
+            params["keys_dir"] = common["keys_dir"]
         return Child(f"{robot}{SAFETY_SUFFIX}", [py, "-m", "formpursuit_nodes.safety_node", *ex,
                                                *_ros_args(extra, "safety", robot, params)], host=robot)
     if args.real and not args.no_referee:
@@ -312,9 +314,9 @@ def build_children(args: argparse.Namespace, result_file: Path, workdir: Path | 
     return children
 
 
-KEY_NAMES_EXTRA = ("sim", "ref", "cmdr")
-"""Principals of a run besides the robots: the simulator and the referee (they sign the episode status)
-and the shape commander."""
+KEY_NAMES_EXTRA = ("sim", "ref", "cmdr", "operator")
+"""Principals of a run besides the robots: the simulator and the referee (they sign the episode status),
+the shape commander and the operator (``formpursuit-estop --keys``: a release must be signed)."""
 
 
 def keys_dir_of(args: argparse.Namespace, workdir: Path) -> Path | None:

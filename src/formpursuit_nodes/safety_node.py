@@ -25,6 +25,7 @@ Run: ``formpursuit-safety --ros-args -p robot:=d0 -p v_max:=0.1 -p omega_max:=1.
 from __future__ import annotations
 
 import functools
+import time
 from collections.abc import Sequence
 from typing import Any
 
@@ -33,12 +34,14 @@ from rclpy.node import Node
 from std_msgs.msg import String
 
 from formpursuit.robot.safety import DEFAULT_CMD_TIMEOUT_S, EstopAction, GateOutput, Reason, SafetyGate
+from formpursuit.security.auth import Freshness, TrustCounters, Verifier
 from formpursuit.world.unicycle import UnicycleLimits
 from formpursuit_msgs_py import (
     COMMAND_QOS,
     DEFAULT_TEAM_COMMAND_TOPIC_TEMPLATE,
     ESTOP_QOS,
     DecodeError,
+    EstopCommand,
     ThrottledWarner,
     command_stamp,
     command_topic,
@@ -46,9 +49,10 @@ from formpursuit_msgs_py import (
     decode_estop,
     encode_command,
     estop_topic,
+    verify_estop,
 )
 from formpursuit_msgs_py.topics import DEFAULT_COMMAND_TOPIC_TEMPLATE, DEFAULT_ESTOP_TOPIC_TEMPLATE
-from formpursuit_nodes.common import ParamSpec, declare_all, run_nodes
+from formpursuit_nodes.common import ParamSpec, declare_all, load_auth, run_nodes
 from formpursuit_nodes.lifecycle import clock_seconds
 
 PARAMS: list[ParamSpec] = [
@@ -65,6 +69,11 @@ PARAMS: list[ParamSpec] = [
     ParamSpec("command_topic_template", DEFAULT_COMMAND_TOPIC_TEMPLATE, "the base's cmd_vel"),
     ParamSpec("estop_topic_template", DEFAULT_ESTOP_TOPIC_TEMPLATE, "this robot's e-stop topic"),
     ParamSpec("team_estop", True, "also obey the team-wide /estop"),
+    ParamSpec("keys_dir", "", "the team's key directory (formpursuit keys init): a release must then be "
+              "signed by an allowed principal; a stop is obeyed signed or not"),
+    ParamSpec("estop_senders", "operator,ref,sim", "principals whose signed release is obeyed (comma list)"),
+    ParamSpec("estop_max_age", 10.0, "a signed release stamped longer ago than this (sender's wall clock "
+              "against this computer's) is ignored [s]", 0.1, 3600.0),
     ParamSpec("start_hold", 1.5, "forward nothing for this long after start, so that a stop still held by "
               "its sender (transient local) arrives first [s]", 0.0, 60.0),
 ]
@@ -75,6 +84,12 @@ class SafetyNode(Node):
         super().__init__(node_name, **node_kw)
         p = declare_all(self, PARAMS)
         self.p = p
+        self.trust = TrustCounters()
+        """Refused releases by reason."""
+        ring = load_auth(self, p)
+        senders = frozenset(x.strip() for x in str(p["estop_senders"]).split(",") if x.strip())
+        self._estop_verifier = None if ring is None else Verifier(
+            ring, Freshness(p["estop_max_age"], 0.2), self.trust, allowed=senders)
         self.robot: str = p["robot"]
         self.gate = SafetyGate(UnicycleLimits(p["v_max"], p["omega_max"]), cmd_timeout=p["cmd_timeout"],
                                check_stamps=p["check_stamps"],
@@ -103,6 +118,17 @@ class SafetyNode(Node):
 
     def now(self) -> float:
         return clock_seconds(self)
+
+    def _release_refused(self, topic: str, est: EstopCommand) -> bool:
+        """With keys: whether a release must be ignored (unsigned, forged, replayed, stale, not allowed)."""
+        if self._estop_verifier is None:
+            return False
+        why = verify_estop(est, self._estop_verifier, time.time())  # the tool stamps with its wall clock
+        if why is None:
+            return False
+        self.log.error(f"release on {topic} from {est.principal or est.sender!r} ignored ({why.value}): the "
+                       "stop holds")
+        return True
 
     def _send(self, out: GateOutput | None) -> None:
         if out is None:
@@ -136,6 +162,8 @@ class SafetyNode(Node):
         if topic != estop_topic() and est.robot != self.robot:
             self.log.error(f"{topic}: an e-stop addressed to {est.robot!r}: taken as a stop")
             self._send(self.gate.estop(now, topic, EstopAction.STOP, "misaddressed message"))
+            return
+        if est.action is EstopAction.RELEASE and self._release_refused(topic, est):
             return
         was = self.gate.stopped
         self._send(self.gate.estop(now, topic, est.action, f"{est.sender} #{est.seq}", est.stamp))

@@ -71,6 +71,7 @@ NODES = [
             'robot': 'a',
             'team_topic_template': '/{robot}/cmd_vel_team',
             'cmd_timeout': 0.5,
+            'keys_dir': _keys(),
         },
     },
     {
@@ -110,6 +111,7 @@ NODES = [
             'robot': 'd0',
             'team_topic_template': '/{robot}/cmd_vel_team',
             'cmd_timeout': 0.5,
+            'keys_dir': _keys(),
         },
     },
     {
@@ -128,6 +130,7 @@ NODES = [
             'robot': 'd1',
             'team_topic_template': '/{robot}/cmd_vel_team',
             'cmd_timeout': 0.5,
+            'keys_dir': _keys(),
         },
     },
     {
@@ -146,6 +149,7 @@ NODES = [
             'robot': 'd2',
             'team_topic_template': '/{robot}/cmd_vel_team',
             'cmd_timeout': 0.5,
+            'keys_dir': _keys(),
         },
     },
     {
@@ -164,6 +168,7 @@ NODES = [
             'robot': 'd3',
             'team_topic_template': '/{robot}/cmd_vel_team',
             'cmd_timeout': 0.5,
+            'keys_dir': _keys(),
         },
     },
     {
@@ -182,6 +187,7 @@ NODES = [
             'robot': 'd4',
             'team_topic_template': '/{robot}/cmd_vel_team',
             'cmd_timeout': 0.5,
+            'keys_dir': _keys(),
         },
     },
     {
@@ -200,6 +206,7 @@ NODES = [
             'robot': 'd5',
             'team_topic_template': '/{robot}/cmd_vel_team',
             'cmd_timeout': 0.5,
+            'keys_dir': _keys(),
         },
     },
     {

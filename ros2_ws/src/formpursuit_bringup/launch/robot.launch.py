@@ -52,6 +52,7 @@ ROBOTS = {
                 'robot': 'd0',
                 'team_topic_template': '/{robot}/cmd_vel_team',
                 'cmd_timeout': 0.5,
+                'keys_dir': _keys(),
             },
         },
         {
@@ -94,6 +95,7 @@ ROBOTS = {
                 'robot': 'd1',
                 'team_topic_template': '/{robot}/cmd_vel_team',
                 'cmd_timeout': 0.5,
+                'keys_dir': _keys(),
             },
         },
         {
@@ -136,6 +138,7 @@ ROBOTS = {
                 'robot': 'd2',
                 'team_topic_template': '/{robot}/cmd_vel_team',
                 'cmd_timeout': 0.5,
+                'keys_dir': _keys(),
             },
         },
         {
@@ -178,6 +181,7 @@ ROBOTS = {
                 'robot': 'd3',
                 'team_topic_template': '/{robot}/cmd_vel_team',
                 'cmd_timeout': 0.5,
+                'keys_dir': _keys(),
             },
         },
         {
@@ -220,6 +224,7 @@ ROBOTS = {
                 'robot': 'd4',
                 'team_topic_template': '/{robot}/cmd_vel_team',
                 'cmd_timeout': 0.5,
+                'keys_dir': _keys(),
             },
         },
         {
@@ -262,6 +267,7 @@ ROBOTS = {
                 'robot': 'd5',
                 'team_topic_template': '/{robot}/cmd_vel_team',
                 'cmd_timeout': 0.5,
+                'keys_dir': _keys(),
             },
         },
         {
@@ -304,6 +310,7 @@ ROBOTS = {
                 'robot': 'a',
                 'team_topic_template': '/{robot}/cmd_vel_team',
                 'cmd_timeout': 0.5,
+                'keys_dir': _keys(),
             },
         },
         {
