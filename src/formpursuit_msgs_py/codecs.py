@@ -678,6 +678,19 @@ class EstopCommand:
             raise ValueError("robot and sender must be strings")
 
 
+def _signature(who: object, counter: object, mac_hex: object, who_key: str) -> tuple[str, int, bytes]:
+    """A signed JSON message's ``(principal, counter, mac)``, checked (``DecodeError``: ``SCHEMA`` for a
+    principal or mac that is not a string, ``COUNTER``, ``MAC_FORMAT`` for a mac that is not hex)."""
+    if not isinstance(who, str) or not isinstance(mac_hex, str):
+        raise DecodeError(DecodeReason.SCHEMA, f"{who_key} and mac must be strings")
+    if isinstance(counter, bool) or not isinstance(counter, int) or not 0 <= counter < 2**64:
+        raise DecodeError(DecodeReason.COUNTER, f"counter {counter!r} is not an integer in [0, 2**64)")
+    try:
+        return who, counter, bytes.fromhex(mac_hex)
+    except ValueError:
+        raise DecodeError(DecodeReason.MAC_FORMAT, "mac is not hex") from None
+
+
 def _estop_body(cmd: EstopCommand) -> bytes:
     """The bytes an e-stop's code covers (with the kind, version, principal, counter and stamp)."""
     fields = {"action": cmd.action.value, "robot": cmd.robot, "stamp": cmd.stamp, "sender": cmd.sender,
@@ -728,15 +741,8 @@ def decode_estop(msg: String) -> EstopCommand:
         raise DecodeError(DecodeReason.SCHEMA, f"missing keys {missing}, unknown keys {unknown}")
     signature: dict[str, Any] = {}
     if schema == ESTOP_SIGNED_SCHEMA:
-        principal, counter, mac_hex = payload["principal"], payload["counter"], payload["mac"]
-        if not isinstance(principal, str) or not isinstance(mac_hex, str):
-            raise DecodeError(DecodeReason.SCHEMA, "principal and mac must be strings")
-        if isinstance(counter, bool) or not isinstance(counter, int) or not 0 <= counter < 2**64:
-            raise DecodeError(DecodeReason.COUNTER, f"counter {counter!r} is not an integer in [0, 2**64)")
-        try:
-            mac = bytes.fromhex(mac_hex)
-        except ValueError:
-            raise DecodeError(DecodeReason.MAC_FORMAT, "mac is not hex") from None
+        principal, counter, mac = _signature(payload["principal"], payload["counter"], payload["mac"],
+                                             "principal")
         signature = {"principal": principal, "counter": counter, "mac": mac}
     stamp, seq = payload["stamp"], payload["seq"]
     if isinstance(stamp, bool) or not isinstance(stamp, int | float):
@@ -1020,15 +1026,8 @@ def verify_json_payload(kind: str, payload: Mapping[str, Any], stamp: float, ver
                         now: float) -> Drop | None:
     """:meth:`Verifier.verify` of a payload made by :func:`sign_json_payload` (``DecodeError`` when its
     ``sender``, ``counter`` or ``mac`` are malformed)."""
-    sender, counter, mac_hex = payload.get("sender"), payload.get("counter"), payload.get("mac")
-    if not isinstance(sender, str) or not isinstance(mac_hex, str):
-        raise DecodeError(DecodeReason.SCHEMA, "sender and mac must be strings")
-    if isinstance(counter, bool) or not isinstance(counter, int) or not 0 <= counter < 2**64:
-        raise DecodeError(DecodeReason.COUNTER, f"counter {counter!r} is not an integer in [0, 2**64)")
-    try:
-        mac = bytes.fromhex(mac_hex)
-    except ValueError:
-        raise DecodeError(DecodeReason.MAC_FORMAT, "mac is not hex") from None
+    sender, counter, mac = _signature(payload.get("sender"), payload.get("counter"), payload.get("mac"),
+                                      "sender")
     try:
         body = _status_body(payload)
     except ValueError as exc:
@@ -1070,15 +1069,7 @@ def decode_status_any(msg: String) -> SignedStatus:
         return SignedStatus(decode_status(msg), version=1)
     if set(payload) != _STATUS_V2_KEYS:
         raise DecodeError(DecodeReason.SCHEMA, "a version-2 status has the wrong keys")
-    sender, counter, mac_hex = payload["sender"], payload["counter"], payload["mac"]
-    if not isinstance(sender, str) or not isinstance(mac_hex, str):
-        raise DecodeError(DecodeReason.SCHEMA, "sender and mac must be strings")
-    if isinstance(counter, bool) or not isinstance(counter, int) or not 0 <= counter < 2**64:
-        raise DecodeError(DecodeReason.COUNTER, f"counter {counter!r} is not an integer in [0, 2**64)")
-    try:
-        mac = bytes.fromhex(mac_hex)
-    except ValueError:
-        raise DecodeError(DecodeReason.MAC_FORMAT, "mac is not hex") from None
+    sender, counter, mac = _signature(payload["sender"], payload["counter"], payload["mac"], "sender")
     if len(mac) not in (0, MAC_BYTES):
         raise DecodeError(DecodeReason.MAC_FORMAT, f"mac must be {MAC_BYTES} bytes or empty")
     v1 = {k: payload[k] for k in _STATUS_KEYS} | {"schema": STATUS_SCHEMA}
