@@ -15,7 +15,7 @@ from __future__ import annotations
 import enum
 import json
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from typing import NamedTuple
 
@@ -223,7 +223,7 @@ def _step(
     attacker: AttackerStrategy | None = None,
 ) -> tuple[State, StepInfo]:
     """:func:`step` with a resolved ``kernel`` (``numpy`` or ``compiled``): a run resolves it once."""
-    w, dc, ac = cfg.world, cfg.defender, cfg.attacker
+    w, dc = cfg.world, cfg.defender
     if attacker is None:
         attacker = _stateless_strategy(cfg, attacker_params)
     act_idx = np.flatnonzero(state.active)
@@ -263,25 +263,7 @@ def _step(
         theta_next, applied = advance_estimate(theta, theta_dot, w.dt, f.zeta_min, f.zeta_max, f.beta_max)
         p_ref, v_ref = own_slots(theta_next, applied)
         u = tracking_input(dp, p_ref, v_ref, dc.k_p, dc.drag, dc.u_max)
-    dp, dv = integrate(dp, dv, u, dc.drag, w.dt)
-    ap, av = integrate(ap, av, ua, ac.drag, w.dt)
-    if w.walls:
-        dp, dv = clamp_to_field(dp, dv, w.field_x / 2, w.field_y / 2)
-        ap, av = clamp_to_field(ap, av, w.field_x / 2, w.field_y / 2)
-    k = state.step + 1
-    started = 0 if state.start_step is None else state.start_step[act_idx]
-    outcome_a = judge(dp, ap, w)
-    timed_out = (k - started) >= w.max_steps
-    outcome_a[(outcome_a == Outcome.RUNNING) & timed_out] = Outcome.TIMEOUT
-    new = state.advanced_copy(k)
-    new.defender_pos[act_idx] = dp
-    new.defender_vel[act_idx] = dv
-    new.attacker_pos[act_idx] = ap
-    new.attacker_vel[act_idx] = av
-    new.theta[act_idx] = theta_next
-    new.outcome[act_idx] = outcome_a
-    new.end_step[act_idx] = k
-    return new, info
+    return _finish_step(cfg, state, act_idx, dp, dv, u, ap, av, ua, theta_next), info
 
 
 def _step_faulty(cfg: Config, state: State, act_idx: np.ndarray, obs: Observation, action: PolicyAction,
@@ -301,7 +283,7 @@ def _step_faulty(cfg: Config, state: State, act_idx: np.ndarray, obs: Observatio
     from formpursuit.policies.adversary import adversarial_estimate
     from formpursuit.world.control import NEGOTIATION_BOUND_FACTOR, bound_rate, resilient_negotiation_term
 
-    w, dc, ac, f, res = cfg.world, cfg.defender, cfg.attacker, cfg.formation, cfg.resilience
+    w, dc, f, res = cfg.world, cfg.defender, cfg.formation, cfg.resilience
     n = state.n
     for name in ("rogue", "dropout"):
         if getattr(res, name) >= n:
@@ -334,6 +316,15 @@ def _step_faulty(cfg: Config, state: State, act_idx: np.ndarray, obs: Observatio
     u = tracking_input(dp, p_ref, v_ref, dc.k_p, dc.drag, dc.u_max)
     if dead:
         u[:, res.dropout] = 0.0
+    unable = [i for i in (res.rogue, res.dropout if dead else -1) if i >= 0]  # they cannot capture
+    return _finish_step(cfg, state, act_idx, dp, dv, u, ap, av, ua, theta_next, unable), info
+
+
+def _finish_step(cfg: Config, state: State, act_idx: np.ndarray, dp: Array, dv: Array, u: Array, ap: Array,
+                 av: Array, ua: Array, theta_next: Array, unable: Sequence[int] = ()) -> State:
+    """The numpy step's end, after the inputs: integrate both sides, clamp to the walls, judge (the
+    defenders in ``unable`` cannot capture), and write the active episodes into the next state."""
+    w, dc, ac = cfg.world, cfg.defender, cfg.attacker
     dp, dv = integrate(dp, dv, u, dc.drag, w.dt)
     ap, av = integrate(ap, av, ua, ac.drag, w.dt)
     if w.walls:
@@ -341,10 +332,10 @@ def _step_faulty(cfg: Config, state: State, act_idx: np.ndarray, obs: Observatio
         ap, av = clamp_to_field(ap, av, w.field_x / 2, w.field_y / 2)
     k = state.step + 1
     started = 0 if state.start_step is None else state.start_step[act_idx]
-    judged = dp.copy()
-    for i in (res.rogue, res.dropout if dead else -1):
-        if i >= 0:
-            judged[:, i] = np.inf  # cannot capture
+    judged = dp
+    if unable:
+        judged = dp.copy()
+        judged[:, list(unable)] = np.inf
     outcome_a = judge(judged, ap, w)
     timed_out = (k - started) >= w.max_steps
     outcome_a[(outcome_a == Outcome.RUNNING) & timed_out] = Outcome.TIMEOUT
@@ -356,7 +347,7 @@ def _step_faulty(cfg: Config, state: State, act_idx: np.ndarray, obs: Observatio
     new.theta[act_idx] = theta_next
     new.outcome[act_idx] = outcome_a
     new.end_step[act_idx] = k
-    return new, info
+    return new
 
 
 KERNELS = compiled.KERNELS
