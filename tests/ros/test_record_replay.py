@@ -201,10 +201,11 @@ def test_recording_holds_health_reports_and_the_live_view(recording: Path) -> No
 
     world = load_config(None, scenario="paper").world
     robots = [f"d{i}" for i in range(N)] + ["a"]
-    first_healthy: dict[str, int] = {}
+    first_healthy: dict[str, float] = {}
     heard_all: set[str] = set()
     bases: set[str] = set()
     t_running = t_end = None
+    running_stamp = float("inf")
     markers = []
     estimates: dict[int, list] = {}
     kinds = {}
@@ -214,10 +215,13 @@ def test_recording_holds_health_reports_and_the_live_view(recording: Path) -> No
             state = decode_status(m.decode()).state.value
             if state == "running" and t_running is None:
                 t_running = m.log_time_ns
+                running_stamp = decode_status(m.decode()).stamp
             elif state != "running" and t_end is None:
                 t_end = m.log_time_ns
         elif m.topic == "/diagnostics":
-            for r in decode_health(m.decode()):
+            msg = m.decode()
+            sent = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+            for r in decode_health(msg):
                 role = r.value("role")
                 assert r.hardware_id in robots and role in ("defender", "attacker", "base"), r
                 assert r.message and (r.level is Level.OK) == (r.message == "OK"), r
@@ -226,7 +230,7 @@ def test_recording_holds_health_reports_and_the_live_view(recording: Path) -> No
                     continue
                 assert r.name == f"formpursuit/{r.hardware_id}/{role}"
                 if r.level < Level.ERROR:
-                    first_healthy.setdefault(r.hardware_id, m.log_time_ns)
+                    first_healthy.setdefault(r.hardware_id, sent)
                     age = float(r.value("pose_age_s") or "nan")
                     assert 0.0 <= age <= 0.5, r  # a healthy report has a fresh pose
                 if role == "defender":
@@ -243,7 +247,10 @@ def test_recording_holds_health_reports_and_the_live_view(recording: Path) -> No
     assert bases == set(robots)
     assert heard_all == set(robots[:-1])
     assert t_running is not None and set(first_healthy) == set(robots), first_healthy
-    assert all(t < t_running for t in first_healthy.values())  # the simulator waited for health
+    # The simulator waited for health: every robot's first healthy report was sent (by the stamp of its
+    # sender, one clock on this machine) before the simulator stamped "running". The recorder's arrival
+    # times cannot show this: its subscriptions are served in no defined order across topics.
+    assert all(t < running_stamp for t in first_healthy.values()), (first_healthy, running_stamp)
 
     assert t_end is not None
     during = [msg for t, msg in markers if t_running < t < t_end]  # the simulator publishes every pose
