@@ -116,7 +116,11 @@ train:                        # imitation learning (Section III-C); `formpursuit
   augment: 32                 # chosen: virtual (theta, s_a) problems solved by PSO per round (data augmentation)
   checkpoint_every: 500       # execution steps between checkpoints
   fc_compare: true            # also train a fully connected model on the same stream (Fig. 4a comparison)
-  actor_input: raw            # paper: (theta, s_a), 9 numbers; "phi_sincos" feeds phi as (cos, sin)
+  actor_input: raw            # paper: (theta, s_a), 9 numbers; "phi_sincos" feeds phi as (cos, sin);
+                              #   "phi_sincos_n" that plus the team size n (the actor may adapt to n)
+  teacher: expert             # paper: the actor imitates the PSO expert; any registered shape policy
+                              #   (e.g. schedule) instead drives the episodes and labels every step (needs
+                              #   augment: 0; the online model still learns the attacker from the stream)
   validate_every: 250         # chosen: the actor's quality wanders between rounds (measured: 0.966 after 3000
                               #   steps, 0.914 after 6000); keep the best on validation episodes
   validate_episodes: 200      # chosen: episodes per validation part (~1 s of numpy each)

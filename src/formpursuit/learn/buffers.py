@@ -23,6 +23,8 @@ MODEL_FIELDS: dict[str, tuple[int, ...]] = {"s_a": (4,), "s_d": (4,), "s_a_next"
 """Model-buffer sample: attacker state, nearest defender's state, attacker's next state ``[p, v]``."""
 ACTOR_FIELDS: dict[str, tuple[int, ...]] = {"theta": (5,), "s_a": (4,), "theta_dot": (5,)}
 """Actor-buffer sample: a defender's shape estimate, the attacker state, the expert's rate label."""
+TEAM_SIZE_FIELD: dict[str, tuple[int, ...]] = {"n": ()}
+"""The field added to the actor buffer of an actor that sees the team size: each sample's team size."""
 
 
 class ReplayBuffer:
@@ -187,6 +189,7 @@ def model_buffer(capacity: int) -> ReplayBuffer:
     return ReplayBuffer(capacity, MODEL_FIELDS)
 
 
-def actor_buffer(capacity: int) -> ReplayBuffer:
-    """The actor replay buffer ``B^pi`` of ``(theta, s_a, theta_dot)`` samples."""
-    return ReplayBuffer(capacity, ACTOR_FIELDS)
+def actor_buffer(capacity: int, team_size: bool = False) -> ReplayBuffer:
+    """The actor replay buffer ``B^pi`` of ``(theta, s_a, theta_dot)`` samples, with each sample's team size
+    ``n`` when ``team_size`` (an actor that sees it)."""
+    return ReplayBuffer(capacity, {**ACTOR_FIELDS, **TEAM_SIZE_FIELD} if team_size else ACTOR_FIELDS)

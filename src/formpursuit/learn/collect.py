@@ -1,8 +1,8 @@
 """Collecting the data of imitation learning: training groups, their episodes and the samples they yield.
 
 Why this cut: everything here turns simulator steps into buffer rows without touching an optimiser: the
-group (a scenario and team size with its episodes, expert and online model), the restart of finished
-episodes, the expert wrapper that lets the actor drive some slots while PSO still labels them
+group (a scenario and team size with its episodes, teacher and online model), the restart of finished
+episodes, the teacher wrapper that lets the actor drive some slots while the teacher still labels them
 (DAgger-style), the samples stored from one step, the virtual problems of data augmentation and the mirror
 images of actor samples.  These are the places where the data's correctness is decided (which transitions
 are kept, which labels are stored, which symmetry holds), so they can be tested without a training loop,
@@ -22,7 +22,8 @@ from formpursuit.learn import nets
 from formpursuit.learn.buffers import ReplayBuffer, model_buffer
 from formpursuit.policies.base import Observation, Policy, PolicyAction
 from formpursuit.policies.expert import ExpertPolicy
-from formpursuit.settings.config import Config
+from formpursuit.policies.scaled import ScaledPolicy
+from formpursuit.settings.config import Config, ConfigError
 from formpursuit.settings.units import REFERENCE, scale_of
 from formpursuit.sim.batched import State, episode_rngs, initial_state
 from formpursuit.world.attacker import AttackerParams
@@ -44,35 +45,96 @@ def driven_slots(episodes: int, fraction: float) -> np.ndarray:
     return np.floor((i + 1) * fraction + 1e-9) > np.floor(i * fraction + 1e-9)
 
 
-class ActorDrivenExpert(Policy):
-    """The expert labels every decision; the episodes of ``driven`` (batch slots) execute the actor's own
-    rates instead (DAgger-style data: the states the actor leads to, with the expert's answer).
-    :attr:`labels` holds the last step's expert rates ``[B, n, 5]`` for all active episodes."""
+class ActorDrivenTeacher(Policy):
+    """The teacher (the PSO expert, or any registered shape policy: ``train.teacher``) labels every
+    decision; the episodes of ``driven`` (batch slots) execute the actor's own rates instead (DAgger-style
+    data: the states the actor leads to, with the teacher's answer).  :attr:`labels` holds the last step's
+    teacher rates ``[B, n, 5]`` for all active episodes.
 
-    name = "expert/actor"
+    ``actor(theta [D, n, 5], s_a [D, n, 4])`` gets the whole team of each driven episode (the training
+    simulator observes every defender), so an actor that sees the team size takes it from ``theta``."""
 
-    def __init__(self, expert: ExpertPolicy, actor: Callable[[np.ndarray, np.ndarray], np.ndarray],
+    name = "teacher/actor"
+
+    def __init__(self, teacher: Policy, actor: Callable[[np.ndarray, np.ndarray], np.ndarray],
                  driven: np.ndarray) -> None:
-        self.expert = expert
+        self.teacher = teacher
         self.actor = actor
         self.driven = driven
         self.labels: np.ndarray | None = None
 
+    @property
+    def expert(self) -> Policy:
+        """The teacher (the name from when only the PSO expert could teach)."""
+        return self.teacher
+
     def reset(self, batch: int, n: int, rng: np.random.Generator) -> None:
-        self.expert.reset(batch, n, rng)
+        self.teacher.reset(batch, n, rng)
 
     def act(self, obs: Observation, rng: np.random.Generator) -> PolicyAction:
-        action = self.expert.act(obs, rng)
-        assert action.theta_dot is not None
+        action = self.teacher.act(obs, rng)
+        if action.theta_dot is None:
+            raise ValueError(f"teacher {self.teacher.name!r} returned no shape rates theta_dot")
         self.labels = action.theta_dot
         drive = self.driven[obs.episode]
         if not drive.any():
             return action
-        rates = action.theta_dot.copy()
+        rates = np.array(action.theta_dot, dtype=np.float64, copy=True)
         theta = obs.theta[drive]
         s_a = np.repeat(obs.attacker[drive][:, None, :], theta.shape[1], axis=1)
         rates[drive] = self.actor(theta, s_a)
         return PolicyAction(theta_dot=rates, u=None)
+
+
+ActorDrivenExpert = ActorDrivenTeacher
+"""The former name, from when only the PSO expert could teach."""
+
+
+def make_teacher(cfg: Config, n: int, episodes: int, rng: np.random.Generator) -> Policy:
+    """The registered policy ``cfg.train.teacher`` for a group of ``episodes`` episodes with ``n``
+    defenders, checked to be a shape policy: it acts once on a probe batch of fresh episodes (its own
+    generators, so the run's streams are untouched) and must return finite shape rates ``theta_dot``;
+    a policy of planar inputs (``direct``) or an unknown name is a :class:`ConfigError`."""
+    from formpursuit.policies.registry import PolicyError, make_policy
+
+    name = cfg.train.teacher
+    try:
+        teacher = make_policy(name, cfg)
+    except PolicyError as exc:
+        raise ConfigError(f"train.teacher: {exc}") from None
+    probe = initial_state(cfg, n, episode_rngs(0, 1))
+    obs = Observation(
+        theta=probe.theta, attacker=np.concatenate([probe.attacker_pos, probe.attacker_vel], axis=-1),
+        defender_pos=probe.defender_pos, defender_vel=probe.defender_vel, episode=np.arange(1), step=0,
+    )
+    probe_rng = np.random.default_rng(0)
+    teacher.reset(1, n, probe_rng)
+    action = teacher.act(obs, probe_rng)
+    if action.theta_dot is None:
+        raise ConfigError(f"train.teacher: policy {name!r} returns planar inputs u, not shape rates "
+                          "theta_dot; the actor learns shape rates, so its teacher must be a shape policy "
+                          "(expert, schedule, static_arc, actor, ...)")
+    rates = np.asarray(action.theta_dot)
+    if rates.shape != probe.theta.shape or not np.all(np.isfinite(rates)):
+        raise ConfigError(f"train.teacher: policy {name!r} returned shape rates of shape {rates.shape} "
+                          f"(expected {probe.theta.shape}) or non-finite ones")
+    teacher.reset(episodes, n, rng)
+    return teacher
+
+
+def forget_episodes(policy: Policy, episodes: np.ndarray) -> None:
+    """Finished episodes ``episodes`` (batch slots) restart: a PSO expert's warm start of those slots (the
+    policy itself, wrapped by the actor-driven wrapper or by a change of units) is no longer valid."""
+    inner: Any = policy
+    while True:
+        if isinstance(inner, ActorDrivenTeacher):
+            inner = inner.teacher
+        elif isinstance(inner, ScaledPolicy):
+            inner = inner.inner
+        else:
+            break
+    if isinstance(inner, ExpertPolicy):
+        inner.valid[episodes] = False
 
 
 def restart_finished(cfg: Config, state: State, seed: int, first_id: int,
@@ -156,7 +218,12 @@ def mirror_samples(theta: np.ndarray, s_a: np.ndarray, theta_dot: np.ndarray, mi
 
 
 class Group:
-    """One training group: a scenario and team size with its own episodes, expert and online model."""
+    """One training group: a scenario and team size with its own episodes, teacher and online model.
+
+    With ``train.teacher: expert`` the teacher is the PSO expert predicting with the group's online model
+    (the paper); with another registered policy name that policy teaches (:func:`make_teacher`), there is
+    no expert (:attr:`expert` is ``None``), and the online model still learns the attacker from the stream
+    (its numbers are exported as before; no policy of the run uses them)."""
 
     def __init__(self, cfg: Config, label: str, n: int, episodes: int, episode_seed: int,
                  rng: np.random.Generator, guess_fn: Callable[[np.ndarray, np.ndarray], np.ndarray],
@@ -171,24 +238,35 @@ class Group:
         init = nets.perturbed_params(self.true_params, t.model_init_error, rng)
         self.model = nets.StructuredModel.from_config(cfg.attacker, cfg.world.dt, init=init)
         self.model_opt = nets.model_optimizer(self.model, lr=t.lr_model)
-        self.expert = ExpertPolicy(cfg, model=self.model.to_analytic(), guess_fn=guess_fn)
-        self.policy: Policy = self.expert
-        """The executed policy: the expert, or (``train.actor_drives``) the expert with some slots driven by
-        the actor (``drive_fn``)."""
+        self.expert: ExpertPolicy | None = None
+        """The PSO expert (``train.teacher: expert``), else ``None``."""
+        self.teacher: Policy
+        """The policy whose rates label every step (and drive the episodes the actor does not)."""
+        if t.teacher == "expert":
+            self.expert = ExpertPolicy(cfg, model=self.model.to_analytic(), guess_fn=guess_fn)
+            self.teacher = self.expert
+        else:
+            self.teacher = make_teacher(cfg, n, episodes, rng)
+        self.policy: Policy = self.teacher
+        """The executed policy: the teacher, or (``train.actor_drives``) the teacher with some slots driven
+        by the actor (``drive_fn``)."""
         if t.actor_drives and drive_fn is not None:
-            self.policy = ActorDrivenExpert(self.expert, drive_fn, driven_slots(episodes, t.actor_drives))
+            self.policy = ActorDrivenTeacher(self.teacher, drive_fn, driven_slots(episodes, t.actor_drives))
         self.model_buf: ReplayBuffer = model_buffer(t.buffer_capacity)
         self.state = initial_state(cfg, n, episode_rngs(episode_seed, episodes))
-        self.expert.reset(episodes, n, rng)
+        if self.expert is not None:
+            self.expert.reset(episodes, n, rng)
         self.attacker = make_strategy(cfg)
         """The attacker's strategy (eq. 1 unless the group's configuration names another); a stateful
-        one's memory is not in the checkpoint: after a resume it restarts with the running episodes."""
+        one's memory is not in the checkpoint: after a resume it restarts with the running episodes (so
+        does the memory of a stateful non-PSO teacher)."""
         self.attacker.begin(episodes, n)
         self.attacker.restart(np.arange(episodes), attacker_rngs(episode_seed, episodes))
 
     def expert_uses_model(self) -> None:
-        """The expert predicts the attacker with the model's current numbers."""
-        self.expert.set_model(self.model.to_analytic())
+        """The expert predicts the attacker with the model's current numbers (no expert: nothing)."""
+        if self.expert is not None:
+            self.expert.set_model(self.model.to_analytic())
 
     def state_dict(self) -> dict[str, Any]:
         return {
@@ -196,7 +274,7 @@ class Group:
             "model_opt": self.model_opt.state_dict(),
             "model_buf": self.model_buf.state_dict(),
             "state": {f.name: getattr(self.state, f.name) for f in dataclasses.fields(self.state)},
-            "expert_memory": (self.expert.memory, self.expert.valid),
+            "expert_memory": None if self.expert is None else (self.expert.memory, self.expert.valid),
         }
 
     def load_state_dict(self, blob: dict[str, Any]) -> None:
@@ -204,7 +282,8 @@ class Group:
         self.model_opt.load_state_dict(blob["model_opt"])
         self.model_buf = ReplayBuffer.from_state_dict(blob["model_buf"])
         self.state = State(**blob["state"])
-        self.expert.memory, self.expert.valid = blob["expert_memory"]
+        if self.expert is not None:
+            self.expert.memory, self.expert.valid = blob["expert_memory"]
         self.expert_uses_model()
 
 
@@ -233,8 +312,10 @@ def store_samples(group: Group, actor_buf: ReplayBuffer, prev: State, new: State
         group.model_buf.add(s_a=s_a[keep], s_d=s_d[keep], s_a_next=s_a_next[keep])
     if theta_dot is not None:
         n = prev.n
+        extra = {"n": np.full(active.size * n, float(n))} if "n" in actor_buf.fields else {}
         actor_buf.add(
             theta=prev.theta[active].reshape(-1, 5),
             s_a=np.repeat(s_a, n, axis=0),
             theta_dot=theta_dot.reshape(-1, 5),
+            **extra,
         )

@@ -14,7 +14,8 @@ tensors (:func:`formpursuit.world.attacker.eq1` with :func:`formpursuit.world.dy
 - :class:`FCModel` (FCN): a small fully connected network predicting the state increment, the paper's
   comparison for Fig. 4a.
 - :class:`ActorNet`: ``(theta, s_a)`` (9 numbers) -> 18 -> 18 -> ``theta'`` (5), tanh, output
-  ``a_max * tanh`` so every output is within the rate bounds (docs/paper.md #8).  It never sees ``n``.
+  ``a_max * tanh`` so every output is within the rate bounds (docs/paper.md #8).  It never sees ``n``,
+  except with the input transform ``phi_sincos_n`` (the team size as an 11th input).
 - Weighted losses ``l^m = sum ds^T W^m ds`` and ``l^pi = sum dtheta'^T W^pi dtheta'`` with diagonal weights,
   Adam/SGD with the paper's learning rates (``alpha_m = 0.01``, ``alpha_pi = 0.001``; docs/paper.md #7).
 - Export of the actor to the ``.npz`` format read by :class:`formpursuit.policies.actor.NumpyActor`, and of
@@ -42,6 +43,7 @@ from formpursuit.policies.actor import (
     ACTOR_FORMAT,
     ACTOR_FORMAT_VERSION,
     INPUT_TRANSFORMS,
+    TEAM_SIZE_TRANSFORMS,
     NumpyActor,
 )
 from formpursuit.settings.config import AttackerConfig, Config
@@ -294,7 +296,9 @@ def default_actor_normalisation(cfg: Config, input_transform: str = "raw") -> tu
     """Fixed ``(offset, scale)`` that map the actor's raw inputs to roughly ``[-1, 1]``.
 
     Positions by the field's half sizes, ``phi`` by ``pi``, ``zeta`` around the middle of its range, ``beta``
-    by ``beta_max / 2``, the attacker's velocity by its top speed.
+    by ``beta_max / 2``, the attacker's velocity by its top speed; the team size (``phi_sincos_n``) around
+    the middle of the run's team sizes (``train.defenders``, ``team_sizes``, ``validate_defenders``) by half
+    their range (at least 1).
     """
     hx, hy = cfg.world.field_x / 2, cfg.world.field_y / 2
     f = cfg.formation
@@ -302,26 +306,38 @@ def default_actor_normalisation(cfg: Config, input_transform: str = "raw") -> tu
     va = cfg.attacker.v_max
     off_theta = [0.0, 0.0, 0.0, z_mid, 0.0]
     sc_theta = [hx, hy, math.pi, z_half, f.beta_max / 2]
-    if input_transform == "phi_sincos":
+    off_n: list[float] = []
+    sc_n: list[float] = []
+    if input_transform in ("phi_sincos", "phi_sincos_n"):
         off_theta = [0.0, 0.0, 0.0, 0.0, z_mid, 0.0]
         sc_theta = [hx, hy, 1.0, 1.0, z_half, f.beta_max / 2]
+        if input_transform == "phi_sincos_n":
+            t = cfg.train
+            sizes = [t.defenders, *t.team_sizes, *t.validate_defenders]
+            off_n = [(min(sizes) + max(sizes)) / 2]
+            sc_n = [max((max(sizes) - min(sizes)) / 2, 1.0)]
     elif input_transform != "raw":
         raise ValueError(f"unknown input transform {input_transform!r}")
-    offset = np.array([*off_theta, 0.0, 0.0, 0.0, 0.0])
-    scale = np.array([*sc_theta, hx, hy, va, va])
+    offset = np.array([*off_theta, 0.0, 0.0, 0.0, 0.0, *off_n])
+    scale = np.array([*sc_theta, hx, hy, va, va, *sc_n])
     return offset, scale
 
 
-def actor_features_t(theta: Tensor, s_a: Tensor, transform: str) -> Tensor:
-    """Torch mirror of :func:`formpursuit.policies.actor.actor_features`."""
+def actor_features_t(theta: Tensor, s_a: Tensor, transform: str, n: Tensor | None = None) -> Tensor:
+    """Torch mirror of :func:`formpursuit.policies.actor.actor_features` (``n``: the team size, a tensor
+    that broadcasts to the leading shape, for the transforms that see it)."""
     lead = torch.broadcast_shapes(theta.shape[:-1], s_a.shape[:-1])
     theta = theta.expand(*lead, THETA_DIM)
     s_a = s_a.expand(*lead, 4)
     if transform == "raw":
         return torch.cat([theta, s_a], dim=-1)
-    if transform == "phi_sincos":
+    if transform in ("phi_sincos", "phi_sincos_n"):
         phi = theta[..., PHI : PHI + 1]
         parts = [theta[..., :PHI], torch.cos(phi), torch.sin(phi), theta[..., PHI + 1 :], s_a]
+        if transform == "phi_sincos_n":
+            if n is None:
+                raise ValueError("this actor's input holds the team size n: pass n (the formation's size)")
+            parts.append(n.to(theta.dtype).expand(lead).unsqueeze(-1))
         return torch.cat(parts, dim=-1)
     raise ValueError(f"unknown input transform {transform!r}")
 
@@ -412,8 +428,26 @@ class ActorNet(nn.Module):
         self.in_offset.copy_(off)
         self.in_scale.copy_(sc)
 
-    def forward(self, theta: Tensor, s_a: Tensor) -> Tensor:
-        h = (actor_features_t(theta, s_a, self.input_transform) - self.in_offset) / self.in_scale
+    @property
+    def uses_team_size(self) -> bool:
+        """Whether the network sees the team size (then every call needs ``n``)."""
+        return self.input_transform in TEAM_SIZE_TRANSFORMS
+
+    def team_size(self, n: Array | Tensor | float | None) -> Tensor | None:
+        """``n`` as a tensor when this actor sees it (checked finite and >= 1), else ``None``."""
+        if not self.uses_team_size:
+            return None
+        if n is None:
+            raise ValueError("this actor's input holds the team size n: pass n (the formation's size)")
+        t = as_tensor(n, self.dtype) if isinstance(n, Tensor) else torch.as_tensor(
+            np.asarray(n, dtype=np.float64), dtype=self.dtype)
+        if not bool(torch.isfinite(t).all()) or bool((t < 1).any()):
+            raise ValueError(f"team size n must be finite and >= 1, got {n!r}")
+        return t
+
+    def forward(self, theta: Tensor, s_a: Tensor, n: Array | Tensor | float | None = None) -> Tensor:
+        x = actor_features_t(theta, s_a, self.input_transform, self.team_size(n))
+        h = (x - self.in_offset) / self.in_scale
         last = len(self.layers) - 1
         for i, layer in enumerate(self.layers):
             h = layer(h)
@@ -423,10 +457,11 @@ class ActorNet(nn.Module):
             h = torch.tanh(h)
         return h * self.out_scale
 
-    def act(self, theta: Array, s_a: Array) -> Array:
-        """Numpy in, numpy out (float64), no gradient."""
+    def act(self, theta: Array, s_a: Array, n: Array | float | None = None) -> Array:
+        """Numpy in, numpy out (float64), no gradient; ``n`` the team size (needed when
+        :attr:`uses_team_size`)."""
         with torch.no_grad():
-            out = self(as_tensor(theta, self.dtype), as_tensor(s_a, self.dtype))
+            out = self(as_tensor(theta, self.dtype), as_tensor(s_a, self.dtype), n)
         return np.asarray(out.cpu().numpy(), dtype=np.float64)
 
 
@@ -437,10 +472,12 @@ def actor_loss(
     theta_dot: Array | Tensor,
     weights: Array | Tensor | None = None,
     reduction: Reduction = "sum",
+    n: Array | Tensor | None = None,
 ) -> Tensor:
-    """``l^pi = sum dtheta'^T W^pi dtheta'`` with ``dtheta' = theta'* - pi^net(theta, s_a)``."""
+    """``l^pi = sum dtheta'^T W^pi dtheta'`` with ``dtheta' = theta'* - pi^net(theta, s_a)`` (``n``: each
+    sample's team size, for an actor that sees it)."""
     dt_ = actor.dtype
-    pred = actor(as_tensor(theta, dt_), as_tensor(s_a, dt_))
+    pred = actor(as_tensor(theta, dt_), as_tensor(s_a, dt_), n)
     w = actor.loss_weights if weights is None else as_tensor(weights, dt_)
     return weighted_sq_error(as_tensor(theta_dot, dt_) - pred, w, reduction)
 
@@ -497,8 +534,10 @@ def actor_train_step(
     weights: Array | None = None,
     reduction: Reduction = "sum",
 ) -> float:
-    """One gradient step on an actor-buffer mini-batch ``{theta, s_a, theta_dot}``; returns the prior loss."""
-    loss = actor_loss(actor, batch["theta"], batch["s_a"], batch["theta_dot"], weights, reduction)
+    """One gradient step on an actor-buffer mini-batch ``{theta, s_a, theta_dot}`` (and ``n``, each
+    sample's team size, for an actor that sees it); returns the prior loss."""
+    loss = actor_loss(actor, batch["theta"], batch["s_a"], batch["theta_dot"], weights, reduction,
+                      n=batch.get("n"))
     return _step(loss, optimizer)
 
 

@@ -31,6 +31,15 @@ and keeps the actor of the best score (mean or minimum success over chosen parts
 the actor of every validation.  ``train.actor_drives`` lets the actor drive some episodes while PSO still
 labels every step (DAgger-style: the actor also learns the expert's answer in the states its own mistakes
 lead to); ``train.mirror_augment`` mirrors actor samples about the axes (the problem is symmetric).
+
+Other teachers: ``train.teacher`` names any registered shape policy (``schedule``, ...) in place of the PSO
+expert.  That policy then drives each group's episodes (but the actor's ``actor_drives`` slots) and its
+rates ``theta_dot`` label every step; a policy of planar inputs (``direct``) is refused at start.  Without
+the expert there is nobody to solve virtual problems, so ``train.augment`` must be 0 (the configuration
+says so), and ``mirror_augment`` assumes the teacher is mirror-symmetric as the expert and ``schedule`` are.
+The online model keeps learning the attacker from the stream (``model.npz`` as before), though no policy of
+the run predicts with it.  ``train.actor_input: phi_sincos_n`` lets the actor see the team size: the actor
+buffer then stores each sample's ``n``.
 """
 
 from __future__ import annotations
@@ -54,8 +63,9 @@ from tqdm import tqdm
 from formpursuit.learn import nets
 from formpursuit.learn.buffers import ReplayBuffer, actor_buffer
 from formpursuit.learn.collect import (
-    ActorDrivenExpert,
+    ActorDrivenTeacher,
     Group,
+    forget_episodes,
     mirror_samples,
     restart_finished,
     split_episodes,
@@ -164,7 +174,7 @@ class Trainer:
         if t.actor_ema:
             self.actor_avg = nets.ActorNet.from_config(cfg, seed=seed, input_transform=str(t.actor_input))
             self.actor_avg.load_state_dict(self.actor.state_dict())
-        self.actor_buf: ReplayBuffer = actor_buffer(t.buffer_capacity)
+        self.actor_buf: ReplayBuffer = actor_buffer(t.buffer_capacity, team_size=self.actor.uses_team_size)
         self.progress = Progress(next_episode=list(counts))
         self.parts = validation_parts(cfg) if t.validate_every else []
         self.csv_fields = CSV_FIELDS + (
@@ -176,8 +186,8 @@ class Trainer:
     # ---- pieces of one step -------------------------------------------------------------------------
 
     @property
-    def expert(self) -> ExpertPolicy:
-        """Group 0's expert."""
+    def expert(self) -> ExpertPolicy | None:
+        """Group 0's expert (``None`` when another policy teaches: ``train.teacher``)."""
         return self.groups[0].expert
 
     @property
@@ -191,11 +201,13 @@ class Trainer:
         return self.groups[0].state
 
     def _guess(self, theta: np.ndarray, s_a: np.ndarray) -> np.ndarray:
-        return self.actor.act(theta, np.repeat(s_a[:, None, :], theta.shape[1], axis=1))
+        """The actor's seed for the expert's particles; ``theta [B, n, 5]`` holds the whole team."""
+        return self.actor.act(theta, np.repeat(s_a[:, None, :], theta.shape[1], axis=1), theta.shape[1])
 
     def _drive(self, theta: np.ndarray, s_a: np.ndarray) -> np.ndarray:
-        """The rates of the actor that is validated and shipped, for the episodes it drives."""
-        return self.policy_actor.act(theta, s_a)
+        """The rates of the actor that is validated and shipped, for the episodes it drives
+        (``theta [D, n, 5]`` holds the whole team)."""
+        return self.policy_actor.act(theta, s_a, theta.shape[1])
 
     def _train_round(self) -> dict[str, float]:
         t = self.cfg.train
@@ -219,12 +231,15 @@ class Trainer:
                     row[k] = v
         if t.augment and len(self.actor_buf):
             # one group's expert (its model, its team size) solves the round's virtual problems, in turn
+            # (the configuration allows augment only with the PSO expert as the teacher)
             group = self.groups[self.progress.round % len(self.groups)]
+            assert group.expert is not None
             data = self.actor_buf.latest(min(len(self.actor_buf), 4096))
             theta, sa = virtual_problems(group.cfg, data["theta"], data["s_a"], t.augment, self.rng)
-            guess = self.actor.act(theta, sa)
+            guess = self.actor.act(theta, sa, group.n)
             best, _ = group.expert.solve(theta, sa, group.n, self.rng, guess=guess)
-            self.actor_buf.add(theta=theta, s_a=sa, theta_dot=best[:, 0, :])
+            extra = {"n": np.full(len(theta), float(group.n))} if "n" in self.actor_buf.fields else {}
+            self.actor_buf.add(theta=theta, s_a=sa, theta_dot=best[:, 0, :], **extra)
         batch = t.actor_minibatch or t.minibatch
         if len(self.actor_buf) >= batch and t.actor_updates:
             lr = actor_lr(self.cfg, self.progress.step)
@@ -253,7 +268,8 @@ class Trainer:
         return _mean_std(per)
 
     def _actor_step(self, batch: dict[str, np.ndarray]) -> tuple[float, float]:
-        per = nets.actor_loss(self.actor, batch["theta"], batch["s_a"], batch["theta_dot"], reduction="none")
+        per = nets.actor_loss(self.actor, batch["theta"], batch["s_a"], batch["theta_dot"], reduction="none",
+                              n=batch.get("n"))
         self.actor_opt.zero_grad(set_to_none=True)
         per.sum().backward()
         self.actor_opt.step()
@@ -391,7 +407,7 @@ class Trainer:
         prev = group.state
         new, info = step(group.cfg, prev, group.policy, self.rng, attacker=group.attacker)
         labels = info.theta_dot_policy
-        if isinstance(group.policy, ActorDrivenExpert) and group.policy.labels is not None:
+        if isinstance(group.policy, ActorDrivenTeacher) and group.policy.labels is not None:
             labels = clip_rates(group.policy.labels, np.asarray(group.cfg.rates.a_max))
         store_samples(group, self.actor_buf, prev, new, labels, info.active, info.nearest)
         ended = prev.active & ~new.active
@@ -400,7 +416,7 @@ class Trainer:
         p.breaches += int((ended & (new.outcome == Outcome.BREACH)).sum())
         p.timeouts += int((ended & (new.outcome == Outcome.TIMEOUT)).sum())
         if ended.any():
-            group.expert.valid[np.flatnonzero(ended)] = False  # a new episode has no warm start
+            forget_episodes(group.teacher, np.flatnonzero(ended))  # a new episode has no warm start
         group.state, p.next_episode[gi] = restart_finished(group.cfg, new, group.episode_seed,
                                                            p.next_episode[gi], attacker=group.attacker)
 

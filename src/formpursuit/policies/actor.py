@@ -8,7 +8,8 @@ to a small ``.npz`` file of numpy arrays, and :class:`NumpyActor` evaluates it. 
 ``version``         format version, 1
 ``activation``      hidden activation, ``"tanh"`` or ``"relu"``
 ``input_transform`` ``"raw"``: input ``x = [theta (5), s_a (4)]`` (the paper's 9 numbers);
-                    ``"phi_sincos"``: ``phi`` replaced by ``cos phi, sin phi`` (10 numbers)
+                    ``"phi_sincos"``: ``phi`` replaced by ``cos phi, sin phi`` (10 numbers);
+                    ``"phi_sincos_n"``: ``phi_sincos`` and then the team size ``n`` (11 numbers)
 ``in_offset``       ``[d_in]``: the network sees ``(x - in_offset) / in_scale``
 ``in_scale``        ``[d_in]``
 ``n_layers``        number of affine layers ``L``
@@ -25,7 +26,11 @@ to a small ``.npz`` file of numpy arrays, and :class:`NumpyActor` evaluates it. 
 The network works in the units of its training world; :mod:`formpursuit.settings.units` serves it to any
 similar world (``make_policy("actor", cfg)`` does this).
 
-The actor never sees the number of defenders ``n``: each defender applies it to its own ``theta_i``.
+With ``raw`` and ``phi_sincos`` the actor never sees the number of defenders ``n``: each defender applies
+it to its own ``theta_i``.  With ``phi_sincos_n`` it also sees ``n``, the size of the formation
+``F(theta, n)`` its owner flies in (``Observation.team_size``: in a robot node the live team size), so one
+network can act differently for 4 and for 10 defenders.  The new transform kept the format's version 1: the
+file format is unchanged, and a reader that does not know a transform refuses the file by its name.
 """
 
 from __future__ import annotations
@@ -46,15 +51,34 @@ from formpursuit.world.formation import PHI, THETA_DIM
 ACTOR_FORMAT = "formpursuit.actor"
 ACTOR_FORMAT_VERSION = 1
 ACTIVATIONS = ("tanh", "relu")
-INPUT_TRANSFORMS = {"raw": THETA_DIM + 4, "phi_sincos": THETA_DIM + 5}
+INPUT_TRANSFORMS = {"raw": THETA_DIM + 4, "phi_sincos": THETA_DIM + 5, "phi_sincos_n": THETA_DIM + 6}
 """Input transform name -> number of network inputs."""
+TEAM_SIZE_TRANSFORMS = frozenset({"phi_sincos_n"})
+"""The input transforms whose last input is the team size ``n``."""
 STATE_DIM = 4
 
 
-def actor_features(theta: Array, s_a: Array, transform: str = "raw") -> Array:
+def team_size_input(n: Any, lead: tuple[int, ...]) -> Array:
+    """The team size as a network input ``[*lead, 1]``: ``n`` a number or an array that broadcasts to the
+    leading shape ``lead`` (one team size per sample); every value finite and >= 1."""
+    if n is None:
+        raise ValueError("this actor's input holds the team size n: pass n (the formation's size)")
+    arr = np.asarray(n, dtype=np.float64)
+    if not np.all(np.isfinite(arr)) or np.any(arr < 1):
+        raise ValueError(f"team size n must be finite and >= 1, got {n!r}")
+    try:
+        out = np.broadcast_to(arr, lead)
+    except ValueError:
+        raise ValueError(f"team size n of shape {arr.shape} does not broadcast to {lead}") from None
+    return out[..., None]
+
+
+def actor_features(theta: Array, s_a: Array, transform: str = "raw", n: Any = None) -> Array:
     """The network input before normalisation: ``theta [..., 5]``, ``s_a [..., 4]`` -> ``[..., d_in]``.
 
-    Leading shapes broadcast against each other (``theta [B, n, 5]`` with ``s_a [B, 1, 4]``).
+    Leading shapes broadcast against each other (``theta [B, n, 5]`` with ``s_a [B, 1, 4]``).  ``n``, the
+    team size, is needed by the transforms of :data:`TEAM_SIZE_TRANSFORMS` (a number, or an array that
+    broadcasts to the leading shape) and ignored by the others.
     """
     theta = np.asarray(theta, dtype=np.float64)
     s_a = np.asarray(s_a, dtype=np.float64)
@@ -65,11 +89,12 @@ def actor_features(theta: Array, s_a: Array, transform: str = "raw") -> Array:
     s_a = np.broadcast_to(s_a, (*lead, STATE_DIM))
     if transform == "raw":
         return np.concatenate([theta, s_a], axis=-1)
-    if transform == "phi_sincos":
+    if transform in ("phi_sincos", "phi_sincos_n"):
         phi = theta[..., PHI : PHI + 1]
-        return np.concatenate(
-            [theta[..., :PHI], np.cos(phi), np.sin(phi), theta[..., PHI + 1 :], s_a], axis=-1
-        )
+        parts = [theta[..., :PHI], np.cos(phi), np.sin(phi), theta[..., PHI + 1 :], s_a]
+        if transform == "phi_sincos_n":
+            parts.append(team_size_input(n, lead))
+        return np.concatenate(parts, axis=-1)
     raise ValueError(f"unknown input transform {transform!r} (known: {', '.join(INPUT_TRANSFORMS)})")
 
 
@@ -116,7 +141,8 @@ class NumpyActor:
             raise ValueError(f"unknown activation {self.activation!r}")
         self.input_transform = str(np.asarray(params["input_transform"]))
         if self.input_transform not in INPUT_TRANSFORMS:
-            raise ValueError(f"unknown input transform {self.input_transform!r}")
+            raise ValueError(f"unknown input transform {self.input_transform!r} "
+                             f"(known: {', '.join(INPUT_TRANSFORMS)})")
         self.bounded = bool(int(np.asarray(params["bounded"])))
         n_layers = int(np.asarray(params["n_layers"]))
         self.weights = [np.asarray(params[f"W{i}"], dtype=np.float64) for i in range(n_layers)]
@@ -155,9 +181,15 @@ class NumpyActor:
         with np.load(path, allow_pickle=False) as f:
             return cls({k: f[k] for k in f.files})
 
-    def __call__(self, theta: Array, s_a: Array) -> Array:
-        """Shape rates ``theta' [..., 5]`` for ``theta [..., 5]`` and ``s_a [..., 4]`` (shapes broadcast)."""
-        x = actor_features(theta, s_a, self.input_transform)
+    @property
+    def uses_team_size(self) -> bool:
+        """Whether the network sees the team size (then every call needs ``n``)."""
+        return self.input_transform in TEAM_SIZE_TRANSFORMS
+
+    def __call__(self, theta: Array, s_a: Array, n: Any = None) -> Array:
+        """Shape rates ``theta' [..., 5]`` for ``theta [..., 5]`` and ``s_a [..., 4]`` (shapes broadcast);
+        ``n``: the team size, needed when :attr:`uses_team_size` (ignored otherwise)."""
+        x = actor_features(theta, s_a, self.input_transform, n)
         h = (x - self.in_offset) / self.in_scale
         last = len(self.weights) - 1
         for i, (w, b) in enumerate(zip(self.weights, self.biases, strict=True)):
@@ -170,7 +202,8 @@ class NumpyActor:
 
 
 class ActorPolicy(Policy):
-    """The learned actor as a shape policy: defender ``i`` gets ``pi(theta_i, s_a)`` (it never sees ``n``).
+    """The learned actor as a shape policy: defender ``i`` gets ``pi(theta_i, s_a)``, or
+    ``pi(theta_i, s_a, n)`` with ``n = Observation.team_size`` for an actor that sees the team size.
 
     In the actor's own units (:attr:`NumpyActor.scale`); ``make_policy("actor", cfg)`` wraps it for the
     units of ``cfg``.
@@ -186,5 +219,5 @@ class ActorPolicy(Policy):
         return cls(NumpyActor.load(path))
 
     def act(self, obs: Observation, rng: np.random.Generator) -> PolicyAction:
-        theta_dot = self.actor(obs.theta, obs.attacker[:, None, :])  # [B, n, 5]
+        theta_dot = self.actor(obs.theta, obs.attacker[:, None, :], obs.team_size)  # [B, n, 5]
         return PolicyAction(theta_dot=theta_dot, u=None)

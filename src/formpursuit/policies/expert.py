@@ -33,8 +33,10 @@ CHUNK_ROLLOUTS = 1024
 """Rollouts per cost evaluation when a large batch is split (measured: ~6 us per rollout at 300-1000 of
 them, ~9 us at 30000, where the temporaries no longer fit the cache)."""
 
-GuessFn = Callable[[Array, Array], Array]
-"""An actor used for seeding: ``guess_fn(theta [B, n, 5], s_a [B, 4]) -> theta' [B, n, 5]``."""
+GuessFn = Callable[..., Array]
+"""An actor used for seeding: ``guess_fn(theta [B, n, 5], s_a [B, 4]) -> theta' [B, n, 5]``, or
+``guess_fn(theta, s_a, team_size)`` when the expert is made with ``guess_takes_n`` (an actor that sees the
+team size: a robot node's ``theta`` holds only its own estimate, so the size is not ``theta``'s)."""
 
 
 class Rule(enum.IntEnum):
@@ -200,12 +202,13 @@ class ExpertPolicy(Policy):
 
     def __init__(
         self, cfg: Config, model: AttackerModel | None = None, guess_fn: GuessFn | None = None,
-        kernel: str = "auto",
+        kernel: str = "auto", guess_takes_n: bool = False,
     ) -> None:
         self.cfg = cfg
         self.model = model
         self._given_model = model is not None
         self.guess_fn = guess_fn
+        self.guess_takes_n = guess_takes_n
         self.kernel = compiled.resolve(kernel, "formpursuit.policies.cost_kernel")
         """The resolved kernel, ``numpy`` or ``compiled`` (:meth:`rollout` tells which a team's uses)."""
         e = cfg.expert
@@ -371,7 +374,9 @@ class ExpertPolicy(Policy):
         ep = np.asarray(obs.episode, dtype=np.int64)
         self._ensure_memory(ep, deciders)
         s_a = np.broadcast_to(obs.attacker[:, None, :], (B, deciders, 4))
-        guess = None if self.guess_fn is None else self.guess_fn(obs.theta, obs.attacker)
+        guess = (None if self.guess_fn is None
+                 else self.guess_fn(obs.theta, obs.attacker, n) if self.guess_takes_n
+                 else self.guess_fn(obs.theta, obs.attacker))
         previous = shift_solution(self.memory[ep])
         mask = np.broadcast_to(self.valid[ep][:, None], (B, deciders))
         best, best_cost = self.solve(

@@ -204,17 +204,17 @@ def _expert_actor(cfg: Config, weights: str | None = None, model: str | None = N
     warn_if_not_similar("the actor", cfg, _actor_reference(actor))
     units = Conversion.between(scale_of(cfg), actor.scale)
 
-    def guess(theta: Any, s_a: Any) -> Any:
+    def guess(theta: Any, s_a: Any, n: int) -> Any:  # n: the team size (an actor may see it)
         if units.identity:
-            return actor(theta, s_a[:, None, :])
-        return units.rates_back(actor(units.theta(theta), units.state(s_a)[:, None, :]))
+            return actor(theta, s_a[:, None, :], n)
+        return units.rates_back(actor(units.theta(theta), units.state(s_a)[:, None, :], n))
 
     model_path = Path(model) if model else Path(weights).with_name("model.npz") if weights else None
     model_path = model_path or shipped_model_path()
     if not model_path.is_file():
         raise PolicyError(f"expert+actor predicts with the learned model: no {model_path}")
     attacker = learned_attacker_model(cfg, model_path)
-    policy: Policy = module.ExpertPolicy(cfg, model=attacker, guess_fn=guess, **kw)
+    policy: Policy = module.ExpertPolicy(cfg, model=attacker, guess_fn=guess, guess_takes_n=True, **kw)
     policy.name = "expert+actor"
     return policy
 

@@ -29,6 +29,7 @@ class ActorInput(StrEnum):
 
     RAW = "raw"
     PHI_SINCOS = "phi_sincos"
+    PHI_SINCOS_N = "phi_sincos_n"
 
 
 class CaptureModel(StrEnum):
@@ -292,7 +293,12 @@ class TrainConfig:
     fc_compare: bool
     """Also train a fully connected model on the same data, for the Fig. 4a comparison."""
     actor_input: ActorInput
-    """The actor's input: the paper's raw 9 numbers, or phi as (cos, sin) (10 numbers, no jump at +-pi)."""
+    """The actor's input: the paper's raw 9 numbers, phi as (cos, sin) (10 numbers, no jump at +-pi), or
+    that plus the team size ``n`` (``phi_sincos_n``, 11 numbers)."""
+    teacher: str
+    """The policy the actor imitates: ``expert`` (the PSO expert predicting with the online model, the
+    paper) or any registered policy name that returns shape rates (``schedule``...), which then drives the
+    training episodes and labels every step."""
     validate_every: int
     """Execution steps between validations of the actor (0: none); ``actor.npz`` keeps the best one."""
     validate_episodes: int
@@ -349,6 +355,14 @@ class TrainConfig:
             raise ConfigError("train.lr_actor_final: must be in (0, 1]")
         if not (math.isfinite(self.actor_drives) and 0 <= self.actor_drives <= 1):
             raise ConfigError("train.actor_drives: must be in [0, 1]")
+        if not self.teacher:
+            raise ConfigError("train.teacher: must name a policy ('expert' or a registered policy)")
+        if self.teacher != "expert" and self.augment:
+            raise ConfigError(
+                f"train.augment: {self.augment} virtual problems need the PSO expert to solve them; with "
+                f"train.teacher {self.teacher!r} set train.augment=0 (the teacher labels the states its "
+                "episodes and the actor's reach, not virtual ones)"
+            )
         if self.validate_select not in ("mean", "min"):
             raise ConfigError(f"train.validate_select: {self.validate_select!r} is neither 'mean' nor 'min'")
         labels = self.validation_labels()
