@@ -118,6 +118,7 @@ train:                        # imitation learning (Section III-C); `formpursuit
   fc_compare: true            # also train a fully connected model on the same stream (Fig. 4a comparison)
   actor_input: raw            # paper: (theta, s_a), 9 numbers; "phi_sincos" feeds phi as (cos, sin);
                               #   "phi_sincos_n" that plus the team size n (the actor may adapt to n)
+  actor_hidden: [18, 18]      # paper Sec. IV: two hidden layers of 18 (tanh)
   teacher: expert             # paper: the actor imitates the PSO expert; any registered shape policy
                               #   (e.g. schedule) instead drives the episodes and labels every step (needs
                               #   augment: 0; the online model still learns the attacker from the stream)

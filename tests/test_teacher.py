@@ -245,3 +245,14 @@ def test_a_robot_feeds_its_live_team_size_to_the_actor(cfg: Config, tmp_path: Pa
                        defender_vel=vel[None, None], episode=np.arange(1), step=0, n_team=k) for k in (4, 9)]
     r = [scaled.act(o, np.random.default_rng(0)).theta_dot for o in obs]
     assert r[0] is not None and r[1] is not None and np.abs(r[0] - r[1]).max() > 1e-3
+
+
+def test_the_actor_has_the_hidden_layers_the_configuration_names(cfg: Config, tmp_path: Path) -> None:
+    t = Trainer(teach_cfg(cfg, **{"train.actor_hidden": "[7, 5, 3]", "train.steps": "20"}), tmp_path, seed=0)
+    t.run(progress_bar=False)
+    exported = NumpyActor.load(tmp_path / "actor.npz")
+    assert exported.dims == (11, 7, 5, 3, 5)
+    with pytest.raises(ConfigError, match=r"train\.actor_hidden"):
+        cfg.replace(**{"train.actor_hidden": "[]"})
+    with pytest.raises(ConfigError, match=r"train\.actor_hidden"):
+        cfg.replace(**{"train.actor_hidden": "[18, 0]"})

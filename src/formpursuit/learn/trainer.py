@@ -155,7 +155,8 @@ class Trainer:
         sizes = list(t.team_sizes) or [t.defenders]
         combos = [(name, c, k) for name, c in scen for k in sizes]
         counts = split_episodes(t.parallel_episodes, len(combos))
-        self.actor = nets.ActorNet.from_config(cfg, seed=seed, input_transform=str(t.actor_input))
+        self.actor = nets.ActorNet.from_config(cfg, hidden=t.actor_hidden, seed=seed,
+                                                 input_transform=str(t.actor_input))
         self.groups = [
             Group(c, f"{name}_n{k}", k, m, group_episode_seed(seed, g), self.rng, self._guess, self._drive)
             for g, ((name, c, k), m) in enumerate(zip(combos, counts, strict=True))
@@ -172,7 +173,8 @@ class Trainer:
         self.actor_avg: nets.ActorNet | None = None
         """The moving average of the actor's weights (``train.actor_ema > 0``)."""
         if t.actor_ema:
-            self.actor_avg = nets.ActorNet.from_config(cfg, seed=seed, input_transform=str(t.actor_input))
+            self.actor_avg = nets.ActorNet.from_config(cfg, hidden=t.actor_hidden, seed=seed,
+                                                 input_transform=str(t.actor_input))
             self.actor_avg.load_state_dict(self.actor.state_dict())
         self.actor_buf: ReplayBuffer = actor_buffer(t.buffer_capacity, team_size=self.actor.uses_team_size)
         self.progress = Progress(next_episode=list(counts))

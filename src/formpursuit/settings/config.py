@@ -295,6 +295,8 @@ class TrainConfig:
     actor_input: ActorInput
     """The actor's input: the paper's raw 9 numbers, phi as (cos, sin) (10 numbers, no jump at +-pi), or
     that plus the team size ``n`` (``phi_sincos_n``, 11 numbers)."""
+    actor_hidden: tuple[int, ...]
+    """Widths of the actor's hidden layers (the paper: two of 18)."""
     teacher: str
     """The policy the actor imitates: ``expert`` (the PSO expert predicting with the online model, the
     paper) or any registered policy name that returns shape rates (``schedule``...), which then drives the
@@ -378,6 +380,8 @@ class TrainConfig:
                     raise ConfigError(f"train.{key}: unknown scenario {name!r} (known: {', '.join(known)})")
             if len(set(names)) != len(names):
                 raise ConfigError(f"train.{key}: a scenario is listed twice")
+        if not self.actor_hidden or any(k < 1 for k in self.actor_hidden):
+            raise ConfigError("train.actor_hidden: give at least one hidden layer, each of width >= 1")
         for key in ("team_sizes", "validate_defenders"):
             sizes = getattr(self, key)
             if any(k < 1 for k in sizes):
