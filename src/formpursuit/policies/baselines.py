@@ -112,3 +112,91 @@ class ShapeSchedule(Policy):
         target[..., ZETA] = p.zeta_line + (zeta_ring - p.zeta_line) * wrapped**2
         gain = np.full(5, p.gain)
         return PolicyAction(theta_dot=_toward(theta, target, gain, self.a_max), u=None)
+
+
+@dataclass(frozen=True)
+class EncircleParams(ScheduleParams):
+    """The schedule's knobs and more: a cup that waits on the attacker's way in, a ring that may be
+    wide, and when to wrap an attacker that holds off (distances [m], speeds [m/s], times [s]).
+
+    The defaults were chosen by ``scripts/tune_encircle.py`` (docs/attackers.md, "A teacher that holds").
+    """
+
+    zeta_line: float = 2.44
+    zeta_final: float = 0.54
+    wrap_far: float = 3.64
+    wrap_near: float = 1.05
+    lead: float = 0.09
+    enclose: float = 1.17
+    gain: float = 3.88
+    ring_zeta: float = 2.6  # widest spacing of the ring (the schedule's: zeta_line)
+    stall_far: float = 4.44  # wrap from this much farther while the attacker does not close in
+    stall_speed: float = 0.92  # closing speed toward p_c below which the attacker holds off
+    standoff: float = 0.32  # in the line phase, aim p_c this far short of the attacker, toward the disk
+    centre: float = 0.46  # 1: aim p_c so that the arc's circle is centred on the attacker (0: on p_c)
+    centre_max: float = 5.93  # farthest p_c is aimed short of the attacker to centre the arc on it
+    leash: float = 10.4  # never aim p_c farther than this from the protected disk's centre: no chase outward
+    beta_open: float = 0.46  # before wrapping, bend the line into this fraction of the closed ring (a cup)
+
+
+def arc_centre_offset(zeta: Array, beta: Array, n: int, cap: float) -> Array:
+    """How far [m] the centre of the arc's circle lies from ``p_c`` (at most ``cap``): ahead along ``phi``
+    for ``beta < 0``, the arc bent toward ``phi`` (the sign of ``beta`` is not looked at).
+
+    The slots sit on a circle of radius ``zeta / (2 sin(d / 2))``, ``d = |beta| / (n - 1)`` apart; their
+    centroid lies ``zeta sin(n d / 2) / (2 n sin^2(d / 2))`` from its centre: 0 for a closed ring, growing
+    without bound as the arc straightens (then ``cap``).
+    """
+    d = np.maximum(np.abs(beta) / (n - 1), 1e-9)
+    out: Array = np.clip(zeta * np.sin(n * d / 2.0) / (2.0 * n * np.sin(d / 2.0) ** 2), 0.0, cap)
+    return out
+
+
+class Encircle(Policy):
+    """The schedule's line, wrap and shrink, made to hold also against an attacker that holds off or
+    slides around the team (docs/attackers.md, "A teacher that holds"):
+
+    - the arc waits as a cup (``beta_open`` of a closed ring) across the attacker's way in, never farther
+      than ``leash`` from the disk, so an attacker pushed away by the team is not chased (herded) outward
+      but comes back into the cup;
+    - ``p_c`` is aimed short of the attacker so that the arc's circle is centred on it (``centre``), and the
+      cup closes into a ring when the attacker is within ``wrap_far`` of ``p_c`` (``stall_far`` farther
+      while it does not close in);
+    - the closed ring shrinks while it encloses the attacker (``enclose``), down to ``zeta_final``.
+    """
+
+    name = "encircle"
+
+    def __init__(self, cfg: Config, params: EncircleParams | None = None) -> None:
+        self.cfg = cfg
+        self.knobs = params or EncircleParams()
+        self.a_max = np.asarray(cfg.rates.a_max)
+
+    def act(self, obs: Observation, rng: np.random.Generator) -> PolicyAction:
+        p = self.knobs
+        theta = obs.theta
+        pa = obs.attacker[:, None, :2] + p.lead * obs.attacker[:, None, 2:]
+        to_a = pa - theta[..., PC]
+        dist = np.linalg.norm(to_a, axis=-1)
+        bearing = np.arctan2(to_a[..., 1], to_a[..., 0])
+        n = max(obs.team_size, 2)
+        closing = -np.sum(obs.attacker[:, None, 2:] * to_a, axis=-1) / np.maximum(dist, 1e-9)
+        holds_off = np.clip((p.stall_speed - closing) / max(p.stall_speed, 1e-9), 0.0, 1.0)
+        far = p.wrap_far + p.stall_far * holds_off
+        wrap = np.clip((far - dist) / np.maximum(far - p.wrap_near, 1e-9), 0.0, 1.0)
+        beta_ring = closed_ring_beta(n)
+        wrapped = np.clip(theta[..., BETA] / beta_ring, 0.0, 1.0)
+        radius_max = float(ring_radius(p.ring_zeta, n))
+        radius = np.clip(p.enclose * dist, float(ring_radius(p.zeta_final, n)), radius_max)
+        zeta_ring = ring_spacing(radius, n)
+        target = np.empty_like(theta)
+        short = p.standoff * (1.0 - wrap)[..., None] * scaled_unit(-pa, 1.0)  # toward the disk at p_p = 0
+        offset = p.centre * arc_centre_offset(theta[..., ZETA], theta[..., BETA], n, p.centre_max)
+        aim = pa + short - offset[..., None] * scaled_unit(to_a, 1.0)
+        reach = np.linalg.norm(aim, axis=-1, keepdims=True)
+        target[..., PC] = aim * np.minimum(1.0, p.leash / np.maximum(reach, 1e-9))
+        target[..., PHI] = np.where(dist > 0.5, bearing, theta[..., PHI])
+        target[..., BETA] = beta_ring * (p.beta_open + (1.0 - p.beta_open) * wrap)
+        target[..., ZETA] = p.zeta_line + (zeta_ring - p.zeta_line) * wrapped**2
+        gain = np.full(5, p.gain)
+        return PolicyAction(theta_dot=_toward(theta, target, gain, self.a_max), u=None)

@@ -101,6 +101,10 @@ def _schedule(cfg: Config, **kw: Any) -> Policy:
     return _hand_designed("ShapeSchedule", cfg, kw)
 
 
+def _encircle(cfg: Config, **kw: Any) -> Policy:
+    return _hand_designed("Encircle", cfg, kw)
+
+
 def _expert_cv(cfg: Config, **kw: Any) -> Policy:
     from formpursuit.world.attacker import ConstantVelocityModel
 
@@ -224,6 +228,7 @@ def _builtin_specs() -> list[PolicySpec]:
         PolicySpec("direct", "every defender drives straight at the attacker (no formation)", _direct),
         PolicySpec("static_arc", "an arc parked at the protected disk, facing the attacker", _static_arc),
         PolicySpec("schedule", "hand-designed shape schedule: line, wrap into a ring, shrink", _schedule),
+        PolicySpec("encircle", "the schedule, also wrapping an attacker that holds off", _encircle),
         PolicySpec(
             "expert",
             "PSO-MPC expert over the shape rates (Sec. III-B)",
