@@ -41,7 +41,8 @@ def test_numpy_and_torch_inference_agree_on_the_shipped_actor() -> None:
     rng = np.random.default_rng(0)
     theta = rng.normal(size=(256, 5)) * [5, 5, 2, 1, 3]
     s_a = rng.normal(size=(256, 4)) * [8, 8, 1.5, 1.5]
-    np.testing.assert_allclose(np_actor(theta, s_a), torch_actor.act(theta, s_a), atol=1e-10)
+    n = rng.integers(3, 11, size=(256,)) if np_actor.uses_team_size else None
+    np.testing.assert_allclose(np_actor(theta, s_a, n), torch_actor.act(theta, s_a, n), atol=1e-10)
 
 
 def test_shipped_model_is_the_attacker() -> None:

@@ -15,13 +15,16 @@ from pathlib import Path
 
 import numpy as np
 
-from formpursuit.policies.registry import make_policy
+from formpursuit.policies.registry import make_policy, shipped_actor_path
 from formpursuit.settings.config import load_config
 from formpursuit.sim.batched import State, run_batch
 
 CASES = (("paper", "schedule", 6), ("arena", "actor", 4), ("cautious", "direct", 5), ("evasive", "actor", 6))
 """(scenario, policy, team size) of each recorded batch."""
 EPISODES, SEED, OFFSET = 60, 11, 7
+ACTOR = shipped_actor_path().with_name("actor_expert.npz")
+"""The ``actor`` of the recorded batches: the one shipped when the file was written, which the paper's loop
+taught with the PSO expert (the shipped ``actor.npz`` has since been replaced)."""
 
 
 def record(kernel: str) -> dict[str, np.ndarray]:
@@ -34,7 +37,8 @@ def record(kernel: str) -> dict[str, np.ndarray]:
             if not new.active.any():
                 last.append(new)
 
-        res = run_batch(cfg, make_policy(policy, cfg), n, SEED, EPISODES, offset=OFFSET, kernel=kernel,
+        kw = {"weights": str(ACTOR)} if policy == "actor" else {}
+        res = run_batch(cfg, make_policy(policy, cfg, **kw), n, SEED, EPISODES, offset=OFFSET, kernel=kernel,
                         on_step=keep_final)
         key = f"{scenario}_{policy}_{n}"
         out[f"{key}_outcome"] = res.outcome
