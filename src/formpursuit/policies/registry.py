@@ -260,11 +260,13 @@ def _builtin_specs() -> list[PolicySpec]:
 
 _REGISTRY: dict[str, PolicySpec] = {spec.name: spec for spec in _builtin_specs()}
 
-BEST_ORDER: tuple[str, ...] = ("schedule", "actor", "expert+actor", "expert", "static_arc", "direct")
-"""Preference of :func:`best_policy`, best first, by measurement (6 defenders, 1000 episodes, seed 0, paper
-scenario): schedule 1.000 / 4.8 s, the shipped actor 1.000 / 5.4 s, the PSO expert 0.95 / 9.0 s (the
-actor also captures every episode of the other scenarios, the schedule 0.998 on cautious, but more slowly
-than the schedule everywhere).  Re-rank when measurements say otherwise."""
+BEST_ORDER: tuple[str, ...] = ("actor", "encircle", "schedule", "expert+actor", "expert", "static_arc",
+                               "direct")
+"""Preference of :func:`best_policy`, best first, by measurement (6 defenders, 1000 episodes, seed 0): on
+``paper`` the shipped actor 0.999 / 4.6 s, encircle 1.000 / 4.6 s, the schedule 1.000 / 4.8 s, the PSO
+expert 0.95 / 9.0 s; over the harder attackers the actor and encircle hold (>= 0.986 on five of them) where
+the schedule does not (``avoid_all`` 0.014), and the actor is the policy the robots run.  Re-rank when
+measurements say otherwise."""
 
 
 def register_policy(spec: PolicySpec, replace: bool = False) -> None:
