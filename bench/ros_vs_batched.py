@@ -3,6 +3,7 @@
     .venv/bin/python bench/ros_vs_batched.py --episodes 20 --policy actor [--launch-arg=--single-process]
     .venv/bin/python bench/ros_vs_batched.py --episodes 20 --config config/lab.yaml \
         --params-file config/ros_lab.yaml --timeout 240          # the simulated lab
+    .venv/bin/python bench/ros_vs_batched.py --episodes 20 --scenario avoid_all   # a harder attacker
 
 Runs ``formpursuit-launch --defenders 6 --policy P --seed S`` for S = 0..E-1 (each in its own network
 namespace on loopback), reads each run's JSON outcome, runs the batched simulator on the same initial states
@@ -35,12 +36,14 @@ def main() -> int:
     ap.add_argument("--defenders", type=int, default=6)
     ap.add_argument("--timeout", type=float, default=60.0)
     ap.add_argument("--config", default=None, help="formpursuit YAML merged over the scenario (both worlds)")
+    ap.add_argument("--scenario", default="paper", help="scenario of config/scenarios (both worlds), e.g. "
+                    "one of the harder attackers")
     ap.add_argument("--params-file", action="append", default=[], help="node parameters (repeatable)")
     ap.add_argument("--launch-arg", action="append", default=[],
                     help="extra formpursuit-launch argument, e.g. --launch-arg=--single-process (repeatable)")
     args = ap.parse_args()
-    cfg = load_config(args.config, overrides=[f"world.timeout_s={args.timeout}"])
-    extra = [*(["--config", args.config] if args.config else []),
+    cfg = load_config(args.config, scenario=args.scenario, overrides=[f"world.timeout_s={args.timeout}"])
+    extra = [*(["--config", args.config] if args.config else []), "--scenario", args.scenario,
              *(a for f in args.params_file for a in ("--params-file", f))]
     peaks: list[dict[str, list[float]]] = []
     launch = str(Path(sys.executable).with_name("formpursuit-launch"))
