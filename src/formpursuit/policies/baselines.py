@@ -78,6 +78,29 @@ class ScheduleParams:
     gain: float = 3.0
 
 
+def _sight(obs: Observation, lead: float) -> tuple[Array, Array, Array, Array, int]:
+    """Where each defender's estimate sees the attacker: its lead point ``pa [B, 1, 2]`` (``lead`` s ahead
+    along its velocity), the offset from ``p_c`` to it ``[B, n, 2]``, its distance and bearing ``[B, n]``
+    and the formation's size (at least 2)."""
+    pa = obs.attacker[:, None, :2] + lead * obs.attacker[:, None, 2:]
+    to_a = pa - obs.theta[..., PC]
+    dist = np.linalg.norm(to_a, axis=-1)
+    bearing = np.arctan2(to_a[..., 1], to_a[..., 0])
+    return pa, to_a, dist, bearing, max(obs.team_size, 2)
+
+
+def _ring_shape(theta: Array, dist: Array, n: int, p: ScheduleParams, widest: float) -> tuple[float, Array]:
+    """The closed ring's ``beta`` and the spacing to aim at: ``zeta_line`` while the arc is open, the
+    ring's spacing as it wraps, the ring's radius kept ``enclose`` x the attacker's offset from ``p_c``
+    (between ``zeta_final``'s ring and ``widest``'s): a ring shrinks only around an enclosed attacker, else
+    a small ring parks beside it and herds it away."""
+    beta_ring = closed_ring_beta(n)
+    wrapped = np.clip(theta[..., BETA] / beta_ring, 0.0, 1.0)
+    radius = np.clip(p.enclose * dist, float(ring_radius(p.zeta_final, n)), float(ring_radius(widest, n)))
+    zeta_ring = ring_spacing(radius, n)
+    return beta_ring, p.zeta_line + (zeta_ring - p.zeta_line) * wrapped**2
+
+
 class ShapeSchedule(Policy):
     """Assemble a line across the attacker's approach, wrap into a ring around it, shrink the ring."""
 
@@ -91,25 +114,15 @@ class ShapeSchedule(Policy):
     def act(self, obs: Observation, rng: np.random.Generator) -> PolicyAction:
         p = self.p
         theta = obs.theta
-        pa = obs.attacker[:, None, :2] + p.lead * obs.attacker[:, None, 2:]
-        to_a = pa - theta[..., PC]
-        dist = np.linalg.norm(to_a, axis=-1)
-        bearing = np.arctan2(to_a[..., 1], to_a[..., 0])
-        n = max(obs.team_size, 2)
+        pa, _, dist, bearing, n = _sight(obs, p.lead)
         wrap = np.clip((p.wrap_far - dist) / (p.wrap_far - p.wrap_near), 0.0, 1.0)
-        beta_ring = closed_ring_beta(n)
-        wrapped = np.clip(theta[..., BETA] / beta_ring, 0.0, 1.0)
-        # Shrink only around an enclosed attacker: the ring's radius stays well above the attacker's
-        # offset from p_c, else a small ring parks beside it and herds it away.
-        radius_line = float(ring_radius(p.zeta_line, n))
-        radius = np.clip(p.enclose * dist, float(ring_radius(p.zeta_final, n)), radius_line)
-        zeta_ring = ring_spacing(radius, n)
+        beta_ring, zeta = _ring_shape(theta, dist, n, p, p.zeta_line)
         target = np.empty_like(theta)
         target[..., PC] = pa
         # Hold the direction once p_c sits on the attacker: the bearing is meaningless there.
         target[..., PHI] = np.where(dist > 0.5, bearing, theta[..., PHI])
         target[..., BETA] = beta_ring * wrap
-        target[..., ZETA] = p.zeta_line + (zeta_ring - p.zeta_line) * wrapped**2
+        target[..., ZETA] = zeta
         gain = np.full(5, p.gain)
         return PolicyAction(theta_dot=_toward(theta, target, gain, self.a_max), u=None)
 
@@ -175,20 +188,12 @@ class Encircle(Policy):
     def act(self, obs: Observation, rng: np.random.Generator) -> PolicyAction:
         p = self.knobs
         theta = obs.theta
-        pa = obs.attacker[:, None, :2] + p.lead * obs.attacker[:, None, 2:]
-        to_a = pa - theta[..., PC]
-        dist = np.linalg.norm(to_a, axis=-1)
-        bearing = np.arctan2(to_a[..., 1], to_a[..., 0])
-        n = max(obs.team_size, 2)
+        pa, to_a, dist, bearing, n = _sight(obs, p.lead)
         closing = -np.sum(obs.attacker[:, None, 2:] * to_a, axis=-1) / np.maximum(dist, 1e-9)
         holds_off = np.clip((p.stall_speed - closing) / max(p.stall_speed, 1e-9), 0.0, 1.0)
         far = p.wrap_far + p.stall_far * holds_off
         wrap = np.clip((far - dist) / np.maximum(far - p.wrap_near, 1e-9), 0.0, 1.0)
-        beta_ring = closed_ring_beta(n)
-        wrapped = np.clip(theta[..., BETA] / beta_ring, 0.0, 1.0)
-        radius_max = float(ring_radius(p.ring_zeta, n))
-        radius = np.clip(p.enclose * dist, float(ring_radius(p.zeta_final, n)), radius_max)
-        zeta_ring = ring_spacing(radius, n)
+        beta_ring, zeta = _ring_shape(theta, dist, n, p, p.ring_zeta)
         target = np.empty_like(theta)
         short = p.standoff * (1.0 - wrap)[..., None] * scaled_unit(-pa, 1.0)  # toward the disk at p_p = 0
         offset = p.centre * arc_centre_offset(theta[..., ZETA], theta[..., BETA], n, p.centre_max)
@@ -197,6 +202,6 @@ class Encircle(Policy):
         target[..., PC] = aim * np.minimum(1.0, p.leash / np.maximum(reach, 1e-9))
         target[..., PHI] = np.where(dist > 0.5, bearing, theta[..., PHI])
         target[..., BETA] = beta_ring * (p.beta_open + (1.0 - p.beta_open) * wrap)
-        target[..., ZETA] = p.zeta_line + (zeta_ring - p.zeta_line) * wrapped**2
+        target[..., ZETA] = zeta
         gain = np.full(5, p.gain)
         return PolicyAction(theta_dot=_toward(theta, target, gain, self.a_max), u=None)
