@@ -186,6 +186,14 @@ def _finite_scalar(value: float, name: str) -> float:
     return x
 
 
+def _stamp(value: float) -> float:
+    """A message's stamp [s]: finite and >= 0, else ``ValueError``."""
+    stamp = _finite_scalar(value, "stamp")
+    if stamp < 0.0:
+        raise ValueError(f"stamp must be >= 0 s, got {stamp}")
+    return stamp
+
+
 def _as_int(value: object, name: str) -> int:
     """``value`` as a Python int (ints and numpy integers; not bools, not floats), else ``ValueError``."""
     if isinstance(value, bool) or not isinstance(value, SupportsIndex):
@@ -277,9 +285,7 @@ class ShapeEstimate:
         sender_id = _as_int(self.sender_id, "sender_id")
         if not 0 <= sender_id <= MAX_SENDER_ID:
             raise ValueError(f"sender_id must lie in [0, {MAX_SENDER_ID}], got {sender_id}")
-        stamp = _finite_scalar(self.stamp, "stamp")
-        if stamp < 0.0:
-            raise ValueError(f"stamp must be >= 0 s, got {stamp}")
+        stamp = _stamp(self.stamp)
         object.__setattr__(self, "sender_id", sender_id)
         object.__setattr__(self, "stamp", stamp)
         object.__setattr__(self, "position", _as_finite_vector(self.position, 2, "position"))
@@ -552,9 +558,7 @@ class EpisodeStatus:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "state", EpisodeState(self.state))
-        stamp = _finite_scalar(self.stamp, "stamp")
-        if stamp < 0.0:
-            raise ValueError(f"stamp must be >= 0 s, got {stamp}")
+        stamp = _stamp(self.stamp)
         object.__setattr__(self, "stamp", stamp)
         if _as_int(self.episode, "episode") < 0:
             raise ValueError(f"episode must be >= 0, got {self.episode!r}")
@@ -668,9 +672,7 @@ class EstopCommand:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "action", EstopAction(self.action))
-        stamp = _finite_scalar(self.stamp, "stamp")
-        if stamp < 0.0:
-            raise ValueError(f"stamp must be >= 0 s, got {stamp}")
+        stamp = _stamp(self.stamp)
         object.__setattr__(self, "stamp", stamp)
         if _as_int(self.seq, "seq") < 0:
             raise ValueError(f"seq must be >= 0, got {self.seq!r}")
