@@ -378,21 +378,27 @@ class BoundedRun:
 
 
 def run_bounded(argv: Sequence[str], *, env: Mapping[str, str] | None, timeout_s: float,
-                stop: StopFlag | None = None, poll_s: float = 0.1, guard: bool = False) -> BoundedRun:
+                stop: StopFlag | None = None, poll_s: float = 0.1, guard: bool = False,
+                log: Path | None = None) -> BoundedRun:
     """Run ``argv`` as the leader of a new session and wait for it at most ``timeout_s`` [s]; if it is still
     running then, SIGKILL its whole process group (its children share it).  With ``stop``, the first time
     the flag is seen set the process gets one SIGINT (it stops its own children) and is waited for as
-    before.  ``guard``: the process also dies with this one (``child_guard`` and a watchdog pipe)."""
+    before.  ``guard``: the process also dies with this one (``child_guard`` and a watchdog pipe).
+    ``log``: its standard output and error go to this file (else they are this process's)."""
     fds: tuple[int, int] | None = watchdog_pipe() if guard else None
     child_env = dict(os.environ if env is None else env)
     if fds is not None:
         child_env[WATCHDOG_FD_VARIABLE] = str(fds[0])
+    out = open(log, "w") if log is not None else None  # closed below, once the child has ended
     try:
-        proc = subprocess.Popen(list(argv), env=child_env, start_new_session=True,
+        proc = subprocess.Popen(list(argv), env=child_env, start_new_session=True, stdout=out,
+                                stderr=subprocess.STDOUT if out is not None else None,
                                 pass_fds=(fds[0],) if fds else (), preexec_fn=child_guard if guard else None)
     except BaseException:
         for fd in fds or ():
             os.close(fd)
+        if out is not None:
+            out.close()
         raise
     deadline = time.monotonic() + timeout_s
     forwarded = False
@@ -416,6 +422,8 @@ def run_bounded(argv: Sequence[str], *, env: Mapping[str, str] | None, timeout_s
             proc.wait(timeout=10)
         for fd in fds or ():
             os.close(fd)
+        if out is not None:
+            out.close()
     return BoundedRun(proc.returncode, timed_out)
 
 

@@ -3,16 +3,15 @@ interface as the batched simulator, in the launcher's loopback network namespace
 
 from __future__ import annotations
 
-import contextlib
 import json
 import os
-import signal
-import subprocess
 import sys
 import time
 from pathlib import Path
 
 import pytest
+
+from formpursuit_nodes.processes import run_bounded
 
 pytest.importorskip("rclpy")
 
@@ -31,17 +30,9 @@ def test_attacker_node_runs_a_strategy_from_a_user_file(tmp_path: Path) -> None:
     env = dict(os.environ)
     env.pop("ROS_AUTOMATIC_DISCOVERY_RANGE", None)
     t0 = time.monotonic()
-    with open(tmp_path / "launch.log", "w") as log:
-        proc = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, env=env, start_new_session=True)
-    try:
-        rc = proc.wait(timeout=WALL_BOUND_S)
-    finally:
-        if proc.poll() is None:
-            with contextlib.suppress(ProcessLookupError):
-                os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait(timeout=10)
+    run = run_bounded(argv, env=env, timeout_s=WALL_BOUND_S, log=tmp_path / "launch.log")
     text = (tmp_path / "launch.log").read_text()
-    assert rc in (0, 1), text[-4000:]
+    assert not run.timed_out and run.returncode in (0, 1), text[-4000:]
     result = json.loads(result_file.read_text())
     assert result["state"] in ("captured", "breached"), result  # the attacker moved to an outcome
     assert result["time_s"] < EPISODE_TIMEOUT_S

@@ -13,15 +13,14 @@ a machine too loaded to tick at 15 Hz (the segments' wall-clock lengths are prin
 
 from __future__ import annotations
 
-import contextlib
 import os
-import signal
-import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+
+from formpursuit_nodes.processes import run_bounded
 
 pytest.importorskip("rclpy")
 pytest.importorskip("mcap")
@@ -84,16 +83,9 @@ def test_team_shape_follows_commanded_rates(tmp_path: Path) -> None:
             "--timeout", "10", "--record", str(rec), "--grace", "2"]
     env = dict(os.environ)
     env.pop("ROS_AUTOMATIC_DISCOVERY_RANGE", None)
-    with open(tmp_path / "launch.log", "w") as log:
-        proc = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, env=env, start_new_session=True)
-    try:
-        proc.wait(timeout=70)
-    finally:
-        if proc.poll() is None:
-            with contextlib.suppress(ProcessLookupError):
-                os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait(timeout=10)
+    run = run_bounded(argv, env=env, timeout_s=70, log=tmp_path / "launch.log")
     text = (tmp_path / "launch.log").read_text()
+    assert not run.timed_out, text[-3000:]
     assert "formpursuit-launch: timeout" in text, text[-3000:]  # nobody moved the still attacker
     assert "policy commander" in text and "[cmdr]" in text
     commands: list[tuple[float, np.ndarray]] = []

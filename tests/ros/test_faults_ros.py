@@ -6,16 +6,15 @@ drops must show the fault was really there."""
 
 from __future__ import annotations
 
-import contextlib
 import json
 import os
 import re
-import signal
-import subprocess
 import sys
 from pathlib import Path
 
 import pytest
+
+from formpursuit_nodes.processes import run_bounded
 
 pytestmark = pytest.mark.ros
 N, SEED, TIMEOUT_S = 6, 3, 40.0
@@ -28,17 +27,9 @@ def _launch(tmp_path: Path, *extra: str) -> tuple[dict, str, dict[str, dict]]:
             "--timeout", str(TIMEOUT_S), "--result-file", str(result_file), "--grace", "2", *extra]
     env = dict(os.environ)
     env.pop("ROS_AUTOMATIC_DISCOVERY_RANGE", None)
-    with open(tmp_path / "launch.log", "w") as log:
-        proc = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, env=env, start_new_session=True)
-    try:
-        proc.wait(timeout=TIMEOUT_S + 150)
-    finally:
-        if proc.poll() is None:
-            with contextlib.suppress(ProcessLookupError):
-                os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait(timeout=10)
+    run = run_bounded(argv, env=env, timeout_s=TIMEOUT_S + 150, log=tmp_path / "launch.log")
     text = (tmp_path / "launch.log").read_text()
-    assert result_file.is_file(), text[-4000:]
+    assert not run.timed_out and result_file.is_file(), text[-4000:]
     reports = {m.group(1): json.loads(m.group(2))
                for m in re.finditer(r"\[(d\d+)\] .*: trust (\{.*\}) tick_errors 0 ", text)}
     return json.loads(result_file.read_text()), text, reports

@@ -11,17 +11,16 @@ their timers alone (``tick_on_pose: false``).
 
 from __future__ import annotations
 
-import contextlib
 import json
 import os
-import signal
-import subprocess
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
+
+from formpursuit_nodes.processes import run_bounded
 
 pytest.importorskip("rclpy")
 
@@ -59,18 +58,10 @@ def test_six_defenders_capture_over_ros(tmp_path: Path, cfg: Config, mode: list[
     env = dict(os.environ)
     env.pop("ROS_AUTOMATIC_DISCOVERY_RANGE", None)
     t0 = time.monotonic()
-    with open(tmp_path / "launch.log", "w") as log:
-        proc = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, env=env, start_new_session=True)
-    try:
-        rc = proc.wait(timeout=WALL_BOUND_S)
-    finally:
-        if proc.poll() is None:
-            with contextlib.suppress(ProcessLookupError):
-                os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait(timeout=10)
+    run = run_bounded(argv, env=env, timeout_s=WALL_BOUND_S, log=tmp_path / "launch.log")
     wall = time.monotonic() - t0
     text = (tmp_path / "launch.log").read_text()
-    assert rc == 0, text[-4000:]
+    assert not run.timed_out and run.returncode == 0, text[-4000:]
     result = json.loads(result_file.read_text())
     assert result["state"] == "captured", result
     assert result["time_s"] <= EPISODE_TIMEOUT_S

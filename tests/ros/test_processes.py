@@ -184,6 +184,13 @@ def test_run_bounded_kills_the_group_at_its_bound() -> None:
     assert not run.timed_out and run.returncode == 3
 
 
+def test_run_bounded_writes_both_streams_to_its_log(tmp_path: Path) -> None:
+    code = "import sys; print('out line', flush=True); print('err line', file=sys.stderr, flush=True)"
+    run = loopback.run_bounded([sys.executable, "-c", code], env=None, timeout_s=20.0, log=tmp_path / "x.log")
+    assert not run.timed_out and run.returncode == 0
+    assert (tmp_path / "x.log").read_text().splitlines() == ["out line", "err line"]
+
+
 def test_run_bounded_forwards_a_stop_request_once_as_sigint() -> None:
     flag = loopback.StopFlag()
     flag.stop = True  # as if SIGINT had reached the caller
