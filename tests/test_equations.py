@@ -69,6 +69,7 @@ from formpursuit.world.formation import (
     own_slot_reference,
     reference_velocity,
 )
+from formpursuit.world.intercept import LATE, SAMPLES
 
 RTOL = 1e-12
 PI = math.pi
@@ -727,6 +728,36 @@ def test_wall_clamp(path: str) -> None:
 # ===================================================================================================
 
 
+def last_line_oracle(cfg: Config, dp: np.ndarray, ap: np.ndarray, heard: np.ndarray) -> list[Any]:
+    """The last line of one episode, from ``world.intercept``'s module doc, one defender and one instant at
+    a time: ``None`` for a defender that keeps its slot, else its point ``[2]``."""
+    w, d, a = cfg.world, cfg.defender, cfg.attacker
+    n = len(dp)
+    r = math.hypot(ap[0], ap[1])
+    t_b = max(r - w.rho_p, 0.0) / a.v_max
+    if not (d.last_line_s > 0 and t_b <= d.last_line_s):
+        return [None] * n
+    e = -ap / r
+    rank, aims = [], []
+    for i in range(n):
+        best: tuple[float, float, np.ndarray] | None = None
+        least: tuple[float, float, np.ndarray] | None = None
+        for k in range(SAMPLES):
+            t = t_b * (1.0 if k == SAMPLES - 1 else k * (1.0 / (SAMPLES - 1)))
+            q = ap + e * (a.v_max * t)
+            late = math.hypot(*(q - dp[i])) - w.r_cap - d.v_max * t
+            if late <= 0.0 and best is None:
+                best = (t, late, q)
+            if least is None or late < least[1]:
+                least = (LATE + late, late, q)
+        assert least is not None
+        score, margin, q = best if best is not None else least
+        rank.append((score, margin, dp[i, 0], dp[i, 1]))
+        aims.append(q)
+    return [aims[i] if all(rank[i] < rank[j] for j in range(n) if j != i and heard[i, j]) else None
+            for i in range(n)]
+
+
 def reference_step(cfg: Config, state: State, rates: np.ndarray) -> tuple[np.ndarray, ...]:
     """One simulator step composed from the references alone (``formation`` rather than the diagonal)."""
     w, d, a, f = cfg.world, cfg.defender, cfg.attacker, cfg.formation
@@ -741,6 +772,10 @@ def reference_step(cfg: Config, state: State, rates: np.ndarray) -> tuple[np.nda
         for i in range(n):
             p_ref[b, i] = formation(theta[b, i], n)[i]
             v_ref[b, i] = reference_velocity(theta[b, i], applied[b, i], n)[i]
+        for i, aim in enumerate(last_line_oracle(cfg, state.defender_pos[b], state.attacker_pos[b],
+                                                 comm_graph(state.defender_pos[b], w.r_com))):
+            if aim is not None:
+                p_ref[b, i], v_ref[b, i] = aim, 0.0
     u = tracking_input(state.defender_pos, p_ref, v_ref, d.k_p, d.drag, d.u_max)
     dist = np.linalg.norm(state.defender_pos - state.attacker_pos[:, None], axis=-1)
     near = state.defender_pos[np.arange(B), dist.argmin(-1)]
@@ -765,6 +800,9 @@ def _random_state(cfg: Config, rng: np.random.Generator, B: int, n: int) -> tupl
     dv[0, 0] = [2.0, 0.0]
     ap[1] = [0.0, -hy + 1e-3]
     av[1] = [0.0, -2.5]
+    ap[3] = [3.0, 1.0]  # 0.46 s from the disk: someone takes the last line
+    ap[4] = [-2.5, -4.0]  # 1.5 s from it, with the team spread around it
+    dp[4] = ap[4] + rng.uniform(-4, 4, (n, 2))
     f = cfg.formation
     centroid = dp.mean(1)
     theta = np.stack([centroid[:, 0, None] + rng.normal(size=(B, n)),
@@ -790,6 +828,10 @@ def test_batched_simulator_step(cfg: Config, n: int, walls: bool, kernel: str | 
     except KernelUnavailable as exc:  # a compiled kernel without its compiler on this machine
         pytest.skip(str(exc))
     dp, dv, ap, av, theta, ua = reference_step(c, state, rates)
+    took = [aim is not None for b in range(12)
+            for aim in last_line_oracle(c, state.defender_pos[b], state.attacker_pos[b],
+                                        comm_graph(state.defender_pos[b], c.world.r_com))]
+    assert 1 <= sum(took) < len(took)  # the last line was exercised, and so were the slots
     close(new.defender_pos, dp, 20.0)
     close(new.defender_vel, dv, 2.0)
     close(new.attacker_pos, ap, 20.0)
@@ -805,9 +847,10 @@ def test_batched_simulator_step(cfg: Config, n: int, walls: bool, kernel: str | 
 def test_agent_tick(cfg: Config, n: int) -> None:
     """One defender's tick (what a robot node runs) against the references composed for that defender."""
     rng = np.random.default_rng(120 + n)
-    state, rates = _random_state(cfg, rng, 3, n)
+    state, rates = _random_state(cfg, rng, 5, n)
+    took = 0
     w, d, f = cfg.world, cfg.defender, cfg.formation
-    for b in range(3):
+    for b in range(5):
         p, v, theta = state.defender_pos[b], state.defender_vel[b], state.theta[b]
         s_a = np.concatenate([state.attacker_pos[b], state.attacker_vel[b]])
         adj = comm_graph(p, w.r_com)
@@ -820,9 +863,15 @@ def test_agent_tick(cfg: Config, n: int) -> None:
             th, applied = advance_estimate(theta[i], rate, w.dt, f.zeta_min, f.zeta_max, f.beta_max)
             p_ref = formation(th, n)[i]
             v_ref = reference_velocity(th, applied, n)[i]
+            aim = last_line_oracle(cfg, p, state.attacker_pos[b], adj)[i]
+            assert res.last_line == (aim is not None)
+            if aim is not None:
+                p_ref, v_ref = aim, np.zeros(2)
+                took += 1
             close(res.theta_dot, rate, 10.0)
             close(res.theta, th, 10.0)
             close(res.p_ref, p_ref, 20.0)
             close(res.v_ref, v_ref, 10.0 * n)
             close(res.u, tracking_input(p[i], p_ref, v_ref, d.k_p, d.drag, d.u_max), d.u_max)
             close(res.v_des, tracking_velocity(p[i], p_ref, v_ref, d.k_p), 20.0)
+    assert took >= 1  # the last line was exercised

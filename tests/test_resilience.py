@@ -15,8 +15,13 @@ from formpursuit.sim.batched import Outcome, run_batch
 EPISODES = 60
 
 
+SLOTS_ONLY = ["defender.last_line_s=0"]
+"""The fault tests judge eq. 3 and its trimming: the formation alone, without the last line (which covers
+for a broken formation: ``test_the_last_line_covers_for_a_lying_teammate``)."""
+
+
 def _success(overrides: list[str], episodes: int = EPISODES, n: int = 6) -> float:
-    cfg = load_config(overrides=overrides)
+    cfg = load_config(overrides=[*SLOTS_ONLY, *overrides])
     res = run_batch(cfg, make_policy("schedule", cfg), n, seed=11, episodes=episodes, kernel="numpy")
     return float(np.mean(res.outcome == Outcome.CAPTURE))
 
@@ -37,6 +42,19 @@ def test_one_adversarial_defender_breaks_eq3_and_trimming_restores_capture() -> 
           f"liar with F=1 {trimmed:.3f}")
     assert broken < 0.5 * honest  # the fault is real
     assert trimmed >= honest - 0.05
+
+
+def test_the_last_line_covers_for_a_lying_teammate() -> None:
+    """With the last line on (the default), plain eq. 3 with a liar still loses episodes, but fewer: the
+    defender nearest the attacker's run meets it whatever the formation's shape."""
+    cfg = load_config(overrides=["resilience.rogue=2"])
+    assert cfg.defender.last_line_s > 0
+    res = run_batch(cfg, make_policy("schedule", cfg), 6, seed=11, episodes=EPISODES, kernel="numpy")
+    covered = float(np.mean(res.outcome == Outcome.CAPTURE))
+    broken = _success(["resilience.rogue=2"])
+    print(f"schedule with a liar, {EPISODES} episodes: slots only {broken:.3f}, "
+          f"with the last line {covered:.3f}")
+    assert covered >= broken + 0.3
 
 
 def test_trim_f_one_keeps_an_honest_team_capturing() -> None:

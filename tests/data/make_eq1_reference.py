@@ -21,6 +21,8 @@ from formpursuit.sim.batched import State, run_batch
 
 CASES = (("paper", "schedule", 6), ("arena", "actor", 4), ("cautious", "direct", 5), ("evasive", "actor", 6))
 """(scenario, policy, team size) of each recorded batch."""
+SLOTS_ONLY = ("defender.last_line_s=0",)
+"""The file predates the last line (``formpursuit.world.intercept``): the defence then tracked slots only."""
 EPISODES, SEED, OFFSET = 60, 11, 7
 ACTOR = shipped_actor_path().with_name("actor_expert.npz")
 """The ``actor`` of the recorded batches: the one shipped when the file was written, which the paper's loop
@@ -30,7 +32,7 @@ taught with the PSO expert (the shipped ``actor.npz`` has since been replaced)."
 def record(kernel: str) -> dict[str, np.ndarray]:
     out: dict[str, np.ndarray] = {}
     for scenario, policy, n in CASES:
-        cfg = load_config(scenario=scenario)
+        cfg = load_config(scenario=scenario, overrides=SLOTS_ONLY)
         last: list[State] = []
 
         def keep_final(_prev: State, new: State, _info: object, last: list[State] = last) -> None:

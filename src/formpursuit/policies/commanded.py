@@ -5,7 +5,8 @@ The paper's shape-manipulation experiment (Sec. V) has a central node send one s
 output and still negotiates with its neighbours, clips and integrates as for any other shape policy (that
 part is the agent's, ``formpursuit.robot.agent``).  What this policy adds is the command's life: the rate
 it returns is the last one received, or zero once that one is older than ``timeout_s`` (a commander that
-went silent must not leave the formation drifting).
+went silent must not leave the formation drifting).  Its team keeps its slots: no defender takes the last
+line (``Policy.keeps_slots``).
 
 Times are seconds on whatever clock the caller uses (a robot node: its ROS clock); nothing here reads a
 clock itself, so the rule is the same in a test, a simulation and on a robot.
@@ -32,6 +33,7 @@ class CommandedRatePolicy(Policy):
     """
 
     name = "commander"
+    keeps_slots = True  # the shape-manipulation experiment shows the commanded shape, not an interception
 
     def __init__(self, timeout_s: float = math.inf) -> None:
         if not timeout_s > 0:

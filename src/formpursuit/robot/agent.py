@@ -7,6 +7,7 @@ for that defender alone (docs/architecture.md, "One defender's tick"):
 
     policy rate (clipped to a_max) + negotiation over the neighbours within r_com (eq. 3)
     -> integrate and project theta_i -> own slot reference p_i* = F_i(theta_i, n), v_i*
+       (or, when it takes the last line, its point of the attacker's run, still: world.intercept)
     -> planar input u_i = C_d (k_p (p_i* - p_i) + v_i*) (eq. 2, docs/paper.md #3), saturated
 
 and also returns the velocity the tracking law relaxes to, ``k_p (p_i* - p_i) + v_i*``, which a
@@ -44,6 +45,7 @@ from formpursuit.world.control import (
 )
 from formpursuit.world.dynamics import Array, saturate
 from formpursuit.world.formation import THETA_DIM, own_slot_reference
+from formpursuit.world.intercept import last_line
 
 V_DES_FACTOR = 5.0
 """The velocity the tick commands is bounded by this many times the defenders' top speed (the base then
@@ -124,6 +126,8 @@ class TickResult(NamedTuple):
     v_cmd: Array
     """``v_des`` bounded to :data:`V_DES_FACTOR` times the defenders' top speed (NaN as 0): what a robot
     hands its heading controller."""
+    last_line: bool = False
+    """Whether the defender left its slot for the last line (``p_ref`` is then its point, ``v_ref`` 0)."""
 
 
 class DefenderAgent:
@@ -223,12 +227,31 @@ class DefenderAgent:
         f, d = self.cfg.formation, self.cfg.defender
         theta_next, applied = advance_estimate(self.theta, theta_dot, dt, f.zeta_min, f.zeta_max, f.beta_max)
         p_ref, v_ref = slot_reference(theta_next, applied, self.n, self.slot)
+        on = False
+        if d.last_line_s > 0 and not self.policy.keeps_slots:
+            heard = [np.asarray(neighbours[k][0], dtype=np.float64) for k in keep]
+            on, aim = self.last_line(p, s_a[:2], heard)
+            if on:
+                p_ref, v_ref = aim, np.zeros(2)
         u = tracking_input(p, p_ref, v_ref, d.k_p, d.drag, d.u_max)
         v_des = tracking_velocity(p, p_ref, v_ref, d.k_p)
         v_cmd = saturate(np.nan_to_num(v_des, nan=0.0), self.v_des_max)
         self.theta = theta_next
         self.step += 1
-        return TickResult(theta_next.copy(), theta_dot, p_ref, v_ref, u, v_des, v_cmd)
+        return TickResult(theta_next.copy(), theta_dot, p_ref, v_ref, u, v_des, v_cmd, bool(on))
+
+    def last_line(self, own_pos: Array, attacker_pos: Array, heard: Sequence[Array]) -> tuple[bool, Array]:
+        """Whether this defender takes the last line against the neighbours it hears (positions ``[2]``
+        each, those within ``r_com``), and its point ``[2]``: row 0 of
+        :func:`formpursuit.world.intercept.last_line` over itself and them, the rule the batched simulator
+        applies to every defender."""
+        w, d = self.cfg.world, self.cfg.defender
+        pts = np.concatenate([own_pos[None], np.asarray(heard, dtype=np.float64).reshape(-1, 2)])
+        adj = np.zeros((len(pts), len(pts)), dtype=bool)
+        adj[0, 1:] = True
+        on, aim = last_line(pts, attacker_pos, adj, d.last_line_s, w.rho_p, w.r_cap, self.cfg.attacker.v_max,
+                            d.v_max)
+        return bool(on[0]), np.asarray(aim[0])
 
 
     def track(self, theta: ArrayLike, own_pos: ArrayLike) -> Array:

@@ -82,6 +82,10 @@ class DefenderConfig:
     """Inner radius of the spawn annulus around p_p [m]."""
     spawn_r_max: float
     """Outer radius of the spawn annulus around p_p [m]."""
+    last_line_s: float
+    """Horizon of the last line [s] (:mod:`formpursuit.world.intercept`): once the attacker's straight run
+    would reach the disk within it, one defender leaves its slot to meet the run; 0 switches it off (the
+    paper's defence, slots only)."""
 
     @property
     def v_max(self) -> float:
@@ -90,6 +94,7 @@ class DefenderConfig:
 
     def validate(self) -> None:
         _positive("defender", self, ("u_max", "drag", "k_p", "spawn_r_min", "spawn_r_max"))
+        _non_negative("defender", self, ("last_line_s",))
         if self.spawn_r_min > self.spawn_r_max:
             raise ConfigError("defender.spawn_r_min: must not exceed defender.spawn_r_max")
 
@@ -715,6 +720,9 @@ def from_stored(data: Mapping[str, Any]) -> Config:
     """A configuration stored by an earlier version (a checkpoint, a trajectory file): merged over the base
     file, so keys added since then take their defaults (the defaults keep the old behaviour)."""
     base = _read_yaml(config_dir() / "paper.yaml")
+    defender = data.get("defender") if isinstance(data, Mapping) else None
+    if isinstance(defender, Mapping) and "last_line_s" not in defender:
+        base["defender"]["last_line_s"] = 0.0  # stored before the last line existed: slots only
     _merge(base, data, "the stored configuration")
     return from_dict(base)
 

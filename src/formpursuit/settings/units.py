@@ -74,6 +74,7 @@ DIMENSIONS: dict[str, tuple[int, int]] = {
     "defender.k_p": (-1, 1),
     "defender.spawn_r_min": (1, 0),
     "defender.spawn_r_max": (1, 0),
+    "defender.last_line_s": (1, -1),
     "attacker.u_max": (-1, 2),
     "attacker.drag": (-1, 1),
     "attacker.k_ap": (-1, 2),

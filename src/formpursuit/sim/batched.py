@@ -2,7 +2,8 @@
 
 One step (``dt``): the policy gives each defender's shape rate; negotiation (eq. 3) over the current
 communication graph is added; each defender integrates its *own* ``theta_i`` and tracks slot ``i`` of
-``F(theta_i, n)``; the attacker plays its strategy (:mod:`formpursuit.world.strategy`,
+``F(theta_i, n)``, unless it takes the last line (:mod:`formpursuit.world.intercept`,
+``defender.last_line_s``); the attacker plays its strategy (:mod:`formpursuit.world.strategy`,
 ``cfg.attacker.strategy``: eq. 1 against the nearest defender by default), computed with numpy before the
 defenders' part of the step so that any strategy runs with either kernel; both sides integrate exactly;
 then capture (``r_cap``), breach (``rho_p``) and timeout are decided.  A breach in the same step as a
@@ -39,6 +40,7 @@ from formpursuit.world.control import (
 )
 from formpursuit.world.dynamics import Array, clamp_to_field, integrate, saturate, step_gains, wrap_angle
 from formpursuit.world.formation import _coefficients
+from formpursuit.world.intercept import apply_last_line, last_line
 from formpursuit.world.strategy import (
     AttackerStrategy,
     AttackerView,
@@ -247,9 +249,9 @@ def _step(
     ua = _attacker_input(cfg, state, act_idx, ap, av, dp, dv, attacker, info)
     faults = cfg.resilience
     if faults.active and action.u is None:  # the fault experiments run on the numpy path only
-        return _step_faulty(cfg, state, act_idx, obs, action, ua, info)
+        return _step_faulty(cfg, state, act_idx, obs, action, ua, info, policy.keeps_slots)
     if kernel == "compiled" and action.u is None:
-        return _step_compiled(cfg, state, act_idx, action, ua, info)
+        return _step_compiled(cfg, state, act_idx, action, ua, info, policy.keeps_slots)
     if action.u is not None:
         u = saturate(action.u, dc.u_max)
         theta_next = theta
@@ -262,12 +264,27 @@ def _step(
         f = cfg.formation
         theta_next, applied = advance_estimate(theta, theta_dot, w.dt, f.zeta_min, f.zeta_max, f.beta_max)
         p_ref, v_ref = own_slots(theta_next, applied)
+        p_ref, v_ref = apply_last_line(p_ref, v_ref, *_last_line(cfg, dp, ap, adj, policy.keeps_slots))
         u = tracking_input(dp, p_ref, v_ref, dc.k_p, dc.drag, dc.u_max)
     return _finish_step(cfg, state, act_idx, dp, dv, u, ap, av, ua, theta_next), info
 
 
+def _last_line(cfg: Config, dp: Array, ap: Array, adj: np.ndarray | None = None,
+               keeps_slots: bool = False) -> tuple[np.ndarray, Array]:
+    """:func:`formpursuit.world.intercept.last_line` of the positions before the step: which defenders
+    leave their slots ``[Ba, n]`` and their points ``[Ba, n, 2]`` (``adj``: the step's communication
+    graph, made here when not given; ``keeps_slots``: the policy's, then nobody leaves)."""
+    w = cfg.world
+    if cfg.defender.last_line_s <= 0 or keeps_slots:
+        return np.zeros(dp.shape[:-1], dtype=bool), np.zeros_like(dp)
+    if adj is None:
+        adj = comm_graph(dp, w.r_com)
+    return last_line(dp, ap, adj, cfg.defender.last_line_s, w.rho_p, w.r_cap, cfg.attacker.v_max,
+                     cfg.defender.v_max)
+
+
 def _step_faulty(cfg: Config, state: State, act_idx: np.ndarray, obs: Observation, action: PolicyAction,
-                 ua: Array, info: StepInfo) -> tuple[State, StepInfo]:
+                 ua: Array, info: StepInfo, keeps_slots: bool = False) -> tuple[State, StepInfo]:
     """:func:`step` with ``cfg.resilience``'s faults and defence (README, "Security"), after the policy
     and the attacker's input ``ua`` (its strategy sees every defender, the rogue and the dead one too).
 
@@ -313,6 +330,10 @@ def _step_faulty(cfg: Config, state: State, act_idx: np.ndarray, obs: Observatio
     if dead and res.reform and n > 1 and t >= res.dropout_time_s + res.membership_timeout_s:
         alive = [i for i in range(n) if i != res.dropout]
         p_ref[:, alive], v_ref[:, alive] = own_slots(theta_next[:, alive], applied[:, alive])
+    on, aim = _last_line(cfg, dp, ap, adj, keeps_slots)  # nobody hears the dead one
+    if res.rogue >= 0:  # the rogue drives to its lie
+        on[:, res.rogue] = False
+    p_ref, v_ref = apply_last_line(p_ref, v_ref, on, aim)
     u = tracking_input(dp, p_ref, v_ref, dc.k_p, dc.drag, dc.u_max)
     if dead:
         u[:, res.dropout] = 0.0
@@ -429,6 +450,7 @@ def _loop_constants(cfg: Config, n: int) -> _LoopConstants:
 
 def _step_compiled(
     cfg: Config, state: State, act_idx: np.ndarray, action: PolicyAction, ua: Array, info: StepInfo,
+    keeps_slots: bool = False,
 ) -> tuple[State, StepInfo]:
     """:func:`step` after the policy and the attacker's input ``ua``, with the defenders, the physics and
     the outcome in one compiled loop (same order of operations as the numpy path; ``tests/test_kernels.py``
@@ -446,12 +468,14 @@ def _step_compiled(
     world = consts.world.copy()
     world[9] = float(k)
     started = np.zeros(state.batch, dtype=np.int64) if state.start_step is None else state.start_step
+    on, aim = _last_line(cfg, state.defender_pos[act_idx], state.attacker_pos[act_idx], None, keeps_slots)
     new = state.advanced_copy(k)
     loop.advance(
         act_idx.astype(np.int64), state.theta, np.ascontiguousarray(rates, dtype=np.float64),
         state.defender_pos, state.defender_vel, state.attacker_pos, state.attacker_vel,
         np.ascontiguousarray(ua, dtype=np.float64), world, consts.formation, consts.defender, consts.gains,
-        ac.drag, consts.coeff_c, consts.coeff_m, np.asarray(started, dtype=np.int64), new.theta,
+        ac.drag, consts.coeff_c, consts.coeff_m, np.asarray(started, dtype=np.int64),
+        np.ascontiguousarray(on, dtype=np.bool_), np.ascontiguousarray(aim, dtype=np.float64), new.theta,
         new.defender_pos, new.defender_vel, new.attacker_pos, new.attacker_vel, new.outcome, new.end_step,
     )
     return new, info

@@ -2,7 +2,8 @@
 
 :func:`formpursuit.sim.batched.step` with ``kernel="compiled"`` hands everything after the policy and the
 attacker's input to :func:`advance`: for every active episode and every defender, eq. 3 over its
-neighbours, the admissible step of its estimate, its own slot and the slot's velocity, eq. 2, the exact
+neighbours, the admissible step of its estimate, its own slot and the slot's velocity (or its point of the
+last line, decided before the loop by :func:`formpursuit.world.intercept.last_line`), eq. 2, the exact
 step of its double integrator and the wall; then the attacker's step and wall, and the outcome.  The loop
 only orders the work: each equation is the scalar form written beside its reference in
 :mod:`formpursuit.world` (the outcome's beside :func:`formpursuit.sim.batched.judge`);
@@ -47,6 +48,8 @@ def advance(
     coeff_c: np.ndarray,  # [n-1] the formation's segment coefficients
     coeff_m: np.ndarray,  # [n, n-1] its centring matrix
     started: np.ndarray,  # [B] int: each episode's start step
+    last_on: np.ndarray,  # [Ba, n] bool: the defenders that take the last line (world.intercept)
+    last_aim: np.ndarray,  # [Ba, n, 2] their points
     theta_out: np.ndarray,  # [B, n, 5] written for the active episodes
     dp_out: np.ndarray,
     dv_out: np.ndarray,
@@ -84,6 +87,8 @@ def advance(
             for q in range(5):
                 theta_out[b, i, q] = nt[q]
             rx, ry, vx, vy = own_slot_scalar(nt, applied, i, coeff_c, coeff_m)
+            if last_on[k, i]:
+                rx, ry, vx, vy = last_aim[k, i, 0], last_aim[k, i, 1], 0.0, 0.0
             ux, uy = tracking_scalar(dp[b, i, 0], dp[b, i, 1], rx, ry, vx, vy, k_p, drag, u_max)
             px, vx2 = integrate_scalar(dp[b, i, 0], dv[b, i, 0], ux, drag, dt, d_decay, d_bv)
             py, vy2 = integrate_scalar(dp[b, i, 1], dv[b, i, 1], uy, drag, dt, d_decay, d_bv)

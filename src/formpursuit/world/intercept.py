@@ -1,0 +1,111 @@
+"""The last line: one defender leaves its slot to meet an attacker that is about to reach the disk.
+
+The formation decides where the team waits and how it closes; it cannot make a robot on the far side of
+the ring arrive in time when the attacker is already close (the ``close`` spawn, docs/attackers.md).  The
+last line is a rule every defender applies for itself, beside the tracking law (docs/architecture.md,
+"The last line"):
+
+1. **Threat.**  The attacker's straight run from where it is to the disk's centre, at its top speed
+   ``v_a``, reaches the disk's edge after ``t_b = max(|p_a| - rho_p, 0) / v_a``.  Only when
+   ``t_b <= horizon`` (``defender.last_line_s``; 0 switches the rule off) does anyone act.
+2. **Who.**  Along that run, at :data:`SAMPLES` instants ``t_k`` from now to ``t_b``, defender ``i`` is in
+   time for the point ``q_k`` when ``|q_k - p_i| - r_cap <= v_d t_k``.  Its score is the first such
+   ``t_k`` (the earliest point it can hold), or, when it is in time for none, a large constant plus its
+   smallest lateness ``min_k (|q_k - p_i| - r_cap - v_d t_k)``.  A defender takes the last line when it
+   ranks before every neighbour it hears (within ``r_com``, the communication graph of eq. 3): by score,
+   then by its lead at its point, then by position (``x``, then ``y``), so that every robot ranks alike
+   without knowing ids.  It needs nothing beyond what a robot has: its pose, the attacker's state, its
+   neighbours' positions.  Two defenders out of each other's range may both go.
+3. **Where.**  Its reference becomes that point ``q_k`` (the point of least lateness when none is in
+   time), still: ``p_i* = q_k``, ``v_i* = 0``; the tracking law then drives it there at full speed.  Its
+   estimate ``theta_i`` goes on as before, so it rejoins its slot once the threat is over.
+
+The straight run is the threat, whatever the attacker's strategy: any attacker must end at the disk, and
+near the disk there is little room left to bend.  Positions are those before the step, as for eq. 3.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from formpursuit.world.dynamics import Array
+
+SAMPLES = 32
+"""Instants at which the run is checked, from now to the attacker's arrival at the disk's edge."""
+
+LATE = 1e6
+"""Score offset [s] of a defender that is in time for no point of the run (it ranks after every one that
+is)."""
+
+
+def last_line(
+    dp: Array,
+    ap: Array,
+    adj: np.ndarray,
+    horizon_s: float,
+    rho_p: float,
+    r_cap: float,
+    v_attacker: float,
+    v_defender: float,
+) -> tuple[np.ndarray, Array]:
+    """Which defenders take the last line and the points they hold (module doc).
+
+    Args:
+        dp: defender positions ``[..., n, 2]`` [m].
+        ap: attacker positions ``[..., 2]`` [m] (the disk's centre is the origin).
+        adj: who hears whom ``[..., n, n]`` (bool, ``comm_graph``); the diagonal is ignored.
+        horizon_s: ``defender.last_line_s`` [s]; ``<= 0``: nobody, ever.
+        rho_p, r_cap: the disk's radius and the capture distance [m].
+        v_attacker, v_defender: top speeds [m/s].
+
+    Returns:
+        ``(on [..., n] bool, aim [..., n, 2])``: ``aim`` is each defender's point (also where ``on`` is
+        false, for inspection); the caller replaces the slot reference of the ``on`` ones by it.
+    """
+    dp = np.asarray(dp, dtype=np.float64)
+    ap = np.asarray(ap, dtype=np.float64)
+    n = dp.shape[-2]
+    r = np.linalg.norm(ap, axis=-1)  # [...]
+    t_b = np.maximum(r - rho_p, 0.0) / v_attacker
+    threat = (t_b <= horizon_s) if horizon_s > 0 else np.zeros(r.shape, dtype=bool)
+    e = -ap / np.maximum(r, 1e-12)[..., None]  # toward the centre
+    t = t_b[..., None] * np.linspace(0.0, 1.0, SAMPLES)  # [..., K]
+    q = ap[..., None, :] + e[..., None, :] * (v_attacker * t)[..., None]  # [..., K, 2]
+    late = (np.linalg.norm(q[..., None, :, :] - dp[..., :, None, :], axis=-1) - r_cap
+            - v_defender * t[..., None, :])  # [..., n, K]
+    in_time = late <= 0.0
+    any_in_time = in_time.any(axis=-1)  # [..., n]
+    first = np.argmax(in_time, axis=-1)
+    best_late = np.argmin(late, axis=-1)
+    k = np.where(any_in_time, first, best_late)  # [..., n]
+    t_k = np.take_along_axis(np.broadcast_to(t[..., None, :], late.shape), k[..., None], axis=-1)[..., 0]
+    score = np.where(any_in_time, t_k, LATE + np.min(late, axis=-1))  # [..., n]
+    aim = np.take_along_axis(q, np.broadcast_to(k[..., None], (*k.shape, 2)), axis=-2)  # [..., n, 2]
+    margin = np.take_along_axis(late, k[..., None], axis=-1)[..., 0]  # lateness at the point (<= 0: early)
+    heard = np.asarray(adj, dtype=bool) & ~np.eye(n, dtype=bool)
+    on = threat[..., None] & ~np.any(heard & _ranks_before(score, margin, dp), axis=-1)
+    return on, aim
+
+
+def _ranks_before(score: Array, margin: Array, dp: Array) -> np.ndarray:
+    """``[..., i, j]``: defender ``j`` ranks before ``i`` (lower score; then the larger lead at its point;
+    then the smaller ``x``, then the smaller ``y``: an order every robot forms alike without ids)."""
+    keys = (score, margin, dp[..., 0], dp[..., 1])
+    before = np.zeros((*score.shape, score.shape[-1]), dtype=bool)
+    equal = np.ones_like(before)
+    for key in keys:
+        kj, ki = key[..., None, :], key[..., :, None]
+        before |= equal & (kj < ki)
+        equal &= kj == ki
+    return before
+
+
+def apply_last_line(p_ref: Array, v_ref: Array, on: np.ndarray, aim: Array) -> tuple[Array, Array]:
+    """The references with the last line's defenders at their points, still: ``[..., n, 2]`` each."""
+    if not np.any(on):
+        return p_ref, v_ref
+    mask = on[..., None]
+    return np.where(mask, aim, p_ref), np.where(mask, 0.0, v_ref)
+
+
+__all__ = ["LATE", "SAMPLES", "apply_last_line", "last_line"]
