@@ -50,7 +50,8 @@ def unit_of(params: dict[str, float]) -> np.ndarray:
     return np.array([(params[k] - lo) / (hi - lo) for k, (lo, hi) in SPACE.items()])
 
 
-def score(params: dict[str, float], episodes: int, seed: int) -> tuple[float, dict[str, list[float]]]:
+def score(params: dict[str, float], episodes: int, seed: int,
+          overrides: tuple[str, ...] = ()) -> tuple[float, dict[str, list[float]]]:
     """The candidate's score and its rows ``label -> [success, breach]``."""
     from formpursuit.evaluation.evaluate import evaluate
     from formpursuit.policies.baselines import EncircleParams
@@ -61,8 +62,8 @@ def score(params: dict[str, float], episodes: int, seed: int) -> tuple[float, di
     rows: dict[str, list[float]] = {}
     parts = []
     for scenario, n in [(s, 6) for s in SUITE] + list(EXTRA):
-        r = evaluate(load_config(None, scenario=scenario), "encircle", n, episodes, seed, progress=False,
-                     scenario=scenario, policy_kwargs=kw)
+        cfg = load_config(None, scenario=scenario, overrides=overrides)
+        r = evaluate(cfg, "encircle", n, episodes, seed, progress=False, scenario=scenario, policy_kwargs=kw)
         success, breach = float(np.mean(r.outcome == 1)), float(np.mean(r.outcome == 2))
         rows[f"{scenario}_n{n}"] = [success, breach]
         if scenario in NEVER_COMMITS:
@@ -82,6 +83,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--start", default="", help="JSON of knobs to start from (default: EncircleParams())")
     ap.add_argument("--log", type=Path, default=Path("out/tune_encircle.jsonl"))
+    ap.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                    help="configuration override of every row (repeatable); today's knobs were tuned with "
+                         "defender.last_line_s=0, before the last line existed")
     args = ap.parse_args(argv)
     start = dataclasses.asdict(EncircleParams()) | (json.loads(args.start) if args.start else {})
     mean, sigma = unit_of(start), np.full(len(SPACE), 0.2)
@@ -92,7 +96,8 @@ def main(argv: list[str] | None = None) -> int:
         for gen in range(args.generations):
             zs = [mean] + [np.clip(mean + sigma * rng.standard_normal(len(SPACE)), 0, 1) for _ in range(7)]
             cands = [params_of(z) for z in zs]
-            results = list(pool.map(partial(score, episodes=args.episodes, seed=args.seed), cands))
+            results = list(pool.map(partial(score, episodes=args.episodes, seed=args.seed,
+                                           overrides=tuple(args.overrides)), cands))
             order = np.argsort([-r[0] for r in results])
             for i in order[:3]:
                 log.write(json.dumps({"generation": gen, "score": results[i][0], "params": cands[i],

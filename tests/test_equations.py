@@ -738,7 +738,7 @@ def last_line_oracle(cfg: Config, dp: np.ndarray, ap: np.ndarray, heard: np.ndar
     if not (d.last_line_s > 0 and t_b <= d.last_line_s):
         return [None] * n
     e = -ap / r
-    rank, aims = [], []
+    rank, aims, covers = [], [], []
     for i in range(n):
         best: tuple[float, float, np.ndarray] | None = None
         least: tuple[float, float, np.ndarray] | None = None
@@ -746,16 +746,21 @@ def last_line_oracle(cfg: Config, dp: np.ndarray, ap: np.ndarray, heard: np.ndar
             t = t_b * (1.0 if k == SAMPLES - 1 else k * (1.0 / (SAMPLES - 1)))
             q = ap + e * (a.v_max * t)
             late = math.hypot(*(q - dp[i])) - w.r_cap - d.v_max * t
+            if math.hypot(*(q - dp[i])) - w.r_cap <= 0.0 and len(covers) == i:
+                covers.append(True)
             if late <= 0.0 and best is None:
                 best = (t, late, q)
             if least is None or late < least[1]:
                 least = (LATE + late, late, q)
         assert least is not None
+        if len(covers) == i:
+            covers.append(False)
         score, margin, q = best if best is not None else least
         rank.append((score, margin, dp[i, 0], dp[i, 1]))
         aims.append(q)
-    return [aims[i] if all(rank[i] < rank[j] for j in range(n) if j != i and heard[i, j]) else None
-            for i in range(n)]
+    mates = [[j for j in range(n) if j != i and heard[i, j]] for i in range(n)]
+    return [aims[i] if not covers[i] and not any(covers[j] for j in mates[i])
+            and all(rank[i] < rank[j] for j in mates[i]) else None for i in range(n)]
 
 
 def reference_step(cfg: Config, state: State, rates: np.ndarray) -> tuple[np.ndarray, ...]:

@@ -24,29 +24,39 @@ def _line(cfg: Config, dp: list[list[float]], ap: list[float], adj: np.ndarray |
                      w.rho_p, w.r_cap, cfg.attacker.v_max, d.v_max)
 
 
-def test_a_defender_on_the_run_holds_its_first_point_in_time(cfg: Config) -> None:
-    """Attacker at (5, 0): its run reaches the disk (2 m) after 3 m / 2.5 m/s = 1.2 s.  A defender at
-    (3, 0) is in time for ``q(t) = (5 - 2.5 t, 0)`` once ``2 - 2.5 t - 1 <= 2 t``, i.e. ``t >= 1 / 4.5``:
-    the first sample at or after that is ``k = 6`` of 32 (``t = 1.2 * 6 / 31``)."""
+def test_a_defender_beside_the_run_holds_its_first_point_in_time(cfg: Config) -> None:
+    """Attacker at (5, 0): its run ``q(t) = (5 - 2.5 t, 0)`` reaches the disk (2 m) after 1.2 s.  A defender
+    at (3, 1.5) is in time once ``sqrt((2 - 2.5 t)^2 + 1.5^2) - 1 <= 2 t``: false at t = 0.387 (0.047 m
+    late), true at 0.426, so it holds sample ``k = 11`` of 32 (``t = 1.2 * 11 / 31``)."""
     assert cfg.defender.last_line_s == 2.0 and SAMPLES == 32
-    on, aim = _line(cfg, [[3.0, 0.0]], [5.0, 0.0])
-    t = 1.2 * 6 / 31
+    on, aim = _line(cfg, [[3.0, 1.5]], [5.0, 0.0])
+    t = 1.2 * 11 / 31
     assert on.tolist() == [True]
     np.testing.assert_allclose(aim[0], [5.0 - 2.5 * t, 0.0], atol=1e-12)
 
 
 def test_nobody_moves_while_the_run_is_longer_than_the_horizon(cfg: Config) -> None:
-    on, _ = _line(cfg, [[3.0, 0.0], [0.0, 3.0]], [7.1, 0.0])  # (7.1 - 2) / 2.5 = 2.04 s > 2 s
+    team = [[3.0, 1.5], [0.0, 2.5]]  # 3.2 m apart: they hear each other
+    on, _ = _line(cfg, team, [7.1, 0.0])  # (7.1 - 2) / 2.5 = 2.04 s > 2 s
     assert not on.any()
-    on, _ = _line(cfg, [[3.0, 0.0], [0.0, 2.5]], [6.9, 0.0])  # 1.96 s; the two hear each other
+    on, _ = _line(cfg, team, [6.9, 0.0])  # 1.96 s
     assert on.tolist() == [True, False]
-    on, _ = _line(cfg, [[3.0, 0.0]], [3.0, 0.5], horizon=0.0)  # switched off
+    on, _ = _line(cfg, team, [3.0, 0.5], horizon=0.0)  # switched off
     assert not on.any()
+
+
+def test_nobody_leaves_a_formation_that_already_stands_across_the_run(cfg: Config) -> None:
+    ap = [6.0, 0.0]
+    on, _ = _line(cfg, [[4.0, 0.8], [2.5, 3.0]], ap)  # the first is 0.8 m from the run: within r_cap
+    assert on.tolist() == [False, False]
+    deaf = np.zeros((2, 2), dtype=bool)
+    on, _ = _line(cfg, [[4.0, 0.8], [2.5, 3.0]], ap, adj=deaf)  # the second cannot know it is covered
+    assert on.tolist() == [False, True]
 
 
 def test_of_neighbours_only_the_best_goes_and_out_of_range_both_go(cfg: Config) -> None:
     ap = [6.0, 0.0]
-    near, far = [3.5, 0.5], [2.0, -2.5]  # 3.54 m apart: neighbours (r_com = 4 m)
+    near, far = [3.5, 1.3], [2.0, -2.2]  # 3.8 m apart: neighbours (r_com = 4 m); both off the run
     on, _ = _line(cfg, [far, near], ap)
     assert on.tolist() == [False, True]
     deaf = np.zeros((2, 2), dtype=bool)  # the same robots, out of each other's hearing
@@ -109,7 +119,7 @@ def test_the_last_line_saves_the_close_spawn_and_costs_the_paper_nothing() -> No
 
 
 def test_the_horizon_is_checked_and_old_records_keep_slots_only() -> None:
-    with pytest.raises(ConfigError, match="defender.last_line_s"):
+    with pytest.raises(ConfigError, match=r"defender\.last_line_s"):
         load_config(overrides=["defender.last_line_s=-1"])
     old = load_config().to_dict()
     del old["defender"]["last_line_s"]  # a checkpoint or trajectory file written before the last line

@@ -184,6 +184,8 @@ class DefenderNode(RobotNode):
         """Who is in the team as this defender sees it (``membership``)."""
         self._drop_warn = ThrottledWarner(self.get_logger(), 5.0)
         self.ticks = 0
+        self.last_line = False  # the latest tick left the slot for the last line
+        self.last_line_ticks = 0
         self.timing: dict[str, list[float]] | None = (
             {"tick_wall": [], "compute": [], "latency": []} if p["debug_timing"] else None)
         log = self.get_logger()
@@ -386,6 +388,8 @@ class DefenderNode(RobotNode):
         if self.p["membership"]:
             self._reform(now)
         res = self.agent.tick(pos, self.own_vel.velocity, s_a, nbs, self.dt, self.rng)
+        self.last_line = res.last_line
+        self.last_line_ticks += int(res.last_line)
         v_des = res.v_cmd
         if self.p["adversary"]:
             v_des = self.agent.track(adversarial_estimate([att.x, att.y], self.cfg), pos)
@@ -395,6 +399,9 @@ class DefenderNode(RobotNode):
         self._broadcast(now, pos)
         self.ticks += 1
         return latency
+
+    def health_values(self) -> list[tuple[str, str]]:
+        return [("last_line", str(int(self.last_line))), ("last_line_ticks", str(self.last_line_ticks))]
 
     def _broadcast(self, now: float, pos: np.ndarray) -> None:
         if self.agent is not None:

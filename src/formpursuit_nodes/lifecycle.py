@@ -248,8 +248,13 @@ class RobotNode(EpisodeNode):
         if self.health is None:
             return
         now = self.now()
-        report = self.health.report(now, self.rejected(), name=self._health_name)
+        report = self.health.report(now, self.rejected(), name=self._health_name,
+                                    extra_values=self.health_values())
         self._diag_pub.publish(encode_health(now, [report]))
+
+    def health_values(self) -> list[tuple[str, str]]:
+        """Values of this node's own for its health report (none by default)."""
+        return []
 
     def fresh(self, pose: PlanarPose | None, now: float) -> bool:
         """:func:`pose_is_fresh` with this node's ``stale_timeout``."""

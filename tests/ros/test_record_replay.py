@@ -208,6 +208,7 @@ def test_recording_holds_health_reports_and_the_live_view(recording: Path) -> No
     running_stamp = float("inf")
     markers = []
     estimates: dict[int, list] = {}
+    last_line: dict[str, int] = {}  # each defender's ticks on the last line, as last reported
     kinds = {}
     for m in iter_recording(recording):
         kinds[m.topic] = m.kind
@@ -236,6 +237,9 @@ def test_recording_holds_health_reports_and_the_live_view(recording: Path) -> No
                 if role == "defender":
                     mates = [x for x in robots[:-1] if x != r.hardware_id]
                     assert r.names("neighbours_expected") == mates
+                    ticks = int(r.value("last_line_ticks") or "-1")  # the last line's own values
+                    assert r.value("last_line") in ("0", "1") and ticks >= last_line.get(r.hardware_id, 0)
+                    last_line[r.hardware_id] = ticks
                     if r.names("neighbours_heard") == mates:
                         heard_all.add(r.hardware_id)
         elif m.topic == "/formpursuit/markers":
@@ -246,6 +250,7 @@ def test_recording_holds_health_reports_and_the_live_view(recording: Path) -> No
     assert kinds["/diagnostics"] == "diagnostics" and kinds["/formpursuit/markers"] == "markers"
     assert bases == set(robots)
     assert heard_all == set(robots[:-1])
+    assert set(last_line) == set(robots[:-1])
     assert t_running is not None and set(first_healthy) == set(robots), first_healthy
     # The simulator waited for health: every robot's first healthy report was sent (by the stamp of its
     # sender, one clock on this machine) before the simulator stamped "running". The recorder's arrival

@@ -60,6 +60,8 @@ KEYS: Final = {
     "neighbour.<name>.clock_offset_s": "receive time - stamp of its estimates, mean over the window [s]",
     "others_fresh": "other bodies (attacker, or defenders) with a fresh pose, comma-separated",
     "rejected.<reason>": "messages dropped by this node since it started, per reason",
+    "last_line": "defender: 1 while it has left its slot for the last line (docs/paper.md #13), else 0",
+    "last_line_ticks": "defender: ticks it spent on the last line since it started",
     "battery_percent": "the base's battery_state percentage [%] (absent: no battery_state heard)",
     "battery_voltage_v": "the base's battery_state voltage [V]",
 }

@@ -7,7 +7,10 @@ last line is a rule every defender applies for itself, beside the tracking law (
 
 1. **Threat.**  The attacker's straight run from where it is to the disk's centre, at its top speed
    ``v_a``, reaches the disk's edge after ``t_b = max(|p_a| - rho_p, 0) / v_a``.  Only when
-   ``t_b <= horizon`` (``defender.last_line_s``; 0 switches the rule off) does anyone act.
+   ``t_b <= horizon`` (``defender.last_line_s``; 0 switches the rule off) and the run is *open* does
+   anyone act.  The run is covered, for a defender, when it or a neighbour it hears is already within
+   ``r_cap`` of one of its points ``q_k`` (below): the formation then stands across the run (a cup's
+   bottom, a closing ring) and nobody leaves it.
 2. **Who.**  Along that run, at :data:`SAMPLES` instants ``t_k`` from now to ``t_b``, defender ``i`` is in
    time for the point ``q_k`` when ``|q_k - p_i| - r_cap <= v_d t_k``.  Its score is the first such
    ``t_k`` (the earliest point it can hold), or, when it is in time for none, a large constant plus its
@@ -83,7 +86,9 @@ def last_line(
     aim = np.take_along_axis(q, np.broadcast_to(k[..., None], (*k.shape, 2)), axis=-2)  # [..., n, 2]
     margin = np.take_along_axis(late, k[..., None], axis=-1)[..., 0]  # lateness at the point (<= 0: early)
     heard = np.asarray(adj, dtype=bool) & ~np.eye(n, dtype=bool)
-    on = threat[..., None] & ~np.any(heard & _ranks_before(score, margin, dp), axis=-1)
+    covers = np.min(late + v_defender * t[..., None, :], axis=-1) <= 0.0  # within r_cap of the run now
+    covered = np.any((heard | np.eye(n, dtype=bool)) & covers[..., None, :], axis=-1)  # [..., n]
+    on = threat[..., None] & ~covered & ~np.any(heard & _ranks_before(score, margin, dp), axis=-1)
     return on, aim
 
 
