@@ -728,9 +728,11 @@ def test_wall_clamp(path: str) -> None:
 # ===================================================================================================
 
 
-def last_line_oracle(cfg: Config, dp: np.ndarray, ap: np.ndarray, heard: np.ndarray) -> list[Any]:
+def last_line_oracle(cfg: Config, dp: np.ndarray, ap: np.ndarray, heard: np.ndarray,
+                     slots: np.ndarray) -> list[Any]:
     """The last line of one episode, from ``world.intercept``'s module doc, one defender and one instant at
-    a time: ``None`` for a defender that keeps its slot, else its point ``[2]``."""
+    a time: ``None`` for a defender that keeps its slot, else its point ``[2]`` (``slots``: each one's own
+    slot of its estimate before the step)."""
     w, d, a = cfg.world, cfg.defender, cfg.attacker
     n = len(dp)
     r = math.hypot(ap[0], ap[1])
@@ -738,7 +740,7 @@ def last_line_oracle(cfg: Config, dp: np.ndarray, ap: np.ndarray, heard: np.ndar
     if not (d.last_line_s > 0 and t_b <= d.last_line_s):
         return [None] * n
     e = -ap / r
-    rank, aims, covers = [], [], []
+    rank, aims, covers, slot_covers = [], [], [], []
     for i in range(n):
         best: tuple[float, float, np.ndarray] | None = None
         least: tuple[float, float, np.ndarray] | None = None
@@ -748,6 +750,8 @@ def last_line_oracle(cfg: Config, dp: np.ndarray, ap: np.ndarray, heard: np.ndar
             late = math.hypot(*(q - dp[i])) - w.r_cap - d.v_max * t
             if math.hypot(*(q - dp[i])) - w.r_cap <= 0.0 and len(covers) == i:
                 covers.append(True)
+            if math.hypot(*(q - slots[i])) - w.r_cap <= 0.0 and len(slot_covers) == i:
+                slot_covers.append(True)
             if late <= 0.0 and best is None:
                 best = (t, late, q)
             if least is None or late < least[1]:
@@ -755,12 +759,14 @@ def last_line_oracle(cfg: Config, dp: np.ndarray, ap: np.ndarray, heard: np.ndar
         assert least is not None
         if len(covers) == i:
             covers.append(False)
+        if len(slot_covers) == i:
+            slot_covers.append(False)
         score, margin, q = best if best is not None else least
         rank.append((score, margin, dp[i, 0], dp[i, 1]))
         aims.append(q)
     mates = [[j for j in range(n) if j != i and heard[i, j]] for i in range(n)]
-    return [aims[i] if not covers[i] and not any(covers[j] for j in mates[i])
-            and all(rank[i] < rank[j] for j in mates[i]) else None for i in range(n)]
+    return [aims[i] if not (covers[i] and slot_covers[i]) and not any(covers[j] for j in mates[i])
+            and not any(rank[j] < rank[i] for j in mates[i]) else None for i in range(n)]
 
 
 def reference_step(cfg: Config, state: State, rates: np.ndarray) -> tuple[np.ndarray, ...]:
@@ -777,8 +783,9 @@ def reference_step(cfg: Config, state: State, rates: np.ndarray) -> tuple[np.nda
         for i in range(n):
             p_ref[b, i] = formation(theta[b, i], n)[i]
             v_ref[b, i] = reference_velocity(theta[b, i], applied[b, i], n)[i]
-        for i, aim in enumerate(last_line_oracle(cfg, state.defender_pos[b], state.attacker_pos[b],
-                                                 comm_graph(state.defender_pos[b], w.r_com))):
+        heard = comm_graph(state.defender_pos[b], w.r_com)
+        for i, aim in enumerate(last_line_oracle(cfg, state.defender_pos[b], state.attacker_pos[b], heard,
+                                                 p_ref[b].copy())):
             if aim is not None:
                 p_ref[b, i], v_ref[b, i] = aim, 0.0
     u = tracking_input(state.defender_pos, p_ref, v_ref, d.k_p, d.drag, d.u_max)
@@ -833,9 +840,10 @@ def test_batched_simulator_step(cfg: Config, n: int, walls: bool, kernel: str | 
     except KernelUnavailable as exc:  # a compiled kernel without its compiler on this machine
         pytest.skip(str(exc))
     dp, dv, ap, av, theta, ua = reference_step(c, state, rates)
+    slots = np.array([[formation(theta[b, i], n)[i] for i in range(n)] for b in range(12)])
     took = [aim is not None for b in range(12)
             for aim in last_line_oracle(c, state.defender_pos[b], state.attacker_pos[b],
-                                        comm_graph(state.defender_pos[b], c.world.r_com))]
+                                        comm_graph(state.defender_pos[b], c.world.r_com), slots[b])]
     assert 1 <= sum(took) < len(took)  # the last line was exercised, and so were the slots
     close(new.defender_pos, dp, 20.0)
     close(new.defender_vel, dv, 2.0)
@@ -868,7 +876,10 @@ def test_agent_tick(cfg: Config, n: int) -> None:
             th, applied = advance_estimate(theta[i], rate, w.dt, f.zeta_min, f.zeta_max, f.beta_max)
             p_ref = formation(th, n)[i]
             v_ref = reference_velocity(th, applied, n)[i]
-            aim = last_line_oracle(cfg, p, state.attacker_pos[b], adj)[i]
+            slots = np.array([formation(advance_estimate(theta[j], clip_rates(rates[b, j], np.asarray(
+                cfg.rates.a_max)) + negotiation_term(theta, adj, cfg.negotiation.c_neg)[j], w.dt, f.zeta_min,
+                f.zeta_max, f.beta_max)[0], n)[j] for j in range(n)])  # each one's slot reference of the tick
+            aim = last_line_oracle(cfg, p, state.attacker_pos[b], adj, slots)[i]
             assert res.last_line == (aim is not None)
             if aim is not None:
                 p_ref, v_ref = aim, np.zeros(2)

@@ -9,19 +9,21 @@ from formpursuit.policies.commanded import CommandedRatePolicy
 from formpursuit.policies.registry import make_policy
 from formpursuit.robot.agent import DefenderAgent
 from formpursuit.settings.config import Config, ConfigError, from_stored, load_config
-from formpursuit.settings.units import similarity_groups
+from formpursuit.settings.units import scale_of, similarity_groups
 from formpursuit.sim.batched import Outcome, run_batch
 from formpursuit.world.control import comm_graph
 from formpursuit.world.intercept import SAMPLES, last_line
 
 
 def _line(cfg: Config, dp: list[list[float]], ap: list[float], adj: np.ndarray | None = None,
-          horizon: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+          horizon: float | None = None,
+          slots: list[list[float]] | None = None) -> tuple[np.ndarray, np.ndarray]:
     w, d = cfg.world, cfg.defender
     p = np.array(dp, dtype=np.float64)
     heard = comm_graph(p, w.r_com) if adj is None else adj
+    own = None if slots is None else np.array(slots)
     return last_line(p, np.array(ap, dtype=np.float64), heard, d.last_line_s if horizon is None else horizon,
-                     w.rho_p, w.r_cap, cfg.attacker.v_max, d.v_max)
+                     w.rho_p, w.r_cap, cfg.attacker.v_max, d.v_max, own)
 
 
 def test_a_defender_beside_the_run_holds_its_first_point_in_time(cfg: Config) -> None:
@@ -41,7 +43,8 @@ def test_nobody_moves_while_the_run_is_longer_than_the_horizon(cfg: Config) -> N
     assert not on.any()
     on, _ = _line(cfg, team, [6.9, 0.0])  # 1.96 s
     assert on.tolist() == [True, False]
-    on, _ = _line(cfg, team, [3.0, 0.5], horizon=0.0)  # switched off
+    assert _line(cfg, team, [3.5, -1.0])[0].any()  # 0.22 s from the disk, the run open: someone goes
+    on, _ = _line(cfg, team, [3.5, -1.0], horizon=0.0)  # unless the rule is off
     assert not on.any()
 
 
@@ -52,6 +55,14 @@ def test_nobody_leaves_a_formation_that_already_stands_across_the_run(cfg: Confi
     deaf = np.zeros((2, 2), dtype=bool)
     on, _ = _line(cfg, [[4.0, 0.8], [2.5, 3.0]], ap, adj=deaf)  # the second cannot know it is covered
     assert on.tolist() == [False, True]
+
+
+def test_a_robot_on_the_run_by_its_own_slot_stays_and_one_there_by_the_last_line_holds(cfg: Config) -> None:
+    ap = [6.0, 0.0]
+    on, _ = _line(cfg, [[4.0, 0.8]], ap, slots=[[4.0, 0.6]])  # its slot is across the run too
+    assert on.tolist() == [False]
+    on, aim = _line(cfg, [[4.0, 0.8]], ap, slots=[[1.0, 5.0]])  # it got there by the last line
+    assert on.tolist() == [True] and abs(aim[0, 1]) < 1e-12  # it holds a point of the run
 
 
 def test_of_neighbours_only_the_best_goes_and_out_of_range_both_go(cfg: Config) -> None:
@@ -81,16 +92,21 @@ def test_a_defender_in_time_for_no_point_aims_at_its_least_late_one(cfg: Config)
 def test_the_choice_does_not_depend_on_the_robots_order(cfg: Config) -> None:
     """Robots rank each other without ids: permuting the team permutes the answer, ties included."""
     rng = np.random.default_rng(3)
+    ties = 0
     for _ in range(50):
         n = int(rng.integers(2, 9))
         dp = rng.uniform(-6, 6, (n, 2))
-        dp[1] = [-dp[0, 0], dp[0, 1]]  # a mirror pair about the run: equal scores and leads
+        dp[1] = [dp[0, 0], -dp[0, 1]]  # a mirror pair about the run (the x axis): equal scores and leads
+        if n > 3:
+            dp[3] = dp[2]  # and two robots at one point: both go, or neither
         ap = np.array([rng.uniform(2.5, 6.5), 0.0])
         on, aim = _line(cfg, dp.tolist(), ap.tolist())
         perm = rng.permutation(n)
         on_p, aim_p = _line(cfg, dp[perm].tolist(), ap.tolist())
         assert on_p.tolist() == on[perm].tolist()
         np.testing.assert_array_equal(aim_p, aim[perm])
+        ties += int(on[0] or on[1])
+    assert ties >= 5  # the mirror pairs did decide some episodes
 
 
 def test_a_commanded_team_keeps_its_slots(cfg: Config) -> None:
@@ -127,7 +143,9 @@ def test_the_horizon_is_checked_and_old_records_keep_slots_only() -> None:
 
 
 def test_the_lab_profiles_hold_the_same_horizon_in_their_own_time_unit() -> None:
-    paper = similarity_groups(load_config())["defender.last_line_s/T"]
-    assert paper == pytest.approx(4.0)  # 2 s of 0.5 s units
-    for path in ("config/lab.yaml", "config/lab_burger.yaml"):
-        assert similarity_groups(load_config(path))["defender.last_line_s/T"] == pytest.approx(paper)
+    """Every profile's horizon is 4 of its time units ``r_cap / v_d``; it is a rule of the defence, not
+    part of the world, so similarity ignores it (a run with it off is still the world a policy knows)."""
+    for path in (None, "config/lab.yaml", "config/lab_burger.yaml"):
+        cfg = load_config(path)
+        assert cfg.defender.last_line_s / scale_of(cfg).time == pytest.approx(4.0)
+    assert not any(key.startswith("defender.last_line_s") for key in similarity_groups(load_config()))

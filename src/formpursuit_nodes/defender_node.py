@@ -388,10 +388,10 @@ class DefenderNode(RobotNode):
         if self.p["membership"]:
             self._reform(now)
         res = self.agent.tick(pos, self.own_vel.velocity, s_a, nbs, self.dt, self.rng)
-        self.last_line = res.last_line
-        self.last_line_ticks += int(res.last_line)
+        self.last_line = res.last_line and not self.p["adversary"]
+        self.last_line_ticks += int(self.last_line)
         v_des = res.v_cmd
-        if self.p["adversary"]:
+        if self.p["adversary"]:  # the fault experiments' liar drives to its lie
             v_des = self.agent.track(adversarial_estimate([att.x, att.y], self.cfg), pos)
         v, omega = self.controller.command(v_des, own.yaw)
         self.publish_command(v, omega)

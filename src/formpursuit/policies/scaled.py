@@ -74,6 +74,7 @@ class ScaledPolicy(Policy):
         self.inner = inner
         self.conversion = conversion
         self.name = inner.name
+        self.keeps_slots = inner.keeps_slots
 
     def reset(self, batch: int, n: int, rng: np.random.Generator) -> None:
         self.inner.reset(batch, n, rng)

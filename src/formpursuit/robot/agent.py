@@ -230,7 +230,7 @@ class DefenderAgent:
         on = False
         if d.last_line_s > 0 and not self.policy.keeps_slots:
             heard = [np.asarray(neighbours[k][0], dtype=np.float64) for k in keep]
-            on, aim = self.last_line(p, s_a[:2], heard)
+            on, aim = self.last_line(p, s_a[:2], heard, p_ref)
             if on:
                 p_ref, v_ref = aim, np.zeros(2)
         u = tracking_input(p, p_ref, v_ref, d.k_p, d.drag, d.u_max)
@@ -240,17 +240,19 @@ class DefenderAgent:
         self.step += 1
         return TickResult(theta_next.copy(), theta_dot, p_ref, v_ref, u, v_des, v_cmd, bool(on))
 
-    def last_line(self, own_pos: Array, attacker_pos: Array, heard: Sequence[Array]) -> tuple[bool, Array]:
+    def last_line(self, own_pos: Array, attacker_pos: Array, heard: Sequence[Array],
+                  own_slot: Array) -> tuple[bool, Array]:
         """Whether this defender takes the last line against the neighbours it hears (positions ``[2]``
         each, those within ``r_com``), and its point ``[2]``: row 0 of
         :func:`formpursuit.world.intercept.last_line` over itself and them, the rule the batched simulator
-        applies to every defender."""
+        applies to every defender.  ``own_slot``: its slot reference of this tick ``[2]``."""
         w, d = self.cfg.world, self.cfg.defender
         pts = np.concatenate([own_pos[None], np.asarray(heard, dtype=np.float64).reshape(-1, 2)])
         adj = np.zeros((len(pts), len(pts)), dtype=bool)
         adj[0, 1:] = True
+        slots = np.concatenate([np.asarray(own_slot, dtype=np.float64)[None], pts[1:]])  # the others': unused
         on, aim = last_line(pts, attacker_pos, adj, d.last_line_s, w.rho_p, w.r_cap, self.cfg.attacker.v_max,
-                            d.v_max)
+                            d.v_max, slots)
         return bool(on[0]), np.asarray(aim[0])
 
 

@@ -264,23 +264,33 @@ def _step(
         f = cfg.formation
         theta_next, applied = advance_estimate(theta, theta_dot, w.dt, f.zeta_min, f.zeta_max, f.beta_max)
         p_ref, v_ref = own_slots(theta_next, applied)
-        p_ref, v_ref = apply_last_line(p_ref, v_ref, *_last_line(cfg, dp, ap, adj, policy.keeps_slots))
+        p_ref, v_ref = apply_last_line(p_ref, v_ref, *_last_line(cfg, dp, ap, p_ref, adj, policy.keeps_slots))
         u = tracking_input(dp, p_ref, v_ref, dc.k_p, dc.drag, dc.u_max)
     return _finish_step(cfg, state, act_idx, dp, dv, u, ap, av, ua, theta_next), info
 
 
-def _last_line(cfg: Config, dp: Array, ap: Array, adj: np.ndarray | None = None,
+def _last_line(cfg: Config, dp: Array, ap: Array, slots: Array, adj: np.ndarray | None = None,
                keeps_slots: bool = False) -> tuple[np.ndarray, Array]:
     """:func:`formpursuit.world.intercept.last_line` of the positions before the step: which defenders
-    leave their slots ``[Ba, n]`` and their points ``[Ba, n, 2]`` (``adj``: the step's communication
-    graph, made here when not given; ``keeps_slots``: the policy's, then nobody leaves)."""
+    leave their slots ``[Ba, n]`` and their points ``[Ba, n, 2]``.  ``slots``: the step's own slot
+    references (who stands across the run by the formation); ``adj``: the step's communication graph, made
+    here when not given; ``keeps_slots``: the policy's, then nobody leaves."""
     w = cfg.world
     if cfg.defender.last_line_s <= 0 or keeps_slots:
         return np.zeros(dp.shape[:-1], dtype=bool), np.zeros_like(dp)
     if adj is None:
         adj = comm_graph(dp, w.r_com)
     return last_line(dp, ap, adj, cfg.defender.last_line_s, w.rho_p, w.r_cap, cfg.attacker.v_max,
-                     cfg.defender.v_max)
+                     cfg.defender.v_max, slots)
+
+
+def _threatened(cfg: Config, ap: Array) -> np.ndarray:
+    """Rows whose attacker's straight run reaches the disk within the last line's horizon (the only ones
+    :func:`_last_line` can move; ``[Ba]`` bool)."""
+    a, w = cfg.attacker, cfg.world
+    reach = np.maximum(np.linalg.norm(ap, axis=-1) - w.rho_p, 0.0) / a.v_max
+    out: np.ndarray = reach <= cfg.defender.last_line_s
+    return out
 
 
 def _step_faulty(cfg: Config, state: State, act_idx: np.ndarray, obs: Observation, action: PolicyAction,
@@ -330,7 +340,7 @@ def _step_faulty(cfg: Config, state: State, act_idx: np.ndarray, obs: Observatio
     if dead and res.reform and n > 1 and t >= res.dropout_time_s + res.membership_timeout_s:
         alive = [i for i in range(n) if i != res.dropout]
         p_ref[:, alive], v_ref[:, alive] = own_slots(theta_next[:, alive], applied[:, alive])
-    on, aim = _last_line(cfg, dp, ap, adj, keeps_slots)  # nobody hears the dead one
+    on, aim = _last_line(cfg, dp, ap, p_ref, adj, keeps_slots)  # nobody hears the dead one
     if res.rogue >= 0:  # the rogue drives to its lie
         on[:, res.rogue] = False
     p_ref, v_ref = apply_last_line(p_ref, v_ref, on, aim)
@@ -468,7 +478,7 @@ def _step_compiled(
     world = consts.world.copy()
     world[9] = float(k)
     started = np.zeros(state.batch, dtype=np.int64) if state.start_step is None else state.start_step
-    on, aim = _last_line(cfg, state.defender_pos[act_idx], state.attacker_pos[act_idx], None, keeps_slots)
+    on, aim = _compiled_last_line(cfg, state, act_idx, rates, keeps_slots)
     new = state.advanced_copy(k)
     loop.advance(
         act_idx.astype(np.int64), state.theta, np.ascontiguousarray(rates, dtype=np.float64),
@@ -479,6 +489,27 @@ def _step_compiled(
         new.defender_pos, new.defender_vel, new.attacker_pos, new.attacker_vel, new.outcome, new.end_step,
     )
     return new, info
+
+
+def _compiled_last_line(cfg: Config, state: State, act_idx: np.ndarray, rates: Array,
+                        keeps_slots: bool) -> tuple[np.ndarray, Array]:
+    """:func:`_last_line` for the compiled step, decided before its loop: the slot references it needs are
+    made here, with the numpy path's operations, for the threatened episodes only (``rates``: the policy's
+    bounded rates ``[Ba, n, 5]``)."""
+    dp, ap = state.defender_pos[act_idx], state.attacker_pos[act_idx]
+    on, aim = np.zeros(dp.shape[:-1], dtype=bool), np.zeros_like(dp)
+    if cfg.defender.last_line_s <= 0 or keeps_slots:
+        return on, aim
+    rows = np.flatnonzero(_threatened(cfg, ap))
+    if rows.size == 0:
+        return on, aim
+    w, f = cfg.world, cfg.formation
+    theta, p = state.theta[act_idx[rows]], dp[rows]
+    adj = comm_graph(p, w.r_com)
+    theta_dot = rates[rows] + negotiation_term(theta, adj, cfg.negotiation.c_neg)
+    theta_next, applied = advance_estimate(theta, theta_dot, w.dt, f.zeta_min, f.zeta_max, f.beta_max)
+    on[rows], aim[rows] = _last_line(cfg, p, ap[rows], own_slots(theta_next, applied)[0], adj)
+    return on, aim
 
 
 @dataclass

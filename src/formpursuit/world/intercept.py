@@ -8,17 +8,20 @@ last line is a rule every defender applies for itself, beside the tracking law (
 1. **Threat.**  The attacker's straight run from where it is to the disk's centre, at its top speed
    ``v_a``, reaches the disk's edge after ``t_b = max(|p_a| - rho_p, 0) / v_a``.  Only when
    ``t_b <= horizon`` (``defender.last_line_s``; 0 switches the rule off) and the run is *open* does
-   anyone act.  The run is covered, for a defender, when it or a neighbour it hears is already within
-   ``r_cap`` of one of its points ``q_k`` (below): the formation then stands across the run (a cup's
-   bottom, a closing ring) and nobody leaves it.
+   anyone act.  The run is covered, for a defender, when a neighbour it hears is already within ``r_cap``
+   of one of its points ``q_k`` (below), or when it is itself and so is its own slot: the formation then
+   stands across the run (a cup's bottom, a closing ring) and nobody leaves it.  (A defender that stands
+   on the run only because it took the last line does not count as covering it for itself, or it would
+   go back to its slot and leave the run open again.)
 2. **Who.**  Along that run, at :data:`SAMPLES` instants ``t_k`` from now to ``t_b``, defender ``i`` is in
    time for the point ``q_k`` when ``|q_k - p_i| - r_cap <= v_d t_k``.  Its score is the first such
    ``t_k`` (the earliest point it can hold), or, when it is in time for none, a large constant plus its
-   smallest lateness ``min_k (|q_k - p_i| - r_cap - v_d t_k)``.  A defender takes the last line when it
-   ranks before every neighbour it hears (within ``r_com``, the communication graph of eq. 3): by score,
+   smallest lateness ``min_k (|q_k - p_i| - r_cap - v_d t_k)``.  A defender takes the last line when no
+   neighbour it hears (within ``r_com``, the communication graph of eq. 3) ranks before it: by score,
    then by its lead at its point, then by position (``x``, then ``y``), so that every robot ranks alike
-   without knowing ids.  It needs nothing beyond what a robot has: its pose, the attacker's state, its
-   neighbours' positions.  Two defenders out of each other's range may both go.
+   without knowing ids (two defenders at the same point both go).  It needs nothing beyond what a robot
+   has: its pose, its estimate, the attacker's state, its neighbours' positions.  Two defenders out of
+   each other's range may both go.
 3. **Where.**  Its reference becomes that point ``q_k`` (the point of least lateness when none is in
    time), still: ``p_i* = q_k``, ``v_i* = 0``; the tracking law then drives it there at full speed.  Its
    estimate ``theta_i`` goes on as before, so it rejoins its slot once the threat is over.
@@ -50,6 +53,7 @@ def last_line(
     r_cap: float,
     v_attacker: float,
     v_defender: float,
+    slots: Array | None = None,
 ) -> tuple[np.ndarray, Array]:
     """Which defenders take the last line and the points they hold (module doc).
 
@@ -60,13 +64,15 @@ def last_line(
         horizon_s: ``defender.last_line_s`` [s]; ``<= 0``: nobody, ever.
         rho_p, r_cap: the disk's radius and the capture distance [m].
         v_attacker, v_defender: top speeds [m/s].
+        slots: each defender's own slot reference of the step ``[..., n, 2]`` [m] (``None``: its position
+            stands for it).
 
     Returns:
         ``(on [..., n] bool, aim [..., n, 2])``: ``aim`` is each defender's point (also where ``on`` is
         false, for inspection); the caller replaces the slot reference of the ``on`` ones by it.
     """
     dp = np.asarray(dp, dtype=np.float64)
-    ap = np.asarray(ap, dtype=np.float64)
+    ap = np.broadcast_to(np.asarray(ap, dtype=np.float64), (*dp.shape[:-2], 2))
     n = dp.shape[-2]
     r = np.linalg.norm(ap, axis=-1)  # [...]
     t_b = np.maximum(r - rho_p, 0.0) / v_attacker
@@ -86,10 +92,18 @@ def last_line(
     aim = np.take_along_axis(q, np.broadcast_to(k[..., None], (*k.shape, 2)), axis=-2)  # [..., n, 2]
     margin = np.take_along_axis(late, k[..., None], axis=-1)[..., 0]  # lateness at the point (<= 0: early)
     heard = np.asarray(adj, dtype=bool) & ~np.eye(n, dtype=bool)
-    covers = np.min(late + v_defender * t[..., None, :], axis=-1) <= 0.0  # within r_cap of the run now
-    covered = np.any((heard | np.eye(n, dtype=bool)) & covers[..., None, :], axis=-1)  # [..., n]
+    covers = _within_cap(q, dp, r_cap)  # [..., n]: within r_cap of the run now
+    own = covers if slots is None else covers & _within_cap(q, np.asarray(slots, dtype=np.float64), r_cap)
+    covered = own | np.any(heard & covers[..., None, :], axis=-1)  # [..., n]
     on = threat[..., None] & ~covered & ~np.any(heard & _ranks_before(score, margin, dp), axis=-1)
     return on, aim
+
+
+def _within_cap(q: Array, pts: Array, r_cap: float) -> np.ndarray:
+    """``[..., n]``: which of ``pts [..., n, 2]`` lie within ``r_cap`` of one of the run's points
+    ``q [..., K, 2]``."""
+    gap: np.ndarray = np.min(np.linalg.norm(q[..., None, :, :] - pts[..., :, None, :], axis=-1), axis=-1)
+    return gap - r_cap <= 0.0
 
 
 def _ranks_before(score: Array, margin: Array, dp: Array) -> np.ndarray:
