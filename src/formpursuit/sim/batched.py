@@ -40,7 +40,7 @@ from formpursuit.world.control import (
 )
 from formpursuit.world.dynamics import Array, clamp_to_field, integrate, saturate, step_gains, wrap_angle
 from formpursuit.world.formation import _coefficients
-from formpursuit.world.intercept import apply_last_line, last_line
+from formpursuit.world.intercept import apply_last_line, last_line, time_to_disk
 from formpursuit.world.strategy import (
     AttackerStrategy,
     AttackerView,
@@ -284,15 +284,6 @@ def _last_line(cfg: Config, dp: Array, ap: Array, slots: Array, adj: np.ndarray 
                      cfg.defender.v_max, slots)
 
 
-def _threatened(cfg: Config, ap: Array) -> np.ndarray:
-    """Rows whose attacker's straight run reaches the disk within the last line's horizon (the only ones
-    :func:`_last_line` can move; ``[Ba]`` bool)."""
-    a, w = cfg.attacker, cfg.world
-    reach = np.maximum(np.linalg.norm(ap, axis=-1) - w.rho_p, 0.0) / a.v_max
-    out: np.ndarray = reach <= cfg.defender.last_line_s
-    return out
-
-
 def _step_faulty(cfg: Config, state: State, act_idx: np.ndarray, obs: Observation, action: PolicyAction,
                  ua: Array, info: StepInfo, keeps_slots: bool = False) -> tuple[State, StepInfo]:
     """:func:`step` with ``cfg.resilience``'s faults and defence (README, "Security"), after the policy
@@ -500,7 +491,8 @@ def _compiled_last_line(cfg: Config, state: State, act_idx: np.ndarray, rates: A
     on, aim = np.zeros(dp.shape[:-1], dtype=bool), np.zeros_like(dp)
     if cfg.defender.last_line_s <= 0 or keeps_slots:
         return on, aim
-    rows = np.flatnonzero(_threatened(cfg, ap))
+    reach = time_to_disk(ap, cfg.world.rho_p, cfg.attacker.v_max)
+    rows = np.flatnonzero(reach <= cfg.defender.last_line_s)  # the only ones the last line can move
     if rows.size == 0:
         return on, aim
     w, f = cfg.world, cfg.formation

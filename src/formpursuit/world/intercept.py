@@ -44,6 +44,13 @@ LATE = 1e6
 is)."""
 
 
+def time_to_disk(ap: Array, rho_p: float, v_attacker: float) -> Array:
+    """``t_b [...]`` [s]: when the attacker's straight run from ``ap [..., 2]`` at top speed reaches the
+    disk's edge (0 inside it); the last line acts only while ``t_b <= defender.last_line_s``."""
+    out: Array = np.maximum(np.linalg.norm(ap, axis=-1) - rho_p, 0.0) / v_attacker
+    return out
+
+
 def last_line(
     dp: Array,
     ap: Array,
@@ -75,13 +82,13 @@ def last_line(
     ap = np.broadcast_to(np.asarray(ap, dtype=np.float64), (*dp.shape[:-2], 2))
     n = dp.shape[-2]
     r = np.linalg.norm(ap, axis=-1)  # [...]
-    t_b = np.maximum(r - rho_p, 0.0) / v_attacker
+    t_b = time_to_disk(ap, rho_p, v_attacker)
     threat = (t_b <= horizon_s) if horizon_s > 0 else np.zeros(r.shape, dtype=bool)
     e = -ap / np.maximum(r, 1e-12)[..., None]  # toward the centre
     t = t_b[..., None] * np.linspace(0.0, 1.0, SAMPLES)  # [..., K]
     q = ap[..., None, :] + e[..., None, :] * (v_attacker * t)[..., None]  # [..., K, 2]
-    late = (np.linalg.norm(q[..., None, :, :] - dp[..., :, None, :], axis=-1) - r_cap
-            - v_defender * t[..., None, :])  # [..., n, K]
+    gap = np.linalg.norm(q[..., None, :, :] - dp[..., :, None, :], axis=-1) - r_cap  # [..., n, K]
+    late = gap - v_defender * t[..., None, :]
     in_time = late <= 0.0
     any_in_time = in_time.any(axis=-1)  # [..., n]
     first = np.argmax(in_time, axis=-1)
@@ -92,7 +99,7 @@ def last_line(
     aim = np.take_along_axis(q, np.broadcast_to(k[..., None], (*k.shape, 2)), axis=-2)  # [..., n, 2]
     margin = np.take_along_axis(late, k[..., None], axis=-1)[..., 0]  # lateness at the point (<= 0: early)
     heard = np.asarray(adj, dtype=bool) & ~np.eye(n, dtype=bool)
-    covers = _within_cap(q, dp, r_cap)  # [..., n]: within r_cap of the run now
+    covers = np.min(gap, axis=-1) <= 0.0  # [..., n]: within r_cap of the run now
     own = covers if slots is None else covers & _within_cap(q, np.asarray(slots, dtype=np.float64), r_cap)
     covered = own | np.any(heard & covers[..., None, :], axis=-1)  # [..., n]
     on = threat[..., None] & ~covered & ~np.any(heard & _ranks_before(score, margin, dp), axis=-1)
@@ -127,4 +134,4 @@ def apply_last_line(p_ref: Array, v_ref: Array, on: np.ndarray, aim: Array) -> t
     return np.where(mask, aim, p_ref), np.where(mask, 0.0, v_ref)
 
 
-__all__ = ["LATE", "SAMPLES", "apply_last_line", "last_line"]
+__all__ = ["LATE", "SAMPLES", "apply_last_line", "last_line", "time_to_disk"]
