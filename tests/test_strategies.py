@@ -31,6 +31,8 @@ DATA = Path(__file__).with_name("data")
 EXAMPLE = ROOT / "examples" / "zigzag_attacker.py"
 SUITE = [name for name in strategy_names() if name != "eq1"]
 COMMITTING = [name for name in SUITE if name != "orbit"]
+EQ1_STATE_ATOL = 1e-9
+"""Bound on a final state's difference from the recorded one [m; m/s]: see the test below."""
 
 
 def _reference_module():  # type: ignore[no-untyped-def]
@@ -43,15 +45,25 @@ def _reference_module():  # type: ignore[no-untyped-def]
 
 @pytest.mark.parametrize("kernel", ["numpy", "compiled"])
 def test_eq1_through_the_interface_is_the_recorded_simulator(kernel: str) -> None:
-    """Outcomes, end steps and final float64 states of seeded batches equal, bit for bit, those the simulator
-    recorded before strategies were pluggable (tests/data/eq1_reference.npz)."""
+    """Seeded batches end as the simulator recorded them before strategies were pluggable
+    (tests/data/eq1_reference.npz): the same outcome and end step for every episode (discrete: exact), and
+    final float64 states within ``EQ1_STATE_ATOL``.
+
+    The file was written on one CPU; numpy picks its SIMD kernels (and OpenBLAS its matmul kernel) from the
+    CPU it runs on, so the last bits of a sum or a ``cos`` differ between machines and the difference grows
+    through a closed loop of up to 1800 steps. Measured against the file: 6.7e-13 m at most on an AVX2 CPU
+    without AVX-512, numpy and compiled kernels alike. ``EQ1_STATE_ATOL`` (1e-9 m, m/s) is 1000 times that,
+    and a millionth of any change to the simulator's gains or rules would move these states by more."""
     if kernel == "compiled":
         pytest.importorskip("numba")
     ref = np.load(DATA / "eq1_reference.npz")
     now = _reference_module().record(kernel)
     assert sorted(now) == sorted(ref.files)
     for key in ref.files:
-        np.testing.assert_array_equal(now[key], ref[key], err_msg=key)
+        if ref[key].dtype.kind == "f":
+            np.testing.assert_allclose(now[key], ref[key], rtol=0, atol=EQ1_STATE_ATOL, err_msg=key)
+        else:
+            np.testing.assert_array_equal(now[key], ref[key], err_msg=key)
     # the batches are not trivial: captures and breaches both occur
     outcomes = np.concatenate([ref[k] for k in ref.files if k.endswith("_outcome")])
     assert {int(Outcome.CAPTURE), int(Outcome.BREACH)} <= set(outcomes.tolist())
