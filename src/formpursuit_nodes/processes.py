@@ -30,7 +30,9 @@ The pieces, each usable alone:
    fires on the *thread's* exit and is cleared by an exec of a privileged binary, while a pipe's EOF only
    comes when every holder of the write end is gone.
 
-``run_isolated_group()`` combines them.  Nothing here sends traffic anywhere; it only shapes the environment
+6. ``wait_until()``: wait for a condition with a deadline (the tests wait this way, never by sleeping).
+
+``run_isolated_group()`` combines 1-5.  Nothing here sends traffic anywhere; it only shapes the environment
 of the processes it starts.
 """
 
@@ -54,7 +56,7 @@ from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from types import FrameType
-from typing import Final, TextIO
+from typing import Final, TextIO, TypeVar
 
 __all__ = [
     "NETNS_SHELL_SCRIPT",
@@ -250,6 +252,34 @@ def probe_netns(timeout_s: float = 10.0) -> NetnsProbe:
     if names != ["lo"]:
         return NetnsProbe(False, f"unexpected interfaces in a new namespace: {names}")
     return NetnsProbe(True, "unshare -n works: the namespace has only lo")
+
+
+# ----------------------------------------------------------------------------------------------------
+# Waiting
+# ----------------------------------------------------------------------------------------------------
+_T = TypeVar("_T")
+
+
+def wait_until(predicate: Callable[[], _T], *, timeout_s: float, what: str,
+               seen: Callable[[], object] | None = None, poll_s: float = 0.02) -> _T:
+    """Poll ``predicate`` until it returns a truthy value, and return that value.
+
+    The bound ``timeout_s`` [s] is a deadline on a condition, never a sleep that hopes the condition holds by
+    then: on a fast machine this returns as soon as it holds, on a loaded one it waits up to the bound.
+    Past the bound it raises ``TimeoutError`` naming ``what`` was awaited and, if ``seen`` is given, what
+    it returned at the end (the state that was observed instead).
+    """
+    if not timeout_s > 0 or not poll_s > 0:
+        raise ValueError(f"timeout_s and poll_s must be > 0, got {timeout_s}, {poll_s}")
+    deadline = time.monotonic() + timeout_s
+    while True:
+        value = predicate()
+        if value:
+            return value
+        if time.monotonic() >= deadline:
+            detail = f"; saw: {seen()!r}" if seen is not None else ""
+            raise TimeoutError(f"{what}: not within {timeout_s:g} s{detail}")
+        time.sleep(min(poll_s, max(0.0, deadline - time.monotonic())))
 
 
 # ----------------------------------------------------------------------------------------------------

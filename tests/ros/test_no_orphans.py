@@ -9,11 +9,11 @@ loopback environment, so they reach nothing beyond this machine.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import subprocess
 import sys
-import time
 import uuid
 from pathlib import Path
 
@@ -21,7 +21,7 @@ import pytest
 
 pytest.importorskip("rclpy")
 
-from formpursuit_nodes.processes import loopback_env, netns_argv, probe_netns
+from formpursuit_nodes.processes import loopback_env, netns_argv, probe_netns, wait_until
 
 pytestmark = pytest.mark.ros
 
@@ -61,21 +61,22 @@ def _launch(tmp_path: Path, argv: list[str], *, real: bool) -> tuple[subprocess.
 
 
 def _wait_for(log: Path, text: str, proc: subprocess.Popen[bytes], timeout_s: float) -> None:
-    end = time.monotonic() + timeout_s
-    while time.monotonic() < end and proc.poll() is None:
-        if text in log.read_text(errors="replace"):
-            return
-        time.sleep(0.2)
-    raise AssertionError(f"no {text!r} in the log: {log.read_text(errors='replace')[-3000:]}")
+    """Until ``text`` is in the launcher's log; fails at once if the launcher exits without it."""
+    def ready() -> bool:
+        if proc.poll() is not None and text not in log.read_text(errors="replace"):
+            raise AssertionError(f"the launcher exited ({proc.returncode}) with no {text!r} in its log: "
+                                 f"{log.read_text(errors='replace')[-3000:]}")
+        return text in log.read_text(errors="replace")
+
+    wait_until(ready, timeout_s=timeout_s, what=f"{text!r} in the launcher's log",
+               seen=lambda: log.read_text(errors="replace")[-3000:])
 
 
 def _gone_within(mark: str, timeout_s: float) -> list[int]:
-    end = time.monotonic() + timeout_s
-    left = marked(mark)
-    while left and time.monotonic() < end:
-        time.sleep(0.2)
-        left = marked(mark)
-    return left
+    """The processes of this run still alive once all are gone or ``timeout_s`` has passed."""
+    with contextlib.suppress(TimeoutError):
+        wait_until(lambda: not marked(mark), timeout_s=timeout_s, what="every process of the run gone")
+    return marked(mark)
 
 
 def _cleanup(proc: subprocess.Popen[bytes], mark: str) -> None:
@@ -106,6 +107,7 @@ def _check(tmp_path: Path, argv: list[str], sig: signal.Signals, *, real: bool, 
         _cleanup(proc, mark)
 
 
+@pytest.mark.slow
 def test_sigkill_of_the_simulated_launcher_leaves_nothing_and_the_bases_at_zero(tmp_path: Path) -> None:
     rec = tmp_path / "run.mcap"
     text = _check(tmp_path, ["--defenders", "2", "--policy", "schedule", "--seed", "0", "--timeout", "60",

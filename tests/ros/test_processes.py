@@ -10,12 +10,12 @@ import os
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
 
 from formpursuit_nodes import processes as loopback
+from formpursuit_nodes.processes import wait_until
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -142,12 +142,8 @@ def _gone(pid: int) -> bool:
 
 
 def _wait_for_file(path: Path, bound_s: float = 10.0) -> str:
-    end = time.monotonic() + bound_s
-    while time.monotonic() < end:
-        if path.is_file() and path.read_text().strip():
-            return path.read_text()
-        time.sleep(0.02)
-    raise AssertionError(f"{path} never written")
+    return wait_until(lambda: path.is_file() and path.read_text().strip() and path.read_text(),
+                      timeout_s=bound_s, what=f"{path} written")
 
 
 def test_stop_processes_reaches_the_children_of_a_group_leader(tmp_path: Path) -> None:
@@ -159,10 +155,7 @@ def test_stop_processes_reaches_the_children_of_a_group_leader(tmp_path: Path) -
     child = int(_wait_for_file(pid_file))
     loopback.stop_processes([leader], grace_s=2.0, whole_group=True)
     assert leader.returncode == -signal.SIGINT
-    end = time.monotonic() + 5.0
-    while not _gone(child) and time.monotonic() < end:
-        time.sleep(0.02)
-    assert _gone(child), "the leader's child survived the group's SIGINT"
+    wait_until(lambda: _gone(child), timeout_s=5.0, what="the leader's child gone after the group's SIGINT")
 
 
 def test_stop_processes_by_pid_escalates_per_signal() -> None:
@@ -203,10 +196,9 @@ def test_caught_stop_signals_sets_a_flag_and_restores_the_handler() -> None:
     with loopback.caught_stop_signals() as flag:
         assert not flag.stop
         os.kill(os.getpid(), signal.SIGTERM)
-        end = time.monotonic() + 5.0
-        while not flag.stop and time.monotonic() < end:  # the handler runs between bytecodes
-            time.sleep(0.01)
-        assert flag.stop and flag.signal_name == "SIGTERM"
+        # the handler runs between bytecodes
+        wait_until(lambda: flag.stop, timeout_s=5.0, what="the flag set")
+        assert flag.signal_name == "SIGTERM"
     assert signal.getsignal(signal.SIGTERM) is before
 
 
@@ -224,9 +216,8 @@ def test_group_stopped_by_a_signal_counts_as_timed_out(tmp_path: Path) -> None:
         {"name": "other", "argv": sleeper("other")}]}))
     runner = subprocess.Popen([sys.executable, "-m", "formpursuit_nodes.processes", "group", str(spec),
                                str(summary)])
-    end = time.monotonic() + 10.0
-    while time.monotonic() < end and len(started.read_text().split() if started.is_file() else []) < 2:
-        time.sleep(0.05)
+    wait_until(lambda: started.is_file() and len(started.read_text().split()) >= 2, timeout_s=10.0,
+               what="both processes started")
     runner.send_signal(signal.SIGTERM)
     assert runner.wait(timeout=20) == 124
     result = json.loads(summary.read_text())

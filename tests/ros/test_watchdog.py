@@ -8,12 +8,11 @@ import signal
 import subprocess
 import sys
 import threading
-import time
 from pathlib import Path
 
 import pytest
 
-from formpursuit_nodes.processes import WATCHDOG_FD_VARIABLE, watch_parent, watchdog_pipe
+from formpursuit_nodes.processes import WATCHDOG_FD_VARIABLE, wait_until, watch_parent, watchdog_pipe
 
 pytestmark = pytest.mark.ros
 
@@ -22,11 +21,13 @@ import os, subprocess, sys, time
 from formpursuit_nodes.processes import WATCHDOG_FD_VARIABLE, child_guard, watchdog_pipe
 mode = sys.argv[1]
 if mode == "pdeathsig":  # the child only sleeps: nothing but the kernel's signal can end it
-    child = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"], preexec_fn=child_guard)
+    child = subprocess.Popen([sys.executable, "-c", "import time; print('up', flush=True); time.sleep(60)"],
+                             preexec_fn=child_guard)
 else:  # the child watches the pipe and exits on EOF; no parent-death signal
     r, w = watchdog_pipe()
     code = ("import sys, time, threading; from formpursuit_nodes.processes import watch_parent; "
-            "done = threading.Event(); watch_parent(done.set); done.wait(60); sys.exit(7)")
+            "done = threading.Event(); watch_parent(done.set); print('up', flush=True); done.wait(60); "
+            "sys.exit(7)")
     child = subprocess.Popen([sys.executable, "-c", code], pass_fds=(r,),
                              env={**os.environ, WATCHDOG_FD_VARIABLE: str(r)})
 print(child.pid, flush=True)
@@ -49,15 +50,16 @@ def test_the_child_ends_with_its_sigkilled_parent(mode: str) -> None:
     child = 0
     try:
         assert parent.stdout is not None
-        child = int(parent.stdout.readline())
-        time.sleep(1.0)  # the child is up (and watching)
+        # the parent prints its child's PID, the child (same stdout) prints "up" once it is guarded or
+        # watching: in either order
+        lines = {parent.stdout.readline().strip() for _ in range(2)}
+        assert b"up" in lines, lines
+        child = int(next(iter(lines - {b"up"})))
         assert _alive(child)
         parent.send_signal(signal.SIGKILL)
         parent.wait(timeout=10)
-        end = time.monotonic() + 10.0
-        while _alive(child) and time.monotonic() < end:
-            time.sleep(0.05)
-        assert not _alive(child), f"{mode}: child {child} outlived its parent"
+        wait_until(lambda: not _alive(child), timeout_s=10.0,
+                   what=f"{mode}: child {child} gone with its parent")
     finally:
         if child and _alive(child):
             os.kill(child, signal.SIGKILL)
