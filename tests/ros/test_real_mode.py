@@ -77,6 +77,7 @@ def _ref_lines(log: str) -> list[str]:
     return [ln for ln in log.splitlines() if ln.startswith("[ref]")]
 
 
+@pytest.mark.slow
 def test_real_mode_referee_starts_the_robots_and_calls_the_timeout(tmp_path: Path) -> None:
     timeout_s = 9.0
     robots = "d0=-0.6,-1.2,0.0;d1=0.6,-1.2,3.0;a=0.0,2.0,-1.57"
@@ -113,6 +114,7 @@ def test_real_mode_referee_decides_a_capture_and_the_exit_status(tmp_path: Path)
         assert mine and mine[-1][2] == 0.0 and mine[-1][3] == 0.0, (robot, mine[-3:])
 
 
+@pytest.mark.slow
 def test_real_mode_without_referee_drives_bases_until_the_timeout(tmp_path: Path) -> None:
     rc, log, cmds = _real_run(tmp_path, "d0=-0.6,-1.2,0.0;d1=0.6,-1.2,3.0;a=0.0,2.0,-1.57", "--no-referee")
     assert rc == 0, log[-3000:]
@@ -120,6 +122,7 @@ def test_real_mode_without_referee_drives_bases_until_the_timeout(tmp_path: Path
     _check_commands(cmds, log)
 
 
+@pytest.mark.slow
 def test_real_mode_referee_holds_the_start_while_a_robot_is_unhealthy(tmp_path: Path) -> None:
     # the attacker's mocap body appears 8 s late: its node reports "no pose" (ERROR) on /diagnostics and the
     # defenders miss it; the referee holds the start and says why, then starts once every report is healthy
@@ -135,10 +138,13 @@ def test_real_mode_referee_holds_the_start_while_a_robot_is_unhealthy(tmp_path: 
     assert holds and ready is not None and running is not None, ref
     assert max(holds) < ready < running, ref
     assert any("not ready: a (no fresh pose)" in ref[k] for k in holds), ref
-    # the last hold comes after the attacker's pose is fresh: its health report still says no pose, and the
-    # defenders (no estimate without an attacker to face) are not heard by each other yet
-    why = ref[holds[-1]]
-    assert "unhealthy: a: no pose of a yet" in why and "d0: not heard by d1" in why, why
+    # the health reports hold the start too: the attacker's node reports that it has no pose, and the
+    # defenders (no estimate without an attacker to face) are not heard by each other. Which of these a
+    # hold line shows depends on which report arrived last (the hold lines are throttled to one per 2 s,
+    # and the reports of three processes arrive in no fixed order), so the check is over all hold lines.
+    holding = " ".join(ref[k] for k in holds)
+    assert "unhealthy: " in holding and "a: no pose of a yet" in holding, ref
+    assert "d0: not heard by d1" in holding and "d1: not heard by d0" in holding, ref
     assert "health reports" in ref[ready]
     assert rc == 0 and "formpursuit-launch: captured" in log, log[-3000:]
     t_first_att = min(c[0] for c in cmds if c[1] == "a")
