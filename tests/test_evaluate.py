@@ -243,6 +243,7 @@ def test_tiny_expert_run(short: Config) -> None:
     np.testing.assert_array_equal(r.end_step, again.end_step)
 
 
+@pytest.mark.slow
 def test_keeping_freed_memory_changes_no_number() -> None:
     """The allocator setting (evaluation.memory) is taken on Linux with glibc and leaves results alone."""
     import platform

@@ -120,6 +120,7 @@ def test_a_commanded_team_keeps_its_slots(cfg: Config) -> None:
     assert not res.last_line
 
 
+@pytest.mark.slow
 def test_the_last_line_saves_the_close_spawn_and_costs_the_paper_nothing() -> None:
     """End to end in the batched simulator (seeded): the ``close`` spawn, where the team starts on the wrong
     side, loses fewer episodes with the last line; the paper's scenario loses none either way."""

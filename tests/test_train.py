@@ -157,6 +157,7 @@ def test_training_never_meets_the_evaluation_episodes(cfg: Config) -> None:
         assert d.min() > 1e-6
 
 
+@pytest.mark.slow
 def test_figures_command_writes_the_papers_figures(cfg: Config, tmp_path: Path) -> None:
     import io
 
@@ -268,6 +269,7 @@ MULTI = {
 }
 
 
+@pytest.mark.slow
 def test_groups_learn_their_own_attackers_and_log_every_part(cfg: Config, tmp_path: Path) -> None:
     c = short_cfg(cfg, **MULTI)
     t = Trainer(c, tmp_path, seed=5)
@@ -294,6 +296,7 @@ def test_groups_learn_their_own_attackers_and_log_every_part(cfg: Config, tmp_pa
     assert t.actor_buf.total_added >= 120 * 2 * (5 + 6 + 5 + 6)
 
 
+@pytest.mark.slow
 def test_groups_resume_where_they_stopped(cfg: Config, tmp_path: Path) -> None:
     c = short_cfg(cfg, **{**MULTI, "train.steps": "60", "train.checkpoint_every": "50",
                           "train.validate_every": "30", "train.validate_episodes": "4"})
@@ -369,6 +372,7 @@ def test_selection_score_mean_or_min_over_chosen_parts(cfg: Config) -> None:
         cfg.replace(**{"train.actor_drives": "1.5"})
 
 
+@pytest.mark.slow
 def test_the_min_score_picks_the_kept_actor_and_every_validation_is_kept(cfg: Config, tmp_path: Path) -> None:
     suite = {"train.validate_scenarios": "[paper, arena]", "train.validate_defenders": "[4]",
              "train.validate_select": "min", "train.validate_select_parts": "[paper_n6, paper_n4]",

@@ -71,6 +71,7 @@ def _team_mean(samples: dict[int, list[tuple[float, np.ndarray]]], t: float) -> 
     return np.mean(rows, axis=0)
 
 
+@pytest.mark.slow
 def test_team_shape_follows_commanded_rates(tmp_path: Path) -> None:
     from formpursuit_msgs_py import decode_shape_any, decode_shape_rates
     from formpursuit_nodes.recording import iter_recording

@@ -16,7 +16,7 @@ import pytest
 
 from formpursuit_nodes.processes import run_bounded
 
-pytestmark = pytest.mark.ros
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
 N, SEED, TIMEOUT_S = 6, 3, 40.0
 
 

@@ -110,6 +110,7 @@ def run_peer(out: Path, keys: Path) -> int:
 
 
 @pytest.mark.ros
+@pytest.mark.slow
 def test_foreign_status_neither_starts_nor_stops_the_team(tmp_path: Path) -> None:
     pytest.importorskip("rclpy")
     from formpursuit.security.keys import init_keys

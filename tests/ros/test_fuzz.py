@@ -80,6 +80,7 @@ def _pose(rng: np.random.Generator, now: float) -> Any:
 
 
 # ---------------------------------------------------------------------------------------------- decoders
+@pytest.mark.slow
 def test_decoders_never_raise_anything_but_decode_error() -> None:
     pytest.importorskip("rclpy")
     from geometry_msgs.msg import Twist, TwistStamped
@@ -218,7 +219,7 @@ def run_node(out: Path, keys_dir: str, steps: int, seed: int) -> int:
 
 
 @pytest.mark.ros
-@pytest.mark.parametrize("auth", [True, False])
+@pytest.mark.parametrize("auth", [True, pytest.param(False, marks=pytest.mark.slow)])
 def test_defender_node_survives_fuzzed_inputs(tmp_path: Path, auth: bool) -> None:
     pytest.importorskip("rclpy")
     from formpursuit.security.keys import init_keys

@@ -28,7 +28,7 @@ from formpursuit.policies.baselines import ShapeSchedule
 from formpursuit.settings.config import Config
 from formpursuit.sim.batched import Outcome, episode_rngs, initial_state, step
 
-pytestmark = [pytest.mark.ros, pytest.mark.slow]
+pytestmark = pytest.mark.ros
 
 SEED = 0
 N = 6
@@ -47,8 +47,10 @@ def _batched_outcome(cfg: Config) -> tuple[Outcome, float]:
 TIMER_TICKS = str(Path(__file__).with_name("timer_ticks.yaml"))
 
 
-@pytest.mark.parametrize("mode", [[], ["--executor", "single"], ["--single-process"],
-                                  ["--params-file", TIMER_TICKS]],
+@pytest.mark.parametrize("mode", [pytest.param([], marks=pytest.mark.slow),
+                                  pytest.param(["--executor", "single"], marks=pytest.mark.slow),
+                                  ["--single-process"],
+                                  pytest.param(["--params-file", TIMER_TICKS], marks=pytest.mark.slow)],
                          ids=["per-process", "python-executor", "single-process", "timer-ticks"])
 def test_six_defenders_capture_over_ros(tmp_path: Path, cfg: Config, mode: list[str]) -> None:
     result_file = tmp_path / "result.json"

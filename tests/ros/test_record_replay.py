@@ -131,6 +131,7 @@ def test_recording_holds_every_topic_and_decodes(recording: Path) -> None:
     assert info["defenders"] == N and info["policy"] == "schedule" and info["scenario"] == "paper"
 
 
+@pytest.mark.slow
 def test_replay_republishes_poses_in_order_with_their_stamp_spacing(recording: Path, tmp_path: Path) -> None:
     from formpursuit_nodes.recording import iter_recording
 

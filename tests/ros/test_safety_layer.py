@@ -76,6 +76,7 @@ def test_sigkill_of_the_commander_gives_zero_within_the_timeout_plus_one_period(
           f"{CMD_TIMEOUT_S} s, period {1 / RATE_HZ:.3f} s), then {len(after)} zeros")
 
 
+@pytest.mark.slow
 def test_estop_stops_every_base_within_0_1_s_until_released(tmp_path: Path) -> None:
     events = ["2.0:estop stop --expect 2", "3.0:estop release --expect 2"]
     data = _scenario(tmp_path, "d0,d1", events, seconds=2.0)
@@ -109,6 +110,7 @@ def _estop_stamps(data: dict[str, Any], action: str) -> list[float]:
     return out
 
 
+@pytest.mark.slow
 def test_a_robots_own_stop_outlasts_the_team_release_and_late_joiners_see_a_held_stop(tmp_path: Path) -> None:
     events = ["1.0:estop stop --robot d1", "1.5:estop stop --hold --expect 0 --discovery 0.5",
               "3.0:safety d2", "4.0:estop release --expect 3"]

@@ -18,7 +18,7 @@ pytest.importorskip("rclpy")
 from formpursuit_nodes.lan import LanHost, run_lan, udp_peers_profile
 from formpursuit_nodes.processes import loopback_env, probe_netns
 
-pytestmark = pytest.mark.ros
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 
 def team_hosts(tmp_path: Path, defenders: int, seed: int, launch_args: list[str]) -> list[LanHost]:
