@@ -3,7 +3,7 @@ the wall-clock timings the pass/fail tests in ``tests/ros`` deliberately do not 
 
     .venv/bin/python bench/bench_ros.py                 # 6 and 8 defenders, both modes, events executor
     .venv/bin/python bench/bench_ros.py --defenders 8 --modes single-process --executors events single
-    .venv/bin/python bench/bench_ros.py --suites referee replay commander lab-base stale
+    .venv/bin/python bench/bench_ros.py --suites referee replay commander lab-base stale safety
 
 Suites (``--suites``, default ``nodes``):
 
@@ -20,6 +20,9 @@ Suites (``--suites``, default ``nodes``):
   time in wall-clock mode only).
 - ``stale``: a defender whose poses stop (as ``tests/ros/test_nodes_stale.py``): how long after a pose went
   stale its first zero command was stamped.
+- ``safety``: the per-robot safety layer (as ``tests/ros/test_safety_layer.py``): after a SIGKILL of the
+  commander, how long after its last command the base got zero (command timeout 0.5 s, 20 Hz); after
+  ``formpursuit-estop stop``, how long after the stop's stamp each base got zero.
 
 The ``nodes`` suite:
 
@@ -67,7 +70,7 @@ REPO = Path(__file__).resolve().parents[1]
 CLK_TCK = os.sysconf("SC_CLK_TCK")
 PEERS = REPO / "tests" / "ros" / "ros_peers.py"
 PY = sys.executable
-SUITES = ("nodes", "referee", "replay", "commander", "lab-base", "stale")
+SUITES = ("nodes", "referee", "replay", "commander", "lab-base", "stale", "safety")
 
 
 def _children() -> dict[int, list[int]]:
@@ -431,6 +434,46 @@ def bench_stale() -> None:
     print(f"commands: {len(cmds)}, gaps between stamps {_stats(np.diff(stamps))}")
 
 
+def _safety_scenario(robots: str, events: list[str], seconds: float, cmd_timeout: float,
+                     rate_hz: float) -> dict[str, Any]:
+    peers = REPO / "tests" / "ros" / "safety_peers.py"
+    with tempfile.TemporaryDirectory(prefix="bench_safety_") as folder:
+        tmp = Path(folder)
+        out = tmp / "scenario.json"
+        spec = ProcessSpec("scenario", [PY, str(peers), "scenario", "--robots", robots, "--cmd-timeout",
+                                        str(cmd_timeout), "--rate", str(rate_hz), "--seconds", str(seconds),
+                                        "--out", str(out), "--events", *events], wait=True)
+        run_isolated_group([spec], timeout_s=seconds + 60 + 8 * len(events), grace_s=3.0,
+                           env=loopback_env(log_dir=tmp / "ros_log"), work_dir=tmp)
+        return json.loads(out.read_text()) if out.is_file() else {}
+
+
+def bench_safety(runs: int = 3) -> None:
+    cmd_timeout, rate_hz = 0.5, 20.0
+    print(f"\n=== safety layer (cmd_timeout {cmd_timeout} s, {rate_hz:g} Hz; {os.cpu_count()} CPUs) ===")
+    gaps, reactions = [], []
+    for _ in range(runs):
+        data = _safety_scenario("d0", ["2.0:kill"], 4.0, cmd_timeout, rate_hz)
+        cmds = [(r[2], r[3]) for r in data.get("record", []) if r[1] == "d0"]
+        moving = [t for t, v in cmds if v != 0.0]
+        first_zero = next((t for t, v in cmds if moving and t > moving[-1] and v == 0.0), None)
+        if first_zero is not None:
+            gaps.append(first_zero - moving[-1])
+        data = _safety_scenario("d0,d1", ["2.0:estop stop --expect 2", "3.0:estop release --expect 2"], 2.0,
+                                cmd_timeout, rate_hz)
+        stops = [float(line.rsplit("stamp ", 1)[1]) for tool in data.get("tools", [])
+                 if tool["argv"] and tool["argv"][0] == "stop"
+                 for line in tool.get("output", "").splitlines() if "stamp " in line]
+        for robot in ("d0", "d1"):
+            mine = [(r[2], r[3], r[4]) for r in data.get("record", []) if r[1] == robot]
+            zero = next((t for t, v, w in mine if stops and t >= stops[0] and v == 0.0 and w == 0.0), None)
+            if zero is not None:
+                reactions.append(zero - stops[0])
+    print(f"commander SIGKILLed, zero after its last command: {_stats(gaps)} "
+          f"(timeout + one period = {(cmd_timeout + 1 / rate_hz) * 1e3:.0f} ms)")
+    print(f"e-stop, each base's zero after the stop's stamp: {_stats(reactions)}")
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--suites", nargs="+", default=["nodes"], choices=SUITES,
@@ -448,7 +491,7 @@ def main() -> int:
                 for executor in args.executors:
                     run_one(n, args.window, args.timeout, mode, executor)
     runs = {"referee": bench_referee, "replay": bench_replay, "commander": bench_commander,
-            "lab-base": bench_lab_base, "stale": bench_stale}
+            "lab-base": bench_lab_base, "stale": bench_stale, "safety": bench_safety}
     for suite in args.suites:
         if suite in runs:
             runs[suite]()
