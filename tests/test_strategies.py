@@ -51,9 +51,10 @@ def test_eq1_through_the_interface_is_the_recorded_simulator(kernel: str) -> Non
 
     The file was written on one CPU; numpy picks its SIMD kernels (and OpenBLAS its matmul kernel) from the
     CPU it runs on, so the last bits of a sum or a ``cos`` differ between machines and the difference grows
-    through a closed loop of up to 1800 steps. Measured against the file: 6.7e-13 m at most on an AVX2 CPU
-    without AVX-512, numpy and compiled kernels alike. ``EQ1_STATE_ATOL`` (1e-9 m, m/s) is 1000 times that,
-    and a millionth of any change to the simulator's gains or rules would move these states by more."""
+    through a closed loop of up to 1800 steps. Measured against the file, numpy and compiled kernels alike:
+    6.7e-13 m at most on an AVX2 CPU without AVX-512, 2.9e-12 m with numpy's dispatch held to SSE4.2 and
+    numba compiling for a generic CPU. ``EQ1_STATE_ATOL`` (1e-9 m, m/s) is over 300 times that, and a
+    millionth of any change to the simulator's gains or rules would move these states by more."""
     if kernel == "compiled":
         pytest.importorskip("numba")
     ref = np.load(DATA / "eq1_reference.npz")
