@@ -319,12 +319,27 @@ WATCHDOG_FD_VARIABLE: Final = "FORMPURSUIT_WATCHDOG_FD"
 _PR_SET_PDEATHSIG: Final = 1
 
 
+def restore_stop_signals() -> None:
+    """``preexec_fn`` of a child process: SIGINT and SIGTERM back to their default action.
+
+    A process started from a background job (``cmd &`` in a script, ``nohup``, some CI runners) inherits
+    SIGINT *ignored*, and so would every child it starts: Python then installs no ``KeyboardInterrupt``
+    handler and ``sleep`` does not stop. The stopping rules here begin with SIGINT (``stop_processes``,
+    ``run_bounded``'s forwarded stop), so each child starts with the default action whatever its parent
+    inherited; a node that handles the signals itself installs its own handlers as before."""
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, signal.SIG_DFL)
+
+
 def child_guard(sig: int = signal.SIGTERM) -> None:
-    """``preexec_fn`` of a child process: ask the kernel for ``sig`` when the parent's starting thread ends
+    """``preexec_fn`` of a child process: the default action for the stop signals
+    (``restore_stop_signals``), then ask the kernel for ``sig`` when the parent's starting thread ends
     (``prctl(PR_SET_PDEATHSIG)``), and send it at once if the parent is already gone (the race between
-    ``fork`` and ``prctl``).  Silently nothing where ``prctl`` is missing (not Linux): the watchdog pipe
-    still works there."""
+    ``fork`` and ``prctl``).  Silently no parent-death signal where ``prctl`` is missing (not Linux): the
+    watchdog pipe still works there."""
     import ctypes
+
+    restore_stop_signals()
 
     parent = os.getppid()
     try:
@@ -423,7 +438,8 @@ def run_bounded(argv: Sequence[str], *, env: Mapping[str, str] | None, timeout_s
     try:
         proc = subprocess.Popen(list(argv), env=child_env, start_new_session=True, stdout=out,
                                 stderr=subprocess.STDOUT if out is not None else None,
-                                pass_fds=(fds[0],) if fds else (), preexec_fn=child_guard if guard else None)
+                                pass_fds=(fds[0],) if fds else (),
+                                preexec_fn=child_guard if guard else restore_stop_signals)
     except BaseException:
         for fd in fds or ():
             os.close(fd)
@@ -525,7 +541,8 @@ def run_group(
                 err = open(spec.stderr, "w") if spec.stderr else None
                 files.extend(f for f in (out, err) if f is not None)
                 child_env = None if env is None else dict(env)
-                procs[spec.name] = subprocess.Popen(spec.argv, stdout=out, stderr=err, env=child_env)
+                procs[spec.name] = subprocess.Popen(spec.argv, stdout=out, stderr=err, env=child_env,
+                                                    preexec_fn=restore_stop_signals)
                 result.pids[spec.name] = procs[spec.name].pid
             waited = [procs[s.name] for s in specs if s.wait and s.name in procs]
             while True:

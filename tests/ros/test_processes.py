@@ -151,7 +151,8 @@ def test_stop_processes_reaches_the_children_of_a_group_leader(tmp_path: Path) -
     # the leader starts a child that ignores nothing and sleeps; only a signal to the group reaches it
     script = ("import subprocess, sys, time; c = subprocess.Popen(['sleep', '30']); "
               f"open({str(pid_file)!r}, 'w').write(str(c.pid)); time.sleep(30)")
-    leader = subprocess.Popen([sys.executable, "-c", script], start_new_session=True)
+    leader = subprocess.Popen([sys.executable, "-c", script], start_new_session=True,
+                              preexec_fn=loopback.restore_stop_signals)  # as the harness starts its children
     child = int(_wait_for_file(pid_file))
     loopback.stop_processes([leader], grace_s=2.0, whole_group=True)
     assert leader.returncode == -signal.SIGINT
@@ -182,6 +183,29 @@ def test_run_bounded_writes_both_streams_to_its_log(tmp_path: Path) -> None:
     run = loopback.run_bounded([sys.executable, "-c", code], env=None, timeout_s=20.0, log=tmp_path / "x.log")
     assert not run.timed_out and run.returncode == 0
     assert (tmp_path / "x.log").read_text().splitlines() == ["out line", "err line"]
+
+
+DEFAULT_SIGINT = ("import signal, sys; "
+                  "sys.exit(0 if signal.getsignal(signal.SIGINT) is signal.default_int_handler else 3)")
+"""Exits 0 iff this Python started with SIGINT at its default action (it then installs KeyboardInterrupt)."""
+
+
+def test_children_start_with_the_default_sigint_even_where_the_caller_ignores_it(tmp_path: Path) -> None:
+    """A harness started from a background job inherits SIGINT ignored; its children must not, or the
+    SIGINT that begins every stop would not reach them."""
+    before = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        ignored = subprocess.run([sys.executable, "-c", DEFAULT_SIGINT], check=False)
+        assert ignored.returncode == 3  # the premise: a plain child inherits the ignored SIGINT
+        for guard in (False, True):
+            run = loopback.run_bounded([sys.executable, "-c", DEFAULT_SIGINT], env=None, timeout_s=20.0,
+                                       guard=guard)
+            assert not run.timed_out and run.returncode == 0, guard
+        group = loopback.run_group([loopback.ProcessSpec("p", [sys.executable, "-c", DEFAULT_SIGINT],
+                                                         wait=True)], timeout_s=20.0)
+        assert group.returncodes == {"p": 0} and not group.timed_out
+    finally:
+        signal.signal(signal.SIGINT, before)
 
 
 def test_run_bounded_forwards_a_stop_request_once_as_sigint() -> None:
