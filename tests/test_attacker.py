@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 
 from formpursuit.world.attacker import AnalyticAttackerModel, AttackerParams, attacker_input, avoidance_weight
 from formpursuit.world.dynamics import integrate
@@ -16,7 +17,9 @@ def test_weight_hand_values() -> None:
     # g(5) = (1 + cos(4 pi / 9)) / 4
     expect = (1 + math.cos(4 * math.pi / 9)) / 4
     np.testing.assert_allclose(avoidance_weight(np.array(5.0), 1.0, 10.0), expect)
-    assert avoidance_weight(np.array(10.0), 1.0, 10.0) == 0.0  # cos(pi) = -1
+    # cos(pi) = -1, so g(r_avo) = 0: to rounding, as numpy's cos (SVML on AVX-512 CPUs) need not round cos(pi)
+    # to -1 exactly; a few ulp (~1e-16) over x = 9 m is ~1e-17
+    assert avoidance_weight(np.array(10.0), 1.0, 10.0) == pytest.approx(0.0, abs=1e-15)
     assert avoidance_weight(np.array(12.0), 1.0, 10.0) == 0.0
     g = avoidance_weight(np.linspace(1.01, 9.99, 500), 1.0, 10.0)
     assert np.all(np.diff(g) < 0)  # monotonically decreasing on (r1, r2]

@@ -59,6 +59,8 @@ def test_covered_scalar_is_the_array_form(k: int) -> None:
     ref = cost._covered(start, length, width)
     s, e = np.empty(k), np.empty(k)
     got = [py(cost.covered_scalar)(start[j], length[j], width[j], s, e) for j in range(rows)]
+    # exact: sorts (they only move numbers), min, max, + and -; numpy's (pairwise) sum of the gaps has one
+    # fixed order on every CPU
     np.testing.assert_array_equal(got, ref)
 
 
@@ -67,7 +69,7 @@ def test_fmod_two_pi_is_fmod() -> None:
     x = np.concatenate([rng.uniform(0, 4 * cost.TWO_PI, 5000), rng.uniform(-30, 60, 500),
                         [0.0, cost.TWO_PI, 2 * cost.TWO_PI, 4 * cost.TWO_PI, np.nextafter(cost.TWO_PI, 0)]])
     got = [py(cost.fmod_two_pi)(v) for v in x]
-    np.testing.assert_array_equal(got, np.fmod(x, cost.TWO_PI))
+    np.testing.assert_array_equal(got, np.fmod(x, cost.TWO_PI))  # exact: fmod and Sterbenz steps don't round
 
 
 @pytest.mark.parametrize("bounded", [False, True])
@@ -86,6 +88,7 @@ def test_open_loop_scalar_is_the_array_form(bounded: bool) -> None:
         controls = rng.normal(size=n_c * 5) * scale
         ref = est(theta0, controls.reshape(n_c, 5)[hold])
         py(control.open_loop_scalar)(theta0, controls, hold.astype(np.int64), est.constants(), th)
+        # exact: +, *, min and max in the same order (np.cumsum adds in sequence, as the form does)
         np.testing.assert_array_equal(th, ref)
 
 
@@ -302,11 +305,14 @@ def test_compiled_and_numpy_experts_decide_alike(compiled_expert: ExpertPolicy, 
         for _ in range(3):
             a = num.act(obs, rng_a).theta_dot
             b = com.act(obs, rng_b).theta_dot
+            # exact: a decision is a particle, made by the same numpy PSO from the same draws; the costs only
+            # rank the particles, and they differ by <= COST_RTOL, so only a near-tie could pick another one
+            # (none here: also equal with numpy's transcendental functions 4 ulp off and another BLAS kernel)
             np.testing.assert_array_equal(a, b)
             assert num.last_cost is not None and com.last_cost is not None
             np.testing.assert_allclose(com.last_cost, num.last_cost, rtol=COST_RTOL, atol=1e-12)
         assert rng_a.bit_generator.state == rng_b.bit_generator.state  # the same draws were made
-        np.testing.assert_array_equal(num.memory, com.memory)
+        np.testing.assert_array_equal(num.memory, com.memory)  # exact: the decisions' particles, as above
 
 
 @needs_numba
@@ -320,6 +326,8 @@ def test_evaluate_runs_the_expert_on_the_chosen_kernel(compiled_expert: ExpertPo
     make_policy("schedule", cfg, kernel="compiled")  # a policy without a kernel of its own ignores it
     runs = [evaluate(cfg, "expert", 6, 3, seed=1, progress=False, kernel=k) for k in ("numpy", "compiled")]
     assert [r.kernel for r in runs] == ["numpy", "compiled"]
+    # exact: discrete; the experts' decisions coincide (above) and the two runs' states agree to below 1e-12
+    # to the end (measured with numpy's transcendental functions 4 ulp off libm's, as on AVX-512 CPUs)
     np.testing.assert_array_equal(runs[0].outcome, runs[1].outcome)
     np.testing.assert_array_equal(runs[0].end_step, runs[1].end_step)
 

@@ -154,7 +154,9 @@ def test_avoidance_weight(path: str, label: str, r: np.ndarray, r1: float, r2: f
         torch = torch_or_skip()
         got = avoidance_weight(torch.tensor(r), torch.tensor(r1, dtype=torch.float64),
                                torch.tensor(r2, dtype=torch.float64), torch_ops())
-        np.testing.assert_allclose(got.numpy(), ref, rtol=1e-13, atol=1e-13)  # the same operations
+        # the same operations, but numpy's and torch's own cos: a few ulp (~1e-15) of 1 + cos, over x >=
+        # G_FLOOR r1, where g ~ 0 (r near r2, 1 + cos(pi) cancels): 1e-15 of g's largest value
+        np.testing.assert_allclose(got.numpy(), ref, rtol=1e-13, atol=1e-15 * scale)
 
 
 def _eq1_cases() -> list[tuple[str, np.ndarray, np.ndarray, AttackerParams]]:
@@ -515,7 +517,7 @@ def test_own_slot_reference_is_the_diagonal(n: int) -> None:
     idx = np.arange(n)
     close(ref, formation(theta, n)[:, idx, idx], 10.0)
     close(vel, reference_velocity(theta, rate, n)[:, idx, idx], 10.0 * n)
-    a, b = own_slots(theta, rate)
+    a, b = own_slots(theta, rate)  # exact: own_slots is own_slot_reference (the same numpy calls)
     np.testing.assert_array_equal(a, ref)
     np.testing.assert_array_equal(b, vel)
 
@@ -660,7 +662,9 @@ def test_negotiation(n: int, path: str) -> None:
                 kept = neighbours_within(p[i], nb, r_com)
                 assert kept == [k for k, j in enumerate(others) if adj[i, j]]
                 got = consensus_term(theta[i], np.array([nb[k][1] for k in kept]).reshape(-1, 5), c_neg)
-            np.testing.assert_array_equal(got, ref[i])  # the same sum, bit for bit
+            # the same sum, bit for bit: exact, the neighbours' differences (phi's through the fmod wrap)
+            # summed in index order by the same numpy reduction over j (non-neighbours there add zeros)
+            np.testing.assert_array_equal(got, ref[i])
 
 
 def oracle_tracking(p: np.ndarray, pr: np.ndarray, vr: np.ndarray, k_p: float, drag: float,
@@ -712,7 +716,7 @@ def test_wall_clamp(path: str) -> None:
     p, v = _wall_cases()
     hx, hy = 10.0, 15.0
     ref_p, ref_v = clamp_to_field(p, v, hx, hy)
-    if path == "oracle":
+    if path == "oracle":  # exact: comparisons and copies only
         lim = (hx, hy)
         exp_p = [[min(lim[k], max(-lim[k], x[k])) for k in range(2)] for x in p]
         exp_v = [[0.0 if (x[k] > lim[k] and w[k] > 0) or (x[k] < -lim[k] and w[k] < 0) else w[k]

@@ -104,7 +104,7 @@ def test_the_choice_does_not_depend_on_the_robots_order(cfg: Config) -> None:
         perm = rng.permutation(n)
         on_p, aim_p = _line(cfg, dp[perm].tolist(), ap.tolist())
         assert on_p.tolist() == on[perm].tolist()
-        np.testing.assert_array_equal(aim_p, aim[perm])
+        np.testing.assert_array_equal(aim_p, aim[perm])  # exact: points of the run (from ap alone), by index
         ties += int(on[0] or on[1])
     assert ties >= 5  # the mirror pairs did decide some episodes
 

@@ -318,6 +318,7 @@ def test_actor_export_round_trip(tmp_path: Path) -> None:
         back = nets.actor_from_dict({k: f[k] for k in f.files})
     rng = np.random.default_rng(3)
     theta, s_a = rng.normal(size=(20, 5)), rng.normal(size=(20, 4)) * 5
+    # exact: the same torch forward pass with the same float64 weights (the file keeps them bit for bit)
     np.testing.assert_array_equal(back.act(theta, s_a), actor.act(theta, s_a))
     assert torch.equal(back.in_scale, actor.in_scale) and back.input_transform == "phi_sincos"
 

@@ -69,6 +69,8 @@ def test_an_honest_resilient_run_with_f0_is_the_plain_simulator() -> None:
     a = run_batch(cfg, make_policy("schedule", cfg), 6, seed=3, episodes=8, kernel="numpy", record=True)
     b = run_batch(faulty, make_policy("schedule", faulty), 6, seed=3, episodes=8, kernel="numpy", record=True)
     assert a.trajectories is not None and b.trajectories is not None
+    # exact: both paths make the same numpy calls on the same arrays (W-MSR with f = 0 forms eq. 3's products
+    # and sum, the bound clips nothing of an honest team's term), so any CPU gives both the same numbers
     assert np.array_equal(a.outcome, b.outcome) and np.array_equal(a.end_step, b.end_step)
     assert np.array_equal(a.trajectories.defender_pos, b.trajectories.defender_pos)
 

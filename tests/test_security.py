@@ -169,6 +169,7 @@ def test_trimming_with_f_zero_is_eq3_bit_for_bit() -> None:
         n = int(rng.integers(2, 11))
         theta = rng.normal(size=(4, n, 5)) * [3.0, 3.0, 2.0, 1.0, 2.0]
         adj = comm_graph(rng.uniform(-4, 4, size=(4, n, 2)), 4.0)
+        # exact: the same products (mask or adj times the wrapped differences) and the same numpy sum
         assert np.array_equal(resilient_negotiation_term(theta, adj, 1.5, 0),
                               negotiation_term(theta, adj, 1.5))
         assert np.array_equal(resilient_negotiation_for(theta[0, 0], theta[0, 1:], 1.5, 0),

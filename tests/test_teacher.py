@@ -70,6 +70,7 @@ def test_the_team_size_actor_round_trips_to_numpy(cfg: Config, tmp_path: Path) -
         np.testing.assert_allclose(numpy_actor(theta, s_a, size), ref, rtol=0, atol=1e-9)
     # the 11th input is n itself, after phi_sincos's ten
     feats = actor_features(theta, s_a, "phi_sincos_n", n)
+    # exact: the same numpy cos and sin of the same arrays in the same process
     np.testing.assert_array_equal(feats[:, :10], actor_features(theta, s_a, "phi_sincos"))
     np.testing.assert_array_equal(feats[:, 10], n)
     assert np.abs(numpy_actor(theta, s_a, 4) - numpy_actor(theta, s_a, 10)).max() > 1e-3
@@ -87,7 +88,7 @@ def test_the_team_size_actor_round_trips_to_numpy(cfg: Config, tmp_path: Path) -
         numpy_actor(theta, s_a, np.array([4, 5]))
     # the other transforms still load and ignore n; an unknown one is refused by name
     raw = nets.actor_to_dict(nets.ActorNet.from_config(cfg, seed=1))
-    np.testing.assert_array_equal(NumpyActor(raw)(theta, s_a), NumpyActor(raw)(theta, s_a, 8))
+    np.testing.assert_array_equal(NumpyActor(raw)(theta, s_a), NumpyActor(raw)(theta, s_a, 8))  # same path
     with pytest.raises(ValueError, match="unknown input transform 'phi_n'"):
         NumpyActor({**raw, "input_transform": np.array("phi_n")})
 
