@@ -41,6 +41,7 @@ def test_core_import_loads_neither_rclpy_nor_torch() -> None:
 # The layers of the core, bottom to top (docs/architecture.md).  A module may import its own layer and the
 # layers below it; layers of one rank do not import each other.
 LAYERS: dict[str, int] = {
+    "episode": 0,
     "progress": 0,
     "security": 0,
     "settings": 0,

@@ -33,9 +33,8 @@ from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout, String
 
-from formpursuit.robot.safety import EstopAction  # the actions the safety gate takes are the wire's
+from formpursuit.episode import EpisodeState, EstopAction  # the episode's words are the wire's
 from formpursuit.security.auth import MAC_BYTES, Drop, Signer, TrustCounters, Verifier
-from formpursuit.sim.referee import EpisodeState  # the states the referee decides are the wire's states
 
 __all__ = [
     "ESTOP_SCHEMA",

@@ -27,6 +27,7 @@ import math
 from dataclasses import dataclass, field
 from enum import StrEnum
 
+from formpursuit.episode import EstopAction
 from formpursuit.world.unicycle import UnicycleLimits, clamp_command
 
 __all__ = [
@@ -39,13 +40,6 @@ __all__ = [
 
 DEFAULT_CMD_TIMEOUT_S = 0.5
 """A command older than this no longer drives the base [s]."""
-
-
-class EstopAction(StrEnum):
-    """What an emergency-stop message asks (the wire's values, ``formpursuit_msgs_py.encode_estop``)."""
-
-    STOP = "stop"
-    RELEASE = "release"
 
 
 class Reason(StrEnum):

@@ -13,7 +13,6 @@ active batch, so long episodes do not pay for short ones.
 
 from __future__ import annotations
 
-import enum
 import json
 import math
 from collections.abc import Callable, Sequence
@@ -24,6 +23,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from formpursuit.attackers.registry import attacker_rngs, make_strategy
+from formpursuit.episode import Outcome
 from formpursuit.policies.base import Observation, Policy, PolicyAction
 from formpursuit.settings.config import Config, WorldConfig
 from formpursuit.world import compiled
@@ -48,13 +48,6 @@ from formpursuit.world.strategy import (
     StrategyError,
     checked_input,
 )
-
-
-class Outcome(enum.IntEnum):
-    TIMEOUT = 0
-    CAPTURE = 1
-    BREACH = 2
-    RUNNING = -1
 
 
 @dataclass(frozen=True)

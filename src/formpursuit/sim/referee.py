@@ -19,31 +19,18 @@ import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from enum import StrEnum
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 
+from formpursuit.episode import EpisodeState
 from formpursuit.settings.config import WorldConfig
 from formpursuit.sim.batched import Outcome, judge
 from formpursuit.world.attacker import nearest_defender
 
 __all__ = ["Announcement", "EpisodeState", "Referee"]
-
-
-class EpisodeState(StrEnum):
-    """State of an episode: running, or one of its outcomes."""
-
-    RUNNING = "running"
-    CAPTURED = "captured"
-    """A defender came within ``r_cap`` of the attacker."""
-    BREACHED = "breached"
-    """The attacker entered the protected disk."""
-    TIMEOUT = "timeout"
-    ABORTED = "aborted"
-    """Stopped from outside (operator, shutdown, failure of a node)."""
 
 
 @dataclass(frozen=True)
