@@ -17,6 +17,7 @@ Run: ``python -m formpursuit_nodes.referee_node --ros-args -p team_size:=6 -p co
 from __future__ import annotations
 
 import functools
+import re
 from collections.abc import Sequence
 
 from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
@@ -71,6 +72,11 @@ PARAMS: list[ParamSpec] = [
     *pose_param_specs(),
     *signing_param_specs("ref"),
 ]
+
+
+_NUMBERS = re.compile(r"\d+\.\d+")
+"""Decimal figures in a hold reason (an age: "last health report 1.3 s ago"; robot names have none): a
+reason that differs only in them is the same reason, throttled; any other change is said at once."""
 
 
 class RefereeNode(Node):
@@ -146,8 +152,8 @@ class RefereeNode(Node):
                                  *(["unhealthy: " + "; ".join(unhealthy)] if unhealthy else [])])
                 if now - self.t_created > self.p["ready_timeout"]:
                     ref.end(EpisodeState.ABORTED, why)
-                else:
-                    self.warn.warn("hold", f"holding the start: {why}")
+                else:  # a new reason at once, the same one again at most every 2 s
+                    self.warn.warn("hold: " + _NUMBERS.sub("#", why), f"holding the start: {why}")
                 return
             if self.t_ready is None:
                 self.t_ready = now

@@ -138,13 +138,12 @@ def test_real_mode_referee_holds_the_start_while_a_robot_is_unhealthy(tmp_path: 
     assert holds and ready is not None and running is not None, ref
     assert max(holds) < ready < running, ref
     assert any("not ready: a (no fresh pose)" in ref[k] for k in holds), ref
-    # the health reports hold the start too: the attacker's node reports that it has no pose, and the
-    # defenders (no estimate without an attacker to face) are not heard by each other. Which of these a
-    # hold line shows depends on which report arrived last (the hold lines are throttled to one per 2 s,
-    # and the reports of three processes arrive in no fixed order), so the check is over all hold lines.
+    # the health reports hold the start too: the attacker's node reports that it has no pose. The referee
+    # says each new reason at once (a repeated one every 2 s), so the hold lines show the attacker's report
+    # whatever order the three processes' reports arrive in; which other reports a line names (the
+    # defenders' first reports, whether they hear each other yet) depends on that order, so not checked
     holding = " ".join(ref[k] for k in holds)
     assert "unhealthy: " in holding and "a: no pose of a yet" in holding, ref
-    assert "d0: not heard by d1" in holding and "d1: not heard by d0" in holding, ref
     assert "health reports" in ref[ready]
     assert rc == 0 and "formpursuit-launch: captured" in log, log[-3000:]
     t_first_att = min(c[0] for c in cmds if c[1] == "a")
