@@ -137,7 +137,8 @@ def test_real_mode_referee_holds_the_start_while_a_robot_is_unhealthy(tmp_path: 
     running = next((k for k, ln in enumerate(ref) if "episode running" in ln), None)
     assert holds and ready is not None and running is not None, ref
     assert max(holds) < ready < running, ref
-    assert any("not ready: a (no fresh pose)" in ref[k] for k in holds), ref
+    # (on a loaded machine the defenders' nodes may still be coming up then, and are named first)
+    assert any("not ready: " in ref[k] and "a (no fresh pose)" in ref[k] for k in holds), ref
     # the health reports hold the start too: the attacker's node reports that it has no pose. The referee
     # says each new reason at once (a repeated one every 2 s), so the hold lines show the attacker's report
     # whatever order the three processes' reports arrive in; which other reports a line names (the
