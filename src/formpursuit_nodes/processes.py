@@ -541,8 +541,9 @@ def run_group(
                 err = open(spec.stderr, "w") if spec.stderr else None
                 files.extend(f for f in (out, err) if f is not None)
                 child_env = None if env is None else dict(env)
+                # child_guard: a runner that is SIGKILLed (its own parent gone) leaves no child behind
                 procs[spec.name] = subprocess.Popen(spec.argv, stdout=out, stderr=err, env=child_env,
-                                                    preexec_fn=restore_stop_signals)
+                                                    preexec_fn=child_guard)
                 result.pids[spec.name] = procs[spec.name].pid
             waited = [procs[s.name] for s in specs if s.wait and s.name in procs]
             while True:

@@ -226,6 +226,26 @@ def test_caught_stop_signals_sets_a_flag_and_restores_the_handler() -> None:
     assert signal.getsignal(signal.SIGTERM) is before
 
 
+def test_a_sigkilled_group_runner_leaves_no_child(tmp_path: Path) -> None:
+    """The runner's children carry its parent-death signal: SIGKILL of the runner, which has no chance to
+    stop them, still ends them (a test killed mid-run leaves no launcher driving on)."""
+    spec, summary, started = tmp_path / "spec.json", tmp_path / "summary.json", tmp_path / "started"
+    spec.write_text(json.dumps({"timeout_s": 60.0, "grace_s": 2.0, "processes": [
+        {"name": "child", "argv": ["sh", "-c", 'echo $$ > "$0.part" && mv "$0.part" "$0" && exec sleep 60',
+                                   str(started)], "wait": True}]}))
+    runner = subprocess.Popen([sys.executable, "-m", "formpursuit_nodes.processes", "group", str(spec),
+                               str(summary)])
+    try:
+        child = int(_wait_for_file(started))
+        assert not _gone(child)
+        runner.kill()
+        runner.wait(timeout=20)
+        wait_until(lambda: _gone(child), timeout_s=10.0, what=f"the runner's child {child} gone with it")
+    finally:
+        if runner.poll() is None:
+            runner.kill()
+
+
 def test_group_stopped_by_a_signal_counts_as_timed_out(tmp_path: Path) -> None:
     """SIGTERM to the group runner stops every process it started (last first) and reports a timeout."""
     spec = tmp_path / "spec.json"
