@@ -288,7 +288,7 @@ def _step_faulty(cfg: Config, state: State, act_idx: np.ndarray, obs: Observatio
       and falls silent (no neighbour hears it); with ``reform`` the others take ``n - 1`` slots after
       ``membership_timeout_s``, each the rank of its id among the alive ids;
     - eq. 3 is W-MSR-trimmed with ``trim_f`` (:func:`formpursuit.world.control.resilient_negotiation_term`)
-      and bounded as a robot bounds it (``robot.agent.NEGOTIATION_BOUND_FACTOR``);
+      and bounded as a robot bounds it (``world.control.NEGOTIATION_BOUND_FACTOR``);
     - neither the rogue nor the dead defender can capture (the team's success is the honest robots').
     """
     from formpursuit.policies.adversary import adversarial_estimate

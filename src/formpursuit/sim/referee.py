@@ -7,8 +7,8 @@ positions to :class:`Referee`, which judges them with the batched simulator's ru
 a capture) plus a timeout on the episode clock the caller advances (``t_episode``), reports every change of
 state through a callback as an :class:`Announcement`, and writes the outcome as JSON.
 
-Nothing here talks to ROS: the nodes turn an announcement into a status message (the wire contract's own
-``EpisodeState`` has the same values as the one here, and a test keeps them equal).  The only clock read
+Nothing here talks to ROS: the nodes turn an announcement into a status message (``EpisodeState`` is the
+episode's vocabulary, ``formpursuit.episode``, which the wire contract uses as it is).  The only clock read
 here is the one that measures how long ago the episode ended (``done``), injected for tests.
 """
 

@@ -2,8 +2,8 @@
 
 The formation decides where the team waits and how it closes; it cannot make a robot on the far side of
 the ring arrive in time when the attacker is already close (the ``close`` spawn, docs/attackers.md).  The
-last line is a rule every defender applies for itself, beside the tracking law (docs/architecture.md,
-"The last line"):
+last line is a rule every defender applies for itself, beside the tracking law (docs/paper.md #13, and
+docs/architecture.md where it describes one defender's tick):
 
 1. **Threat.**  The attacker's straight run from where it is to the disk's centre, at its top speed
    ``v_a``, reaches the disk's edge after ``t_b = max(|p_a| - rho_p, 0) / v_a``.  Only when
