@@ -2,7 +2,8 @@
 # The two entry points of the README:  ./run.sh demo   (set up, run the main job: the ROS 2 pursuit demo)
 #                                       ./run.sh test   (set up, run lint, types and the fast tier of tests)
 # ./run.sh test --all runs every test (the fast tier and the tests marked slow), ./run.sh test --slow only
-# the slow ones; any other argument goes to pytest. CI (.ci/run) runs the fast tier, then the slow one.
+# the slow ones; any other argument goes to pytest. CI (.ci/run) runs the fast tier, the slow one, then the
+# fast tier again with numpy's SIMD dispatch held below AVX2 (docs/testing.md).
 set -euo pipefail
 cd "$(dirname "$0")"
 cmd=${1:-}
