@@ -27,16 +27,18 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.executors import Executor, SingleThreadedExecutor
 from rclpy.node import Node
 
-from formpursuit.policies.base import Policy
-from formpursuit.settings.config import Config, load_config
-from formpursuit.sim.referee import Announcement
 from formpursuit_nodes.processes import StopFlag, watch_parent
+
+if TYPE_CHECKING:  # names for annotations only: the safety node imports this module and none of these
+    from formpursuit.policies.base import Policy
+    from formpursuit.settings.config import Config
+    from formpursuit.sim.referee import Announcement
 
 __all__ = [
     "EXECUTORS",
@@ -104,6 +106,11 @@ def declare_all(node: Node, specs: Sequence[ParamSpec]) -> dict[str, Any]:
         if isinstance(param.value, float) and not math.isfinite(param.value):
             raise ValueError(f"parameter {spec.name}: must be finite, got {param.value}")
     return values
+
+
+def clock_seconds(node: Node) -> float:
+    """The node's ROS clock [s] (simulation time when the node uses ``/clock``)."""
+    return node.get_clock().now().nanoseconds * 1e-9
 
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
@@ -259,6 +266,8 @@ def params_from_files(paths: Sequence[Path | str | None], node: str) -> dict[str
 
 def load_node_config(path: str, scenario: str) -> Config:
     """The core configuration named by the node parameters ``config`` (file or empty) and ``scenario``."""
+    from formpursuit.settings.config import load_config
+
     return load_config(path or None, scenario=scenario or None)
 
 

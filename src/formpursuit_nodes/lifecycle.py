@@ -61,18 +61,13 @@ from formpursuit_msgs_py import (
 )
 from formpursuit_msgs_py.diagnostics import encode_health
 from formpursuit_msgs_py.topics import battery_topic
-from formpursuit_nodes.common import ParamSpec, declare_all, load_auth
+from formpursuit_nodes.common import ParamSpec, clock_seconds, declare_all, load_auth
 
 __all__ = ["EpisodeNode", "RobotNode", "clock_seconds", "pose_is_fresh"]
 
 _TRUST_REASONS = frozenset(d.value for d in Drop)
 """The trust counters' own drop reasons (authentication, bounds, errors); decoders' reasons are counted per
 stream by the decoders themselves."""
-
-
-def clock_seconds(node: Node) -> float:
-    """The node's ROS clock [s] (simulation time when the node uses ``/clock``)."""
-    return node.get_clock().now().nanoseconds * 1e-9
 
 
 def pose_is_fresh(pose: PlanarPose | None, now: float, timeout_s: float) -> bool:

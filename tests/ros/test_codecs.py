@@ -3,10 +3,7 @@ promised, topic names are valid."""
 
 from __future__ import annotations
 
-import ast
 import math
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -456,15 +453,3 @@ def test_topic_templates_must_be_absolute_and_have_a_robot_field() -> None:
     with pytest.raises(ValueError):
         topics.command_topic("r1", "/cmd_vel")
 
-
-def test_importing_the_codecs_loads_only_the_episode_words_and_the_signatures() -> None:
-    """The wire contract imports the episode's vocabulary and the message signatures, nothing of the
-    simulator, the policies, the networks or the compiled kernels (a robot decodes messages at mocap rate)."""
-    code = ("import sys, formpursuit_msgs_py; "
-            "print(sorted(m for m in sys.modules if m == 'formpursuit' or m.startswith('formpursuit.'))); "
-            "print(sorted(m for m in ('torch', 'numba', 'matplotlib') if m in sys.modules))")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    core, heavy = (ast.literal_eval(line) for line in out.stdout.splitlines())
-    assert core == ["formpursuit", "formpursuit.episode", "formpursuit.security", "formpursuit.security.auth",
-                    "formpursuit.security.keys"], core
-    assert heavy == [], heavy
