@@ -3,8 +3,8 @@ emergency stop asks.
 
 These are the words the wire carries (``formpursuit_msgs_py``: the episode status, the e-stop) and that the
 simulator, the referee and the safety gate decide. They live below all of them and import nothing but
-``enum``, so that decoding a message loads no simulator, policy or network (``tests/test_layering.py``
-measures it).
+``enum``, so that decoding a message loads no simulator, policy or network (``tests/ros/test_import_cost.py``
+holds what it loads).
 """
 
 from __future__ import annotations

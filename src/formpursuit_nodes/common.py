@@ -48,6 +48,7 @@ __all__ = [
     "StopFlag",
     "auth_param_specs",
     "build_policy",
+    "clock_seconds",
     "declare_all",
     "episode_param_specs",
     "health_param_specs",

@@ -78,10 +78,12 @@ __all__ = [
     "loopback_env",
     "netns_argv",
     "probe_netns",
+    "restore_stop_signals",
     "run_bounded",
     "run_group",
     "run_isolated_group",
     "stop_processes",
+    "wait_until",
     "watch_parent",
     "watchdog_pipe",
 ]
