@@ -6,7 +6,9 @@ messages arrived or at ``--max-seconds``.
 
 ``mocap``: play a fake vrpn_mocap for robots ``--robots`` (name=x,y,yaw; fixed poses stamped now, 30 Hz, on
 ``/vrpn_mocap/<robot>/pose``, best effort) and record every ``cmd_vel`` of the robots in ``--listen`` for
-``--seconds``; writes the commands to ``--out``.  ``--late name=seconds`` starts that robot's poses late.
+``--seconds``; writes the commands to ``--out``.  ``--late name=seconds`` starts that robot's poses that
+long after its node first reported an error on ``/diagnostics`` (it has no pose yet), however late the
+node came up; ``--seconds`` then counts from that start.
 
 ``jam``: publish malformed shape estimates (wrong length, wrong layout version, a NaN, an unknown sender)
 on ``--topics`` at 15 Hz for ``--seconds``; writes how many of each it sent to ``--out``.
@@ -101,9 +103,19 @@ def run_listen(args: argparse.Namespace) -> int:
 
 
 def run_mocap(args: argparse.Namespace) -> int:
+    from diagnostic_msgs.msg import DiagnosticArray
     from geometry_msgs.msg import PoseStamped, TwistStamped
 
-    from formpursuit_msgs_py import COMMAND_QOS, POSE_QOS, decode_command, encode_pose
+    from formpursuit.monitor.health import Level
+    from formpursuit_msgs_py import (
+        COMMAND_QOS,
+        DIAGNOSTICS_QOS,
+        DIAGNOSTICS_TOPIC,
+        POSE_QOS,
+        decode_command,
+        encode_pose,
+    )
+    from formpursuit_msgs_py.diagnostics import decode_health
 
     rclpy, flag = _init()
     node = rclpy.create_node("fake_vrpn_mocap")
@@ -117,15 +129,24 @@ def run_mocap(args: argparse.Namespace) -> int:
             lambda m, r=r: cmds.append([time.monotonic() - t0, r, *decode_command(m)]), COMMAND_QOS)
     t_pub = 0.0
     late = {name: float(sec) for name, sec in (item.split("=") for item in args.late.split(";") if item)}
+    start = {r: t0 for r in robots if r not in late}  # when each robot's poses begin [monotonic s]
+
+    def on_health(msg: DiagnosticArray) -> None:
+        for report in decode_health(msg):
+            r = report.hardware_id
+            if r in late and r not in start and report.level >= Level.ERROR:
+                start[r] = time.monotonic() + late[r]
+
+    node.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, on_health, DIAGNOSTICS_QOS)
     try:
-        while not flag.stop and time.monotonic() - t0 < args.seconds:
+        while not flag.stop and time.monotonic() - max([t0, *start.values()]) < args.seconds:
             rclpy.spin_once(node, timeout_sec=0.005)
             now = time.monotonic()
             if now - t_pub >= 1 / 30:
                 t_pub = now
                 stamp = node.get_clock().now().nanoseconds * 1e-9
                 for r, (x, y, yaw) in robots.items():
-                    if now - t0 >= late.get(r, 0.0):
+                    if r in start and now >= start[r]:
                         pubs[r].publish(encode_pose(stamp, x, y, yaw))
     finally:
         _write(args.out, {"cmds": cmds})
@@ -251,7 +272,8 @@ def main() -> int:
     mocap.add_argument("--listen", required=True, help="robots whose cmd_vel to record")
     mocap.add_argument("--out", type=Path, required=True)
     mocap.add_argument("--seconds", type=float, default=10.0)
-    mocap.add_argument("--late", default="", help="name=seconds;...: publish these robots' poses late")
+    mocap.add_argument("--late", default="",
+                       help="name=seconds;...: poses begin that long after the first error report")
     jam = sub.add_parser("jam")
     jam.add_argument("--topics", required=True)
     jam.add_argument("--out", type=Path, required=True)

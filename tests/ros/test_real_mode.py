@@ -124,13 +124,14 @@ def test_real_mode_without_referee_drives_bases_until_the_timeout(tmp_path: Path
 
 @pytest.mark.slow
 def test_real_mode_referee_holds_the_start_while_a_robot_is_unhealthy(tmp_path: Path) -> None:
-    # the attacker's mocap body appears 8 s late: its node reports "no pose" (ERROR) on /diagnostics and the
-    # defenders miss it; the referee holds the start and says why, then starts once every report is healthy
-    # (the attacker stands 0.15 m from d1: captured as soon as the episode runs)
+    # the attacker's mocap body appears 3 s after its node reported "no pose" (ERROR) on /diagnostics (the
+    # fake mocap hears that report too: counted from it, not from the clock, so a machine that brings the
+    # nodes up late still shows it); the defenders miss it; the referee holds the start and says why, then
+    # starts once every report is healthy (the attacker stands 0.15 m from d1: captured as soon as it runs)
     slow_start = tmp_path / "slow_start.yaml"
     slow_start.write_text("/**/referee:\n  ros__parameters:\n    start_delay: 3.0\n")
     rc, log, cmds = _real_run(tmp_path, "d0=-0.6,-1.2,0.0;d1=0.6,-1.2,3.0;a=0.6,-1.05,-1.57",
-                              "--params-file", str(slow_start), late="a=8", timeout_s=9.0)
+                              "--params-file", str(slow_start), late="a=3", timeout_s=9.0)
     ref = _ref_lines(log)
     holds = [k for k, ln in enumerate(ref) if "holding the start" in ln]
     ready = next((k for k, ln in enumerate(ref) if "every robot is ready" in ln), None)
