@@ -8,10 +8,11 @@
 nodes send (``[arrival monotonic s, robot, header stamp s, v, omega]``), and play ``--events``, each
 ``D:what`` ``D`` seconds after the previous one finished (the first after every robot's base first moved):
 ``kill`` SIGKILL of the commander, ``estop ARGS`` a ``formpursuit-estop ARGS`` run, ``safety ROBOT`` a late
-safety node; ``--seconds`` after the last event it writes the record, the events' wall times and the
-tools' output to ``--out``.
+safety node; ``--seconds`` after the last event (and once each ``--until-moving`` robot's base was driven
+again, stamped more than 0.5 s after that event ended: a late joiner's discovery takes its time on a loaded
+machine) it writes the record, the events' wall times and the tools' output to ``--out``.
 
-All loops are bounded (``--seconds``).
+All loops are bounded (``--seconds``, plus 60 s for the events and the wait for motion).
 """
 
 from __future__ import annotations
@@ -113,12 +114,18 @@ def run_scenario(args: argparse.Namespace) -> int:
         if all(any(rec[1] == r and rec[3] != 0.0 for rec in record) for r in early):
             break
     t0 = time.monotonic()
-    t_prev = t0  # the end of the previous event
+    t_prev, t_prev_wall = t0, time.time()  # the end of the previous event
+    until_moving = [r for r in args.until_moving.split(",") if r]
+
+    def moved_since_last_event() -> bool:  # every --until-moving robot driven, stamped 0.5 s after it
+        return all(any(rec[1] == r and rec[3] != 0.0 and rec[2] > t_prev_wall + 0.5 for rec in record)
+                   for r in until_moving)
+
     end = t0 + sum(d for d, _ in plan) + args.seconds + 60.0  # a bound; the tail comes after the last event
     try:
         while not flag.stop and time.monotonic() < end:
             rclpy.spin_once(node, timeout_sec=0.01)
-            if not plan and time.monotonic() - t_prev >= args.seconds:
+            if not plan and time.monotonic() - t_prev >= args.seconds and moved_since_last_event():
                 break
             while plan and time.monotonic() - t_prev >= plan[0][0]:
                 _, what = plan.pop(0)
@@ -137,7 +144,7 @@ def run_scenario(args: argparse.Namespace) -> int:
                         procs[f"estop_{len(tools)}"] = tool
                         tools.append({"argv": cmd[3:], "held": True})
                         events.append([wall, what, tool.pid])
-                        t_prev = time.monotonic()
+                        t_prev, t_prev_wall = time.monotonic(), time.time()
                         continue
                     # spin while it runs, so the recording misses nothing
                     while tool.poll() is None and time.monotonic() < end:
@@ -145,7 +152,7 @@ def run_scenario(args: argparse.Namespace) -> int:
                     out = tool.communicate(timeout=10)[0].decode(errors="replace")
                     tools.append({"argv": cmd[3:], "returncode": tool.returncode, "output": out})
                     events.append([wall, what, tool.pid])
-                t_prev = time.monotonic()
+                t_prev, t_prev_wall = time.monotonic(), time.time()
     finally:
         for name, proc in reversed(list(procs.items())):
             if proc.poll() is None:
@@ -184,6 +191,8 @@ def main() -> int:
     s.add_argument("--cmd-timeout", type=float, default=0.5)
     s.add_argument("--rate", type=float, default=20.0)
     s.add_argument("--seconds", type=float, default=12.0)
+    s.add_argument("--until-moving", default="",
+                   help="robots to be driven again after the last event before it ends (bounded)")
     s.add_argument("--out", type=Path, required=True)
     args = ap.parse_args()
     return run_command(args) if args.mode == "command" else run_scenario(args)

@@ -31,11 +31,13 @@ CMD_TIMEOUT_S = 0.5
 RATE_HZ = 20.0
 
 
-def _scenario(tmp_path: Path, robots: str, events: list[str], seconds: float) -> dict[str, Any]:
+def _scenario(tmp_path: Path, robots: str, events: list[str], seconds: float,
+              until_moving: str = "") -> dict[str, Any]:
     out = tmp_path / "scenario.json"
     spec = ProcessSpec("scenario", [sys.executable, str(PEERS), "scenario", "--robots", robots,
                                     "--cmd-timeout", str(CMD_TIMEOUT_S), "--rate", str(RATE_HZ),
-                                    "--seconds", str(seconds), "--out", str(out), "--events", *events],
+                                    "--seconds", str(seconds), "--until-moving", until_moving,
+                                    "--out", str(out), "--events", *events],
                        wait=True, stdout=str(tmp_path / "scenario.log"),
                        stderr=str(tmp_path / "scenario.err"))
     res = run_isolated_group([spec], timeout_s=seconds + 60 + 8 * len(events), grace_s=3.0,
@@ -114,7 +116,8 @@ def _estop_stamps(data: dict[str, Any], action: str) -> list[float]:
 def test_a_robots_own_stop_outlasts_the_team_release_and_late_joiners_see_a_held_stop(tmp_path: Path) -> None:
     events = ["1.0:estop stop --robot d1", "1.5:estop stop --hold --expect 0 --discovery 0.5",
               "3.0:safety d2", "4.0:estop release --expect 3"]
-    data = _scenario(tmp_path, "d0,d1,d2", events, seconds=2.5)
+    # the scenario ends once d0 and d2 were driven again after the release (bounded): d2 joined late
+    data = _scenario(tmp_path, "d0,d1,d2", events, seconds=2.5, until_moving="d0,d2")
     t_own = _estop_stamps(data, "stop")[0]
     t_team = _event_time(data, "estop stop --hold")
     t_release = _estop_stamps(data, "release")[0]
