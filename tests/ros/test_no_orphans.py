@@ -63,10 +63,12 @@ def _launch(tmp_path: Path, argv: list[str], *, real: bool) -> tuple[subprocess.
 def _wait_for(log: Path, text: str, proc: subprocess.Popen[bytes], timeout_s: float) -> None:
     """Until ``text`` is in the launcher's log; fails at once if the launcher exits without it."""
     def ready() -> bool:
-        if proc.poll() is not None and text not in log.read_text(errors="replace"):
+        exited = proc.poll() is not None  # before the read: a line written just before the exit counts
+        seen = text in (now := log.read_text(errors="replace"))
+        if exited and not seen:
             raise AssertionError(f"the launcher exited ({proc.returncode}) with no {text!r} in its log: "
-                                 f"{log.read_text(errors='replace')[-3000:]}")
-        return text in log.read_text(errors="replace")
+                                 f"{now[-3000:]}")
+        return seen
 
     wait_until(ready, timeout_s=timeout_s, what=f"{text!r} in the launcher's log",
                seen=lambda: log.read_text(errors="replace")[-3000:])
