@@ -22,6 +22,7 @@ defender:
   k_p: 0.75                   # 1/s; 3 x 0.25
   spawn_r_min: 0.5            # m
   spawn_r_max: 0.9            # m
+defence:
   last_line_s: 8.0            # s; 2 s x 4
 attacker:
   u_max: 0.2625               # m/s^2; v_max = u_max / drag = 0.15 m/s (paper Sec. V; not similar, see above)

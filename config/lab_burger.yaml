@@ -18,6 +18,7 @@ defender:
   k_p: 1.65                   # 1/s; 0.75 x 2.2
   spawn_r_min: 0.5            # m
   spawn_r_max: 0.9            # m
+defence:
   last_line_s: 3.6363636363636362  # s; 8 s / 2.2
 attacker:
   u_max: 1.2705               # m/s^2; v_max = 0.33 m/s, 1.5 x the defenders' as in Sec. V

@@ -19,6 +19,8 @@ defender:
   k_p: 3.0                    # 1/s; chosen: position gain of the tracking law (docs/paper.md #3), settles in ~1 s
   spawn_r_min: 2.5            # m; chosen: "defenders randomly placed near the protection zone" (Sec. IV):
   spawn_r_max: 4.5            # m;   uniform in the annulus [r_min, r_max] around p_p
+
+defence:
   last_line_s: 2.0            # s; not in the paper (docs/paper.md #13): once the attacker's straight run would
                               #   reach the disk within this, one defender leaves its slot to meet it; 0 = off
 

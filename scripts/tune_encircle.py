@@ -85,7 +85,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--log", type=Path, default=Path("out/tune_encircle.jsonl"))
     ap.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.KEY=VALUE",
                     help="configuration override of every row (repeatable); today's knobs were tuned with "
-                         "defender.last_line_s=0, before the last line existed")
+                         "defence.last_line_s=0, before the last line existed")
     args = ap.parse_args(argv)
     start = dataclasses.asdict(EncircleParams()) | (json.loads(args.start) if args.start else {})
     mean, sigma = unit_of(start), np.full(len(SPACE), 0.2)

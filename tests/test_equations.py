@@ -741,7 +741,8 @@ def last_line_oracle(cfg: Config, dp: np.ndarray, ap: np.ndarray, heard: np.ndar
     n = len(dp)
     r = math.hypot(ap[0], ap[1])
     t_b = max(r - w.rho_p, 0.0) / a.v_max
-    if not (d.last_line_s > 0 and t_b <= d.last_line_s):
+    horizon = cfg.defence.last_line_s
+    if not (horizon > 0 and t_b <= horizon):
         return [None] * n
     e = -ap / r
     rank, aims, covers, slot_covers = [], [], [], []

@@ -22,7 +22,8 @@ def _line(cfg: Config, dp: list[list[float]], ap: list[float], adj: np.ndarray |
     p = np.array(dp, dtype=np.float64)
     heard = comm_graph(p, w.r_com) if adj is None else adj
     own = None if slots is None else np.array(slots)
-    return last_line(p, np.array(ap, dtype=np.float64), heard, d.last_line_s if horizon is None else horizon,
+    horizon = cfg.defence.last_line_s if horizon is None else horizon
+    return last_line(p, np.array(ap, dtype=np.float64), heard, horizon,
                      w.rho_p, w.r_cap, cfg.attacker.v_max, d.v_max, own)
 
 
@@ -30,7 +31,7 @@ def test_a_defender_beside_the_run_holds_its_first_point_in_time(cfg: Config) ->
     """Attacker at (5, 0): its run ``q(t) = (5 - 2.5 t, 0)`` reaches the disk (2 m) after 1.2 s.  A defender
     at (3, 1.5) is in time once ``sqrt((2 - 2.5 t)^2 + 1.5^2) - 1 <= 2 t``: false at t = 0.387 (0.047 m
     late), true at 0.426, so it holds sample ``k = 11`` of 32 (``t = 1.2 * 11 / 31``)."""
-    assert cfg.defender.last_line_s == 2.0 and SAMPLES == 32
+    assert cfg.defence.last_line_s == 2.0 and SAMPLES == 32
     on, aim = _line(cfg, [[3.0, 1.5]], [5.0, 0.0])
     t = 1.2 * 11 / 31
     assert on.tolist() == [True]
@@ -127,7 +128,7 @@ def test_the_last_line_saves_the_close_spawn_and_costs_the_paper_nothing() -> No
     rates = {}
     for scenario in ("close", "paper"):
         for horizon in ("0", "2"):
-            cfg = load_config(scenario=scenario, overrides=[f"defender.last_line_s={horizon}"])
+            cfg = load_config(scenario=scenario, overrides=[f"defence.last_line_s={horizon}"])
             res = run_batch(cfg, make_policy("actor", cfg), 6, seed=5, episodes=300)
             rates[scenario, horizon] = float(np.mean(res.outcome == Outcome.CAPTURE))
     print(rates)
@@ -136,11 +137,16 @@ def test_the_last_line_saves_the_close_spawn_and_costs_the_paper_nothing() -> No
 
 
 def test_the_horizon_is_checked_and_old_records_keep_slots_only() -> None:
-    with pytest.raises(ConfigError, match=r"defender\.last_line_s"):
-        load_config(overrides=["defender.last_line_s=-1"])
+    with pytest.raises(ConfigError, match=r"defence\.last_line_s"):
+        load_config(overrides=["defence.last_line_s=-1"])
+    with pytest.raises(ConfigError, match=r"defender\.last_line_s: unknown key in --set \(it moved to "
+                                          r"defence\.last_line_s\)"):
+        load_config(overrides=["defender.last_line_s=1"])
     old = load_config().to_dict()
-    del old["defender"]["last_line_s"]  # a checkpoint or trajectory file written before the last line
-    assert from_stored(old).defender.last_line_s == 0.0
+    del old["defence"]  # a checkpoint or trajectory file written before the last line
+    assert from_stored(old).defence.last_line_s == 0.0
+    old["defender"]["last_line_s"] = 1.5  # one written while the last line was a defender key
+    assert from_stored(old).defence.last_line_s == 1.5
 
 
 def test_the_lab_profiles_hold_the_same_horizon_in_their_own_time_unit() -> None:
@@ -148,5 +154,5 @@ def test_the_lab_profiles_hold_the_same_horizon_in_their_own_time_unit() -> None
     part of the world, so similarity ignores it (a run with it off is still the world a policy knows)."""
     for path in (None, "config/lab.yaml", "config/lab_burger.yaml"):
         cfg = load_config(path)
-        assert cfg.defender.last_line_s / scale_of(cfg).time == pytest.approx(4.0)
-    assert not any(key.startswith("defender.last_line_s") for key in similarity_groups(load_config()))
+        assert cfg.defence.last_line_s / scale_of(cfg).time == pytest.approx(4.0)
+    assert not any(key.startswith("defence.last_line_s") for key in similarity_groups(load_config()))

@@ -15,7 +15,7 @@ from formpursuit.sim.batched import Outcome, run_batch
 EPISODES = 60
 
 
-SLOTS_ONLY = ["defender.last_line_s=0"]
+SLOTS_ONLY = ["defence.last_line_s=0"]
 """The fault tests judge eq. 3 and its trimming: the formation alone, without the last line (which covers
 for a broken formation: ``test_the_last_line_covers_for_a_lying_teammate``)."""
 
@@ -48,7 +48,7 @@ def test_the_last_line_covers_for_a_lying_teammate() -> None:
     """With the last line on (the default), plain eq. 3 with a liar still loses episodes, but fewer: the
     defender nearest the attacker's run meets it whatever the formation's shape."""
     cfg = load_config(overrides=["resilience.rogue=2"])
-    assert cfg.defender.last_line_s > 0
+    assert cfg.defence.last_line_s > 0
     res = run_batch(cfg, make_policy("schedule", cfg), 6, seed=11, episodes=EPISODES, kernel="numpy")
     covered = float(np.mean(res.outcome == Outcome.CAPTURE))
     broken = _success(["resilience.rogue=2"])

@@ -158,8 +158,8 @@ def test_every_config_key_has_a_dimension() -> None:
     from formpursuit.settings.units import DIMENSIONS
 
     data = load_config().to_dict()
-    keys = {f"{section}.{name}" for section in ("world", "defender", "attacker", "formation", "rates",
-                                                  "negotiation", "expert") for name in data[section]}
+    sections = ("world", "defender", "defence", "attacker", "formation", "rates", "negotiation", "expert")
+    keys = {f"{section}.{name}" for section in sections for name in data[section]}
     keys.discard("formation.init_noise")  # per component: INIT_NOISE_DIMENSIONS
     assert keys - set(DIMENSIONS) == DIMENSIONLESS
     assert set(DIMENSIONS) <= keys

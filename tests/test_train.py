@@ -376,7 +376,7 @@ def test_selection_score_mean_or_min_over_chosen_parts(cfg: Config) -> None:
 def test_the_min_score_picks_the_kept_actor_and_every_validation_is_kept(cfg: Config, tmp_path: Path) -> None:
     suite = {"train.validate_scenarios": "[paper, arena]", "train.validate_defenders": "[4]",
              "train.validate_select": "min", "train.validate_select_parts": "[paper_n6, paper_n4]",
-             "defender.last_line_s": "0"}  # slots only: the last line evens out n = 6 and n = 4 here
+             "defence.last_line_s": "0"}  # slots only: the last line evens out n = 6 and n = 4 here
     c = short_cfg(cfg, **suite)
     Trainer(c, tmp_path, seed=4).run(progress_bar=False)
     loss = read_losses(tmp_path / "losses.csv")

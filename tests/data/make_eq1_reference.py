@@ -21,7 +21,7 @@ from formpursuit.sim.batched import State, run_batch
 
 CASES = (("paper", "schedule", 6), ("arena", "actor", 4), ("cautious", "direct", 5), ("evasive", "actor", 6))
 """(scenario, policy, team size) of each recorded batch."""
-SLOTS_ONLY = ("defender.last_line_s=0",)
+SLOTS_ONLY = ("defence.last_line_s=0",)
 """The file predates the last line (``formpursuit.world.intercept``): the defence then tracked slots only."""
 EPISODES, SEED, OFFSET = 60, 11, 7
 ACTOR = shipped_actor_path().with_name("actor_expert.npz")

@@ -56,7 +56,7 @@ class Policy(abc.ABC):
     name: str = "policy"
     keeps_slots: bool = False
     """True for a policy whose formation is the whole point (a commanded shape): no defender of it takes
-    the last line (:mod:`formpursuit.world.intercept`), whatever ``defender.last_line_s`` says."""
+    the last line (:mod:`formpursuit.world.intercept`), whatever ``defence.last_line_s`` says."""
 
     def reset(self, batch: int, n: int, rng: np.random.Generator) -> None:  # noqa: B027 (optional hook)
         """Start a batch of ``batch`` episodes with ``n`` defenders (clears per-episode memory)."""

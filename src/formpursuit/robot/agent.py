@@ -2,8 +2,9 @@
 
 The batched simulator (:mod:`formpursuit.sim.batched`) steps every defender of ``B`` episodes at once; a
 robot only knows its own pose, the attacker's state and the shape estimates its neighbours broadcast.  A
-:class:`DefenderAgent` holds one defender's estimate ``theta_i`` and runs the same maths as ``batched.step``
-for that defender alone (docs/architecture.md, "One defender's tick"):
+:class:`DefenderAgent` holds one defender's estimate ``theta_i`` and, at each tick, hands what it knows to
+the defender step both run, :func:`formpursuit.world.defence.defend` (docs/architecture.md, "One
+defender's tick"): itself as row 0, the neighbours it hears within ``r_com`` as the other rows.
 
     policy rate (clipped to a_max) + negotiation over the neighbours within r_com (eq. 3)
     -> integrate and project theta_i -> own slot reference p_i* = F_i(theta_i, n), v_i*
@@ -33,23 +34,14 @@ from formpursuit.policies.base import Observation, Policy
 from formpursuit.settings.config import Config
 from formpursuit.world.control import (
     NEGOTIATION_BOUND_FACTOR,
-    advance_estimate,
-    bound_rate,
     clip_rates,
     negotiation_for,
     neighbours_of,
     project_theta,
-    resilient_negotiation_for,
-    tracking_input,
-    tracking_velocity,
 )
-from formpursuit.world.dynamics import Array, saturate
+from formpursuit.world.defence import V_DES_FACTOR, DefenceRules, Situation, defend_one, star
+from formpursuit.world.dynamics import Array
 from formpursuit.world.formation import THETA_DIM, own_slot_reference
-from formpursuit.world.intercept import last_line
-
-V_DES_FACTOR = 5.0
-"""The velocity the tick commands is bounded by this many times the defenders' top speed (the base then
-clips it to its own limit)."""
 
 Neighbour = tuple[ArrayLike, ArrayLike]
 """A neighbour's ``(position [2] m, theta [5])`` as received from its broadcast."""
@@ -83,15 +75,11 @@ def neighbours_within(own_pos: Array, neighbours: Sequence[Neighbour], r_com: fl
 
 
 def slot_reference(theta_i: Array, theta_dot_i: Array, n: int, slot: int) -> tuple[Array, Array]:
-    """Slot ``slot`` of ``F(theta_i, n)`` and its velocity ``dF_slot/dtheta theta_i'`` [m, m/s].
-
-    Evaluated through ``formation.own_slot_reference`` on ``n`` copies of the estimate, so the numbers are
-    bit for bit those the batched simulator computes for defender ``slot``.
-    """
-    theta = np.broadcast_to(theta_i, (n, THETA_DIM))
-    rate = np.broadcast_to(theta_dot_i, (n, THETA_DIM))
-    ref, vel = own_slot_reference(theta, rate)
-    return ref[slot].copy(), vel[slot].copy()
+    """Slot ``slot`` of ``F(theta_i, n)`` and its velocity ``dF_slot/dtheta theta_i'`` [m, m/s]: the
+    numbers the batched simulator computes for defender ``slot`` (``formation.own_slot_reference``)."""
+    ref, vel = own_slot_reference(np.asarray(theta_i)[None], np.asarray(theta_dot_i)[None],
+                                  np.array([slot]), n)
+    return ref[0], vel[0]
 
 
 def initial_guess(own_pos: ArrayLike, attacker_pos: ArrayLike, cfg: Config) -> Array:
@@ -162,10 +150,10 @@ class DefenderAgent:
         self.step = 0
         """Number of ticks done (the policy's ``Observation.step``)."""
         self._a_max = np.asarray(cfg.rates.a_max)
-        if trim_f < 0:
-            raise ValueError(f"trim_f must be >= 0, got {trim_f}")
-        self.trim_f = int(trim_f)
-        self.negotiation_bound = NEGOTIATION_BOUND_FACTOR * self._a_max if bound_negotiation else None
+        self.rules = DefenceRules.of(cfg, keeps_slots=policy.keeps_slots, trim_f=trim_f,
+                                     bound_negotiation=bound_negotiation)
+        self.trim_f = self.rules.trim_f
+        self.negotiation_bound = self.rules.negotiation_bound
         self.v_des_max = V_DES_FACTOR * cfg.defender.v_max
 
     def reset(self, rng: np.random.Generator) -> None:
@@ -216,55 +204,33 @@ class DefenderAgent:
             raise ValueError(f"dt must be finite and > 0, got {dt!r}")
         rates = self.policy_rate(p, v, s_a, rng)
         keep = neighbours_within(p, neighbours, self.cfg.world.r_com)
-        theta_nb = np.array([_vector(neighbours[k][1], THETA_DIM, "neighbour theta") for k in keep])
-        theta_nb = theta_nb.reshape(len(keep), THETA_DIM)
-        c_neg = self.cfg.negotiation.c_neg
-        neg = (consensus_term(self.theta, theta_nb, c_neg) if self.trim_f == 0
-               else resilient_negotiation_for(self.theta, theta_nb, c_neg, self.trim_f))
-        if self.negotiation_bound is not None:
-            neg = bound_rate(neg, self.negotiation_bound)
-        theta_dot = rates + neg
-        f, d = self.cfg.formation, self.cfg.defender
-        theta_next, applied = advance_estimate(self.theta, theta_dot, dt, f.zeta_min, f.zeta_max, f.beta_max)
-        p_ref, v_ref = slot_reference(theta_next, applied, self.n, self.slot)
-        on = False
-        if d.last_line_s > 0 and not self.policy.keeps_slots:
-            heard = [np.asarray(neighbours[k][0], dtype=np.float64) for k in keep]
-            on, aim = self.last_line(p, s_a[:2], heard, p_ref)
-            if on:
-                p_ref, v_ref = aim, np.zeros(2)
-        u = tracking_input(p, p_ref, v_ref, d.k_p, d.drag, d.u_max)
-        v_des = tracking_velocity(p, p_ref, v_ref, d.k_p)
-        v_cmd = saturate(np.nan_to_num(v_des, nan=0.0), self.v_des_max)
-        self.theta = theta_next
+        m = len(keep)
+        nb_pos = np.array([_vector(neighbours[k][0], 2, "neighbour position") for k in keep]).reshape(m, 2)
+        nb_theta = np.array([_vector(neighbours[k][1], THETA_DIM, "neighbour theta") for k in keep])
+        pos = np.concatenate([p[None], nb_pos])
+        situation = Situation(
+            theta=np.concatenate([self.theta[None], nb_theta.reshape(m, THETA_DIM)]),
+            rates=np.concatenate([rates[None], np.zeros((m, THETA_DIM))]),  # the others' are not used
+            pos=pos, attacker=s_a[:2], hears=star(p, nb_pos, self.cfg.world.r_com),
+            slots=np.array([self.slot] + [0] * m), team=self.n)
+        c = defend_one(situation, self.rules, dt)
+        self.theta = c.theta
         self.step += 1
-        return TickResult(theta_next.copy(), theta_dot, p_ref, v_ref, u, v_des, v_cmd, bool(on))
-
-    def last_line(self, own_pos: Array, attacker_pos: Array, heard: Sequence[Array],
-                  own_slot: Array) -> tuple[bool, Array]:
-        """Whether this defender takes the last line against the neighbours it hears (positions ``[2]``
-        each, those within ``r_com``), and its point ``[2]``: row 0 of
-        :func:`formpursuit.world.intercept.last_line` over itself and them, the rule the batched simulator
-        applies to every defender.  ``own_slot``: its slot reference of this tick ``[2]``."""
-        w, d = self.cfg.world, self.cfg.defender
-        pts = np.concatenate([own_pos[None], np.asarray(heard, dtype=np.float64).reshape(-1, 2)])
-        adj = np.zeros((len(pts), len(pts)), dtype=bool)
-        adj[0, 1:] = True
-        slots = np.concatenate([np.asarray(own_slot, dtype=np.float64)[None], pts[1:]])  # the others': unused
-        on, aim = last_line(pts, attacker_pos, adj, d.last_line_s, w.rho_p, w.r_cap, self.cfg.attacker.v_max,
-                            d.v_max, slots)
-        return bool(on[0]), np.asarray(aim[0])
-
+        return TickResult(c.theta.copy(), c.theta_dot, c.p_ref, c.v_ref, c.u, c.v_des, c.v_cmd,
+                          bool(c.last_line))
 
     def track(self, theta: ArrayLike, own_pos: ArrayLike) -> Array:
         """Take ``theta`` as the own estimate (projected) and return the bounded velocity toward its still
         slot: what a defender that broadcasts a given estimate and drives by it commands (the fault
-        experiments' misbehaving defender, ``policies.adversary``)."""
-        f, d = self.cfg.formation, self.cfg.defender
+        experiments' misbehaving defender, ``policies.adversary``): the defender step with no rate, no
+        neighbour and no last line."""
+        f = self.cfg.formation
         self.theta = project_theta(_vector(theta, THETA_DIM, "theta"), f.zeta_min, f.zeta_max, f.beta_max)
         p = _vector(own_pos, 2, "own_pos")
-        p_ref, v_ref = slot_reference(self.theta, np.zeros(THETA_DIM), self.n, self.slot)
-        return saturate(np.nan_to_num(tracking_velocity(p, p_ref, v_ref, d.k_p), nan=0.0), self.v_des_max)
+        situation = Situation(theta=self.theta[None], rates=np.zeros((1, THETA_DIM)), pos=p[None],
+                              attacker=np.zeros(2), hears=np.zeros((1, 1), dtype=bool),
+                              slots=np.array([self.slot]), team=self.n, may_leave=np.zeros(1, dtype=bool))
+        return defend_one(situation, self.rules, self.cfg.world.dt).v_cmd
 
 
 class VelocityEstimator:

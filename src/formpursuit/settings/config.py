@@ -82,10 +82,6 @@ class DefenderConfig:
     """Inner radius of the spawn annulus around p_p [m]."""
     spawn_r_max: float
     """Outer radius of the spawn annulus around p_p [m]."""
-    last_line_s: float
-    """Horizon of the last line [s] (:mod:`formpursuit.world.intercept`): once the attacker's straight run
-    would reach the disk within it, one defender leaves its slot to meet the run; 0 switches it off (the
-    paper's defence, slots only)."""
 
     @property
     def v_max(self) -> float:
@@ -94,9 +90,22 @@ class DefenderConfig:
 
     def validate(self) -> None:
         _positive("defender", self, ("u_max", "drag", "k_p", "spawn_r_min", "spawn_r_max"))
-        _non_negative("defender", self, ("last_line_s",))
         if self.spawn_r_min > self.spawn_r_max:
             raise ConfigError("defender.spawn_r_min: must not exceed defender.spawn_r_max")
+
+
+@dataclass(frozen=True)
+class DefenceConfig:
+    """The defence's own rules on top of the paper's formation (:mod:`formpursuit.world.defence`, the one
+    defender step that applies them in the simulator and on every robot)."""
+
+    last_line_s: float
+    """Horizon of the last line [s] (:mod:`formpursuit.world.intercept`): once the attacker's straight run
+    would reach the disk within it, one defender leaves its slot to meet the run; 0 switches it off (the
+    paper's defence, slots only)."""
+
+    def validate(self) -> None:
+        _non_negative("defence", self, ("last_line_s",))
 
 
 @dataclass(frozen=True)
@@ -403,6 +412,7 @@ class TrainConfig:
 class Config:
     world: WorldConfig
     defender: DefenderConfig
+    defence: DefenceConfig
     attacker: AttackerConfig
     formation: FormationConfig
     rates: RatesConfig
@@ -591,6 +601,11 @@ def from_dict(data: Mapping[str, Any]) -> Config:
     return cfg
 
 
+MOVED_KEYS = {"defender.last_line_s": "defence.last_line_s"}
+"""Keys an earlier version had elsewhere: a file or ``--set`` that names the old key is told the new one
+(stored configurations, read by :func:`from_stored`, are moved for it)."""
+
+
 def _merge(base: dict[str, Any], override: Mapping[str, Any], where: str, prefix: str = "") -> None:
     """Deep-merge ``override`` into ``base``; keys absent from ``base`` are errors (no silent typos)."""
     if prefix == "attacker" and "strategy" in override and "params" not in override and "params" in base:
@@ -598,7 +613,8 @@ def _merge(base: dict[str, Any], override: Mapping[str, Any], where: str, prefix
     for key, value in override.items():
         dotted = f"{prefix}.{key}" if prefix else str(key)
         if key not in base:
-            raise ConfigError(f"{dotted}: unknown key in {where}")
+            moved = f" (it moved to {MOVED_KEYS[dotted]})" if dotted in MOVED_KEYS else ""
+            raise ConfigError(f"{dotted}: unknown key in {where}{moved}")
         if dotted in OPEN_MAPPINGS:
             if value is not None and not isinstance(value, Mapping):
                 raise ConfigError(f"{dotted}: expected a mapping in {where}")
@@ -631,7 +647,8 @@ def apply_overrides(data: dict[str, Any], overrides: Iterable[str]) -> None:
             node = node[part]
         open_mapping = ".".join(parts[:-1]) in OPEN_MAPPINGS
         if not isinstance(node, dict) or (parts[-1] not in node and not open_mapping):
-            raise ConfigError(f"{dotted}: unknown key in --set")
+            moved = f" (it moved to {MOVED_KEYS[dotted]})" if dotted in MOVED_KEYS else ""
+            raise ConfigError(f"{dotted}: unknown key in --set{moved}")
         if dotted == "attacker.strategy" and isinstance(node.get("params"), dict):
             node["params"] = {}  # the parameters of the strategy it replaces do not carry over
         node[parts[-1]] = value
@@ -720,10 +737,14 @@ def from_stored(data: Mapping[str, Any]) -> Config:
     """A configuration stored by an earlier version (a checkpoint, a trajectory file): merged over the base
     file, so keys added since then take their defaults (the defaults keep the old behaviour)."""
     base = _read_yaml(config_dir() / "paper.yaml")
-    defender = data.get("defender") if isinstance(data, Mapping) else None
-    if isinstance(defender, Mapping) and "last_line_s" not in defender:
-        base["defender"]["last_line_s"] = 0.0  # stored before the last line existed: slots only
-    _merge(base, data, "the stored configuration")
+    stored: Any = data
+    if isinstance(data, Mapping) and "defence" not in data and isinstance(data.get("defender"), Mapping):
+        # the last line was a defender key before the defence section; absent, the file was stored before
+        # the last line existed: slots only
+        defender = dict(data["defender"])
+        base["defence"]["last_line_s"] = defender.pop("last_line_s", 0.0)
+        stored = {**data, "defender": defender}
+    _merge(base, stored, "the stored configuration")
     return from_dict(base)
 
 

@@ -74,7 +74,7 @@ DIMENSIONS: dict[str, tuple[int, int]] = {
     "defender.k_p": (-1, 1),
     "defender.spawn_r_min": (1, 0),
     "defender.spawn_r_max": (1, 0),
-    "defender.last_line_s": (1, -1),
+    "defence.last_line_s": (1, -1),
     "attacker.u_max": (-1, 2),
     "attacker.drag": (-1, 1),
     "attacker.k_ap": (-1, 2),
@@ -178,8 +178,8 @@ def similarity_groups(cfg: Config) -> dict[str, float]:
     for section in WORLD_SECTIONS:
         for name, value in data[section].items():
             key = f"{section}.{name}"
-            if key in ("world.r_cap", "world.timeout_s", "defender.last_line_s"):
-                continue  # the unit itself; the evaluation's bound; a rule of the defence, not of its world
+            if key in ("world.r_cap", "world.timeout_s"):
+                continue  # the unit itself; the evaluation's bound
             if key == "formation.init_noise":
                 for i, (v, dims) in enumerate(zip(value, INIT_NOISE_DIMENSIONS, strict=True)):
                     out[f"{key}[{i}]" + unit_names.get(dims, "")] = float(v)

@@ -1,9 +1,10 @@
 """Batched simulator of the pursuit problem: ``[B, n, ...]`` episodes stepped together.
 
-One step (``dt``): the policy gives each defender's shape rate; negotiation (eq. 3) over the current
-communication graph is added; each defender integrates its *own* ``theta_i`` and tracks slot ``i`` of
+One step (``dt``): the policy gives each defender's shape rate; the defender step
+(:func:`formpursuit.world.defence.defend`, the same function a robot runs) adds negotiation (eq. 3) over
+the current communication graph, integrates each defender's *own* ``theta_i`` and tracks slot ``i`` of
 ``F(theta_i, n)``, unless it takes the last line (:mod:`formpursuit.world.intercept`,
-``defender.last_line_s``); the attacker plays its strategy (:mod:`formpursuit.world.strategy`,
+``defence.last_line_s``); the attacker plays its strategy (:mod:`formpursuit.world.strategy`,
 ``cfg.attacker.strategy``: eq. 1 against the nearest defender by default), computed with numpy before the
 defenders' part of the step so that any strategy runs with either kernel; both sides integrate exactly;
 then capture (``r_cap``), breach (``rho_p``) and timeout are decided.  A breach in the same step as a
@@ -29,18 +30,11 @@ from formpursuit.settings.config import Config, WorldConfig
 from formpursuit.world import compiled
 from formpursuit.world.attacker import AttackerParams, nearest_defender
 from formpursuit.world.compiled import scalar
-from formpursuit.world.control import (
-    advance_estimate,
-    clip_rates,
-    comm_graph,
-    negotiation_term,
-    own_slots,
-    project_theta,
-    tracking_input,
-)
+from formpursuit.world.control import clip_rates, comm_graph, project_theta
+from formpursuit.world.defence import DefenceRules, Situation, defend
 from formpursuit.world.dynamics import Array, clamp_to_field, integrate, saturate, step_gains, wrap_angle
 from formpursuit.world.formation import _coefficients
-from formpursuit.world.intercept import apply_last_line, last_line, time_to_disk
+from formpursuit.world.intercept import FRACTIONS
 from formpursuit.world.strategy import (
     AttackerStrategy,
     AttackerView,
@@ -250,31 +244,28 @@ def _step(
         theta_next = theta
     else:
         assert action.theta_dot is not None, "a policy must return theta_dot or u"
-        rates = clip_rates(action.theta_dot, np.asarray(cfg.rates.a_max))
-        info.theta_dot_policy = rates
-        adj = comm_graph(dp, w.r_com)
-        theta_dot = rates + negotiation_term(theta, adj, cfg.negotiation.c_neg)
-        f = cfg.formation
-        theta_next, applied = advance_estimate(theta, theta_dot, w.dt, f.zeta_min, f.zeta_max, f.beta_max)
-        p_ref, v_ref = own_slots(theta_next, applied)
-        p_ref, v_ref = apply_last_line(p_ref, v_ref, *_last_line(cfg, dp, ap, p_ref, adj, policy.keeps_slots))
-        u = tracking_input(dp, p_ref, v_ref, dc.k_p, dc.drag, dc.u_max)
+        cmd = defend(Situation(theta, action.theta_dot, dp, ap), _rules(cfg, policy.keeps_slots), w.dt)
+        info.theta_dot_policy = cmd.policy_rate
+        u, theta_next = cmd.u, cmd.theta
     return _finish_step(cfg, state, act_idx, dp, dv, u, ap, av, ua, theta_next), info
 
 
-def _last_line(cfg: Config, dp: Array, ap: Array, slots: Array, adj: np.ndarray | None = None,
-               keeps_slots: bool = False) -> tuple[np.ndarray, Array]:
-    """:func:`formpursuit.world.intercept.last_line` of the positions before the step: which defenders
-    leave their slots ``[Ba, n]`` and their points ``[Ba, n, 2]``.  ``slots``: the step's own slot
-    references (who stands across the run by the formation); ``adj``: the step's communication graph, made
-    here when not given; ``keeps_slots``: the policy's, then nobody leaves."""
-    w = cfg.world
-    if cfg.defender.last_line_s <= 0 or keeps_slots:
-        return np.zeros(dp.shape[:-1], dtype=bool), np.zeros_like(dp)
-    if adj is None:
-        adj = comm_graph(dp, w.r_com)
-    return last_line(dp, ap, adj, cfg.defender.last_line_s, w.rho_p, w.r_cap, cfg.attacker.v_max,
-                     cfg.defender.v_max, slots)
+_RULES: dict[tuple[int, bool, bool], tuple[Config, DefenceRules]] = {}
+
+
+def _rules(cfg: Config, keeps_slots: bool, faults: bool = False) -> DefenceRules:
+    """The defender step's rules for ``cfg`` (cached by the configuration's identity): the plain ones, or
+    with ``faults`` those of ``cfg.resilience``'s defence (W-MSR's ``trim_f``, the bounded term)."""
+    key = (id(cfg), keeps_slots, faults)
+    hit = _RULES.get(key)
+    if hit is not None and hit[0] is cfg:
+        return hit[1]
+    trim_f = cfg.resilience.trim_f if faults else 0
+    rules = DefenceRules.of(cfg, keeps_slots=keeps_slots, trim_f=trim_f, bound_negotiation=faults)
+    if len(_RULES) > 64:  # many configurations in one process (a parameter sweep)
+        _RULES.clear()
+    _RULES[key] = (cfg, rules)
+    return rules
 
 
 def _step_faulty(cfg: Config, state: State, act_idx: np.ndarray, obs: Observation, action: PolicyAction,
@@ -292,47 +283,41 @@ def _step_faulty(cfg: Config, state: State, act_idx: np.ndarray, obs: Observatio
     - neither the rogue nor the dead defender can capture (the team's success is the honest robots').
     """
     from formpursuit.policies.adversary import adversarial_estimate
-    from formpursuit.world.control import NEGOTIATION_BOUND_FACTOR, bound_rate, resilient_negotiation_term
 
-    w, dc, f, res = cfg.world, cfg.defender, cfg.formation, cfg.resilience
+    w, res = cfg.world, cfg.resilience
     n = state.n
     for name in ("rogue", "dropout"):
         if getattr(res, name) >= n:
             raise ValueError(f"resilience.{name} = {getattr(res, name)} is not a defender of a team of {n}")
-    dp, dv, theta = obs.defender_pos, obs.defender_vel, obs.theta
+    dp, dv, theta = obs.defender_pos, obs.defender_vel, obs.theta.copy()
     ap, av = obs.attacker[:, :2], obs.attacker[:, 2:]
     t = state.step * w.dt
     dead = res.dropout >= 0 and t >= res.dropout_time_s
     assert action.theta_dot is not None
-    rates = clip_rates(action.theta_dot, np.asarray(cfg.rates.a_max))
-    info.theta_dot_policy = rates
-    adj = comm_graph(dp, w.r_com)
-    if dead:
-        adj[..., res.dropout, :] = False
-        adj[..., :, res.dropout] = False
-    heard = theta.copy()
-    if res.rogue >= 0:
-        heard[:, res.rogue] = adversarial_estimate(ap, cfg)
-    neg = resilient_negotiation_term(heard, adj, cfg.negotiation.c_neg, res.trim_f)
-    bound = NEGOTIATION_BOUND_FACTOR * np.asarray(cfg.rates.a_max)
-    theta_next, applied = advance_estimate(theta, rates + bound_rate(neg, bound), w.dt, f.zeta_min,
-                                           f.zeta_max, f.beta_max)
-    if res.rogue >= 0:
-        theta_next[:, res.rogue] = heard[:, res.rogue]
-        applied[:, res.rogue] = 0.0
-    p_ref, v_ref = own_slots(theta_next, applied)
+    rates = np.broadcast_to(action.theta_dot, theta.shape).copy()
+    hears = comm_graph(dp, w.r_com)
+    if dead:  # nobody hears the dead one, and it hears nobody
+        hears[..., res.dropout, :] = False
+        hears[..., :, res.dropout] = False
+    may_leave = np.ones(theta.shape[:-1], dtype=bool)
+    if res.rogue >= 0:  # it broadcasts the lie and drives to its slot of it: no rate, no negotiation
+        theta[:, res.rogue] = adversarial_estimate(ap, cfg)
+        rates[:, res.rogue] = 0.0
+        hears[:, res.rogue, :] = False
+        may_leave[:, res.rogue] = False
+    slots, team = None, None
     if dead and res.reform and n > 1 and t >= res.dropout_time_s + res.membership_timeout_s:
         alive = [i for i in range(n) if i != res.dropout]
-        p_ref[:, alive], v_ref[:, alive] = own_slots(theta_next[:, alive], applied[:, alive])
-    on, aim = _last_line(cfg, dp, ap, p_ref, adj, keeps_slots)  # nobody hears the dead one
-    if res.rogue >= 0:  # the rogue drives to its lie
-        on[:, res.rogue] = False
-    p_ref, v_ref = apply_last_line(p_ref, v_ref, on, aim)
-    u = tracking_input(dp, p_ref, v_ref, dc.k_p, dc.drag, dc.u_max)
+        slots, team = np.zeros(n, dtype=np.int64), n - 1
+        slots[alive] = np.arange(n - 1)  # each the rank of its id among the alive ids
+    cmd = defend(Situation(theta, rates, dp, ap, hears=hears, slots=slots, team=team, may_leave=may_leave),
+                 _rules(cfg, keeps_slots, faults=True), w.dt)
+    info.theta_dot_policy = clip_rates(action.theta_dot, np.asarray(cfg.rates.a_max))
+    u = cmd.u
     if dead:
         u[:, res.dropout] = 0.0
     unable = [i for i in (res.rogue, res.dropout if dead else -1) if i >= 0]  # they cannot capture
-    return _finish_step(cfg, state, act_idx, dp, dv, u, ap, av, ua, theta_next, unable), info
+    return _finish_step(cfg, state, act_idx, dp, dv, u, ap, av, ua, cmd.theta, unable), info
 
 
 def _finish_step(cfg: Config, state: State, act_idx: np.ndarray, dp: Array, dv: Array, u: Array, ap: Array,
@@ -405,40 +390,39 @@ def _attacker_input(cfg: Config, state: State, act_idx: np.ndarray, ap: Array, a
 
 
 class _LoopConstants(NamedTuple):
-    """The compiled loop's arguments that stay the same for every step of a run (one configuration and
-    team size): built once, not at every step."""
+    """The compiled loop's arguments that stay the same for every step of a run (one configuration, team
+    size and policy kind): built once, not at every step."""
 
-    world: np.ndarray  # [10]; entry 9 (the step) is set per step on a copy
-    formation: np.ndarray
-    defender: np.ndarray
+    world: np.ndarray  # [8]; entry 7 (the step) is set per step on a copy
+    rules: np.ndarray  # DefenceRules.packed()
     gains: np.ndarray
     coeff_c: np.ndarray
     coeff_m: np.ndarray
 
 
-_LOOP_CONSTANTS: dict[tuple[int, int], tuple[Config, _LoopConstants]] = {}
+_LOOP_CONSTANTS: dict[tuple[int, int, bool], tuple[Config, _LoopConstants]] = {}
 
 
-def _loop_constants(cfg: Config, n: int) -> _LoopConstants:
-    """:class:`_LoopConstants` of ``cfg`` and ``n`` (cached by the configuration's identity)."""
-    hit = _LOOP_CONSTANTS.get((id(cfg), n))
+def _loop_constants(cfg: Config, n: int, keeps_slots: bool) -> _LoopConstants:
+    """:class:`_LoopConstants` of ``cfg``, ``n`` and the policy's ``keeps_slots`` (cached by the
+    configuration's identity)."""
+    hit = _LOOP_CONSTANTS.get((id(cfg), n, keeps_slots))
     if hit is not None and hit[0] is cfg:
         return hit[1]
-    w, dc, ac, f = cfg.world, cfg.defender, cfg.attacker, cfg.formation
+    w, dc, ac = cfg.world, cfg.defender, cfg.attacker
     c, m = _coefficients(n) if n > 1 else (np.zeros(0), np.zeros((1, 0)))
     gd, ga = step_gains(dc.drag, w.dt), step_gains(ac.drag, w.dt)
     consts = _LoopConstants(
-        world=np.array([w.dt, w.r_com, cfg.negotiation.c_neg, float(w.walls), w.field_x / 2, w.field_y / 2,
-                        w.r_cap, w.rho_p, float(w.max_steps), 0.0]),
-        formation=np.array([f.zeta_min, f.zeta_max, f.beta_max]),
-        defender=np.array([dc.k_p, dc.drag, dc.u_max]),
+        world=np.array([w.dt, float(w.walls), w.field_x / 2, w.field_y / 2, w.r_cap, w.rho_p,
+                        float(w.max_steps), 0.0]),
+        rules=_rules(cfg, keeps_slots).packed(),
         gains=np.array([gd.decay, gd.b_v, ga.decay, ga.b_v]),
         coeff_c=np.ascontiguousarray(c),
         coeff_m=np.ascontiguousarray(m),
     )
     if len(_LOOP_CONSTANTS) > 64:  # many configurations in one process (a parameter sweep)
         _LOOP_CONSTANTS.clear()
-    _LOOP_CONSTANTS[(id(cfg), n)] = (cfg, consts)
+    _LOOP_CONSTANTS[(id(cfg), n, keeps_slots)] = (cfg, consts)
     return consts
 
 
@@ -446,55 +430,30 @@ def _step_compiled(
     cfg: Config, state: State, act_idx: np.ndarray, action: PolicyAction, ua: Array, info: StepInfo,
     keeps_slots: bool = False,
 ) -> tuple[State, StepInfo]:
-    """:func:`step` after the policy and the attacker's input ``ua``, with the defenders, the physics and
-    the outcome in one compiled loop (same order of operations as the numpy path; ``tests/test_kernels.py``
-    checks the two agree)."""
+    """:func:`step` after the policy and the attacker's input ``ua``, with the defender step, the physics
+    and the outcome in one compiled loop (:mod:`formpursuit.sim.kernel`; ``tests/test_kernels.py`` checks
+    it against the numpy path)."""
     from formpursuit.sim import kernel as loop
 
-    ac = cfg.attacker
     assert action.theta_dot is not None
-    rates = clip_rates(action.theta_dot, np.asarray(cfg.rates.a_max))
-    info.theta_dot_policy = rates
+    info.theta_dot_policy = clip_rates(action.theta_dot, np.asarray(cfg.rates.a_max))
     # the loop indexes [episode, defender, component]: give it the full shape a numpy step broadcasts to
-    rates = np.broadcast_to(rates, (act_idx.size, state.n, 5))
+    rates = np.broadcast_to(action.theta_dot, (act_idx.size, state.n, 5))
     k = state.step + 1
-    consts = _loop_constants(cfg, state.n)
+    consts = _loop_constants(cfg, state.n, keeps_slots)
     world = consts.world.copy()
-    world[9] = float(k)
+    world[7] = float(k)
     started = np.zeros(state.batch, dtype=np.int64) if state.start_step is None else state.start_step
-    on, aim = _compiled_last_line(cfg, state, act_idx, rates, keeps_slots)
     new = state.advanced_copy(k)
     loop.advance(
         act_idx.astype(np.int64), state.theta, np.ascontiguousarray(rates, dtype=np.float64),
         state.defender_pos, state.defender_vel, state.attacker_pos, state.attacker_vel,
-        np.ascontiguousarray(ua, dtype=np.float64), world, consts.formation, consts.defender, consts.gains,
-        ac.drag, consts.coeff_c, consts.coeff_m, np.asarray(started, dtype=np.int64),
-        np.ascontiguousarray(on, dtype=np.bool_), np.ascontiguousarray(aim, dtype=np.float64), new.theta,
+        np.ascontiguousarray(ua, dtype=np.float64), world, consts.rules, consts.gains, cfg.attacker.drag,
+        consts.coeff_c, consts.coeff_m, FRACTIONS, np.asarray(started, dtype=np.int64), new.theta,
         new.defender_pos, new.defender_vel, new.attacker_pos, new.attacker_vel, new.outcome, new.end_step,
+        np.zeros((act_idx.size, state.n), dtype=np.bool_),
     )
     return new, info
-
-
-def _compiled_last_line(cfg: Config, state: State, act_idx: np.ndarray, rates: Array,
-                        keeps_slots: bool) -> tuple[np.ndarray, Array]:
-    """:func:`_last_line` for the compiled step, decided before its loop: the slot references it needs are
-    made here, with the numpy path's operations, for the threatened episodes only (``rates``: the policy's
-    bounded rates ``[Ba, n, 5]``)."""
-    dp, ap = state.defender_pos[act_idx], state.attacker_pos[act_idx]
-    on, aim = np.zeros(dp.shape[:-1], dtype=bool), np.zeros_like(dp)
-    if cfg.defender.last_line_s <= 0 or keeps_slots:
-        return on, aim
-    reach = time_to_disk(ap, cfg.world.rho_p, cfg.attacker.v_max)
-    rows = np.flatnonzero(reach <= cfg.defender.last_line_s)  # the only ones the last line can move
-    if rows.size == 0:
-        return on, aim
-    w, f = cfg.world, cfg.formation
-    theta, p = state.theta[act_idx[rows]], dp[rows]
-    adj = comm_graph(p, w.r_com)
-    theta_dot = rates[rows] + negotiation_term(theta, adj, cfg.negotiation.c_neg)
-    theta_next, applied = advance_estimate(theta, theta_dot, w.dt, f.zeta_min, f.zeta_max, f.beta_max)
-    on[rows], aim[rows] = _last_line(cfg, p, ap[rows], own_slots(theta_next, applied)[0], adj)
-    return on, aim
 
 
 @dataclass

@@ -1,13 +1,12 @@
-"""The batched simulator's compiled kernel: one loop over episodes and defenders instead of numpy calls.
+"""The batched simulator's compiled kernel: one loop over episodes instead of numpy calls.
 
 :func:`formpursuit.sim.batched.step` with ``kernel="compiled"`` hands everything after the policy and the
-attacker's input to :func:`advance`: for every active episode and every defender, eq. 3 over its
-neighbours, the admissible step of its estimate, its own slot and the slot's velocity (or its point of the
-last line, decided before the loop by :func:`formpursuit.world.intercept.last_line`), eq. 2, the exact
-step of its double integrator and the wall; then the attacker's step and wall, and the outcome.  The loop
-only orders the work: each equation is the scalar form written beside its reference in
-:mod:`formpursuit.world` (the outcome's beside :func:`formpursuit.sim.batched.judge`);
-``tests/test_kernels.py`` holds the forms to the references and the two kernels to each other.
+attacker's input to :func:`advance`: for every active episode, the defender step
+(:func:`formpursuit.world.defence.defend_scalar`: the same stages as the numpy form ``defend``, last line
+included), the exact step of each defender's double integrator and the wall; then the attacker's step and
+wall, and the outcome (the scalar form beside :func:`formpursuit.sim.batched.judge`).  The loop only orders
+the work; ``tests/test_kernels.py`` holds the two kernels to each other, ``tests/test_defence.py`` the
+two forms of the defender step.
 
 Why a loop: at ``B = 1000`` a numpy step is ~100 calls on arrays of a few thousand numbers, so its time is
 numpy's per-call overhead (``bench/bench_sim.py --traffic``: ~20x above the memory floor).  One pass over
@@ -25,31 +24,28 @@ import numpy as np
 
 from formpursuit.sim.batched import judge_scalar
 from formpursuit.world.compiled import scalar
-from formpursuit.world.control import advance_scalar, negotiation_scalar, tracking_scalar
+from formpursuit.world.defence import RULE_R_COM, WORK_COLS, defend_scalar
 from formpursuit.world.dynamics import clamp_scalar, integrate_scalar
-from formpursuit.world.formation import own_slot_scalar
 
 
 @scalar
 def advance(
     idx: np.ndarray,  # [Ba] int: the active episodes, in the order of ``rates`` and ``ua``
     theta: np.ndarray,  # [B, n, 5] estimates before the step
-    rates: np.ndarray,  # [Ba, n, 5] the policy's rates, already bounded
+    rates: np.ndarray,  # [Ba, n, 5] the policy's rates
     dp: np.ndarray,  # [B, n, 2] defender positions before the step
     dv: np.ndarray,  # [B, n, 2]
     ap: np.ndarray,  # [B, 2] attacker position before the step
     av: np.ndarray,  # [B, 2]
     ua: np.ndarray,  # [Ba, 2] the attacker's input
-    world: np.ndarray,  # [10]: dt, r_com, c_neg, walls, half_x, half_y, r_cap, rho_p, max_steps, step
-    formation: np.ndarray,  # [3]: zeta_min, zeta_max, beta_max
-    defender: np.ndarray,  # [3]: k_p, drag, u_max
+    world: np.ndarray,  # [8]: dt, walls, half_x, half_y, r_cap, rho_p, max_steps, step
+    rules: np.ndarray,  # world.defence.DefenceRules.packed()
     gains: np.ndarray,  # [4]: the defenders' and the attacker's decay and b_v (world.dynamics.step_gains)
     attacker_drag: float,
     coeff_c: np.ndarray,  # [n-1] the formation's segment coefficients
     coeff_m: np.ndarray,  # [n, n-1] its centring matrix
+    fractions: np.ndarray,  # world.intercept.FRACTIONS
     started: np.ndarray,  # [B] int: each episode's start step
-    last_on: np.ndarray,  # [Ba, n] bool: the defenders that take the last line (world.intercept)
-    last_aim: np.ndarray,  # [Ba, n, 2] their points
     theta_out: np.ndarray,  # [B, n, 5] written for the active episodes
     dp_out: np.ndarray,
     dv_out: np.ndarray,
@@ -57,18 +53,16 @@ def advance(
     av_out: np.ndarray,
     outcome_out: np.ndarray,  # [B] int
     end_step_out: np.ndarray,  # [B] int
+    last_line_out: np.ndarray,  # [Ba, n] bool: who took the last line
 ) -> None:
-    dt, r_com, c_neg = world[0], world[1], world[2]
-    walls, half_x, half_y = world[3] != 0.0, world[4], world[5]
-    r_cap, rho_p, max_steps, k_step = world[6], world[7], world[8], world[9]
-    zeta_min, zeta_max, beta_max = formation[0], formation[1], formation[2]
-    k_p, drag, u_max = defender[0], defender[1], defender[2]
+    dt, walls, half_x, half_y = world[0], world[1] != 0.0, world[2], world[3]
+    r_cap, rho_p, max_steps, k_step = world[4], world[5], world[6], world[7]
+    drag = rules[RULE_R_COM + 6]
     n = theta.shape[1]
     d_decay, d_bv, a_decay, a_bv = gains[0], gains[1], gains[2], gains[3]
-    td = np.empty(5)
-    nt = np.empty(5)
-    applied = np.empty(5)
-    scratch = np.empty(5)
+    u = np.empty((n, 2))
+    work = np.empty((n, WORK_COLS))
+    scratch = np.empty(5 * n + 5)
     for k in range(idx.shape[0]):
         b = idx[k]
         nearest = math.inf
@@ -79,19 +73,11 @@ def advance(
             ax, avx = clamp_scalar(ax, avx, half_x)
             ay, avy = clamp_scalar(ay, avy, half_y)
         ap_out[b, 0], ap_out[b, 1], av_out[b, 0], av_out[b, 1] = ax, ay, avx, avy
+        defend_scalar(theta[b], rates[k], dp[b], ap[b, 0], ap[b, 1], dt, rules, coeff_c, coeff_m, fractions,
+                      theta_out[b], u, last_line_out[k], work, scratch)
         for i in range(n):
-            for q in range(5):
-                td[q] = rates[k, i, q]
-            negotiation_scalar(theta[b], dp[b], i, r_com, c_neg, td, scratch)
-            advance_scalar(theta[b, i], td, dt, zeta_min, zeta_max, beta_max, nt, applied)
-            for q in range(5):
-                theta_out[b, i, q] = nt[q]
-            rx, ry, vx, vy = own_slot_scalar(nt, applied, i, coeff_c, coeff_m)
-            if last_on[k, i]:
-                rx, ry, vx, vy = last_aim[k, i, 0], last_aim[k, i, 1], 0.0, 0.0
-            ux, uy = tracking_scalar(dp[b, i, 0], dp[b, i, 1], rx, ry, vx, vy, k_p, drag, u_max)
-            px, vx2 = integrate_scalar(dp[b, i, 0], dv[b, i, 0], ux, drag, dt, d_decay, d_bv)
-            py, vy2 = integrate_scalar(dp[b, i, 1], dv[b, i, 1], uy, drag, dt, d_decay, d_bv)
+            px, vx2 = integrate_scalar(dp[b, i, 0], dv[b, i, 0], u[i, 0], drag, dt, d_decay, d_bv)
+            py, vy2 = integrate_scalar(dp[b, i, 1], dv[b, i, 1], u[i, 1], drag, dt, d_decay, d_bv)
             if walls:
                 px, vx2 = clamp_scalar(px, vx2, half_x)
                 py, vy2 = clamp_scalar(py, vy2, half_y)

@@ -100,17 +100,23 @@ def formation_jacobian(theta: Array, n: int) -> Array:
     return out
 
 
-def own_slot_reference(theta: Array, theta_dot: Array) -> tuple[Array, Array]:
+def own_slot_reference(theta: Array, theta_dot: Array, slots: np.ndarray | None = None,
+                       team: int | None = None) -> tuple[Array, Array]:
     """Slot ``i`` of ``F(theta_i, n)`` and its velocity, for estimates ``theta [..., n, 5]``.
 
     The same numbers as ``formation(theta, n)[..., i, i, :]`` and ``reference_velocity`` on the diagonal,
     without building the ``n x n`` slots every defender does not use; returns ``([..., n, 2], [..., n, 2])``.
+    ``slots [n]`` (int) and ``team``: row ``r`` takes slot ``slots[r]`` of ``F(theta_r, team)`` instead (a
+    robot that holds its own estimate among its neighbours', a team reformed after a loss); with
+    ``slots = arange(n)`` and ``team = n`` the numbers are the same.
     """
-    n = theta.shape[-2]
+    n = theta.shape[-2] if team is None else int(team)
     pc = theta[..., PC]
     if n == 1:
         return pc.copy(), theta_dot[..., PC].copy()
     c, m = _coefficients(n)
+    if slots is not None:
+        m = m[np.asarray(slots, dtype=np.int64)]
     psi = theta[..., PHI, None] + np.pi / 2 + c * theta[..., BETA, None]  # [..., n, n-1]
     unit = np.stack([np.cos(psi), np.sin(psi)], axis=-1)  # [..., n, n-1, 2]
     perp = np.stack([-unit[..., 1], unit[..., 0]], axis=-1)

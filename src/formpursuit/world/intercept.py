@@ -7,7 +7,7 @@ docs/architecture.md where it describes one defender's tick):
 
 1. **Threat.**  The attacker's straight run from where it is to the disk's centre, at its top speed
    ``v_a``, reaches the disk's edge after ``t_b = max(|p_a| - rho_p, 0) / v_a``.  Only when
-   ``t_b <= horizon`` (``defender.last_line_s``; 0 switches the rule off) and the run is *open* does
+   ``t_b <= horizon`` (``defence.last_line_s``; 0 switches the rule off) and the run is *open* does
    anyone act.  The run is covered, for a defender, when a neighbour it hears is already within ``r_cap``
    of one of its points ``q_k`` (below), or when it is itself and so is its own slot: the formation then
    stands across the run (a cup's bottom, a closing ring) and nobody leaves it.  (A defender that stands
@@ -32,8 +32,11 @@ near the disk there is little room left to bend.  Positions are those before the
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
+from formpursuit.world.compiled import scalar
 from formpursuit.world.dynamics import Array
 
 SAMPLES = 32
@@ -43,10 +46,13 @@ LATE = 1e6
 """Score offset [s] of a defender that is in time for no point of the run (it ranks after every one that
 is)."""
 
+FRACTIONS = np.linspace(0.0, 1.0, SAMPLES)
+"""The :data:`SAMPLES` instants as fractions of the run's duration ``t_b`` (``t_k = t_b FRACTIONS[k]``)."""
+
 
 def time_to_disk(ap: Array, rho_p: float, v_attacker: float) -> Array:
     """``t_b [...]`` [s]: when the attacker's straight run from ``ap [..., 2]`` at top speed reaches the
-    disk's edge (0 inside it); the last line acts only while ``t_b <= defender.last_line_s``."""
+    disk's edge (0 inside it); the last line acts only while ``t_b <= defence.last_line_s``."""
     out: Array = np.maximum(np.linalg.norm(ap, axis=-1) - rho_p, 0.0) / v_attacker
     return out
 
@@ -68,7 +74,7 @@ def last_line(
         dp: defender positions ``[..., n, 2]`` [m].
         ap: attacker positions ``[..., 2]`` [m] (the disk's centre is the origin).
         adj: who hears whom ``[..., n, n]`` (bool, ``comm_graph``); the diagonal is ignored.
-        horizon_s: ``defender.last_line_s`` [s]; ``<= 0``: nobody, ever.
+        horizon_s: ``defence.last_line_s`` [s]; ``<= 0``: nobody, ever.
         rho_p, r_cap: the disk's radius and the capture distance [m].
         v_attacker, v_defender: top speeds [m/s].
         slots: each defender's own slot reference of the step ``[..., n, 2]`` [m] (``None``: its position
@@ -85,7 +91,7 @@ def last_line(
     t_b = time_to_disk(ap, rho_p, v_attacker)
     threat = (t_b <= horizon_s) if horizon_s > 0 else np.zeros(r.shape, dtype=bool)
     e = -ap / np.maximum(r, 1e-12)[..., None]  # toward the centre
-    t = t_b[..., None] * np.linspace(0.0, 1.0, SAMPLES)  # [..., K]
+    t = t_b[..., None] * FRACTIONS  # [..., K]
     q = ap[..., None, :] + e[..., None, :] * (v_attacker * t)[..., None]  # [..., K, 2]
     gap = np.linalg.norm(q[..., None, :, :] - dp[..., :, None, :], axis=-1) - r_cap  # [..., n, K]
     late = gap - v_defender * t[..., None, :]
@@ -134,4 +140,76 @@ def apply_last_line(p_ref: Array, v_ref: Array, on: np.ndarray, aim: Array) -> t
     return np.where(mask, aim, p_ref), np.where(mask, 0.0, v_ref)
 
 
-__all__ = ["LATE", "SAMPLES", "apply_last_line", "last_line", "time_to_disk"]
+@scalar
+def last_line_scalar(pos: Array, ax: float, ay: float, slots: Array, r_com: float, horizon_s: float,
+                     rho_p: float, r_cap: float, v_attacker: float, v_defender: float, fractions: Array,
+                     on: np.ndarray, aim: Array, scratch: Array) -> None:
+    """:func:`last_line` of one episode, its graph the communication graph of ``pos [n, 2]`` (neighbours
+    strictly within ``r_com``): writes ``on [n]`` and ``aim [n, 2]``.  ``slots [n, 2]``: each defender's
+    slot reference of the step; ``fractions``: :data:`FRACTIONS`; ``scratch [4 n]``.  The reference's
+    operations in its order (its ``linalg.norm`` of a 2-vector is ``sqrt(x*x + y*y)``); its ``argmax`` and
+    ``argmin`` take the first index, as the strict comparisons here do."""
+    n = pos.shape[0]
+    score, margin, covers, own = scratch[0:n], scratch[n:2 * n], scratch[2 * n:3 * n], scratch[3 * n:4 * n]
+    r = math.sqrt(ax * ax + ay * ay)
+    t_b = max(r - rho_p, 0.0) / v_attacker
+    if not (horizon_s > 0 and t_b <= horizon_s):
+        for i in range(n):
+            on[i] = False
+        return
+    rr = max(r, 1e-12)
+    ex, ey = -ax / rr, -ay / rr
+    samples = fractions.shape[0]
+    for i in range(n):
+        first = -1
+        best = 0
+        best_late = math.inf
+        min_gap = math.inf
+        min_slot = math.inf
+        for k in range(samples):
+            t = t_b * fractions[k]
+            qx = ax + ex * (v_attacker * t)
+            qy = ay + ey * (v_attacker * t)
+            dx, dy = qx - pos[i, 0], qy - pos[i, 1]
+            gap = math.sqrt(dx * dx + dy * dy) - r_cap
+            late = gap - v_defender * t
+            if first < 0 and late <= 0.0:
+                first = k
+            if late < best_late:
+                best_late, best = late, k
+            min_gap = min(min_gap, gap)
+            sx, sy = qx - slots[i, 0], qy - slots[i, 1]
+            min_slot = min(min_slot, math.sqrt(sx * sx + sy * sy))
+        k = first if first >= 0 else best
+        t = t_b * fractions[k]
+        qx = ax + ex * (v_attacker * t)
+        qy = ay + ey * (v_attacker * t)
+        dx, dy = qx - pos[i, 0], qy - pos[i, 1]
+        margin[i] = (math.sqrt(dx * dx + dy * dy) - r_cap) - v_defender * t
+        score[i] = t if first >= 0 else LATE + best_late
+        aim[i, 0], aim[i, 1] = qx, qy
+        covers[i] = 1.0 if min_gap <= 0.0 else 0.0
+        own[i] = 1.0 if (min_gap <= 0.0 and min_slot - r_cap <= 0.0) else 0.0
+    for i in range(n):
+        covered = own[i] != 0.0
+        beaten = False
+        for j in range(n):
+            if j == i:
+                continue
+            dx, dy = pos[i, 0] - pos[j, 0], pos[i, 1] - pos[j, 1]
+            if not math.sqrt(dx * dx + dy * dy) < r_com:
+                continue
+            covered = covered or covers[j] != 0.0
+            # j ranks before i: lower score, then the larger lead, then the smaller x, then the smaller y
+            if score[j] != score[i]:
+                beaten = beaten or score[j] < score[i]
+            elif margin[j] != margin[i]:
+                beaten = beaten or margin[j] < margin[i]
+            elif pos[j, 0] != pos[i, 0]:
+                beaten = beaten or pos[j, 0] < pos[i, 0]
+            else:
+                beaten = beaten or pos[j, 1] < pos[i, 1]
+        on[i] = not covered and not beaten
+
+
+__all__ = ["FRACTIONS", "LATE", "SAMPLES", "apply_last_line", "last_line", "last_line_scalar", "time_to_disk"]
