@@ -1,11 +1,11 @@
-"""The fault relay's per-message faults (formpursuit.sim.faults): rates and burst lengths as specified."""
+"""The fault relay's per-message faults (formpursuit.evaluation.link_faults): rates and burst lengths as specified."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from formpursuit.sim.faults import FaultSpec, LinkFaults
+from formpursuit.evaluation.link_faults import FaultSpec, LinkFaults
 
 
 def _losses(spec: FaultSpec, n: int = 200_000) -> np.ndarray:

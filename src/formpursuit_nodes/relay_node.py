@@ -1,5 +1,5 @@
 """The fault-injection relay: every pose and shape-estimate topic of the team, republished under a prefix
-with loss (independent or bursty), delay, jitter, reordering and duplication (``formpursuit.sim.faults``).
+with loss (independent or bursty), delay, jitter, reordering and duplication (``formpursuit.evaluation.link_faults``).
 
     python -m formpursuit_nodes.relay_node --ros-args -p team_size:=6 \
         -p faults:="loss=0.2,burst=5,delay=0.1,jitter=0.03"
@@ -23,7 +23,7 @@ from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
 
-from formpursuit.sim.faults import FaultSpec, LinkFaults
+from formpursuit.evaluation.link_faults import FaultSpec, LinkFaults
 from formpursuit_msgs_py import POSE_QOS, SHAPE_ESTIMATE_QOS, pose_topic, shape_estimate_topic
 from formpursuit_nodes.common import ParamSpec, declare_all, pose_param_specs, run_nodes
 
