@@ -24,6 +24,7 @@ from typing import Any, NoReturn
 from formpursuit import __version__
 from formpursuit.attackers.registry import make_strategy, strategy_specs
 from formpursuit.evaluation.evaluate import EvalResult, evaluate
+from formpursuit.evaluation.results_file import ResultsFileError
 from formpursuit.policies.registry import PolicyError, best_policy, make_policy, policy_specs
 from formpursuit.progress import ProgressCallback, episode_bar
 from formpursuit.settings.config import Config, ConfigError, load_config, scenario_names
@@ -138,33 +139,49 @@ def _fmt_rate(value: float | None) -> str:
     return "n/a" if value is None else f"{value:.3f}"
 
 
-def results_table(results: Sequence[EvalResult]) -> str:
-    """Markdown table, one row per (policy, scenario) evaluation, with a caption of the shared settings."""
-    lines = [
-        "| policy | scenario | success | 95% CI (Wilson) | mean capture time [s] | median [s] "
-        "| breach | timeout | stoppable | success / stoppable |",
-        "| --- | --- | ---: | :---: | ---: | ---: | ---: | ---: | ---: | ---: |",
-    ]
-    for r in results:
-        lo, hi = r.success_ci95
-        lines.append(
-            f"| {r.policy} | {r.scenario or 'custom'} | {r.success_rate:.3f} | [{lo:.3f}, {hi:.3f}] | "
-            f"{_fmt_time(r.mean_capture_time_s)} | {_fmt_time(r.median_capture_time_s)} | "
-            f"{r.breach_rate:.3f} | {r.timeout_rate:.3f} | {_fmt_rate(r.stoppable_rate)} | "
-            f"{_fmt_rate(r.success_per_stoppable)} |"
-        )
-    if results:
-        first = results[0]
-        timeouts = sorted({r.timeout_s for r in results})
-        episodes = sorted({r.episodes for r in results})
-        lines += [
-            "",
-            f"{first.defenders} defenders, {', '.join(map(str, episodes))} episodes per row, "
+TABLE_COLUMNS = ("policy", "scenario", "success", "95% CI (Wilson)", "mean capture time [s]", "median [s]",
+                 "breach", "timeout", "stoppable", "success / stoppable")
+TABLE_ALIGN = ("l", "l", "r", "c", "r", "r", "r", "r", "r", "r")
+
+
+def result_row(r: EvalResult) -> list[str]:
+    """One evaluation as the cells of :data:`TABLE_COLUMNS`, formatted as the tables print them."""
+    lo, hi = r.success_ci95
+    return [r.policy, r.scenario or "custom", f"{r.success_rate:.3f}", f"[{lo:.3f}, {hi:.3f}]",
+            _fmt_time(r.mean_capture_time_s), _fmt_time(r.median_capture_time_s), f"{r.breach_rate:.3f}",
+            f"{r.timeout_rate:.3f}", _fmt_rate(r.stoppable_rate), _fmt_rate(r.success_per_stoppable)]
+
+
+def _caption(results: Sequence[EvalResult]) -> str:
+    first = results[0]
+    timeouts = sorted({r.timeout_s for r in results})
+    episodes = sorted({r.episodes for r in results})
+    return (f"{first.defenders} defenders, {', '.join(map(str, episodes))} episodes per row, "
             f"seed {first.seed}, "
             f"timeout {', '.join(f'{t:g}' for t in timeouts)} s (world.timeout_s; not given by the paper). "
-            "Mean and median capture times are over the successful episodes.",
-        ]
+            "Mean and median capture times are over the successful episodes.")
+
+
+def results_table(results: Sequence[EvalResult]) -> str:
+    """Markdown table, one row per (policy, scenario) evaluation, with a caption of the shared settings."""
+    rule = {"l": "---", "r": "---:", "c": ":---:"}
+    lines = ["| " + " | ".join(TABLE_COLUMNS) + " |", "| " + " | ".join(rule[a] for a in TABLE_ALIGN) + " |"]
+    lines += ["| " + " | ".join(result_row(r)) + " |" for r in results]
+    if results:
+        lines += ["", _caption(results)]
     return "\n".join(lines)
+
+
+def _write_results(args: argparse.Namespace, results: Sequence[EvalResult], title: str) -> None:
+    """``--results FILE``: the rows as one entry of the results file (docs/results.json), under
+    ``--results-key``, keeping its other entries."""
+    from formpursuit.evaluation.results_file import command_line, measured_here, table_entry, write_entry
+
+    entry = table_entry(title, command_line("formpursuit", args.argv), TABLE_COLUMNS,
+                        [result_row(r) for r in results], TABLE_ALIGN, measured=measured_here(),
+                        setup=_caption(results))
+    write_entry(args.results, args.results_key, entry)
+    print(f"wrote {args.results_key!r} into {args.results}")
 
 
 # --- subcommands ---------------------------------------------------------------------------------------
@@ -175,6 +192,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     _check_policy(args.policy, cfg, args)
     _check_writable("--json", args.json)
     _check_writable("--trajectories", args.trajectories)
+    _check_writable("--results", args.results)
     result = evaluate(
         cfg,
         args.policy,
@@ -194,6 +212,8 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     if args.json is not None:
         _write_json(args.json, _provenance(args, result))
         print(f"wrote {args.json}")
+    if args.results is not None:
+        _write_results(args, [result], f"{args.policy} on {args.scenario}")
     if args.trajectories is not None and result.trajectories is not None:
         path = _npz_path(args.trajectories)
         result.trajectories.config_json = json.dumps(cfg.to_dict())
@@ -225,6 +245,7 @@ def cmd_table(args: argparse.Namespace) -> int:
         _check_policy(p, cfgs[scenarios[0]], args)
     _check_writable("--out", args.out)
     _check_writable("--json", args.json)
+    _check_writable("--results", args.results)
     results = _run_table(args, policies, scenarios, cfgs)
     if args.sanity:
         results += [_free_run_row(cfgs[s], s, args) for s in scenarios]
@@ -236,6 +257,8 @@ def cmd_table(args: argparse.Namespace) -> int:
     if args.json is not None:
         _write_json(args.json, [_provenance(args, r) for r in results])
         print(f"wrote {args.json}")
+    if args.results is not None:
+        _write_results(args, results, f"{', '.join(policies)} over {', '.join(scenarios)}")
     return EXIT_OK
 
 
@@ -421,7 +444,7 @@ def _key_names(args: argparse.Namespace) -> list[str]:
 
 
 def cmd_keys(args: argparse.Namespace) -> int:
-    """``keys init|add|show``: the key files of authenticated team messages (README, Security)."""
+    """``keys init|add|show``: the key files of authenticated team messages (docs/security.md)."""
     from formpursuit.security.keys import KeyFileError, add_keys, fingerprint, init_keys, load_keyring
 
     try:
@@ -438,7 +461,7 @@ def cmd_keys(args: argparse.Namespace) -> int:
         raise UsageError(str(exc)) from None
     for path in paths:
         print(f"wrote {path} (mode 0600)")
-    print("copy each robot's own key and the keys it verifies to that robot only (README, Security)")
+    print("copy each robot's own key and the keys it verifies to that robot only (docs/security.md)")
     return EXIT_OK
 
 
@@ -474,6 +497,13 @@ def cmd_figures(args: argparse.Namespace) -> int:
 
 
 # --- parser --------------------------------------------------------------------------------------------
+
+
+def _results_options(p: argparse.ArgumentParser, default_key: str) -> None:
+    p.add_argument("--results", metavar="FILE.json",
+                   help="write the rows into this results file (docs/results.json), keeping the others")
+    p.add_argument("--results-key", default=default_key, metavar="KEY",
+                   help=f"the entry to write or replace (default {default_key!r})")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -559,6 +589,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--episodes", type=_positive_int, default=1000, metavar="E", help="default 1000")
     p.add_argument("--json", metavar="FILE", help="write the metrics and the resolved configuration")
     p.add_argument("--trajectories", metavar="FILE.npz", help="record every episode into this file")
+    _results_options(p, "evaluate")
     p.set_defaults(func=cmd_evaluate)
 
     p = sub.add_parser("table", parents=[common, run], help="Markdown table of policies x scenarios")
@@ -579,6 +610,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--episodes", type=_positive_int, default=1000, metavar="E", help="per row (default 1000)")
     p.add_argument("--out", metavar="FILE.md", help="also write the table here")
     p.add_argument("--json", metavar="FILE", help="write every row's metrics as a JSON list")
+    _results_options(p, "table")
     p.add_argument("--sanity", action="store_true",
                    help="add a row per scenario with its attacker alone, no defender (it must breach, "
                         "except one that never commits)")
@@ -684,6 +716,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     warnings.showwarning = _show_warning
     try:
         args = parser.parse_args(argv)
+        args.argv = list(sys.argv[1:] if argv is None else argv)  # the command line a results entry names
         if args.command is None:
             parser.print_help(sys.stderr)
             return EXIT_USAGE
@@ -697,7 +730,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ConfigError as exc:
         print(f"formpursuit: config error: {_one_line(exc)}", file=sys.stderr)
         return EXIT_USAGE
-    except (PolicyError, KernelUnavailable, StrategyError) as exc:
+    except (PolicyError, KernelUnavailable, StrategyError, ResultsFileError) as exc:
         print(f"formpursuit: error: {_one_line(exc)}", file=sys.stderr)
         return EXIT_USAGE
     except OSError as exc:
