@@ -60,10 +60,15 @@ def throughput_table(args: argparse.Namespace, kernel: str) -> dict[int, float]:
     return rates
 
 
+def projected_wall(rates: dict[int, float]) -> float:
+    """Seconds of 1000 episodes x 120 s at 15 Hz at the largest batch's rate, in one process."""
+    return 1000 * (120 * 15) / rates[max(rates)]
+
+
 def projection(rates: dict[int, float], label: str) -> None:
     total = 1000 * (120 * 15)
     big = max(rates)
-    wall = total / rates[big]
+    wall = projected_wall(rates)
     verdict = "meets" if wall < TARGET_S else "misses"
     print(
         f"projected 1000 episodes x 120 s at 15 Hz ({total / 1e6:.1f} M episode-steps) "
@@ -182,6 +187,24 @@ def full_evaluation(args: argparse.Namespace) -> None:
         print(f"  workers {workers}: {res.wall_time_s:.1f} s")
 
 
+def write_results(args: argparse.Namespace, rates: dict[str, dict[int, float]], argv: list[str]) -> None:
+    """The ``speed_sim`` entry of the results file (docs/results.json), in the columns of its stored entry."""
+    from formpursuit.evaluation.results_file import command_line, measured_here, table_entry, write_entry
+
+    order = sorted(rates, key=lambda k: k != "compiled")  # compiled first, as stored
+    rows = [[k, f"{projected_wall(rates[k]):.1f}"] for k in order]
+    best = {k: f"{max(r.values()):,.0f}" for k, r in rates.items()}
+    entry = table_entry(
+        "Projected 1000 x 120 s evaluation of a cheap policy",
+        command_line("python bench/bench_sim.py", argv),
+        ["kernel", "projected wall [s]"], rows, ["l", "r"], measured=measured_here(),
+        setup=f"`{args.policy}`, 1000 episodes x 120 s at 15 Hz at the B = {max(args.batches)} rate, in one "
+              f"process; target < {TARGET_S:.0f} s.",
+        values={f"{k} kernel, best rate [episode-steps/s]": v for k, v in best.items()})
+    write_entry(args.results, "speed_sim", entry)
+    print(f"wrote 'speed_sim' into {args.results}")
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0] if __doc__ else None)
     ap.add_argument("--policy", default="static_arc")
@@ -194,6 +217,8 @@ def main(argv: list[str] | None = None) -> int:
                     help="the simulator kernels to measure, comma-separated")
     ap.add_argument("--full", action="store_true")
     ap.add_argument("--traffic", action="store_true", help="memory traffic of one step vs the bandwidth")
+    ap.add_argument("--results", metavar="FILE.json",
+                    help="write the projection into this results file (key speed_sim), keeping the others")
     args = ap.parse_args(argv)
     print(
         f"numpy {np.__version__}, python {sys.version.split()[0]}, {os.cpu_count()} CPUs, "
@@ -207,6 +232,8 @@ def main(argv: list[str] | None = None) -> int:
         first, second = rates[kernels[0]], rates[kernels[1]]
         for batch in first:
             print(f"  {kernels[1]} / {kernels[0]} at B = {batch}: x{second[batch] / first[batch]:.2f}")
+    if args.results:
+        write_results(args, rates, sys.argv[1:] if argv is None else argv)
     if args.profile:
         for k in kernels:
             profile(args, k)

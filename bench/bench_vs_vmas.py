@@ -89,6 +89,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--steps", type=int, default=100)
     ap.add_argument("--n", type=int, default=6, help="chasers / defenders")
     ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--results", metavar="FILE.json",
+                    help="write the rates into this results file (key speed_vs_vmas), keeping the others")
     args = ap.parse_args(argv)
     pinned = pin_to_one_cpu()
     print(f"numpy {np.__version__}, python {sys.version.split()[0]}, {pinned}, "
@@ -119,7 +121,28 @@ def main(argv: list[str] | None = None) -> int:
             ratio = med[f"formpursuit ({k} kernel)"] / med["vmas simple_tag"]
             verdict = "meets" if ratio >= TARGET_RATIO else "misses"
             print(f"  {k} kernel / vmas: {ratio:.1f}x ({verdict} the {TARGET_RATIO:.0f}x target)")
+    if args.results:
+        write_results(args, med, kernels, sys.argv[1:] if argv is None else argv)
     return 0
+
+
+def write_results(args: argparse.Namespace, med: dict[str, float], kernels: list[str],
+                  argv: list[str]) -> None:
+    """The ``speed_vs_vmas`` entry of the results file (docs/results.json), in its stored columns."""
+    from formpursuit.evaluation.results_file import command_line, measured_here, table_entry, write_entry
+
+    order = [f"formpursuit ({k} kernel)" for k in ("compiled", "numpy") if k in kernels] + ["vmas simple_tag"]
+    rows = [[name, f"{med[name]:,.0f}"] for name in order if name in med]
+    values = {f"{k} kernel / vmas": f"{med[f'formpursuit ({k} kernel)'] / med['vmas simple_tag']:.1f}x"
+              for k in ("compiled", "numpy") if k in kernels and "vmas simple_tag" in med}
+    entry = table_entry(
+        "Batched simulator against VMAS simple_tag", command_line("python bench/bench_vs_vmas.py", argv),
+        ["simulator", "episode-steps/s"], rows, ["l", "r"], measured=measured_here(),
+        setup=f"{args.n} chasers, 1 evader, B = {args.batch}, {args.steps} steps, one core, median of "
+              f"{args.repeat} runs timed in turn; target >= {TARGET_RATIO:.0f}x.",
+        **({"values": values} if values else {"notes": ["vmas was not installed: no ratio."]}))
+    write_entry(args.results, "speed_vs_vmas", entry)
+    print(f"wrote 'speed_vs_vmas' into {args.results}")
 
 
 if __name__ == "__main__":
