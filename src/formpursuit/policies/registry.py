@@ -2,8 +2,8 @@
 
 Every entry is a :class:`PolicySpec`: a name, a one-line description, a factory ``(cfg, **kw) -> Policy``
 and an availability check.  Factories import their module only when called, so a policy whose module is
-missing or broken (the PSO expert while it is being written, the actor without torch) does not stop the
-others from working, and ``import formpursuit.policies.registry`` stays cheap.
+missing or broken (the PSO expert's module failing to import, no trained actor file) does not stop
+the others from working, and ``import formpursuit.policies.registry`` stays cheap.
 
 ``actor`` and ``expert+actor`` use the trained policy shipped in ``formpursuit/shipped/`` (or a file given
 as ``weights=``); they are unavailable, with a clear error, where no trained actor exists.  To add a policy,
@@ -42,7 +42,8 @@ class PolicySpec:
     name: str
     description: str
     factory: PolicyFactory | None
-    """Builds the policy; ``None`` marks a planned policy that no module provides yet."""
+    """Builds the policy; ``None`` marks an entry without an implementation (no built-in entry is one), which
+    is listed but never built: :meth:`unavailable_reason` gives ``planned_note``."""
     check: Callable[..., str | None] | None = None
     """Returns why the policy cannot be built here (``None``: it can).  Called lazily, with the factory's
     keyword arguments when there are some (a ``weights=`` file makes the shipped one unnecessary)."""
@@ -262,15 +263,16 @@ _REGISTRY: dict[str, PolicySpec] = {spec.name: spec for spec in _builtin_specs()
 
 BEST_ORDER: tuple[str, ...] = ("actor", "encircle", "schedule", "expert+actor", "expert", "static_arc",
                                "direct")
-"""Preference of :func:`best_policy`, best first, by measurement (6 defenders, 1000 episodes, seed 0): on
-``paper`` the shipped actor 0.999 / 4.6 s, encircle 1.000 / 4.6 s, the schedule 1.000 / 4.8 s, the PSO
-expert 0.95 / 9.0 s; over the harder attackers the actor and encircle hold (>= 0.986 on five of them) where
-the schedule does not (``avoid_all`` 0.014), and the actor is the policy the robots run.  Re-rank when
-measurements say otherwise."""
+"""Preference of :func:`best_policy`, which returns the first name here that is available on this machine
+(the baselines always are).  The order follows the measured figures of docs/results.md (entries
+``results`` and ``harder_attackers``, 6 defenders, 1000 episodes, seed 0): the shipped actor and
+``encircle`` capture every ``paper`` episode sooner than the PSO expert and hold against the harder
+attackers where the ``schedule`` does not, and the actor is the policy the robots run.  Re-rank when
+those figures say otherwise."""
 
 
 def register_policy(spec: PolicySpec, replace: bool = False) -> None:
-    """Add a policy to the registry (``replace=True`` to fill a planned entry such as ``actor``)."""
+    """Add a policy to the registry; ``replace=True`` swaps an entry of the same name (a built-in one too)."""
     if spec.name in _REGISTRY and not replace:
         raise ValueError(f"policy {spec.name!r} is already registered")
     _REGISTRY[spec.name] = spec
