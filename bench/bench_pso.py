@@ -298,7 +298,7 @@ def main() -> None:
     ap.add_argument("--kernels", default="compiled,numpy",
                     help="the expert's cost kernels to time, in alternation (comma-separated)")
     ap.add_argument("--evaluate", type=int, default=0, metavar="EPISODES",
-                    help="also time the expert's evaluation of EPISODES episodes (1000: the README's row)")
+                    help="also time the expert's evaluation of EPISODES episodes (1000: evaluate_wall)")
     ap.add_argument("--workers", type=int, default=2, help="workers of --evaluate")
     ap.add_argument("--repeat", type=int, default=1, help="runs of --evaluate per kernel")
     ap.add_argument("--profile", type=int, default=0, metavar="EPISODES",

@@ -1,4 +1,4 @@
-"""Seeded ROS 2 episodes under one fault (README, "Security"): figures, not timings.
+"""Seeded ROS 2 episodes under one fault (docs/security.md): figures, not timings.
 
     .venv/bin/python bench/ros_faults.py --episodes 20 --name spoof -- --auth --rogue spoof,replay:2
 

@@ -30,7 +30,7 @@ attacker:
 formation:
   zeta_min: 0.06              # m; 0.3 x 0.2. Slots may come closer than two Burgers' bodies (0.14 x 0.18 m)
                               #   only once the ring closes on the attacker, where a capture (0.2 m) comes
-                              #   first; 0.25 m keeps a closed ring of 6 wider than r_cap (README: what breaks)
+                              #   first; 0.25 m keeps a closed ring of 6 wider than r_cap (docs/results.md: lab_variants)
   zeta_max: 0.6               # m
   zeta_init: 0.3              # m
   init_noise: [0.1, 0.1, 0.3, 0.04, 0.2]

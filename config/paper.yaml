@@ -109,7 +109,7 @@ train:                        # imitation learning (Section III-C); `formpursuit
   model_updates: 64           # chosen: model gradient steps per round (~1 ms each). With 32 episodes a round
                               #   brings 320 transitions: 10 updates reach 5% on all 4 numbers only after 5120
                               #   transitions, 64 after 960-1600 (seeds 0-3; target <= 2000). The shipped
-                              #   actor was trained with 10 (README)
+                              #   actor was trained with 10 (docs/training.md)
   actor_updates: 10           # chosen: gradient steps of the actor per round
   lr_model: 0.01              # paper Table I (alpha_m; docs/paper.md #7: the text swaps the names)
   lr_actor: 0.001             # paper Table I (alpha_pi)
@@ -144,7 +144,7 @@ train:                        # imitation learning (Section III-C); `formpursuit
   validate_select: mean       # chosen: "mean" or "min" success over the parts below picks actor.npz
   validate_select_parts: []   # chosen: labels <scenario>_n<size> of the validation parts scored ([] = all)
 
-resilience:                   # faults and their defence in the batched simulator (README, Security); these
+resilience:                   # faults and their defence in the batched simulator (docs/security.md); these
                               #   defaults are the paper's honest team
   trim_f: 0                   # W-MSR F of eq. 3: the F most extreme neighbour values per component and side
                               #   are left out (0: eq. 3)

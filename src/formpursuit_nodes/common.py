@@ -371,7 +371,7 @@ def safety_param_specs() -> list[ParamSpec]:
 
 
 def auth_param_specs() -> list[ParamSpec]:
-    """Message authentication (README, "Security"): the key directory and the freshness window."""
+    """Message authentication (docs/security.md): the key directory and the freshness window."""
     return [
         ParamSpec("keys_dir", "", "directory of key files (formpursuit keys init); empty: team messages are "
                   "not authenticated"),

@@ -13,7 +13,7 @@ started (``wait_for_start``) or already finished gives a zero command; SIGINT/SI
 command before the node exits.  A tick or callback that raises gives a zero command and a throttled error,
 and the node keeps running.
 
-Trust (README, "Security"): with ``keys_dir`` every teammate's estimate and the episode status must carry a
+Trust (docs/security.md): with ``keys_dir`` every teammate's estimate and the episode status must carry a
 valid code of its sender, a new counter and a stamp within the freshness window (``future_tolerance``
 0.2 s ahead, ``neighbour_timeout`` behind); poses stamped beyond ``future_tolerance`` are dropped too.
 Every accepted estimate must be physically possible (``formpursuit.robot.trust.PeerBounds``, against the

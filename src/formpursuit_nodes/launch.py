@@ -54,7 +54,7 @@ robot limits within the ``--base`` model's (``real_problem``) or without an aren
 robots move as soon as their poses are fresh and run until Ctrl-C or ``--timeout``.  Each node sends a final
 zero command; initial estimates are each robot's own guess (centred on itself, facing the attacker).
 
-Authentication (README, "Security"): ``--keys DIR`` (made by ``formpursuit keys init``) gives every node
+Authentication (docs/security.md): ``--keys DIR`` (made by ``formpursuit keys init``) gives every node
 the key directory, so shape estimates and the episode status are signed and verified; ``--auth`` makes
 fresh keys for a simulated run; ``--real`` refuses to start without ``--keys`` unless ``--no-auth``.
 Fault experiments (simulation only): ``--rogue MODES[:ID]`` (a publisher without keys,
@@ -542,7 +542,7 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
                     help="key directory of the run (formpursuit keys init DIR --names ...); implies --auth")
     ap.add_argument("--no-auth", action="store_true",
                     help="no message authentication, even with --real (anyone on the domain can then steer "
-                         "and start or stop the team: README, Security)")
+                         "and start or stop the team: docs/security.md)")
     ap.add_argument("--trim-f", type=int, default=None, metavar="F",
                     help="W-MSR F of every defender: the F most extreme neighbour values per shape component "
                          "on each side are left out of eq. 3 (default: the node's, 0)")
@@ -575,7 +575,7 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
         ap.error("--no-auth contradicts --auth/--keys")
     if args.real and not args.no_auth and not args.keys:
         ap.error("--real authenticates the team's messages: give --keys DIR (make it with `formpursuit keys "
-                 "init DIR --names d0,d1,...,a,ref`) or, knowing what it means (README, Security), --no-auth")
+                 "init DIR --names d0,d1,...,a,ref`) or, knowing what it means (docs/security.md), --no-auth")
     if args.keys and not Path(args.keys).is_dir():
         ap.error(f"--keys {args.keys}: no such directory (make it with `formpursuit keys init`)")
     if args.trim_f is not None and args.trim_f < 0:

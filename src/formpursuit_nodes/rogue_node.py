@@ -1,4 +1,4 @@
-"""A rogue publisher on the team's domain, for the fault experiments (README, "Security"): what a node
+"""A rogue publisher on the team's domain, for the fault experiments (docs/security.md): what a node
 without the team's keys can do.
 
     python -m formpursuit_nodes.rogue_node --ros-args -p mode:=spoof -p victim:=2 -p team_size:=6
@@ -15,7 +15,7 @@ Modes (``mode``, a comma list runs several at once):
   own key, on the status topic (transient local, so late joiners get it too).
 
 Counts of what it sent are logged at exit.  Only the team's keys make its messages worthless; without
-them (``--no-auth``) ``spoof`` breaks the team (README's figures).
+them (``--no-auth``) ``spoof`` breaks the team (docs/results.md, `ros_faults`).
 """
 
 from __future__ import annotations

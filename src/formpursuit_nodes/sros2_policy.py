@@ -8,7 +8,7 @@ attacker, ``/formpursuit/sim`` (simulation) or ``/formpursuit/ref`` (referee of 
 ``/formpursuit/rec`` for the recorder.  A defender may publish only ``/<robot>/shape_estimate`` and
 ``/<robot>/cmd_vel``; only the simulator and the referee may publish the episode status; only the mocap
 driver's enclave (``/formpursuit/mocap``, or the simulator) may publish poses.  The wheels' Fast DDS has no
-security plugins, so this applies on an apt installation of ROS 2 (README, "Security": the steps).  The
+security plugins, so this applies on an apt installation of ROS 2 (docs/security.md: the steps).  The
 message codes of ``formpursuit.security`` stay on: SROS2 decides who may write a topic, the codes whose
 key signed a message.
 """

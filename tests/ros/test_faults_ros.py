@@ -1,4 +1,4 @@
-"""Short ROS runs of the fault experiments (README, "Security"; the figures over 20 seeds come from
+"""Short ROS runs of the fault experiments (docs/security.md; the figures over 20 seeds come from
 ``bench/ros_faults.py``): an authenticated teammate that lies, an outsider that spoofs and replays, a
 robot killed mid-episode.  Each is one seeded episode through ``formpursuit-launch`` in its own loopback
 network namespace; the team must capture, every surviving node must end with its exit report, and the
