@@ -1,4 +1,5 @@
-"""The fault relay's per-message faults (formpursuit.evaluation.link_faults): rates and burst lengths as specified."""
+"""The fault relay's per-message faults (formpursuit.evaluation.link_faults): rates and burst lengths as
+specified."""
 
 from __future__ import annotations
 

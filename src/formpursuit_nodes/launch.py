@@ -548,7 +548,8 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
                          "on each side are left out of eq. 3 (default: the node's, 0)")
     ap.add_argument("--faults", default="", metavar="SPEC",
                     help="fault-injection relay between the poses and shape topics and the defenders: "
-                         "loss=P,burst=L,delay=S,jitter=S,reorder=P,duplicate=P (formpursuit.evaluation.link_faults)")
+                         "loss=P,burst=L,delay=S,jitter=S,reorder=P,duplicate=P "
+                         "(formpursuit.evaluation.link_faults)")
     ap.add_argument("--rogue", default="", metavar="MODES[:ID]",
                     help="a rogue publisher without the team's keys: spoof, replay, absurd, status (comma "
                          "list), impersonating defender ID (formpursuit_nodes.rogue_node)")

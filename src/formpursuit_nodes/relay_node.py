@@ -1,5 +1,6 @@
 """The fault-injection relay: every pose and shape-estimate topic of the team, republished under a prefix
-with loss (independent or bursty), delay, jitter, reordering and duplication (``formpursuit.evaluation.link_faults``).
+with loss (independent or bursty), delay, jitter, reordering and duplication
+(``formpursuit.evaluation.link_faults``).
 
     python -m formpursuit_nodes.relay_node --ros-args -p team_size:=6 \
         -p faults:="loss=0.2,burst=5,delay=0.1,jitter=0.03"
