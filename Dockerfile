@@ -51,7 +51,7 @@ RUN printf '%s\n' '#!/bin/bash' 'set -e' \
         'exec "$@"' > /usr/local/bin/formpursuit-entrypoint \
     && chmod +x /usr/local/bin/formpursuit-entrypoint \
     && /usr/local/bin/formpursuit-entrypoint python3 -c \
-        "import rclpy, formpursuit_nodes.launch, sim_bridge.sim_node, formpursuit_nodes.recorder_node; print(rclpy.__file__)"
+        "import rclpy, formpursuit_nodes.launch.launcher, sim_bridge.sim_node, formpursuit_nodes.station.recorder_node; print(rclpy.__file__)"
 
 ENTRYPOINT ["/usr/local/bin/formpursuit-entrypoint"]
 CMD ["formpursuit-launch", "--defenders", "6", "--policy", "schedule", "--seed", "0", "--timeout", "60"]

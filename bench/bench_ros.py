@@ -64,7 +64,7 @@ from typing import Any
 
 import numpy as np
 
-from formpursuit_nodes.processes import ProcessSpec, loopback_env, run_isolated_group
+from formpursuit_nodes.launch.processes import ProcessSpec, loopback_env, run_isolated_group
 
 REPO = Path(__file__).resolve().parents[1]
 CLK_TCK = os.sysconf("SC_CLK_TCK")
@@ -108,11 +108,12 @@ def node_name(pid: int) -> str | None:
         return None
     module = args[args.index("-m") + 1]
     ns = next((a.split(":=/")[1] for a in args if a.startswith("__ns:=/")), "")
-    short = {"sim_bridge.sim_node": "sim", "formpursuit_nodes.attacker_node": "attacker",
-             "formpursuit_nodes.defender_node": ns, "formpursuit_nodes.recorder_node": "recorder",
-             "formpursuit_nodes.team_node": "team", "formpursuit_nodes.safety_node": f"{ns}_safety",
-             "formpursuit_nodes.view_node": "view",
-             "formpursuit_nodes.launch": "launcher"}.get(module)
+    short = {"sim_bridge.sim_node": "sim", "formpursuit_nodes.robot.attacker_node": "attacker",
+             "formpursuit_nodes.robot.defender_node": ns, "formpursuit_nodes.robot.team_node": "team",
+             "formpursuit_nodes.station.recorder_node": "recorder",
+             "formpursuit_nodes.robot.safety_node": f"{ns}_safety",
+             "formpursuit_nodes.station.view_node": "view",
+             "formpursuit_nodes.launch.launcher": "launcher"}.get(module)
     if short == "launcher" and "--inside-namespace" not in args:
         return "launcher(outer)"
     return short
@@ -150,7 +151,8 @@ def run_one(n: int, window: float, timeout: float, mode: str, executor: str) -> 
     with tempfile.TemporaryDirectory(prefix="bench_ros_") as tmp:
         debug = Path(tmp) / "debug.yaml"
         debug.write_text("/**/defender:\n  ros__parameters:\n    debug_timing: true\n")
-        argv = [sys.executable, "-m", "formpursuit_nodes.launch", "--defenders", str(n), "--seed", "0",
+        argv = [sys.executable, "-m", "formpursuit_nodes.launch.launcher",
+                "--defenders", str(n), "--seed", "0",
                 "--timeout", str(timeout), "--grace", "2", "--policy", "commander",
                 "--params-file", str(REPO / "config" / "ros_static_attacker.yaml"),
                 "--params-file", str(debug), "--executor", executor]
@@ -243,7 +245,7 @@ def _launch(argv: list[str], log: Path, bound_s: float) -> int | None:
     env = dict(os.environ)
     env.pop("ROS_AUTOMATIC_DISCOVERY_RANGE", None)
     with open(log, "w") as out:
-        proc = subprocess.Popen([PY, "-m", "formpursuit_nodes.launch", *argv], stdout=out,
+        proc = subprocess.Popen([PY, "-m", "formpursuit_nodes.launch.launcher", *argv], stdout=out,
                                 stderr=subprocess.STDOUT, env=env, start_new_session=True)
     try:
         return proc.wait(timeout=bound_s)
@@ -262,7 +264,8 @@ def bench_referee(timeout_s: float = 9.0) -> None:
         mocap = ProcessSpec("mocap", [PY, str(PEERS), "mocap", "--robots", robots, "--listen", "d0,d1,a",
                                       "--out", str(out), "--seconds", str(timeout_s + 12)], wait=True,
                             stderr=str(tmp / "mocap.err"))
-        launch = ProcessSpec("launch", [PY, "-m", "formpursuit_nodes.launch", "--real", "--defenders", "2",
+        launch = ProcessSpec("launch", [PY, "-m", "formpursuit_nodes.launch.launcher",
+                                        "--real", "--defenders", "2",
                                         "--config", str(REPO / "config" / "lab.yaml"),
                                         "--params-file", str(REPO / "config" / "ros_lab.yaml"),
                                         "--timeout", str(timeout_s), "--grace", "2"],
@@ -295,14 +298,15 @@ def bench_replay() -> None:
         if not rec.is_file():
             print("no recording\n" + (tmp / "launch.log").read_text()[-2000:])
             return
-        from formpursuit_nodes.recording import iter_recording
+        from formpursuit_nodes.station.recording import iter_recording
 
         recorded = [(m.log_time_ns * 1e-9, m.decode()) for m in iter_recording(rec, [topic])]
         out = tmp / "listen.json"
         listener = ProcessSpec("listen", [PY, str(PEERS), "listen", "--topics", topic, "--kind", "pose",
                                           "--out", str(out), "--count", str(len(recorded)),
                                           "--max-seconds", "28"], wait=True)
-        replay = ProcessSpec("replay", [PY, "-m", "formpursuit_nodes.replay", str(rec), "--topics", "mocap",
+        replay = ProcessSpec("replay", [PY, "-m", "formpursuit_nodes.station.replay",
+                                        str(rec), "--topics", "mocap",
                                         "--wait", "10"], wait=True, start_delay_s=0.5,
                              stdout=str(tmp / "replay.out"))
         run_isolated_group([listener, replay], timeout_s=35.0, grace_s=2.0,
@@ -347,7 +351,7 @@ def bench_commander() -> None:
             print("no recording\n" + (tmp / "launch.log").read_text()[-2000:])
             return
         from formpursuit_msgs_py import decode_shape_any, decode_shape_rates
-        from formpursuit_nodes.recording import iter_recording
+        from formpursuit_nodes.station.recording import iter_recording
 
         commands: list[tuple[float, tuple[float, ...]]] = []
         ticks: dict[int, list[float]] = {}

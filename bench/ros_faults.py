@@ -33,7 +33,8 @@ def run_episode(seed: int, extra: list[str], defenders: int, kill: str, timeout:
         args += ["--kill", f"{kill}@{t:.3f}"]
     with tempfile.TemporaryDirectory(prefix="fp_faults_") as tmp:
         result = Path(tmp) / "result.json"
-        cmd = [sys.executable, "-m", "formpursuit_nodes.launch", "--defenders", str(defenders), "--seed",
+        cmd = [sys.executable, "-m", "formpursuit_nodes.launch.launcher",
+               "--defenders", str(defenders), "--seed",
                str(seed), "--timeout", str(timeout), "--result-file", str(result), *args]
         run = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout + 200)
         log = run.stdout + run.stderr

@@ -8,7 +8,7 @@ For each seed S = 0..E-1, alternately (the order flips every seed, so machine lo
   on loopback, each robot's safety layer included);
 - separate computers: the same command with ``--only station,a`` on a station host and ``--only d<i>`` on one
   host per defender, each host in its own network namespace on a private bridge, DDS over UDP with static
-  peers (``formpursuit_nodes.lan``, as ``tests/ros/test_separate_computers.py``).
+  peers (``formpursuit_nodes.launch.lan``, as ``tests/ros/test_separate_computers.py``).
 
 Prints each seed's outcome and capture time in both set-ups, the capture counts and the mean capture time
 over the seeds both captured.
@@ -26,8 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
-from formpursuit_nodes.lan import LanHost, run_lan
-from formpursuit_nodes.processes import loopback_env
+from formpursuit_nodes.launch.lan import LanHost, run_lan
+from formpursuit_nodes.launch.processes import loopback_env
 
 
 def one_machine(base: list[str], result: Path, bound_s: float) -> dict[str, object]:
@@ -56,7 +56,8 @@ def main() -> int:
     rows: list[tuple[int, dict[str, object], dict[str, object], float, float]] = []
     with tempfile.TemporaryDirectory(prefix="formpursuit_bench_lan_") as tmp:
         for s in range(args.episodes):
-            base = [sys.executable, "-m", "formpursuit_nodes.launch", "--defenders", str(args.defenders),
+            base = [sys.executable, "-m", "formpursuit_nodes.launch.launcher",
+                    "--defenders", str(args.defenders),
                     "--policy", args.policy, "--seed", str(s), "--timeout", str(args.timeout),
                     *args.launch_arg]
             bound = args.timeout + 120.0

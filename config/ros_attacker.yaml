@@ -1,4 +1,4 @@
-# Parameters of formpursuit_nodes.attacker_node (paper scale: 2.5 m/s unicycle).
+# Parameters of formpursuit_nodes.robot.attacker_node (paper scale: 2.5 m/s unicycle).
 /**:
   ros__parameters:
     robot: "a"

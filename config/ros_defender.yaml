@@ -1,4 +1,4 @@
-# Parameters of formpursuit_nodes.defender_node (paper scale: unicycle bases with the paper's 2 m/s).
+# Parameters of formpursuit_nodes.robot.defender_node (paper scale: unicycle bases with the paper's 2 m/s).
 # Per-robot values (id, initial_theta) come from the command line or the launcher.
 /**:
   ros__parameters:

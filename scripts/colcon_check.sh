@@ -49,7 +49,7 @@ site=$(find "$tmp/install/formpursuit_nodes/lib" -maxdepth 2 -type d -name site-
 (cd "$tmp" && AMENT_PREFIX_PATH="$tmp/install/formpursuit_nodes" PYTHONPATH="$site" \
   "$py" -c '
 import sys
-import formpursuit_nodes.processes as pr
+import formpursuit_nodes.launch.processes as pr
 assert pr.__file__.startswith(sys.argv[1]), pr.__file__
 print("installed profile:", pr.find_loopback_profile())
 ' "$tmp/install")

@@ -64,7 +64,7 @@ from formpursuit_msgs_py import (
     pose_topic,
 )
 from formpursuit_msgs_py.diagnostics import encode_health
-from formpursuit_nodes.common import (
+from formpursuit_nodes.kit.common import (
     HealthGate,
     ParamSpec,
     RecorderGate,
@@ -77,7 +77,7 @@ from formpursuit_nodes.common import (
     status_announcer,
     status_signer,
 )
-from formpursuit_nodes.lifecycle import clock_seconds
+from formpursuit_nodes.kit.lifecycle import clock_seconds
 
 IDEAL_CMD_TIMEOUT = 0.5
 """The ideal base's command timeout [s] when ``cmd_timeout`` is left to the model (paper-scale runs)."""

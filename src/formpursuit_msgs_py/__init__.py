@@ -4,7 +4,7 @@ Custom ``.msg`` types cannot be built from the ROS 2 wheels, so every stream use
 the layout is fixed here. Nodes import from this package only; see ``topics``, ``qos`` and ``codecs``
 (``diagnostics`` for health reports, ``markers`` for the live view;
 ``msgdefs``, not imported here, holds the message definitions a recording embeds). How processes are run
-and isolated is not part of the contract: that is ``formpursuit_nodes.processes``.
+and isolated is not part of the contract: that is ``formpursuit_nodes.launch.processes``.
 """
 
 from formpursuit_msgs_py.codecs import (

@@ -724,7 +724,7 @@ def decode_estop(msg: String) -> EstopCommand:
 
     Raises ``DecodeError`` with reason ``JSON`` (not a JSON object, NaN/inf in it) or ``SCHEMA`` (wrong
     ``schema``, missing or unknown keys, wrong types, unknown action).  A safety node treats any rejected
-    message on an e-stop topic as a stop (``formpursuit_nodes.safety_node``).
+    message on an e-stop topic as a stop (``formpursuit_nodes.robot.safety_node``).
     """
     try:
         payload = json.loads(msg.data, parse_constant=_reject_constant)

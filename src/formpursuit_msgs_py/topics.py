@@ -60,8 +60,9 @@ DEFAULT_COMMAND_TOPIC_TEMPLATE: Final = "/{robot}/cmd_vel"
 """Unicycle command of one base (TurtleBot3 convention, under the robot's namespace)."""
 
 DEFAULT_TEAM_COMMAND_TOPIC_TEMPLATE: Final = "/{robot}/cmd_vel_team"
-"""The team's command to one robot when a safety layer (``formpursuit_nodes.safety_node``) stands between the
-team and the base: the robot's node publishes here, the safety node forwards fresh commands to ``cmd_vel``."""
+"""The team's command to one robot when a safety layer (``formpursuit_nodes.robot.safety_node``) stands
+between the team and the base: the robot's node publishes here, the safety node forwards fresh commands to
+``cmd_vel``."""
 
 ESTOP_TOPIC: Final = "/estop"
 """Team-wide emergency stop (``codecs.encode_estop``); ``/{robot}/estop`` addresses one robot."""
@@ -94,7 +95,7 @@ DIAGNOSTICS_TOPIC: Final = "/diagnostics"
 
 MARKERS_TOPIC: Final = "/formpursuit/markers"
 """The live view (``visualization_msgs/MarkerArray`` in the mocap frame): each defender's arc and slot,
-the protected disk, capture and communication radii (``formpursuit_nodes.view_node``)."""
+the protected disk, capture and communication radii (``formpursuit_nodes.station.view_node``)."""
 
 DEFAULT_BATTERY_TOPIC_TEMPLATE: Final = "/{robot}/battery_state"
 """The base's ``sensor_msgs/BatteryState`` (``turtlebot3_node`` publishes ``battery_state`` in its

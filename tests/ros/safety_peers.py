@@ -4,8 +4,8 @@
 ``/<robot>/cmd_vel_team`` for each robot of ``--robots`` at 15 Hz until signalled (or killed).
 
 ``scenario``: the test's conductor, run in one loopback namespace: start one safety node per robot
-(``formpursuit_nodes.safety_node``) and one ``command`` process, record every ``/<robot>/cmd_vel`` the safety
-nodes send (``[arrival monotonic s, robot, header stamp s, v, omega]``), and play ``--events``, each
+(``formpursuit_nodes.robot.safety_node``) and one ``command`` process, record every ``/<robot>/cmd_vel`` the
+safety nodes send (``[arrival monotonic s, robot, header stamp s, v, omega]``), and play ``--events``, each
 ``D:what`` ``D`` seconds after the previous one finished (the first after every robot's base first moved):
 ``kill`` SIGKILL of the commander, ``estop ARGS`` a ``formpursuit-estop ARGS`` run, ``safety ROBOT`` a late
 safety node; ``--seconds`` after the last event (and once each ``--until-moving`` robot's base was driven
@@ -70,7 +70,7 @@ def run_command(args: argparse.Namespace) -> int:
 
 
 def _safety_argv(robot: str, extra: list[str]) -> list[str]:
-    return [sys.executable, "-m", "formpursuit_nodes.safety_node", "--ros-args", "-r", "__node:=safety",
+    return [sys.executable, "-m", "formpursuit_nodes.robot.safety_node", "--ros-args", "-r", "__node:=safety",
             "-r", f"__ns:=/{robot}", "-p", f"robot:={robot}", "-p", "v_max:=0.1", "-p", "omega_max:=1.2",
             *extra]
 
@@ -138,7 +138,7 @@ def run_scenario(args: argparse.Namespace) -> int:
                     procs[f"{r}_safety"] = subprocess.Popen(_safety_argv(r, extra))
                     events.append([wall, what, procs[f"{r}_safety"].pid])
                 elif what.startswith("estop "):
-                    cmd = [sys.executable, "-m", "formpursuit_nodes.estop", *what.split()[1:]]
+                    cmd = [sys.executable, "-m", "formpursuit_nodes.station.estop", *what.split()[1:]]
                     tool = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
                     if "--hold" in cmd:  # keeps running; its output is read at the end
                         procs[f"estop_{len(tools)}"] = tool

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from formpursuit_nodes.processes import run_bounded
+from formpursuit_nodes.launch.processes import run_bounded
 
 pytest.importorskip("rclpy")
 
@@ -24,7 +24,8 @@ WALL_BOUND_S = 90.0
 
 def test_attacker_node_runs_a_strategy_from_a_user_file(tmp_path: Path) -> None:
     result_file = tmp_path / "result.json"
-    argv = [sys.executable, "-m", "formpursuit_nodes.launch", "--defenders", "6", "--policy", "schedule",
+    argv = [sys.executable, "-m", "formpursuit_nodes.launch.launcher",
+            "--defenders", "6", "--policy", "schedule",
             "--seed", "1", "--timeout", str(EPISODE_TIMEOUT_S), "--result-file", str(result_file),
             "--grace", "2", "--single-process", "--attacker", f"{EXAMPLE}:Zigzag"]
     env = dict(os.environ)

@@ -2,7 +2,7 @@
 
 The ``launch`` package is not installed here, so the files are never run: they are regenerated and compared
 with the committed text, and read by AST (the data tables ``NODES`` / ``ROBOTS``) and checked against
-``formpursuit_nodes.launch.build_children`` child by child: executable, name, namespace, executor,
+``formpursuit_nodes.launch.launcher.build_children`` child by child: executable, name, namespace, executor,
 parameter files and every parameter.
 """
 
@@ -18,11 +18,12 @@ import yaml
 pytest.importorskip("rclpy")
 
 from formpursuit.settings.config import config_dir
-from formpursuit_nodes import bringup
+from formpursuit_nodes.launch import bringup
 
 pytestmark = pytest.mark.ros
 
 REPO = Path(__file__).resolve().parents[2]
+REGENERATE = "python -m formpursuit_nodes.launch.bringup write"
 PKG = REPO / "ros2_ws" / "src" / "formpursuit_bringup"
 
 
@@ -31,9 +32,9 @@ def test_committed_launch_files_are_the_generated_ones(tmp_path: Path) -> None:
     assert [p.name for p in written] == [e.name for e in bringup.LAUNCH_FILES]
     for path in written:
         committed = PKG / "launch" / path.name
-        assert committed.is_file(), f"missing {committed}; run python -m formpursuit_nodes.bringup write"
+        assert committed.is_file(), f"missing {committed}; run {REGENERATE}"
         assert committed.read_text() == path.read_text(), (
-            f"{path.name} differs from the launcher's plan; run python -m formpursuit_nodes.bringup write")
+            f"{path.name} differs from the launcher's plan; run {REGENERATE}")
     assert bringup.check() == []
     (tmp_path / written[0].name).write_text(written[0].read_text().replace("'id': 0", "'id': 9"))
     assert bringup.check(tmp_path) == [written[0].name]  # a stale file is found

@@ -20,14 +20,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from formpursuit_nodes.processes import run_bounded
+from formpursuit_nodes.launch.processes import run_bounded
 
 pytest.importorskip("rclpy")
 pytest.importorskip("mcap")
 
-from formpursuit_nodes.commander_node import load_script
-from formpursuit_nodes.common import params_from_files
-from formpursuit_nodes.defender_node import PARAMS as DEFENDER_PARAMS
+from formpursuit_nodes.kit.common import params_from_files
+from formpursuit_nodes.robot.defender_node import PARAMS as DEFENDER_PARAMS
+from formpursuit_nodes.station.commander_node import load_script
 
 pytestmark = pytest.mark.ros
 
@@ -74,12 +74,12 @@ def _team_mean(samples: dict[int, list[tuple[float, np.ndarray]]], t: float) -> 
 @pytest.mark.slow
 def test_team_shape_follows_commanded_rates(tmp_path: Path) -> None:
     from formpursuit_msgs_py import decode_shape_any, decode_shape_rates
-    from formpursuit_nodes.recording import iter_recording
+    from formpursuit_nodes.station.recording import iter_recording
 
     script = tmp_path / "script.yaml"
     script.write_text(SCRIPT)
     rec = tmp_path / "run.mcap"
-    argv = [sys.executable, "-m", "formpursuit_nodes.launch", "--defenders", str(N), "--seed", "0",
+    argv = [sys.executable, "-m", "formpursuit_nodes.launch.launcher", "--defenders", str(N), "--seed", "0",
             "--commander", str(script), "--params-file", str(REPO / "config" / "ros_static_attacker.yaml"),
             "--timeout", "10", "--record", str(rec), "--grace", "2"]
     env = dict(os.environ)

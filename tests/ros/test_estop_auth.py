@@ -76,7 +76,7 @@ def run_node(out: Path, keys_dir: str) -> int:
     import rclpy
     from std_msgs.msg import String
 
-    from formpursuit_nodes.safety_node import SafetyNode
+    from formpursuit_nodes.robot.safety_node import SafetyNode
 
     rclpy.init(args=None)
     args = ["--ros-args", "-r", "__ns:=/d0", "-r", "__node:=safety", "-p", "robot:=d0",
@@ -107,7 +107,7 @@ def run_node(out: Path, keys_dir: str) -> int:
 
 @pytest.mark.parametrize("auth", [True, False])
 def test_the_safety_layer_obeys_only_a_signed_release_when_it_has_keys(tmp_path: Path, auth: bool) -> None:
-    from formpursuit_nodes.processes import ProcessSpec, loopback_env, run_isolated_group
+    from formpursuit_nodes.launch.processes import ProcessSpec, loopback_env, run_isolated_group
 
     keys = tmp_path / "keys"
     init_keys(keys, ["d0", "operator"])

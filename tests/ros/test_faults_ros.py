@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from formpursuit_nodes.processes import run_bounded
+from formpursuit_nodes.launch.processes import run_bounded
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 N, SEED, TIMEOUT_S = 6, 3, 40.0
@@ -23,7 +23,8 @@ N, SEED, TIMEOUT_S = 6, 3, 40.0
 def _launch(tmp_path: Path, *extra: str) -> tuple[dict, str, dict[str, dict]]:
     pytest.importorskip("rclpy")
     result_file = tmp_path / "result.json"
-    argv = [sys.executable, "-m", "formpursuit_nodes.launch", "--defenders", str(N), "--seed", str(SEED),
+    argv = [sys.executable, "-m", "formpursuit_nodes.launch.launcher",
+            "--defenders", str(N), "--seed", str(SEED),
             "--timeout", str(TIMEOUT_S), "--result-file", str(result_file), "--grace", "2", *extra]
     env = dict(os.environ)
     env.pop("ROS_AUTOMATIC_DISCOVERY_RANGE", None)

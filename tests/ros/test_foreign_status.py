@@ -114,13 +114,14 @@ def run_peer(out: Path, keys: Path) -> int:
 def test_foreign_status_neither_starts_nor_stops_the_team(tmp_path: Path) -> None:
     pytest.importorskip("rclpy")
     from formpursuit.security.keys import init_keys
-    from formpursuit_nodes.processes import ProcessSpec, loopback_env, run_isolated_group
+    from formpursuit_nodes.launch.processes import ProcessSpec, loopback_env, run_isolated_group
 
     keys = tmp_path / "keys"
     init_keys(keys, ["d0", "d1", "sim"])
     specs = []
     for i in (0, 1):
-        argv = [sys.executable, "-m", "formpursuit_nodes.defender_node", "--ros-args", "-r", f"__ns:=/d{i}",
+        argv = [sys.executable, "-m", "formpursuit_nodes.robot.defender_node",
+                "--ros-args", "-r", f"__ns:=/d{i}",
                 "-r", "__node:=defender", "-p", f"id:={i}", "-p", "team_size:=2", "-p", f"keys_dir:={keys}",
                 "-p", "stale_timeout:=0.5"]
         specs.append(ProcessSpec(f"d{i}", argv, stdout=str(tmp_path / f"d{i}.log"),

@@ -140,7 +140,7 @@ def run_node(out: Path, keys_dir: str, steps: int, seed: int) -> int:
         encode_shape_estimate_v2,
         encode_status_v2,
     )
-    from formpursuit_nodes.defender_node import DefenderNode
+    from formpursuit_nodes.robot.defender_node import DefenderNode
 
     rclpy.init(args=None)
     args = ["--ros-args", "-r", "__ns:=/d0", "-r", "__node:=defender", "-p", "id:=0", "-p", "team_size:=4",
@@ -223,7 +223,7 @@ def run_node(out: Path, keys_dir: str, steps: int, seed: int) -> int:
 def test_defender_node_survives_fuzzed_inputs(tmp_path: Path, auth: bool) -> None:
     pytest.importorskip("rclpy")
     from formpursuit.security.keys import init_keys
-    from formpursuit_nodes.processes import ProcessSpec, loopback_env, run_isolated_group
+    from formpursuit_nodes.launch.processes import ProcessSpec, loopback_env, run_isolated_group
 
     keys = tmp_path / "keys"
     if auth:

@@ -35,7 +35,7 @@ def test_the_codecs_load_only_the_episode_words_and_the_signatures() -> None:
 
 
 def test_the_safety_node_loads_its_gate_the_signatures_and_the_unicycle_limits() -> None:
-    core, heavy = _loaded("formpursuit_nodes.safety_node")
+    core, heavy = _loaded("formpursuit_nodes.robot.safety_node")
     assert core == ["formpursuit", "formpursuit.episode", "formpursuit.robot", "formpursuit.robot.safety",
                     "formpursuit.security", "formpursuit.security.auth", "formpursuit.security.keys",
                     "formpursuit.world", "formpursuit.world.compiled", "formpursuit.world.dynamics",

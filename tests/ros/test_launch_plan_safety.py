@@ -2,7 +2,7 @@
 
 ``--real`` refuses (exit status 2, before anything starts) unless the robots' limits come from a parameter
 file given on the command line and lie within the base's, and the world is an arena; the message names the
-files to pass.  Run as ``python -m formpursuit_nodes.launch`` so the message is the one a user reads.
+files to pass.  Run as ``python -m formpursuit_nodes.launch.launcher`` so the message is the one a user reads.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ import pytest
 
 pytest.importorskip("rclpy")
 
-from formpursuit_nodes.launch import SAFETY_SUFFIX, STATION, build_children, parse_args
+from formpursuit_nodes.launch.launcher import SAFETY_SUFFIX, STATION, build_children, parse_args
 
 pytestmark = pytest.mark.ros
 
@@ -28,7 +28,7 @@ FIX = "--config config/lab.yaml --params-file config/ros_lab.yaml"
 def _refusal(*argv: str) -> str:
     """The launcher's refusal of ``argv`` (with ``--no-auth``: the key directory ``--real`` asks for is
     another guard, whose message would come first)."""
-    done = subprocess.run([sys.executable, "-m", "formpursuit_nodes.launch", *argv, "--no-auth"],
+    done = subprocess.run([sys.executable, "-m", "formpursuit_nodes.launch.launcher", *argv, "--no-auth"],
                           capture_output=True,
                           text=True, timeout=60, check=False)
     assert done.returncode == 2, (done.returncode, done.stdout[-2000:], done.stderr[-2000:])
@@ -103,7 +103,8 @@ def test_the_plan_puts_a_safety_layer_before_each_robot_node(tmp_path: Path) -> 
         assert safety.host == node.host == robot
         text = " ".join(safety.argv)
         lim = "-p v_max:=0.15 -p omega_max:=2.4" if robot == "a" else "-p v_max:=0.1 -p omega_max:=1.2"
-        assert "formpursuit_nodes.safety_node" in text and lim in text and "cmd_timeout:=0.4" in text, text
+        assert "formpursuit_nodes.robot.safety_node" in text, text
+        assert lim in text and "cmd_timeout:=0.4" in text, text
         assert "command_topic_template:=/{robot}/cmd_vel " in text + " "  # the base's topic, from the files
         assert "via_safety:=true" in " ".join(node.argv)
     sim = next(c for c in plan if c.name == "sim")

@@ -2,8 +2,8 @@
 
 Process A (``loopback_peers.py pub``) publishes at 15 Hz, with every 10th message in a wrong layout version;
 process B (``loopback_peers.py sub``) decodes with ``ShapeEstimateFilter`` and writes what it got to a file.
-Both run under ``python -m formpursuit_nodes.processes group`` inside one ``unshare -n`` namespace, so the
-only interface they can reach is ``lo``; the group also records ``ip -o addr`` and ``ip -o link`` there.
+Both run under ``python -m formpursuit_nodes.launch.processes group`` inside one ``unshare -n`` namespace, so
+the only interface they can reach is ``lo``; the group also records ``ip -o addr`` and ``ip -o link`` there.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ import pytest
 
 pytest.importorskip("rclpy")
 
-from formpursuit_nodes.processes import ProcessSpec, loopback_env, probe_netns, run_isolated_group
+from formpursuit_nodes.launch.processes import ProcessSpec, loopback_env, probe_netns, run_isolated_group
 
 pytestmark = pytest.mark.ros
 

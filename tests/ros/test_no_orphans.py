@@ -21,7 +21,7 @@ import pytest
 
 pytest.importorskip("rclpy")
 
-from formpursuit_nodes.processes import loopback_env, netns_argv, probe_netns, wait_until
+from formpursuit_nodes.launch.processes import loopback_env, netns_argv, probe_netns, wait_until
 
 pytestmark = pytest.mark.ros
 
@@ -51,7 +51,7 @@ def _launch(tmp_path: Path, argv: list[str], *, real: bool) -> tuple[subprocess.
     mark = uuid.uuid4().hex
     env = loopback_env(log_dir=tmp_path / "ros_log")
     env[MARK] = mark
-    cmd = [sys.executable, "-m", "formpursuit_nodes.launch", *argv]
+    cmd = [sys.executable, "-m", "formpursuit_nodes.launch.launcher", *argv]
     if real:  # --real uses the caller's environment: give it a namespace of its own, with only lo
         cmd = netns_argv(cmd)
     log = tmp_path / "launch.log"
@@ -123,7 +123,7 @@ def test_sigkill_of_the_simulated_launcher_leaves_nothing_and_the_bases_at_zero(
 def _check_recording(rec: Path) -> None:
     from mcap.reader import make_reader
 
-    from formpursuit_nodes.recording import iter_recording
+    from formpursuit_nodes.station.recording import iter_recording
 
     with open(rec, "rb") as stream:
         summary = make_reader(stream).get_summary()

@@ -1,7 +1,7 @@
 """End to end over ROS 2: 6 defender nodes + attacker node + simulator node capture the attacker.
 
-``formpursuit_nodes.launch`` starts every process inside one ``unshare -n`` namespace on loopback (or with
-the loopback profile alone where namespaces are unavailable); robots are paper-scale unicycles (defenders
+``formpursuit_nodes.launch.launcher`` starts every process inside one ``unshare -n`` namespace on loopback (or
+with the loopback profile alone where namespaces are unavailable); robots are paper-scale unicycles (defenders
 2 m/s, 4 rad/s; attacker 2.5 m/s, 6 rad/s) from the seeded initial state of the batched simulator.  The same
 seed in the batched simulator (double integrators) captures too; both times are printed for the record.
 The defenders run one process per robot (rclpy's C++ events executor, the default, or the Python
@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from formpursuit_nodes.processes import run_bounded
+from formpursuit_nodes.launch.processes import run_bounded
 
 pytest.importorskip("rclpy")
 
@@ -54,7 +54,8 @@ TIMER_TICKS = str(Path(__file__).with_name("timer_ticks.yaml"))
                          ids=["per-process", "python-executor", "single-process", "timer-ticks"])
 def test_six_defenders_capture_over_ros(tmp_path: Path, cfg: Config, mode: list[str]) -> None:
     result_file = tmp_path / "result.json"
-    argv = [sys.executable, "-m", "formpursuit_nodes.launch", "--defenders", str(N), "--policy", "schedule",
+    argv = [sys.executable, "-m", "formpursuit_nodes.launch.launcher",
+            "--defenders", str(N), "--policy", "schedule",
             "--seed", str(SEED), "--timeout", str(EPISODE_TIMEOUT_S), "--result-file", str(result_file),
             "--grace", "2", *mode]
     env = dict(os.environ)

@@ -13,8 +13,10 @@ pytest.importorskip("rclpy")
 
 from formpursuit.settings.config import Config, config_dir, load_config
 from formpursuit.sim.batched import episode_rngs, initial_state
-from formpursuit_nodes import attacker_node, defender_node, launch, referee_node
-from formpursuit_nodes.common import ParamSpec, build_policy
+from formpursuit_nodes.kit.common import ParamSpec, build_policy
+from formpursuit_nodes.launch import launcher as launch
+from formpursuit_nodes.robot import attacker_node, defender_node
+from formpursuit_nodes.station import referee_node
 
 pytestmark = pytest.mark.ros
 
@@ -86,14 +88,14 @@ def test_launcher_command_lines(tmp_path: Path, cfg: Config) -> None:
     s0 = initial_state(cfg, 4, episode_rngs(7, 1))
     for i, child in enumerate(children[-5:-1]):
         argv = child.argv
-        assert "formpursuit_nodes.defender_node" in argv and f"__ns:=/d{i}" in argv
+        assert "formpursuit_nodes.robot.defender_node" in argv and f"__ns:=/d{i}" in argv
         theta = next(a for a in argv if a.startswith("initial_theta:="))
         values = [float(v) for v in theta.split(":=", 1)[1].strip("[]").split(",")]
         np.testing.assert_array_equal(values, s0.theta[0, i])  # repr round-trips floats exactly
     sim = children[0].argv
     assert "sim_bridge.sim_node" in sim and "seed:=7" in sim and "episode_timeout:=20.0" in sim
     assert "wait_for_health:=true" in sim  # the simulator starts only a healthy team
-    assert "formpursuit_nodes.view_node" in children[-1].argv and "team_size:=4" in children[-1].argv
+    assert "formpursuit_nodes.station.view_node" in children[-1].argv and "team_size:=4" in children[-1].argv
     env = launch.child_env({"PATH": "/bin"})
     assert env["RCUTILS_COLORIZED_OUTPUT"] == "0"
 

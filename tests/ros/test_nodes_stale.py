@@ -64,7 +64,7 @@ def run_peer(out: Path, node_log: Path) -> int:
         cmds.append((command_stamp(msg), c.v, c.omega))
 
     node.create_subscription(TwistStamped, command_topic("d0"), on_cmd, COMMAND_QOS)
-    argv = [sys.executable, "-m", "formpursuit_nodes.defender_node", "--ros-args", "-r", "__ns:=/d0",
+    argv = [sys.executable, "-m", "formpursuit_nodes.robot.defender_node", "--ros-args", "-r", "__ns:=/d0",
             "-p", "id:=0", "-p", "team_size:=1", "-p", f"stale_timeout:={STALE_S}",
             "-p", "wait_for_start:=false"]
     with open(node_log, "w") as log:
@@ -119,7 +119,7 @@ def run_peer(out: Path, node_log: Path) -> int:
 @pytest.mark.ros
 def test_stale_pose_gives_zero_command_and_sigint_a_final_zero(tmp_path: Path) -> None:
     pytest.importorskip("rclpy")
-    from formpursuit_nodes.processes import ProcessSpec, loopback_env, run_isolated_group
+    from formpursuit_nodes.launch.processes import ProcessSpec, loopback_env, run_isolated_group
 
     out = tmp_path / "peer.json"
     node_log = tmp_path / "defender.log"

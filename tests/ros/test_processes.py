@@ -1,6 +1,6 @@
-"""The process harness (``formpursuit_nodes.processes``): loopback environment, profile check, namespace
-command line, stopping rules and process groups (no ROS traffic here; ``test_loopback_pubsub.py`` runs real
-nodes)."""
+"""The process harness (``formpursuit_nodes.launch.processes``): loopback environment, profile check,
+namespace command line, stopping rules and process groups (no ROS traffic here; ``test_loopback_pubsub.py``
+runs real nodes)."""
 
 from __future__ import annotations
 
@@ -14,8 +14,8 @@ from pathlib import Path
 
 import pytest
 
-from formpursuit_nodes import processes as loopback
-from formpursuit_nodes.processes import wait_until
+from formpursuit_nodes.launch import processes as loopback
+from formpursuit_nodes.launch.processes import wait_until
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -233,7 +233,7 @@ def test_a_sigkilled_group_runner_leaves_no_child(tmp_path: Path) -> None:
     spec.write_text(json.dumps({"timeout_s": 60.0, "grace_s": 2.0, "processes": [
         {"name": "child", "argv": ["sh", "-c", 'echo $$ > "$0.part" && mv "$0.part" "$0" && exec sleep 60',
                                    str(started)], "wait": True}]}))
-    runner = subprocess.Popen([sys.executable, "-m", "formpursuit_nodes.processes", "group", str(spec),
+    runner = subprocess.Popen([sys.executable, "-m", "formpursuit_nodes.launch.processes", "group", str(spec),
                                str(summary)])
     try:
         child = int(_wait_for_file(started))
@@ -258,7 +258,7 @@ def test_group_stopped_by_a_signal_counts_as_timed_out(tmp_path: Path) -> None:
     spec.write_text(json.dumps({"timeout_s": 30.0, "grace_s": 2.0, "processes": [
         {"name": "waited", "argv": sleeper("waited"), "wait": True},
         {"name": "other", "argv": sleeper("other")}]}))
-    runner = subprocess.Popen([sys.executable, "-m", "formpursuit_nodes.processes", "group", str(spec),
+    runner = subprocess.Popen([sys.executable, "-m", "formpursuit_nodes.launch.processes", "group", str(spec),
                                str(summary)])
     wait_until(lambda: started.is_file() and len(started.read_text().split()) >= 2, timeout_s=10.0,
                what="both processes started")

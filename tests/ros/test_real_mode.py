@@ -24,7 +24,7 @@ import pytest
 
 pytest.importorskip("rclpy")
 
-from formpursuit_nodes.processes import ProcessSpec, loopback_env, run_isolated_group
+from formpursuit_nodes.launch.processes import ProcessSpec, loopback_env, run_isolated_group
 
 pytestmark = pytest.mark.ros
 
@@ -48,7 +48,7 @@ def _real_run(tmp_path: Path, robots: str, *extra: str, timeout_s: float = 9.0,
     keys = tmp_path / "keys"
     if not keys.is_dir():
         init_keys(keys, ["d0", "d1", "a", "ref"])  # --real authenticates the team's messages
-    launch = ProcessSpec("launch", [sys.executable, "-m", "formpursuit_nodes.launch", "--real",
+    launch = ProcessSpec("launch", [sys.executable, "-m", "formpursuit_nodes.launch.launcher", "--real",
                                     "--keys", str(keys), "--defenders", "2",
                                     "--config", str(REPO / "config" / "lab.yaml"),
                                     "--params-file", str(REPO / "config" / "ros_lab.yaml"),

@@ -1,4 +1,4 @@
-"""Recording (``formpursuit-launch --record``), replay (``formpursuit_nodes.replay``) and plot-run.
+"""Recording (``formpursuit-launch --record``), replay (``formpursuit_nodes.station.replay``) and plot-run.
 
 One short launcher run (3 defenders, schedule policy, 4 s episode) is recorded once per module; the tests
 then read the MCAP file with mcap's reader, decode it both with rclpy and with mcap-ros2-support's own
@@ -25,7 +25,7 @@ import pytest
 pytest.importorskip("rclpy")
 pytest.importorskip("mcap_ros2")
 
-from formpursuit_nodes.processes import ProcessSpec, loopback_env, run_isolated_group
+from formpursuit_nodes.launch.processes import ProcessSpec, loopback_env, run_isolated_group
 
 pytestmark = pytest.mark.ros
 
@@ -43,7 +43,8 @@ EXPECTED_TYPES = {
 def recording(tmp_path_factory: pytest.TempPathFactory) -> Path:
     folder = tmp_path_factory.mktemp("record")
     path = folder / "run.mcap"
-    argv = [sys.executable, "-m", "formpursuit_nodes.launch", "--defenders", str(N), "--policy", "schedule",
+    argv = [sys.executable, "-m", "formpursuit_nodes.launch.launcher",
+            "--defenders", str(N), "--policy", "schedule",
             "--seed", "0", "--timeout", "4", "--record", str(path),
             "--result-file", str(folder / "result.json"), "--grace", "2"]
     env = dict(os.environ)
@@ -125,7 +126,7 @@ def test_recording_holds_every_topic_and_decodes(recording: Path) -> None:
     assert checked == sum(counts.values())
     assert frames == {"world"} and senders == set(range(N))
     assert states[0] == "running" and states[-1] in ("captured", "breached", "timeout"), states
-    from formpursuit_nodes.recording import read_run_info
+    from formpursuit_nodes.station.recording import read_run_info
 
     info = read_run_info(recording)
     assert info["defenders"] == N and info["policy"] == "schedule" and info["scenario"] == "paper"
@@ -133,7 +134,7 @@ def test_recording_holds_every_topic_and_decodes(recording: Path) -> None:
 
 @pytest.mark.slow
 def test_replay_republishes_poses_in_order_with_their_stamp_spacing(recording: Path, tmp_path: Path) -> None:
-    from formpursuit_nodes.recording import iter_recording
+    from formpursuit_nodes.station.recording import iter_recording
 
     topic = "/vrpn_mocap/d0/pose"
     recorded = [m for m in iter_recording(recording, [topic])]
@@ -144,7 +145,7 @@ def test_replay_republishes_poses_in_order_with_their_stamp_spacing(recording: P
                                       "--kind", "pose", "--out", str(out), "--count", str(len(rec)),
                                       "--max-seconds", "28"],
                            wait=True, stderr=str(tmp_path / "listen.err"))
-    replay = ProcessSpec("replay", [sys.executable, "-m", "formpursuit_nodes.replay", str(recording),
+    replay = ProcessSpec("replay", [sys.executable, "-m", "formpursuit_nodes.station.replay", str(recording),
                                     "--topics", "mocap", "--wait", "10"],
                          wait=True, start_delay_s=0.5, stdout=str(tmp_path / "replay.out"),
                          stderr=str(tmp_path / "replay.err"))
@@ -175,8 +176,8 @@ def test_replay_republishes_poses_in_order_with_their_stamp_spacing(recording: P
 
 
 def test_plot_run_writes_pngs(recording: Path, tmp_path: Path) -> None:
-    from formpursuit_nodes.plot_run import main as plot_main
-    from formpursuit_nodes.plot_run import trajectories_from_recording
+    from formpursuit_nodes.station.plot_run import main as plot_main
+    from formpursuit_nodes.station.plot_run import trajectories_from_recording
 
     traj = trajectories_from_recording(recording)
     assert traj.defender_pos.shape[2] == N and traj.theta.shape[-1] == 5
@@ -198,7 +199,7 @@ def test_recording_holds_health_reports_and_the_live_view(recording: Path) -> No
     from formpursuit.world.formation import formation
     from formpursuit_msgs_py import decode_shape_any, decode_status
     from formpursuit_msgs_py.diagnostics import decode_health
-    from formpursuit_nodes.recording import iter_recording
+    from formpursuit_nodes.station.recording import iter_recording
 
     world = load_config(None, scenario="paper").world
     robots = [f"d{i}" for i in range(N)] + ["a"]

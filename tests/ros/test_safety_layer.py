@@ -1,4 +1,4 @@
-"""The safety layer over real rclpy (``formpursuit_nodes.safety_node``, ``formpursuit-estop``).
+"""The safety layer over real rclpy (``formpursuit_nodes.robot.safety_node``, ``formpursuit-estop``).
 
 ``safety_peers.py scenario`` runs, in one loopback network namespace, a safety node per robot, a stand-in
 commander publishing ``(0.08 m/s, 0.5 rad/s)`` on ``/<robot>/cmd_vel_team`` at 15 Hz, and a recorder of every
@@ -22,7 +22,7 @@ import pytest
 
 pytest.importorskip("rclpy")
 
-from formpursuit_nodes.processes import ProcessSpec, loopback_env, run_isolated_group
+from formpursuit_nodes.launch.processes import ProcessSpec, loopback_env, run_isolated_group
 
 pytestmark = pytest.mark.ros
 

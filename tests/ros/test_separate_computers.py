@@ -1,6 +1,6 @@
 """The team as separate computers: each defender's ``formpursuit-launch --only d<i>`` (its defender and its
 safety layer) in a network namespace of its own, the station (simulator, attacker and its safety layer) in
-another, all joined by veth links to a bridge in a further namespace (``formpursuit_nodes.lan``); DDS
+another, all joined by veth links to a bridge in a further namespace (``formpursuit_nodes.launch.lan``); DDS
 only over UDP between the hosts' addresses (each host's Fast DDS profile: UDPv4 on its own address, static
 peers, no shared memory).  The team must capture, as on one machine.
 """
@@ -15,8 +15,8 @@ import pytest
 
 pytest.importorskip("rclpy")
 
-from formpursuit_nodes.lan import LanHost, run_lan, udp_peers_profile
-from formpursuit_nodes.processes import loopback_env, probe_netns
+from formpursuit_nodes.launch.lan import LanHost, run_lan, udp_peers_profile
+from formpursuit_nodes.launch.processes import loopback_env, probe_netns
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -24,7 +24,7 @@ pytestmark = [pytest.mark.ros, pytest.mark.slow]
 def team_hosts(tmp_path: Path, defenders: int, seed: int, launch_args: list[str]) -> list[LanHost]:
     """The station (waited for) and one host per defender, every one running the same launcher command
     but for ``--only``."""
-    base = [sys.executable, "-m", "formpursuit_nodes.launch", "--defenders", str(defenders),
+    base = [sys.executable, "-m", "formpursuit_nodes.launch.launcher", "--defenders", str(defenders),
             "--seed", str(seed), *launch_args]
     station = LanHost("station", [*base, "--only", "station,a", "--result-file",
                                   str(tmp_path / "result.json")],

@@ -114,7 +114,7 @@ def _fit_rate(t: np.ndarray, y: np.ndarray) -> float:
 
 def test_lab_base_quantises_and_keeps_driving(tmp_path: Path) -> None:
     pytest.importorskip("rclpy")
-    from formpursuit_nodes.processes import ProcessSpec, loopback_env, run_isolated_group
+    from formpursuit_nodes.launch.processes import ProcessSpec, loopback_env, run_isolated_group
 
     out = tmp_path / "peer.json"
     sim = ProcessSpec("sim", [sys.executable, "-m", "sim_bridge.sim_node", "--ros-args",

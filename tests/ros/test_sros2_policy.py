@@ -8,7 +8,7 @@ import pytest
 
 pytest.importorskip("std_msgs")
 
-from formpursuit_nodes.sros2_policy import ROS_TOPICS, main, policy_xml
+from formpursuit_nodes.launch.sros2_policy import ROS_TOPICS, main, policy_xml
 
 
 def _grants(xml: str) -> dict[str, dict[str, set[str]]]:

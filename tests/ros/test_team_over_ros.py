@@ -28,7 +28,7 @@ import pytest
 pytest.importorskip("rclpy")
 
 from formpursuit.settings.config import Config
-from formpursuit_nodes.processes import ProcessSpec, loopback_env, run_isolated_group
+from formpursuit_nodes.launch.processes import ProcessSpec, loopback_env, run_isolated_group
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -68,11 +68,11 @@ def test_team_captures_through_bad_messages_agrees_and_stops_clean(tmp_path: Pat
         decode_shape_any,
         decode_status,
     )
-    from formpursuit_nodes.recording import iter_recording
+    from formpursuit_nodes.station.recording import iter_recording
 
     env = loopback_env(log_dir=tmp_path / "ros_log")
     rec, result = tmp_path / "run.mcap", tmp_path / "result.json"
-    launch = ProcessSpec("launch", [sys.executable, "-m", "formpursuit_nodes.launch", "--no-netns",
+    launch = ProcessSpec("launch", [sys.executable, "-m", "formpursuit_nodes.launch.launcher", "--no-netns",
                                     "--domain-id", env["ROS_DOMAIN_ID"], "--defenders", str(N),
                                     "--policy", "schedule", "--seed", "0", "--timeout", "30",
                                     "--record", str(rec), "--result-file", str(result), "--grace", "2"],
@@ -147,7 +147,8 @@ def test_a_defender_beyond_r_com_does_not_pull_the_others(tmp_path: Path, cfg: C
               "-p", "trim_f:=0"]  # the r_com rule of plain eq. 3 (trimming would drop the lone third value)
     specs = []
     for i, theta in ((0, "[0.0,0.0,1.57,1.5,0.0]"), (1, "[1.0,0.0,1.57,1.5,0.0]")):
-        argv = [sys.executable, "-m", "formpursuit_nodes.defender_node", "--ros-args", "-r", f"__ns:=/d{i}",
+        argv = [sys.executable, "-m", "formpursuit_nodes.robot.defender_node",
+                "--ros-args", "-r", f"__ns:=/d{i}",
                 "-r", "__node:=defender", "-p", f"id:={i}", *common, "-p", f"initial_theta:={theta}"]
         specs.append(ProcessSpec(f"d{i}", argv, stdout=str(tmp_path / f"d{i}.log"),
                                  stderr=str(tmp_path / f"d{i}.err")))

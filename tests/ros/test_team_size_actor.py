@@ -24,7 +24,7 @@ def run_node(out: Path, weights: str, seconds: float) -> int:
 
     from formpursuit.policies.base import Observation, PolicyAction
     from formpursuit_msgs_py import encode_pose, encode_shape_estimate
-    from formpursuit_nodes.defender_node import DefenderNode
+    from formpursuit_nodes.robot.defender_node import DefenderNode
 
     rclpy.init(args=None)
     args = ["--ros-args", "-r", "__ns:=/d0", "-r", "__node:=defender", "-p", "id:=0", "-p", "team_size:=6",
@@ -71,7 +71,7 @@ def test_the_node_feeds_its_live_team_size_to_the_actor(tmp_path: Path) -> None:
     from formpursuit.learn import nets
     from formpursuit.policies.actor import NumpyActor
     from formpursuit.settings.config import load_config
-    from formpursuit_nodes.processes import ProcessSpec, loopback_env, run_isolated_group
+    from formpursuit_nodes.launch.processes import ProcessSpec, loopback_env, run_isolated_group
 
     cfg = load_config(overrides=["train.team_sizes=[3,10]"])
     actor = nets.ActorNet.from_config(cfg, input_transform="phi_sincos_n", seed=2)

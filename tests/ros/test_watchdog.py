@@ -1,4 +1,4 @@
-"""Each of the two no-orphan mechanisms of ``formpursuit_nodes.processes`` alone: a parent started with
+"""Each of the two no-orphan mechanisms of ``formpursuit_nodes.launch.processes`` alone: a parent started with
 ``child_guard`` (parent-death signal) or with a watchdog pipe is SIGKILLed; its child must end."""
 
 from __future__ import annotations
@@ -12,20 +12,20 @@ from pathlib import Path
 
 import pytest
 
-from formpursuit_nodes.processes import WATCHDOG_FD_VARIABLE, wait_until, watch_parent, watchdog_pipe
+from formpursuit_nodes.launch.processes import WATCHDOG_FD_VARIABLE, wait_until, watch_parent, watchdog_pipe
 
 pytestmark = pytest.mark.ros
 
 PARENT = r"""
 import os, subprocess, sys, time
-from formpursuit_nodes.processes import WATCHDOG_FD_VARIABLE, child_guard, watchdog_pipe
+from formpursuit_nodes.launch.processes import WATCHDOG_FD_VARIABLE, child_guard, watchdog_pipe
 mode = sys.argv[1]
 if mode == "pdeathsig":  # the child only sleeps: nothing but the kernel's signal can end it
     child = subprocess.Popen([sys.executable, "-c", "import time; print('up', flush=True); time.sleep(60)"],
                              preexec_fn=child_guard)
 else:  # the child watches the pipe and exits on EOF; no parent-death signal
     r, w = watchdog_pipe()
-    code = ("import sys, time, threading; from formpursuit_nodes.processes import watch_parent; "
+    code = ("import sys, time, threading; from formpursuit_nodes.launch.processes import watch_parent; "
             "done = threading.Event(); watch_parent(done.set); print('up', flush=True); done.wait(60); "
             "sys.exit(7)")
     child = subprocess.Popen([sys.executable, "-c", code], pass_fds=(r,),

@@ -10,11 +10,12 @@ package_name = "formpursuit_nodes"
 setup(
     name=package_name,
     version="0.1.0",
-    packages=[package_name],
+    # the layers of the package (src/formpursuit_nodes/*/): setuptools lists no subpackage by itself here
+    packages=[package_name] + [f"{package_name}.{layer}" for layer in ("kit", "robot", "station", "launch")],
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
-        # found there by formpursuit_nodes.processes.find_loopback_profile:
+        # found there by formpursuit_nodes.launch.processes.find_loopback_profile:
         ("share/" + package_name + "/ros", ["fastdds_loopback.xml"]),
     ],
     install_requires=["setuptools"],
@@ -26,18 +27,18 @@ setup(
     license="MIT",
     entry_points={
         "console_scripts": [
-            "defender = formpursuit_nodes.defender_node:main",
-            "team = formpursuit_nodes.team_node:main",
-            "referee = formpursuit_nodes.referee_node:main",
-            "attacker = formpursuit_nodes.attacker_node:main",
-            "commander = formpursuit_nodes.commander_node:main",
-            "recorder = formpursuit_nodes.recorder_node:main",
-            "safety = formpursuit_nodes.safety_node:main",
-            "estop = formpursuit_nodes.estop:main",
-            "launch = formpursuit_nodes.launch:main",
-            "replay = formpursuit_nodes.replay:main",
-            "plot_run = formpursuit_nodes.plot_run:main",
-            "view = formpursuit_nodes.view_node:main",
+            "defender = formpursuit_nodes.robot.defender_node:main",
+            "team = formpursuit_nodes.robot.team_node:main",
+            "referee = formpursuit_nodes.station.referee_node:main",
+            "attacker = formpursuit_nodes.robot.attacker_node:main",
+            "commander = formpursuit_nodes.station.commander_node:main",
+            "recorder = formpursuit_nodes.station.recorder_node:main",
+            "safety = formpursuit_nodes.robot.safety_node:main",
+            "estop = formpursuit_nodes.station.estop:main",
+            "launch = formpursuit_nodes.launch.launcher:main",
+            "replay = formpursuit_nodes.station.replay:main",
+            "plot_run = formpursuit_nodes.station.plot_run:main",
+            "view = formpursuit_nodes.station.view_node:main",
         ],
     },
 )

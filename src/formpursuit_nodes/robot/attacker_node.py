@@ -28,7 +28,7 @@ from formpursuit.attackers.registry import attacker_rngs, make_strategy
 from formpursuit.robot.agent import VelocityEstimator
 from formpursuit.world.strategy import AttackerView, StrategyError, checked_input
 from formpursuit_msgs_py import POSE_QOS, PlanarPose, pose_topic
-from formpursuit_nodes.common import (
+from formpursuit_nodes.kit.common import (
     ParamSpec,
     auth_param_specs,
     health_param_specs,
@@ -37,7 +37,7 @@ from formpursuit_nodes.common import (
     run_nodes,
     safety_param_specs,
 )
-from formpursuit_nodes.lifecycle import RobotNode
+from formpursuit_nodes.kit.lifecycle import RobotNode
 
 PARAMS: list[ParamSpec] = [
     ParamSpec("robot", "a", "this attacker's robot name (its mocap body)"),

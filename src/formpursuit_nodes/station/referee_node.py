@@ -11,7 +11,8 @@ none at ``ERROR``, every defender heard by its team-mates; until then it logs wh
 timeout at ``rate_hz`` from the fresh poses; publishes the status (the robots stop at the end), writes the
 outcome to ``result_file`` and exits ``linger`` s later.
 
-Run: ``python -m formpursuit_nodes.referee_node --ros-args -p team_size:=6 -p config:=config/lab.yaml``.
+Run: ``python -m formpursuit_nodes.station.referee_node --ros-args -p team_size:=6 -p
+config:=config/lab.yaml``.
 """
 
 from __future__ import annotations
@@ -34,7 +35,7 @@ from formpursuit_msgs_py import (
     decode_pose,
     pose_topic,
 )
-from formpursuit_nodes.common import (
+from formpursuit_nodes.kit.common import (
     HealthGate,
     ParamSpec,
     RecorderGate,
@@ -47,7 +48,7 @@ from formpursuit_nodes.common import (
     status_announcer,
     status_signer,
 )
-from formpursuit_nodes.lifecycle import clock_seconds, pose_is_fresh
+from formpursuit_nodes.kit.lifecycle import clock_seconds, pose_is_fresh
 
 PARAMS: list[ParamSpec] = [
     ParamSpec("team_size", 6, "number of defenders (robots <robot_prefix>0..)", 1, 1024),

@@ -61,7 +61,7 @@ from formpursuit_msgs_py import (
 )
 from formpursuit_msgs_py.diagnostics import encode_health
 from formpursuit_msgs_py.topics import battery_topic
-from formpursuit_nodes.common import ParamSpec, clock_seconds, declare_all, load_auth
+from formpursuit_nodes.kit.common import ParamSpec, clock_seconds, declare_all, load_auth
 
 __all__ = ["EpisodeNode", "RobotNode", "clock_seconds", "pose_is_fresh"]
 

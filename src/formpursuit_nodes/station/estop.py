@@ -1,4 +1,4 @@
-"""``formpursuit-estop``: stop or release the robots' safety layers (``formpursuit_nodes.safety_node``).
+"""``formpursuit-estop``: stop or release the robots' safety layers (``formpursuit_nodes.robot.safety_node``).
 
     formpursuit-estop stop                  # every robot (the team-wide /estop)
     formpursuit-estop stop --robot d3       # one robot (/d3/estop); repeatable
@@ -25,7 +25,7 @@ from collections.abc import Sequence
 
 from formpursuit_msgs_py import ESTOP_QOS, EstopAction, EstopCommand, encode_estop, estop_topic
 from formpursuit_msgs_py.topics import validate_robot_name
-from formpursuit_nodes.common import init_ros
+from formpursuit_nodes.kit.common import init_ros
 
 
 def parse_args(argv: Sequence[str]) -> argparse.Namespace:

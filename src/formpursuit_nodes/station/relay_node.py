@@ -1,7 +1,7 @@
 """The fault-injection relay: every pose and shape-estimate topic of the team, republished under a prefix
 with loss (independent or bursty), delay, jitter, reordering and duplication (``formpursuit.sim.faults``).
 
-    python -m formpursuit_nodes.relay_node --ros-args -p team_size:=6 \
+    python -m formpursuit_nodes.station.relay_node --ros-args -p team_size:=6 \
         -p faults:="loss=0.2,burst=5,delay=0.1,jitter=0.03"
 
 The defenders then read ``<prefix><topic>`` (their ``pose_input_template`` and ``shape_input_template``;
@@ -25,7 +25,7 @@ from std_msgs.msg import Float64MultiArray
 
 from formpursuit.sim.faults import FaultSpec, LinkFaults
 from formpursuit_msgs_py import POSE_QOS, SHAPE_ESTIMATE_QOS, pose_topic, shape_estimate_topic
-from formpursuit_nodes.common import ParamSpec, declare_all, pose_param_specs, run_nodes
+from formpursuit_nodes.kit.common import ParamSpec, declare_all, pose_param_specs, run_nodes
 
 PARAMS: list[ParamSpec] = [
     ParamSpec("team_size", 6, "defenders d0..d{n-1}", 1, 1024),

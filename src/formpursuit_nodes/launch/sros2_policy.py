@@ -1,6 +1,6 @@
 """The team's SROS2 (DDS-Security) access-control policy: each robot may publish only its own topics.
 
-    python -m formpursuit_nodes.sros2_policy --defenders 6 --out policy.xml
+    python -m formpursuit_nodes.launch.sros2_policy --defenders 6 --out policy.xml
 
 writes an SROS2 policy document (format ``policy version="0.2.0"``, as ``ros2 security create_permission``
 reads it) with one enclave per process of a run: ``/formpursuit/<robot>`` for every defender and the
@@ -93,7 +93,7 @@ def policy_xml(defenders: int, prefix: str = "d", attacker: str = "a", real: boo
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m formpursuit_nodes.sros2_policy",
+    ap = argparse.ArgumentParser(prog="python -m formpursuit_nodes.launch.sros2_policy",
                                  description=__doc__.split("\n\n")[0])
     ap.add_argument("--defenders", type=int, default=6)
     ap.add_argument("--robot-prefix", default="d")

@@ -3,38 +3,39 @@
     formpursuit-launch --defenders 6 --policy schedule --seed 0 --timeout 60
 
 Everything runs inside ONE network namespace (``unshare -n``, only ``lo``) with a loopback environment
-(``formpursuit_nodes.processes``: unique ``ROS_DOMAIN_ID``, loopback Fast DDS profile); the launcher re-runs
-itself inside the namespace.  Robots are ``d0..d{N-1}`` and ``a``; each process gets its own namespace and a
-log prefix ``[name]``.  The run ends when the simulator reports the episode's end, at the wall-time bound,
-or on Ctrl-C; every child is stopped by PID (SIGINT, SIGTERM, SIGKILL to its own process group).
+(``formpursuit_nodes.launch.processes``: unique ``ROS_DOMAIN_ID``, loopback Fast DDS profile); the launcher
+re-runs itself inside the namespace.  Robots are ``d0..d{N-1}`` and ``a``; each process gets its own namespace
+and a log prefix ``[name]``.  The run ends when the simulator reports the episode's end, at the wall-time
+bound, or on Ctrl-C; every child is stopped by PID (SIGINT, SIGTERM, SIGKILL to its own process group).
 Exit status 0 iff the attacker was captured.  ``--record FILE.mcap`` adds a recorder node (started first,
 stopped last) that writes every topic of the run to an MCAP file (``formpursuit-replay``,
 ``formpursuit-plot-run`` and Foxglove read it).
 
-Every robot (defenders and attacker) gets a safety layer (``formpursuit_nodes.safety_node``, child
+Every robot (defenders and attacker) gets a safety layer (``formpursuit_nodes.robot.safety_node``, child
 ``<robot>_safety``, started before the robot's node): the robot's node publishes on
 ``/<robot>/cmd_vel_team`` (``via_safety``), the safety node forwards fresh, clamped commands to the base's
 ``/<robot>/cmd_vel`` and sends zero when they stop (``--cmd-timeout``), on an e-stop
 (``formpursuit-estop``) and when it ends.  Children die with the launcher whatever ends it: a parent-death
-signal and a watchdog pipe (``formpursuit_nodes.processes.child_guard``, ``watchdog_pipe``); SIGHUP stops
-the run as Ctrl-C does.  At the end the robots' nodes stop first, then the safety layers, then the recorder.
+signal and a watchdog pipe (``formpursuit_nodes.launch.processes.child_guard``, ``watchdog_pipe``); SIGHUP
+stops the run as Ctrl-C does.  At the end the robots' nodes stop first, then the safety layers, then the
+recorder.
 
 ``--only HOST[,HOST]`` starts only the children of those computers (``Child.host``: a robot's name for its
 node and safety layer, ``station`` for the simulator, referee, recorder and commander), in this shell's ROS
 environment like ``--real``: one robot computer of a team (``docs/architecture.md``).
 
-``--single-process`` hosts every defender node in one process (``formpursuit_nodes.team_node``, one
+``--single-process`` hosts every defender node in one process (``formpursuit_nodes.robot.team_node``, one
 executor), as the paper's laptop ran them; ``--executor events|single`` picks every node's rclpy executor
 (``events``, rclpy's C++ events executor, by default: it needs about half the CPU of the Python one, see
 ``bench/bench_ros.py``).  ``--plot DIR`` draws the recorded run (trajectories, shape parameters) at the end.
 
-A live-view node (``formpursuit_nodes.view_node``) publishes every defender's formation, the protected
+A live-view node (``formpursuit_nodes.station.view_node``) publishes every defender's formation, the protected
 disk and the capture and communication radii as markers on ``/formpursuit/markers``; every robot node
 reports its health on ``/diagnostics``, and the simulator (or the referee) starts the episode only once
 every report is healthy.
 
-``--commander SCRIPT.yaml`` adds the shape commander (``formpursuit_nodes.commander_node``) and makes the
-defenders' policy ``commander``.
+``--commander SCRIPT.yaml`` adds the shape commander (``formpursuit_nodes.station.commander_node``) and makes
+the defenders' policy ``commander``.
 
 Real robots (``--real``; the paper's experiment: TurtleBot3 bases tracked by motion capture):
 
@@ -45,10 +46,10 @@ starts no simulator and no network namespace: the nodes run in this shell's ROS 
 effort, as the vrpn_mocap driver publishes them; run the driver with one tracker per robot, named like the
 robots) and publish ``/<robot>/cmd_vel`` (``geometry_msgs/TwistStamped``, reliable, TurtleBot3 on Jazzy).
 Robot names are ``--robot-prefix`` + index and ``--attacker-robot`` (mocap body names must match); the
-limits come from ``config/ros_lab.yaml``.  The referee node (``formpursuit_nodes.referee_node``) stands in
-for the simulator's judgement: it announces the start once every robot's mocap pose is fresh, decides
-capture, breach and timeout from the poses with the simulator's rule, and the robots hold still at the end;
-the exit status says whether the attacker was captured.  ``--real`` refuses to start without explicit
+limits come from ``config/ros_lab.yaml``.  The referee node (``formpursuit_nodes.station.referee_node``)
+stands in for the simulator's judgement: it announces the start once every robot's mocap pose is fresh,
+decides capture, breach and timeout from the poses with the simulator's rule, and the robots hold still at the
+end; the exit status says whether the attacker was captured.  ``--real`` refuses to start without explicit
 robot limits within the ``--base`` model's (``real_problem``) or without an arena configuration.
 ``--no-referee``: nobody announces the start, the
 robots move as soon as their poses are fresh and run until Ctrl-C or ``--timeout``.  Each node sends a final
@@ -58,10 +59,10 @@ Authentication (README, "Security"): ``--keys DIR`` (made by ``formpursuit keys 
 the key directory, so shape estimates and the episode status are signed and verified; ``--auth`` makes
 fresh keys for a simulated run; ``--real`` refuses to start without ``--keys`` unless ``--no-auth``.
 Fault experiments (simulation only): ``--rogue MODES[:ID]`` (a publisher without keys,
-``formpursuit_nodes.rogue_node``), ``--rogue-defender ID`` (a teammate that lies with its valid key),
+``formpursuit_nodes.station.rogue_node``), ``--rogue-defender ID`` (a teammate that lies with its valid key),
 ``--kill NAME@T`` (SIGKILL a robot T s after the start), ``--faults SPEC`` (a relay with loss, delay,
 jitter, reordering and duplication between the poses and shape topics and the defenders,
-``formpursuit_nodes.relay_node``); ``--trim-f F`` sets the defenders' W-MSR trimming.
+``formpursuit_nodes.station.relay_node``); ``--trim-f F`` sets the defenders' W-MSR trimming.
 
 Initial estimates (simulation): defender ``i`` starts from ``theta_i`` of episode ``--episode`` of
 ``--seed`` in ``formpursuit.sim.batched.initial_state`` (the simulator node places the robots from the same
@@ -93,7 +94,7 @@ from formpursuit_msgs_py.topics import (
     DEFAULT_SHAPE_ESTIMATE_TOPIC_TEMPLATE,
     DEFAULT_TEAM_COMMAND_TOPIC_TEMPLATE,
 )
-from formpursuit_nodes.processes import (
+from formpursuit_nodes.launch.processes import (
     WATCHDOG_FD_VARIABLE,
     caught_stop_signals,
     child_guard,
@@ -114,7 +115,8 @@ REFEREE = "ref"
 RECORDER = "rec"
 """Name of the recorder child; it starts first and is stopped last, so it sees the final commands."""
 VIEW = "view"
-"""Name of the live-view child (``formpursuit_nodes.view_node``: markers on ``/formpursuit/markers``)."""
+"""Name of the live-view child (``formpursuit_nodes.station.view_node``: markers on
+``/formpursuit/markers``)."""
 STARTUP_MARGIN_S = 60.0
 """Wall time allowed on top of the episode timeout for start-up (imports, discovery) [s]."""
 
@@ -169,7 +171,7 @@ TEAM = "team"
 def node_params(args: argparse.Namespace, per_node_file: str, fqn: str) -> dict[str, object]:
     """The parameters the files give node ``fqn`` (``/d0/defender``): its per-node file in ``--params-dir``
     (or ``config/``), then every ``--params-file``; the node's own defaults are not included."""
-    from formpursuit_nodes.common import params_from_files
+    from formpursuit_nodes.kit.common import params_from_files
 
     pdir = Path(args.params_dir) if args.params_dir else config_dir()
     files = [pdir / per_node_file, *(Path(f) for f in args.params_file)]
@@ -179,8 +181,8 @@ def node_params(args: argparse.Namespace, per_node_file: str, fqn: str) -> dict[
 def robot_limits(args: argparse.Namespace, robot: str, attacker: bool) -> dict[str, object]:
     """What ``robot``'s safety layer takes from its robot node's parameters: ``v_max``, ``omega_max``,
     ``stamped_cmd`` and the base's topic (``command_topic_template``), with the node's defaults."""
-    from formpursuit_nodes.attacker_node import PARAMS as ATTACKER_PARAMS
-    from formpursuit_nodes.defender_node import PARAMS as DEFENDER_PARAMS
+    from formpursuit_nodes.robot.attacker_node import PARAMS as ATTACKER_PARAMS
+    from formpursuit_nodes.robot.defender_node import PARAMS as DEFENDER_PARAMS
 
     specs = ATTACKER_PARAMS if attacker else DEFENDER_PARAMS
     values: dict[str, object] = {spec.name: spec.default for spec in specs}
@@ -220,7 +222,7 @@ def build_children(args: argparse.Namespace, result_file: Path, workdir: Path | 
     children: list[Child] = []  # the commander and the recorder (if any) first: they wait for the start
     if args.commander:
         cmd_params = {**common, "script": str(Path(args.commander).resolve())}
-        children.append(Child("cmdr", [py, "-m", "formpursuit_nodes.commander_node", *ex,
+        children.append(Child("cmdr", [py, "-m", "formpursuit_nodes.station.commander_node", *ex,
                                        *_ros_args(extra, "shape_commander", "commander", cmd_params)]))
     if args.record:
         info = {"scenario": args.scenario, "config": common.get("config", ""), "seed": args.seed,
@@ -229,7 +231,7 @@ def build_children(args: argparse.Namespace, result_file: Path, workdir: Path | 
         rec_params = {"output": str(Path(args.record).resolve()), "team_size": n, "robot_prefix": dp,
                       "attacker_robot": att,
                       "run_info": "'" + json.dumps(info).replace("'", "''") + "'"}  # a YAML string
-        children.append(Child(RECORDER, [py, "-m", "formpursuit_nodes.recorder_node", *ex,
+        children.append(Child(RECORDER, [py, "-m", "formpursuit_nodes.station.recorder_node", *ex,
                                          *_ros_args(extra, "recorder", "recorder", rec_params)]))
     # --real: no simulator (mocap and bases are real); the referee judges the mocap poses and announces the
     # start, or (--no-referee) nobody does and the robots start at once.
@@ -244,7 +246,7 @@ def build_children(args: argparse.Namespace, result_file: Path, workdir: Path | 
                   "cmd_timeout": float(args.cmd_timeout)}
         if "keys_dir" in common:  # with keys, only a signed e-stop release frees the base
             params["keys_dir"] = common["keys_dir"]
-        return Child(f"{robot}{SAFETY_SUFFIX}", [py, "-m", "formpursuit_nodes.safety_node", *ex,
+        return Child(f"{robot}{SAFETY_SUFFIX}", [py, "-m", "formpursuit_nodes.robot.safety_node", *ex,
                                                *_ros_args(extra, "safety", robot, params)], host=robot)
     if args.real and not args.no_referee:
         ref_params = {**common, "team_size": n, "robot_prefix": dp, "attacker_robot": att,
@@ -253,7 +255,7 @@ def build_children(args: argparse.Namespace, result_file: Path, workdir: Path | 
                       "attacker_commands": not args.no_attacker, "wait_for_recorder": bool(args.record)}
         if args.timeout:
             ref_params["episode_timeout"] = float(args.timeout)
-        children.append(Child(REFEREE, [py, "-m", "formpursuit_nodes.referee_node", *ex,
+        children.append(Child(REFEREE, [py, "-m", "formpursuit_nodes.station.referee_node", *ex,
                                         *_ros_args(extra, "referee", "referee", ref_params)]))
     if not args.real:
         sim_params.update({"robot_prefix": dp, "attacker_robot": att, "ready_topic_template": team_topic})
@@ -267,19 +269,19 @@ def build_children(args: argparse.Namespace, result_file: Path, workdir: Path | 
             att_params["strategy"] = (f"{Path(where).resolve()}:{cls}" if sep and where.endswith(".py")
                                       else args.attacker)
         children.append(safety(att, attacker=True))
-        children.append(Child(att, [py, "-m", "formpursuit_nodes.attacker_node", *ex,
+        children.append(Child(att, [py, "-m", "formpursuit_nodes.robot.attacker_node", *ex,
                                     *_ros_args(pfile("ros_attacker.yaml"), "attacker", att, att_params)],
                               host=att))
     if args.faults:
         relay = {"team_size": n, "robot_prefix": dp, "attacker_robot": att, "prefix": FAULTY_PREFIX,
                  "faults": args.faults, "seed": args.seed}
-        children.append(Child("relay", [py, "-m", "formpursuit_nodes.relay_node", *ex,
+        children.append(Child("relay", [py, "-m", "formpursuit_nodes.station.relay_node", *ex,
                                         *_ros_args(extra, "fault_relay", "relay", relay)]))
     if args.rogue:
         modes, _, victim = args.rogue.partition(":")
         rogue = {**{k: v for k, v in common.items() if k != "keys_dir"}, "mode": modes,
                  "victim": int(victim or 0), "team_size": n, "robot_prefix": dp, "attacker_robot": att}
-        children.append(Child("rogue", [py, "-m", "formpursuit_nodes.rogue_node", *ex,
+        children.append(Child("rogue", [py, "-m", "formpursuit_nodes.station.rogue_node", *ex,
                                         *_ros_args(extra, "rogue", "rogue", rogue)]))
     team: list[list[str]] = []
     for i in range(n):
@@ -301,13 +303,14 @@ def build_children(args: argparse.Namespace, result_file: Path, workdir: Path | 
     if args.single_process:
         spec = (workdir or result_file.parent) / "team_nodes.json"
         spec.write_text(json.dumps(team, indent=1))
-        children.append(Child(TEAM, [py, "-m", "formpursuit_nodes.team_node", *ex, "--node-args", str(spec)]))
+        children.append(Child(TEAM, [py, "-m", "formpursuit_nodes.robot.team_node",
+                                     *ex, "--node-args", str(spec)]))
     else:
-        children += [Child(f"{dp}{i}", [py, "-m", "formpursuit_nodes.defender_node", *ex, *ros],
+        children += [Child(f"{dp}{i}", [py, "-m", "formpursuit_nodes.robot.defender_node", *ex, *ros],
                            host=f"{dp}{i}") for i, ros in enumerate(team)]
     # the live view (markers of every defender's formation, for Foxglove / RViz and the recording)
     view_params = {**common, "team_size": n, "robot_prefix": dp, "attacker_robot": att}
-    children.append(Child(VIEW, [py, "-m", "formpursuit_nodes.view_node", *ex,
+    children.append(Child(VIEW, [py, "-m", "formpursuit_nodes.station.view_node", *ex,
                                  *_ros_args(extra, "view", "view", view_params)]))
     if args.only:
         children = [c for c in children if c.host in args.only]
@@ -346,7 +349,7 @@ def child_env(base: dict[str, str]) -> dict[str, str]:
     except ImportError:
         found = False
     if not found:
-        outer = Path(__file__).resolve().parents[2] / "sim_bridge"
+        outer = Path(__file__).resolve().parents[3] / "sim_bridge"  # <repo>/src/formpursuit_nodes/launch/
         if (outer / "sim_bridge" / "__init__.py").is_file():
             env["PYTHONPATH"] = os.pathsep.join(p for p in (str(outer), env.get("PYTHONPATH", "")) if p)
     return env
@@ -462,7 +465,7 @@ def run_isolated(args: argparse.Namespace, argv: Sequence[str]) -> int:
     with caught_stop_signals(hangup=True) as flag:
         log_dir = Path(tempfile.mkdtemp(prefix="formpursuit_roslog_"))
         env = loopback_env(log_dir=log_dir, domain_id=args.domain_id or None)
-        inner = [sys.executable, "-m", "formpursuit_nodes.launch", *argv, INNER_FLAG]
+        inner = [sys.executable, "-m", "formpursuit_nodes.launch.launcher", *argv, INNER_FLAG]
         probe = probe_netns()
         if probe.available and not args.no_netns:
             bound = (args.timeout or load_config(args.config, scenario=args.scenario).world.timeout_s)
@@ -495,10 +498,12 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
                     help="extra ROS parameter YAML for every node, after the per-node files (repeatable)")
     ap.add_argument("--result-file", default="", help="write the simulator's JSON outcome here")
     ap.add_argument("--commander", default="", metavar="SCRIPT.yaml",
-                    help="run the shape commander with this script (formpursuit_nodes.commander_node); "
-                         "defenders then default to --policy commander")
+                    help="run the shape commander with this script "
+                         "(formpursuit_nodes.station.commander_node); defenders then default to --policy "
+                         "commander")
     ap.add_argument("--record", default="", metavar="FILE.mcap",
-                    help="record every topic of the run to this MCAP file (formpursuit_nodes.recorder_node)")
+                    help="record every topic of the run to this MCAP file "
+                         "(formpursuit_nodes.station.recorder_node)")
     ap.add_argument("--plot", default="", metavar="DIR",
                     help="after the run, draw its trajectories and shape parameters into DIR (from --record, "
                          "or from DIR/ros_run.mcap recorded for the purpose)")
@@ -551,7 +556,7 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
                          "loss=P,burst=L,delay=S,jitter=S,reorder=P,duplicate=P (formpursuit.sim.faults)")
     ap.add_argument("--rogue", default="", metavar="MODES[:ID]",
                     help="a rogue publisher without the team's keys: spoof, replay, absurd, status (comma "
-                         "list), impersonating defender ID (formpursuit_nodes.rogue_node)")
+                         "list), impersonating defender ID (formpursuit_nodes.station.rogue_node)")
     ap.add_argument("--rogue-defender", type=int, default=-1, metavar="ID",
                     help="defender ID misbehaves with a valid key: it broadcasts the most harmful possible "
                          "estimate and drives by it (defender parameter adversary)")
@@ -627,7 +632,7 @@ def real_problem(args: argparse.Namespace) -> str:
     - an arena: a ``--config`` whose world has walls, each field side within ``ARENA_FIELD_M`` and a capture
       radius within ``ARENA_R_CAP_M`` (the paper-scale defaults, a 1 m capture radius in an open 12 m field,
       would judge nothing a lab can see)."""
-    from formpursuit_nodes.common import params_from_files
+    from formpursuit_nodes.kit.common import params_from_files
 
     fix = ("pass the lab's files: --config config/lab.yaml --params-file config/ros_lab.yaml "
            "(or your own arena config and node parameter file)")
@@ -666,8 +671,8 @@ def robot_settings_problem(args: argparse.Namespace) -> str:
     configuration of the run (empty: they do).  Checked before anything starts, so that a lab
     configuration without the lab's node parameters is an error at once, not robots at the wrong speed."""
     from formpursuit.settings.config import ConfigError
-    from formpursuit_nodes.common import params_from_files
-    from formpursuit_nodes.defender_node import PARAMS as DEFENDER_PARAMS
+    from formpursuit_nodes.kit.common import params_from_files
+    from formpursuit_nodes.robot.defender_node import PARAMS as DEFENDER_PARAMS
 
     try:
         cfg = load_config(args.config, scenario=args.scenario)
@@ -691,7 +696,7 @@ def robot_settings_problem(args: argparse.Namespace) -> str:
 
 def plot_recording(recording: Path, out_dir: Path) -> None:
     """``--plot``: the trajectory and shape figures of the recorded run (``formpursuit-plot-run``)."""
-    from formpursuit_nodes.plot_run import plot_run
+    from formpursuit_nodes.station.plot_run import plot_run
 
     if not recording.is_file():
         print(f"formpursuit-launch: no recording {recording}; nothing to plot", file=sys.stderr)

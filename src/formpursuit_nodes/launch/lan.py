@@ -13,7 +13,7 @@ the host's own address (``useBuiltinTransports`` false, so no shared-memory tran
 every host as initial peers (static unicast discovery, as over a lab's Wi-Fi where multicast is unreliable).
 ``docs/architecture.md`` ("One computer per robot") says how a real lab sets up discovery.
 
-    python -m formpursuit_nodes.lan run SPEC.json SUMMARY.json   # inside the switch namespace
+    python -m formpursuit_nodes.launch.lan run SPEC.json SUMMARY.json   # inside the switch namespace
 
 :func:`run_lan` writes the spec, runs that inside a new switch namespace (bounded) and returns the summary.
 """
@@ -34,7 +34,7 @@ from pathlib import Path
 from typing import IO, Any, Final
 from xml.sax.saxutils import escape
 
-from formpursuit_nodes.processes import child_guard, netns_argv, run_bounded, stop_processes
+from formpursuit_nodes.launch.processes import child_guard, netns_argv, run_bounded, stop_processes
 
 __all__ = ["SUBNET", "LanHost", "LanResult", "host_address", "run_lan", "udp_peers_profile"]
 
@@ -197,7 +197,7 @@ def run_lan(hosts: Sequence[LanHost], *, timeout_s: float, env: Mapping[str, str
         spec_path.write_text(json.dumps({"hosts": [asdict(h) for h in hosts], "timeout_s": timeout_s,
                                          "grace_s": grace_s, "work_dir": str(work_dir),
                                          "caller_netns": _netns_inode("self")}))
-        cmd = [sys.executable, "-m", "formpursuit_nodes.lan", "run", str(spec_path), str(summary)]
+        cmd = [sys.executable, "-m", "formpursuit_nodes.launch.lan", "run", str(spec_path), str(summary)]
         run = run_bounded(netns_argv(cmd), env=env, timeout_s=timeout_s + 4 * grace_s + 10.0, guard=True)
         result = LanResult(**json.loads(summary.read_text())) if summary.is_file() else LanResult()
         result.returncode = None if run.timed_out else run.returncode
@@ -205,7 +205,7 @@ def run_lan(hosts: Sequence[LanHost], *, timeout_s: float, env: Mapping[str, str
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m formpursuit_nodes.lan")
+    ap = argparse.ArgumentParser(prog="python -m formpursuit_nodes.launch.lan")
     sub = ap.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help="inside a new network namespace: run the hosts of SPEC on a bridge")
     run.add_argument("spec", type=Path)

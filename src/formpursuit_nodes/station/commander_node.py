@@ -16,8 +16,9 @@ Script (``config/shape_manipulation.yaml``)::
 Before the first segment and after the last one the commander publishes zero rates (the formation holds).
 Rates beyond the configuration's ``a_max`` are refused when the script is loaded (the agents would clip them).
 
-Run: ``python -m formpursuit_nodes.commander_node --ros-args -p script:=config/shape_manipulation.yaml``
-(``formpursuit-launch --commander SCRIPT`` starts it and sets every defender's policy to ``commander``).
+Run: ``python -m formpursuit_nodes.station.commander_node --ros-args -p
+script:=config/shape_manipulation.yaml`` (``formpursuit-launch --commander SCRIPT`` starts it and sets every
+defender's policy to ``commander``).
 """
 
 from __future__ import annotations
@@ -32,8 +33,8 @@ import yaml
 from std_msgs.msg import Float64MultiArray
 
 from formpursuit_msgs_py import SHAPE_RATE_COMMAND_QOS, encode_shape_rates, shape_rate_command_topic
-from formpursuit_nodes.common import ParamSpec, auth_param_specs, load_node_config, run_nodes
-from formpursuit_nodes.lifecycle import EpisodeNode
+from formpursuit_nodes.kit.common import ParamSpec, auth_param_specs, load_node_config, run_nodes
+from formpursuit_nodes.kit.lifecycle import EpisodeNode
 
 __all__ = ["Segment", "ShapeScript", "load_script"]
 

@@ -11,7 +11,7 @@ shape topic and the episode status have a matched publisher it publishes ``ready
 ``RECORDER_READY_TOPIC``; the simulator (``wait_for_recorder``, set by ``formpursuit-launch --record``)
 starts the episode only then, so a recording holds the whole episode of every robot.
 
-Run: ``python -m formpursuit_nodes.recorder_node --ros-args -p output:=run.mcap -p team_size:=6``
+Run: ``python -m formpursuit_nodes.station.recorder_node --ros-args -p output:=run.mcap -p team_size:=6``
 (``formpursuit-launch --record run.mcap`` starts it for you).
 """
 
@@ -30,13 +30,13 @@ from std_msgs.msg import String
 
 from formpursuit_msgs_py import RECORDER_READY_TOPIC, STATUS_QOS
 from formpursuit_msgs_py.msgdefs import message_definition, type_name
-from formpursuit_nodes.common import (
+from formpursuit_nodes.kit.common import (
     ParamSpec,
     declare_all,
     pose_param_specs,
     run_nodes,
 )
-from formpursuit_nodes.recording import KNOWN_TYPES, RUN_METADATA, TopicSpec, qos_yaml, run_topics
+from formpursuit_nodes.station.recording import KNOWN_TYPES, RUN_METADATA, TopicSpec, qos_yaml, run_topics
 
 PARAMS: list[ParamSpec] = [
     ParamSpec("output", "", "MCAP file to write (required)"),

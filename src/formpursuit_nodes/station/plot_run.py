@@ -24,7 +24,7 @@ import numpy as np
 
 from formpursuit.settings.config import load_config
 from formpursuit.sim.batched import Outcome, Trajectories
-from formpursuit_nodes.recording import iter_recording, read_run_info
+from formpursuit_nodes.station.recording import iter_recording, read_run_info
 
 _OUTCOMES = {"captured": Outcome.CAPTURE, "breached": Outcome.BREACH, "timeout": Outcome.TIMEOUT}
 

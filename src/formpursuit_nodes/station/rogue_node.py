@@ -1,7 +1,7 @@
 """A rogue publisher on the team's domain, for the fault experiments (README, "Security"): what a node
 without the team's keys can do.
 
-    python -m formpursuit_nodes.rogue_node --ros-args -p mode:=spoof -p victim:=2 -p team_size:=6
+    python -m formpursuit_nodes.station.rogue_node --ros-args -p mode:=spoof -p victim:=2 -p team_size:=6
 
 Modes (``mode``, a comma list runs several at once):
 
@@ -49,8 +49,8 @@ from formpursuit_msgs_py import (
     pose_topic,
     shape_estimate_topic,
 )
-from formpursuit_nodes.common import ParamSpec, declare_all, load_node_config, pose_param_specs, run_nodes
-from formpursuit_nodes.lifecycle import clock_seconds
+from formpursuit_nodes.kit.common import ParamSpec, declare_all, load_node_config, pose_param_specs, run_nodes
+from formpursuit_nodes.kit.lifecycle import clock_seconds
 
 MODES = frozenset({"spoof", "replay", "absurd", "status"})
 

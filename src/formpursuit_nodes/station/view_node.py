@@ -12,7 +12,7 @@ to the last, ``formpursuit.monitor.view.arc_of``: centre, radius and angular spa
 (its pose). Every marker lives ``lifetime`` s, so a robot that falls silent drops out of the view. Nothing
 here decides anything.
 
-Run: ``python -m formpursuit_nodes.view_node --ros-args -p team_size:=6 -p config:=config/lab.yaml``.
+Run: ``python -m formpursuit_nodes.station.view_node --ros-args -p team_size:=6 -p config:=config/lab.yaml``.
 """
 
 from __future__ import annotations
@@ -40,8 +40,8 @@ from formpursuit_msgs_py import (
     shape_estimate_topic,
 )
 from formpursuit_msgs_py.markers import cylinder, line_strip, sphere, sphere_list
-from formpursuit_nodes.common import ParamSpec, declare_all, load_node_config, pose_param_specs, run_nodes
-from formpursuit_nodes.lifecycle import clock_seconds
+from formpursuit_nodes.kit.common import ParamSpec, declare_all, load_node_config, pose_param_specs, run_nodes
+from formpursuit_nodes.kit.lifecycle import clock_seconds
 
 PARAMS: list[ParamSpec] = [
     ParamSpec("team_size", 6, "number of defenders (robots <robot_prefix>0..)", 1, 1024),

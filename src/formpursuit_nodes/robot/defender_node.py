@@ -22,7 +22,8 @@ Drops by reason and clock offsets per sender are ``self.trust`` (logged at exit)
 (``membership``): a teammate silent for ``membership_timeout`` leaves the team and the formation re-forms
 with one slot fewer (``formpursuit.robot.membership``); it re-joins when heard again.
 
-Run: ``python -m formpursuit_nodes.defender_node --ros-args --params-file config/ros_defender.yaml -p id:=0``.
+Run: ``python -m formpursuit_nodes.robot.defender_node --ros-args --params-file config/ros_defender.yaml -p
+id:=0``.
 """
 
 from __future__ import annotations
@@ -61,7 +62,7 @@ from formpursuit_msgs_py import (
     shape_estimate_topic,
     shape_rate_command_topic,
 )
-from formpursuit_nodes.common import (
+from formpursuit_nodes.kit.common import (
     ParamSpec,
     auth_param_specs,
     build_policy,
@@ -72,7 +73,7 @@ from formpursuit_nodes.common import (
     safety_param_specs,
     signer_for,
 )
-from formpursuit_nodes.lifecycle import RobotNode
+from formpursuit_nodes.kit.lifecycle import RobotNode
 
 PARAMS: list[ParamSpec] = [
     ParamSpec("id", 0, "this defender's id = its formation slot (0..team_size-1)", 0, 1023),

@@ -2,8 +2,8 @@
 
 Why here: this is how the project *runs* nodes, not what they say to each other, so it does not belong to
 the wire contract (``formpursuit_msgs_py``: topics, QoS and codecs, which a node on a robot needs and
-nothing more).  Its users are the launcher (``formpursuit_nodes.launch``) and the multi-process tests and
-benchmarks, which all depend on this package anyway; a package of its own would add a fourth ament package
+nothing more).  Its users are the launcher (``formpursuit_nodes.launch.launcher``) and the multi-process tests
+and benchmarks, which all depend on this package anyway; a package of its own would add a fourth ament package
 for one module.  It imports no rclpy, so the group runner starts fast and works without a ROS installation.
 
 The pieces, each usable alone:
@@ -20,7 +20,8 @@ The pieces, each usable alone:
    ``caught_stop_signals()`` (SIGINT/SIGTERM set a flag instead of interrupting) and ``run_bounded()`` (one
    command, its process group killed if it overruns its bound): the stopping rules the launcher and the group
    runner share.
-4. ``run_group()`` / ``python -m formpursuit_nodes.processes group SPEC.json SUMMARY.json``: start several
+4. ``run_group()`` / ``python -m formpursuit_nodes.launch.processes group SPEC.json SUMMARY.json``: start
+several
    processes, wait (bounded) for the ones marked ``wait``, then stop the rest.
 
 5. No orphans: ``child_guard()`` (the ``preexec_fn`` of a child: ``PR_SET_PDEATHSIG``, the kernel sends the
@@ -129,8 +130,9 @@ def find_loopback_profile() -> Path:
     prefix or any ``AMENT_PREFIX_PATH`` entry.  Raises ``FileNotFoundError`` if none exists (pass
     ``profile=`` explicitly then)."""
     here = Path(__file__).resolve()
-    candidates = [here.parents[2] / PROFILE_RELATIVE_PATH]
-    prefixes = [here.parents[4]] if len(here.parents) > 4 else []  # <prefix>/lib/pythonX.Y/site-packages/pkg
+    # this file: <repo>/src/<pkg>/launch/processes.py or <prefix>/lib/pythonX.Y/site-packages/<pkg>/launch/
+    candidates = [here.parents[3] / PROFILE_RELATIVE_PATH]
+    prefixes = [here.parents[5]] if len(here.parents) > 5 else []
     prefixes += [Path(p) for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
     candidates += [prefix / "share" / INSTALLED_PACKAGE / PROFILE_RELATIVE_PATH for prefix in prefixes]
     for path in candidates:
@@ -626,7 +628,7 @@ def run_isolated_group(
         spec_path.write_text(
             json.dumps({"timeout_s": timeout_s, "grace_s": grace_s, "processes": [asdict(s) for s in specs]})
         )
-        cmd = [sys.executable, "-m", "formpursuit_nodes.processes", "group", str(spec_path),
+        cmd = [sys.executable, "-m", "formpursuit_nodes.launch.processes", "group", str(spec_path),
                str(summary_path)]
         argv = netns_argv(cmd) if use_netns else cmd
         run = run_bounded(argv, env=child_env, timeout_s=timeout_s + 2 * grace_s + 5.0)
@@ -643,7 +645,7 @@ def run_isolated_group(
 
 
 def _main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m formpursuit_nodes.processes")
+    parser = argparse.ArgumentParser(prog="python -m formpursuit_nodes.launch.processes")
     sub = parser.add_subparsers(dest="command", required=True)
     group = sub.add_parser("group", help="run a process group described by a JSON spec")
     group.add_argument("spec", type=Path)

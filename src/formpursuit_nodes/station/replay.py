@@ -23,7 +23,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from formpursuit_nodes.recording import KIND_QOS, RecordedMessage, iter_recording
+from formpursuit_nodes.station.recording import KIND_QOS, RecordedMessage, iter_recording
 
 
 def select(messages: Sequence[RecordedMessage], topics: str) -> list[RecordedMessage]:
@@ -49,8 +49,8 @@ def replay(path: Path, topics: str = "mocap", rate: float = 1.0, stamps: str = "
 
     from formpursuit_msgs_py import time_to_seconds
     from formpursuit_msgs_py.msgdefs import message_class
-    from formpursuit_nodes.common import init_ros
-    from formpursuit_nodes.lifecycle import clock_seconds
+    from formpursuit_nodes.kit.common import init_ros
+    from formpursuit_nodes.kit.lifecycle import clock_seconds
 
     if rate <= 0:
         raise ValueError("rate must be > 0")

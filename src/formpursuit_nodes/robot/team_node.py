@@ -1,7 +1,7 @@
 """Every defender of a team in one process, as the paper's laptop ran them: one ``DefenderNode`` per robot,
 all on one executor.
 
-    python -m formpursuit_nodes.team_node --node-args NODES.json [--executor events|single]
+    python -m formpursuit_nodes.robot.team_node --node-args NODES.json [--executor events|single]
 
 ``NODES.json`` is a list with one entry per defender: that node's own ROS arguments (``["--ros-args",
 "-r", "__node:=defender", "-r", "__ns:=/d0", "--params-file", "...", "-p", "id:=0", ...]``), the very
@@ -19,8 +19,8 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from formpursuit_nodes.common import run_nodes
-from formpursuit_nodes.defender_node import DefenderNode
+from formpursuit_nodes.kit.common import run_nodes
+from formpursuit_nodes.robot.defender_node import DefenderNode
 
 
 def load_node_args(path: str | Path) -> list[list[str]]:

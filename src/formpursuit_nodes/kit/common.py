@@ -15,7 +15,7 @@ A node class takes part in that life cycle through three optional methods:
   log a summary).
 
 The robot nodes inherit their ``on_stop`` (the final zero command), their clock and their episode status
-from ``formpursuit_nodes.lifecycle``.
+from ``formpursuit_nodes.kit.lifecycle``.
 """
 
 from __future__ import annotations
@@ -33,7 +33,7 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rclpy.executors import Executor, SingleThreadedExecutor
 from rclpy.node import Node
 
-from formpursuit_nodes.processes import StopFlag, watch_parent
+from formpursuit_nodes.launch.processes import StopFlag, watch_parent
 
 if TYPE_CHECKING:  # names for annotations only: the safety node imports this module and none of these
     from formpursuit.policies.base import Policy
@@ -357,10 +357,11 @@ class RecorderGate:
 
 
 def safety_param_specs() -> list[ParamSpec]:
-    """A robot node's way to its base when a safety layer stands between (``formpursuit_nodes.safety_node``):
-    its commands then go to ``team_topic_template``, and the safety node forwards them to the base's
-    ``command_topic_template``.  Separate parameters (not an override of ``command_topic_template``), because
-    a parameter file's section for the node outranks a launcher's ``-p``."""
+    """A robot node's way to its base when a safety layer stands between
+    (``formpursuit_nodes.robot.safety_node``): its commands then go to ``team_topic_template``, and the safety
+    node forwards them to the base's ``command_topic_template``.  Separate parameters (not an override of
+    ``command_topic_template``), because a parameter file's section for the node outranks a launcher's
+    ``-p``."""
     from formpursuit_msgs_py.topics import DEFAULT_TEAM_COMMAND_TOPIC_TEMPLATE
 
     return [
