@@ -64,20 +64,14 @@ from formpursuit_msgs_py import (
     pose_topic,
 )
 from formpursuit_msgs_py.diagnostics import encode_health
-from formpursuit_nodes.kit.common import (
-    HealthGate,
-    ParamSpec,
-    RecorderGate,
-    declare_all,
-    episode_param_specs,
-    load_node_config,
-    pose_param_specs,
-    run_nodes,
-    signing_param_specs,
-    status_announcer,
-    status_signer,
-)
-from formpursuit_nodes.kit.lifecycle import clock_seconds
+from formpursuit_nodes.kit.auth import signing_param_specs, status_signer
+from formpursuit_nodes.kit.clock import clock_seconds
+from formpursuit_nodes.kit.config import load_node_config
+from formpursuit_nodes.kit.health import HealthGate
+from formpursuit_nodes.kit.judge import RecorderGate, episode_param_specs, status_announcer
+from formpursuit_nodes.kit.params import ParamSpec, declare_all
+from formpursuit_nodes.kit.poses import pose_param_specs
+from formpursuit_nodes.kit.spin import run_nodes
 
 IDEAL_CMD_TIMEOUT = 0.5
 """The ideal base's command timeout [s] when ``cmd_timeout`` is left to the model (paper-scale runs)."""

@@ -25,7 +25,7 @@ from formpursuit_nodes.launch.processes import run_bounded
 pytest.importorskip("rclpy")
 pytest.importorskip("mcap")
 
-from formpursuit_nodes.kit.common import params_from_files
+from formpursuit_nodes.kit.params import params_from_files
 from formpursuit_nodes.robot.defender_node import PARAMS as DEFENDER_PARAMS
 from formpursuit_nodes.station.commander_node import load_script
 

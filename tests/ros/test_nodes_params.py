@@ -13,7 +13,8 @@ pytest.importorskip("rclpy")
 
 from formpursuit.settings.config import Config, config_dir, load_config
 from formpursuit.sim.batched import episode_rngs, initial_state
-from formpursuit_nodes.kit.common import ParamSpec, build_policy
+from formpursuit_nodes.kit.config import build_policy
+from formpursuit_nodes.kit.params import ParamSpec
 from formpursuit_nodes.launch import launcher as launch
 from formpursuit_nodes.robot import attacker_node, defender_node
 from formpursuit_nodes.station import referee_node

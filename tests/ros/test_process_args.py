@@ -9,7 +9,7 @@ import pytest
 
 pytest.importorskip("rclpy")
 
-from formpursuit_nodes.kit.common import make_executor, split_executor_arg
+from formpursuit_nodes.kit.spin import make_executor, split_executor_arg
 from formpursuit_nodes.robot.team_node import load_node_args
 
 pytestmark = pytest.mark.ros
@@ -52,7 +52,7 @@ def test_team_node_args_file_is_checked(tmp_path: Path) -> None:
 
 
 def test_params_from_files_follows_the_ros_section_rules(tmp_path: Path) -> None:
-    from formpursuit_nodes.kit.common import params_from_files
+    from formpursuit_nodes.kit.params import params_from_files
 
     a = tmp_path / "a.yaml"
     a.write_text("/**:\n  ros__parameters:\n    v_max: 2.0\n    rate_hz: 15.0\n"

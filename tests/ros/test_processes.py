@@ -14,6 +14,7 @@ from pathlib import Path
 
 import pytest
 
+from formpursuit_nodes.kit.shutdown import StopFlag
 from formpursuit_nodes.launch import processes as loopback
 from formpursuit_nodes.launch.processes import wait_until
 
@@ -209,7 +210,7 @@ def test_children_start_with_the_default_sigint_even_where_the_caller_ignores_it
 
 
 def test_run_bounded_forwards_a_stop_request_once_as_sigint() -> None:
-    flag = loopback.StopFlag()
+    flag = StopFlag()
     flag.stop = True  # as if SIGINT had reached the caller
     run = loopback.run_bounded(["sleep", "30"], env=None, timeout_s=20.0, stop=flag)
     assert not run.timed_out and run.returncode == -signal.SIGINT

@@ -12,20 +12,22 @@ from pathlib import Path
 
 import pytest
 
-from formpursuit_nodes.launch.processes import WATCHDOG_FD_VARIABLE, wait_until, watch_parent, watchdog_pipe
+from formpursuit_nodes.kit.shutdown import WATCHDOG_FD_VARIABLE, watch_parent
+from formpursuit_nodes.launch.processes import wait_until, watchdog_pipe
 
 pytestmark = pytest.mark.ros
 
 PARENT = r"""
 import os, subprocess, sys, time
-from formpursuit_nodes.launch.processes import WATCHDOG_FD_VARIABLE, child_guard, watchdog_pipe
+from formpursuit_nodes.kit.shutdown import WATCHDOG_FD_VARIABLE
+from formpursuit_nodes.launch.processes import child_guard, watchdog_pipe
 mode = sys.argv[1]
 if mode == "pdeathsig":  # the child only sleeps: nothing but the kernel's signal can end it
     child = subprocess.Popen([sys.executable, "-c", "import time; print('up', flush=True); time.sleep(60)"],
                              preexec_fn=child_guard)
 else:  # the child watches the pipe and exits on EOF; no parent-death signal
     r, w = watchdog_pipe()
-    code = ("import sys, time, threading; from formpursuit_nodes.launch.processes import watch_parent; "
+    code = ("import sys, time, threading; from formpursuit_nodes.kit.shutdown import watch_parent; "
             "done = threading.Event(); watch_parent(done.set); print('up', flush=True); done.wait(60); "
             "sys.exit(7)")
     child = subprocess.Popen([sys.executable, "-c", code], pass_fds=(r,),

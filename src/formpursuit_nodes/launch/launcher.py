@@ -94,8 +94,8 @@ from formpursuit_msgs_py.topics import (
     DEFAULT_SHAPE_ESTIMATE_TOPIC_TEMPLATE,
     DEFAULT_TEAM_COMMAND_TOPIC_TEMPLATE,
 )
+from formpursuit_nodes.kit.shutdown import WATCHDOG_FD_VARIABLE, watch_parent
 from formpursuit_nodes.launch.processes import (
-    WATCHDOG_FD_VARIABLE,
     caught_stop_signals,
     child_guard,
     loopback_env,
@@ -103,7 +103,6 @@ from formpursuit_nodes.launch.processes import (
     probe_netns,
     run_bounded,
     stop_processes,
-    watch_parent,
     watchdog_pipe,
 )
 
@@ -171,7 +170,7 @@ TEAM = "team"
 def node_params(args: argparse.Namespace, per_node_file: str, fqn: str) -> dict[str, object]:
     """The parameters the files give node ``fqn`` (``/d0/defender``): its per-node file in ``--params-dir``
     (or ``config/``), then every ``--params-file``; the node's own defaults are not included."""
-    from formpursuit_nodes.kit.common import params_from_files
+    from formpursuit_nodes.kit.params import params_from_files
 
     pdir = Path(args.params_dir) if args.params_dir else config_dir()
     files = [pdir / per_node_file, *(Path(f) for f in args.params_file)]
@@ -632,7 +631,7 @@ def real_problem(args: argparse.Namespace) -> str:
     - an arena: a ``--config`` whose world has walls, each field side within ``ARENA_FIELD_M`` and a capture
       radius within ``ARENA_R_CAP_M`` (the paper-scale defaults, a 1 m capture radius in an open 12 m field,
       would judge nothing a lab can see)."""
-    from formpursuit_nodes.kit.common import params_from_files
+    from formpursuit_nodes.kit.params import params_from_files
 
     fix = ("pass the lab's files: --config config/lab.yaml --params-file config/ros_lab.yaml "
            "(or your own arena config and node parameter file)")
@@ -671,7 +670,7 @@ def robot_settings_problem(args: argparse.Namespace) -> str:
     configuration of the run (empty: they do).  Checked before anything starts, so that a lab
     configuration without the lab's node parameters is an error at once, not robots at the wrong speed."""
     from formpursuit.settings.config import ConfigError
-    from formpursuit_nodes.kit.common import params_from_files
+    from formpursuit_nodes.kit.params import params_from_files
     from formpursuit_nodes.robot.defender_node import PARAMS as DEFENDER_PARAMS
 
     try:

@@ -26,10 +26,10 @@ several
 
 5. No orphans: ``child_guard()`` (the ``preexec_fn`` of a child: ``PR_SET_PDEATHSIG``, the kernel sends the
    child SIGTERM when the thread that started it ends) and the watchdog pipe (``watchdog_pipe()`` in the
-   parent, ``watch_parent()`` in the child: the child holds the read end of a pipe whose write end only the
-   parent has; EOF means the parent is gone, whatever killed it).  Both, because the parent-death signal
-   fires on the *thread's* exit and is cleared by an exec of a privileged binary, while a pipe's EOF only
-   comes when every holder of the write end is gone.
+   parent, ``formpursuit_nodes.kit.shutdown.watch_parent()`` in the child: the child holds the read end of a
+   pipe whose write end only the parent has; EOF means the parent is gone, whatever killed it).  Both, because
+   the parent-death signal fires on the *thread's* exit and is cleared by an exec of a privileged binary,
+   while a pipe's EOF only comes when every holder of the write end is gone.
 
 6. ``wait_until()``: wait for a condition with a deadline (the tests wait this way, never by sleeping).
 
@@ -56,21 +56,20 @@ import xml.etree.ElementTree as ET
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from types import FrameType
 from typing import Final, TextIO, TypeVar
+
+from formpursuit_nodes.kit.shutdown import WATCHDOG_FD_VARIABLE, StopFlag
 
 __all__ = [
     "NETNS_SHELL_SCRIPT",
     "PROFILE_RELATIVE_PATH",
     "REMOVED_VARIABLES",
     "RMW_IMPLEMENTATION",
-    "WATCHDOG_FD_VARIABLE",
     "BoundedRun",
     "GroupResult",
     "IsolatedResult",
     "NetnsProbe",
     "ProcessSpec",
-    "StopFlag",
     "allocate_domain_id",
     "caught_stop_signals",
     "check_loopback_profile",
@@ -85,7 +84,6 @@ __all__ = [
     "run_isolated_group",
     "stop_processes",
     "wait_until",
-    "watch_parent",
     "watchdog_pipe",
 ]
 
@@ -289,18 +287,6 @@ def wait_until(predicate: Callable[[], _T], *, timeout_s: float, what: str,
 # ----------------------------------------------------------------------------------------------------
 # Stopping
 # ----------------------------------------------------------------------------------------------------
-class StopFlag:
-    """Set by SIGINT/SIGTERM while :func:`caught_stop_signals` is active; the waiting loops check it."""
-
-    def __init__(self) -> None:
-        self.stop = False
-        self.signal_name = ""
-
-    def __call__(self, signum: int, frame: FrameType | None) -> None:
-        self.stop = True
-        self.signal_name = signal.Signals(signum).name
-
-
 @contextlib.contextmanager
 def caught_stop_signals(*, hangup: bool = False) -> Iterator[StopFlag]:
     """SIGINT and SIGTERM (and SIGHUP with ``hangup``: an SSH session that drops) set the yielded flag
@@ -316,9 +302,6 @@ def caught_stop_signals(*, hangup: bool = False) -> Iterator[StopFlag]:
         for sig, handler in old.items():
             signal.signal(sig, handler)
 
-
-WATCHDOG_FD_VARIABLE: Final = "FORMPURSUIT_WATCHDOG_FD"
-"""Environment variable naming the file descriptor of the watchdog pipe's read end in a child."""
 
 _PR_SET_PDEATHSIG: Final = 1
 
@@ -360,40 +343,6 @@ def watchdog_pipe() -> tuple[int, int]:
     and ``WATCHDOG_FD_VARIABLE`` in its environment) and keep ``write_fd`` open, never writing, for the
     whole run; neither end is inherited by anything else (``os.pipe`` makes them non-inheritable)."""
     return os.pipe()
-
-
-def watch_parent(on_gone: Callable[[], None],
-                 env: Mapping[str, str] | None = None) -> threading.Thread | None:
-    """If the environment names a watchdog pipe (``WATCHDOG_FD_VARIABLE``), call ``on_gone()`` from a daemon
-    thread once that pipe reports EOF (the parent and every other holder of its write end are gone).  The
-    variable is removed from ``os.environ`` so that this process's own children do not watch its parent's
-    pipe.  Returns the thread, or ``None`` when there is nothing to watch (no variable, a closed fd)."""
-    source = os.environ if env is None else env
-    text = source.get(WATCHDOG_FD_VARIABLE, "")
-    os.environ.pop(WATCHDOG_FD_VARIABLE, None)
-    if not text.strip().isdigit():
-        return None
-    fd = int(text)
-    try:
-        os.fstat(fd)
-    except OSError:
-        return None
-
-    def watch() -> None:
-        while True:
-            try:
-                chunk = os.read(fd, 64)
-            except InterruptedError:
-                continue
-            except OSError:
-                break
-            if not chunk:
-                break
-        on_gone()
-
-    thread = threading.Thread(target=watch, name="formpursuit-watchdog", daemon=True)
-    thread.start()
-    return thread
 
 
 def stop_processes(procs: Sequence[subprocess.Popen[bytes]], grace_s: float, *, whole_group: bool) -> None:

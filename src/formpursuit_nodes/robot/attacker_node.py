@@ -28,16 +28,12 @@ from formpursuit.attackers.registry import attacker_rngs, make_strategy
 from formpursuit.robot.agent import VelocityEstimator
 from formpursuit.world.strategy import AttackerView, StrategyError, checked_input
 from formpursuit_msgs_py import POSE_QOS, PlanarPose, pose_topic
-from formpursuit_nodes.kit.common import (
-    ParamSpec,
-    auth_param_specs,
-    health_param_specs,
-    load_node_config,
-    pose_param_specs,
-    run_nodes,
-    safety_param_specs,
-)
-from formpursuit_nodes.kit.lifecycle import RobotNode
+from formpursuit_nodes.kit.auth import auth_param_specs
+from formpursuit_nodes.kit.config import load_node_config
+from formpursuit_nodes.kit.params import ParamSpec
+from formpursuit_nodes.kit.poses import pose_param_specs
+from formpursuit_nodes.kit.spin import run_nodes
+from formpursuit_nodes.robot.robot_node import RobotNode, health_param_specs, safety_param_specs
 
 PARAMS: list[ParamSpec] = [
     ParamSpec("robot", "a", "this attacker's robot name (its mocap body)"),

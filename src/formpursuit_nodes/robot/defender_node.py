@@ -62,18 +62,12 @@ from formpursuit_msgs_py import (
     shape_estimate_topic,
     shape_rate_command_topic,
 )
-from formpursuit_nodes.kit.common import (
-    ParamSpec,
-    auth_param_specs,
-    build_policy,
-    health_param_specs,
-    load_node_config,
-    pose_param_specs,
-    run_nodes,
-    safety_param_specs,
-    signer_for,
-)
-from formpursuit_nodes.kit.lifecycle import RobotNode
+from formpursuit_nodes.kit.auth import auth_param_specs, signer_for
+from formpursuit_nodes.kit.config import build_policy, load_node_config
+from formpursuit_nodes.kit.params import ParamSpec
+from formpursuit_nodes.kit.poses import pose_param_specs
+from formpursuit_nodes.kit.spin import run_nodes
+from formpursuit_nodes.robot.robot_node import RobotNode, health_param_specs, safety_param_specs
 
 PARAMS: list[ParamSpec] = [
     ParamSpec("id", 0, "this defender's id = its formation slot (0..team_size-1)", 0, 1023),

@@ -52,7 +52,10 @@ from formpursuit_msgs_py import (
     verify_estop,
 )
 from formpursuit_msgs_py.topics import DEFAULT_COMMAND_TOPIC_TEMPLATE, DEFAULT_ESTOP_TOPIC_TEMPLATE
-from formpursuit_nodes.kit.common import ParamSpec, clock_seconds, declare_all, load_auth, run_nodes
+from formpursuit_nodes.kit.auth import load_auth
+from formpursuit_nodes.kit.clock import clock_seconds
+from formpursuit_nodes.kit.params import ParamSpec, declare_all
+from formpursuit_nodes.kit.spin import run_nodes
 
 PARAMS: list[ParamSpec] = [
     ParamSpec("robot", "d0", "the robot this layer guards (single ROS name token)"),

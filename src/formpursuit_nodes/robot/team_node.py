@@ -19,7 +19,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from formpursuit_nodes.kit.common import run_nodes
+from formpursuit_nodes.kit.spin import run_nodes
 from formpursuit_nodes.robot.defender_node import DefenderNode
 
 

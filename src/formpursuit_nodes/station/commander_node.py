@@ -33,8 +33,11 @@ import yaml
 from std_msgs.msg import Float64MultiArray
 
 from formpursuit_msgs_py import SHAPE_RATE_COMMAND_QOS, encode_shape_rates, shape_rate_command_topic
-from formpursuit_nodes.kit.common import ParamSpec, auth_param_specs, load_node_config, run_nodes
-from formpursuit_nodes.kit.lifecycle import EpisodeNode
+from formpursuit_nodes.kit.auth import auth_param_specs
+from formpursuit_nodes.kit.config import load_node_config
+from formpursuit_nodes.kit.episode_node import EpisodeNode
+from formpursuit_nodes.kit.params import ParamSpec
+from formpursuit_nodes.kit.spin import run_nodes
 
 __all__ = ["Segment", "ShapeScript", "load_script"]
 

@@ -25,7 +25,7 @@ from collections.abc import Sequence
 
 from formpursuit_msgs_py import ESTOP_QOS, EstopAction, EstopCommand, encode_estop, estop_topic
 from formpursuit_msgs_py.topics import validate_robot_name
-from formpursuit_nodes.kit.common import init_ros
+from formpursuit_nodes.kit.spin import init_ros
 
 
 def parse_args(argv: Sequence[str]) -> argparse.Namespace:

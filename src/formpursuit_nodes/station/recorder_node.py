@@ -30,12 +30,9 @@ from std_msgs.msg import String
 
 from formpursuit_msgs_py import RECORDER_READY_TOPIC, STATUS_QOS
 from formpursuit_msgs_py.msgdefs import message_definition, type_name
-from formpursuit_nodes.kit.common import (
-    ParamSpec,
-    declare_all,
-    pose_param_specs,
-    run_nodes,
-)
+from formpursuit_nodes.kit.params import ParamSpec, declare_all
+from formpursuit_nodes.kit.poses import pose_param_specs
+from formpursuit_nodes.kit.spin import run_nodes
 from formpursuit_nodes.station.recording import KNOWN_TYPES, RUN_METADATA, TopicSpec, qos_yaml, run_topics
 
 PARAMS: list[ParamSpec] = [

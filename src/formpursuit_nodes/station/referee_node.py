@@ -35,20 +35,14 @@ from formpursuit_msgs_py import (
     decode_pose,
     pose_topic,
 )
-from formpursuit_nodes.kit.common import (
-    HealthGate,
-    ParamSpec,
-    RecorderGate,
-    declare_all,
-    episode_param_specs,
-    load_node_config,
-    pose_param_specs,
-    run_nodes,
-    signing_param_specs,
-    status_announcer,
-    status_signer,
-)
-from formpursuit_nodes.kit.lifecycle import clock_seconds, pose_is_fresh
+from formpursuit_nodes.kit.auth import signing_param_specs, status_signer
+from formpursuit_nodes.kit.clock import clock_seconds
+from formpursuit_nodes.kit.config import load_node_config
+from formpursuit_nodes.kit.health import HealthGate
+from formpursuit_nodes.kit.judge import RecorderGate, episode_param_specs, status_announcer
+from formpursuit_nodes.kit.params import ParamSpec, declare_all
+from formpursuit_nodes.kit.poses import pose_is_fresh, pose_param_specs
+from formpursuit_nodes.kit.spin import run_nodes
 
 PARAMS: list[ParamSpec] = [
     ParamSpec("team_size", 6, "number of defenders (robots <robot_prefix>0..)", 1, 1024),

@@ -25,7 +25,9 @@ from std_msgs.msg import Float64MultiArray
 
 from formpursuit.sim.faults import FaultSpec, LinkFaults
 from formpursuit_msgs_py import POSE_QOS, SHAPE_ESTIMATE_QOS, pose_topic, shape_estimate_topic
-from formpursuit_nodes.kit.common import ParamSpec, declare_all, pose_param_specs, run_nodes
+from formpursuit_nodes.kit.params import ParamSpec, declare_all
+from formpursuit_nodes.kit.poses import pose_param_specs
+from formpursuit_nodes.kit.spin import run_nodes
 
 PARAMS: list[ParamSpec] = [
     ParamSpec("team_size", 6, "defenders d0..d{n-1}", 1, 1024),

@@ -49,8 +49,8 @@ def replay(path: Path, topics: str = "mocap", rate: float = 1.0, stamps: str = "
 
     from formpursuit_msgs_py import time_to_seconds
     from formpursuit_msgs_py.msgdefs import message_class
-    from formpursuit_nodes.kit.common import init_ros
-    from formpursuit_nodes.kit.lifecycle import clock_seconds
+    from formpursuit_nodes.kit.clock import clock_seconds
+    from formpursuit_nodes.kit.spin import init_ros
 
     if rate <= 0:
         raise ValueError("rate must be > 0")

@@ -40,8 +40,11 @@ from formpursuit_msgs_py import (
     shape_estimate_topic,
 )
 from formpursuit_msgs_py.markers import cylinder, line_strip, sphere, sphere_list
-from formpursuit_nodes.kit.common import ParamSpec, declare_all, load_node_config, pose_param_specs, run_nodes
-from formpursuit_nodes.kit.lifecycle import clock_seconds
+from formpursuit_nodes.kit.clock import clock_seconds
+from formpursuit_nodes.kit.config import load_node_config
+from formpursuit_nodes.kit.params import ParamSpec, declare_all
+from formpursuit_nodes.kit.poses import pose_param_specs
+from formpursuit_nodes.kit.spin import run_nodes
 
 PARAMS: list[ParamSpec] = [
     ParamSpec("team_size", 6, "number of defenders (robots <robot_prefix>0..)", 1, 1024),

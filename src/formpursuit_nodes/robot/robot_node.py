@@ -1,10 +1,7 @@
-"""The life cycle the formpursuit nodes share, written once: clock, episode status, pose freshness, commands.
+"""The life cycle every robot's node shares, written once: the tick, fresh poses, health, commands.
 
-``EpisodeNode`` is a node that follows the episode: it declares its parameter table, reads its ROS clock
-(:meth:`EpisodeNode.now`) and listens to the episode status, so that ``started`` turns true when the
-episode runs (at once if ``wait_for_start`` is false) and ``finished`` when it has an outcome; the
-shape commander is one.  ``RobotNode`` adds what every robot (defender, attacker) does around its own
-algorithm:
+``RobotNode`` is a ``kit.episode_node.EpisodeNode`` (parameter table, clock, episode status) with what
+every robot's node (defender, attacker) does around its own algorithm:
 
 - a tick at ``rate_hz``, run by ``formpursuit.robot.agent.TickScheduler`` as soon as a pose makes it due
   (``tick_on_pose``) or by the fallback timer when the poses stop; subclasses write ``_on_tick``;
@@ -20,135 +17,88 @@ The parameters these read (``wait_for_start``, ``rate_hz``, ``stale_timeout``, `
 ``stamped_cmd``, ``command_topic_template``, ``frame_id``, ``velocity_tau`` and the heading controller's
 ``v_max``, ``omega_max``, ``k_w``, ``allow_reverse``) stay in each node's own table, with that node's
 defaults and descriptions.
+
+Here, not in ``kit``: only the robot nodes use it (the station's nodes and the simulator follow the episode
+with ``EpisodeNode`` or the kit's pieces), and so do the two parameter tables of a robot's node below.
 """
 
 from __future__ import annotations
 
 from collections import Counter
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
-from rclpy.node import Node
 from sensor_msgs.msg import BatteryState
-from std_msgs.msg import String
 
 from formpursuit.monitor.health import HealthThresholds, RobotHealthMonitor
 from formpursuit.robot.agent import TickScheduler, VelocityEstimator
 from formpursuit.robot.trust import stamp_is_plausible
-from formpursuit.security.auth import Drop, Freshness, TrustCounters, Verifier
-from formpursuit.security.keys import KeyRing
+from formpursuit.security.auth import Drop
 from formpursuit.world.unicycle import HeadingController, UnicycleLimits
 from formpursuit_msgs_py import (
     BATTERY_QOS,
     COMMAND_QOS,
     DIAGNOSTICS_QOS,
     DIAGNOSTICS_TOPIC,
-    EPISODE_STATUS_TOPIC,
-    STATUS_QOS,
     DecodeError,
     DecodeReason,
-    EpisodeState,
-    EpisodeStatus,
     PlanarPose,
     SafeDecoder,
     ThrottledWarner,
     command_topic,
     decode_pose,
-    decode_status_any,
     encode_command,
 )
 from formpursuit_msgs_py.diagnostics import encode_health
 from formpursuit_msgs_py.topics import battery_topic
-from formpursuit_nodes.kit.common import ParamSpec, clock_seconds, declare_all, load_auth
+from formpursuit_nodes.kit.episode_node import EpisodeNode
+from formpursuit_nodes.kit.params import ParamSpec
+from formpursuit_nodes.kit.poses import pose_is_fresh
 
-__all__ = ["EpisodeNode", "RobotNode", "clock_seconds", "pose_is_fresh"]
+__all__ = [
+    "RobotNode",
+    "health_param_specs",
+    "safety_param_specs",
+]
+
 
 _TRUST_REASONS = frozenset(d.value for d in Drop)
 """The trust counters' own drop reasons (authentication, bounds, errors); decoders' reasons are counted per
 stream by the decoders themselves."""
 
 
-def pose_is_fresh(pose: PlanarPose | None, now: float, timeout_s: float) -> bool:
-    """Whether ``pose`` can be trusted at ``now``: it exists and its stamp is at most ``timeout_s`` [s] old.
-    A stamp as far in the future is refused too: the clocks disagree (a mocap host out of sync)."""
-    return pose is not None and abs(now - pose.stamp) <= timeout_s
+def safety_param_specs() -> list[ParamSpec]:
+    """A robot node's way to its base when a safety layer stands between
+    (``formpursuit_nodes.robot.safety_node``): its commands then go to ``team_topic_template``, and the safety
+    node forwards them to the base's ``command_topic_template``.  Separate parameters (not an override of
+    ``command_topic_template``), because a parameter file's section for the node outranks a launcher's
+    ``-p``."""
+    from formpursuit_msgs_py.topics import DEFAULT_TEAM_COMMAND_TOPIC_TEMPLATE
+
+    return [
+        ParamSpec("via_safety", False, "publish commands on team_topic_template for the robot's safety layer "
+                  "(true: formpursuit-launch sets it) instead of on the base's command_topic_template"),
+        ParamSpec("team_topic_template", DEFAULT_TEAM_COMMAND_TOPIC_TEMPLATE, "the safety layer's input"),
+    ]
 
 
-class EpisodeNode(Node):
-    """A node with a parameter table (``self.p``), a clock and the episode's status (``started``,
-    ``finished``); the table must hold ``wait_for_start``.
+def health_param_specs() -> list[ParamSpec]:
+    """The health report of a robot node (``formpursuit.monitor.health``; published on ``/diagnostics``)."""
+    from formpursuit_msgs_py.topics import DEFAULT_BATTERY_TOPIC_TEMPLATE
 
-    ``node_kw`` goes to ``rclpy.node.Node`` (``namespace``, ``cli_args`` of a node hosted with others in
-    one process).  Subclasses may override :meth:`on_episode_start` and :meth:`on_episode_end`, called
-    once each when the state changes.
-    """
-
-    end_note = ""
-    """Appended to the log line of the episode's end (what the node does then)."""
-
-    def __init__(self, node_name: str, params: Sequence[ParamSpec], **node_kw: Any) -> None:
-        super().__init__(node_name, **node_kw)
-        self.p: dict[str, Any] = declare_all(self, params)
-        self.started = not self.p["wait_for_start"]
-        self.finished = False
-        self.trust = TrustCounters()
-        """What this node dropped (by reason) and accepted, and the clock offset per sender (read-only)."""
-        self.keyring: KeyRing | None = load_auth(self, self.p)
-        names = str(self.p.get("status_senders", "sim,ref")).split(",")
-        senders = frozenset(s.strip() for s in names if s.strip())
-        self._status_verifier = Verifier(
-            self.keyring, Freshness(self.p.get("status_max_age", 60.0), self.p.get("future_tolerance", 0.2)),
-            self.trust, allowed=senders if self.keyring is not None else None)
-        self._dec_status = SafeDecoder(decode_status_any, self.get_logger(), what="episode status",
-                                       counters=self.trust)
-        self._status_warn = ThrottledWarner(self.get_logger(), 5.0)
-        self.create_subscription(String, EPISODE_STATUS_TOPIC, self._guarded(self._on_status), STATUS_QOS)
-
-    def now(self) -> float:
-        """This node's ROS clock [s]."""
-        return clock_seconds(self)
-
-    def _guarded(self, callback: Callable[[Any], None]) -> Callable[[Any], None]:
-        """``callback`` for a subscription: an exception it raises is logged (throttled) and counted as
-        ``error``, and the node keeps running."""
-        warner = ThrottledWarner(self.get_logger(), 5.0)
-        name = getattr(getattr(callback, "func", callback), "__name__", "callback")  # a partial's function
-
-        def run(msg: Any) -> None:
-            try:
-                callback(msg)
-            except Exception as exc:  # no input may end the node
-                self.trust.drop(Drop.ERROR)
-                warner.warn(type(exc).__name__, f"{name} failed on a message: {exc!r}")
-
-        return run
-
-    def _on_status(self, msg: String) -> None:
-        signed = self._dec_status(msg)
-        if signed is None:
-            return
-        why = signed.verify(self._status_verifier, self.now())
-        if why is not None:
-            who = signed.sender or "?"
-            self._status_warn.warn(why.value, f"dropped episode status from {who}: {why.value}")
-            return
-        status = signed.status
-        if status.state is EpisodeState.RUNNING and not self.started:
-            self.get_logger().info("episode running")
-            self.started = True
-            self.on_episode_start()
-        if status.finished and not self.finished:
-            self.get_logger().info(f"episode ended: {status.state.value}{self.end_note}")
-            self.finished = True
-            self.on_episode_end(status)
-
-    def on_episode_start(self) -> None:
-        """The status said ``running`` for the first time (not called when ``wait_for_start`` is false)."""
-
-    def on_episode_end(self, status: EpisodeStatus) -> None:
-        """The status reported the episode's outcome for the first time."""
+    return [
+        ParamSpec("diagnostics_period", 1.0, "period of the health report on /diagnostics [s]", 0.05, 60.0),
+        ParamSpec("battery_topic_template", DEFAULT_BATTERY_TOPIC_TEMPLATE,
+                  "the base's sensor_msgs/BatteryState topic template (empty: none)"),
+        ParamSpec("expected_pose_rate", 0.0, "mocap rate the health report expects [Hz] (0: not checked)",
+                  0.0, 1000.0),
+        ParamSpec("clock_offset_warn", 0.05, "a mean clock offset (receive time - stamp) to mocap or a "
+                  "team-mate beyond this is a warning [s]", 1e-4, 10.0),
+        ParamSpec("battery_warn", 0.2, "battery fraction below which the report warns", 0.0, 1.0),
+        ParamSpec("battery_error", 0.1, "battery fraction below which the report is an error", 0.0, 1.0),
+    ]
 
 
 class RobotNode(EpisodeNode):
