@@ -31,19 +31,25 @@ def main() -> int:
     n = ap.parse_args().n
     from formpursuit.security.auth import Freshness, Signer, Verifier
     from formpursuit.security.keys import KeyRing
-    from formpursuit_msgs_py import codecs
+    from formpursuit_msgs_py.shapes import (
+        decode_shape_any,
+        decode_shape_estimate,
+        encode_shape_estimate,
+        encode_shape_estimate_v2,
+    )
+    from formpursuit_msgs_py.status import EpisodeState, EpisodeStatus, encode_status, encode_status_v2
 
     key = bytes(range(32))
     signer = Signer("d1", key)
     verifier = Verifier(KeyRing({"d1": key}), Freshness(1e9, 1e9))
     pos, theta = np.array([1.0, 2.0]), np.array([0.0, 1.0, 0.5, 1.5, -1.0])
-    msg_v1 = codecs.encode_shape_estimate(1, 5.0, pos, theta)
-    msg_v2 = codecs.encode_shape_estimate_v2(1, 5.0, pos, theta, signer)
-    status = codecs.EpisodeStatus(codecs.EpisodeState.RUNNING, 5.0)
+    msg_v1 = encode_shape_estimate(1, 5.0, pos, theta)
+    msg_v2 = encode_shape_estimate_v2(1, 5.0, pos, theta, signer)
+    status = EpisodeStatus(EpisodeState.RUNNING, 5.0)
 
     def verify_fresh() -> object:  # a new counter each time: the verifier's full accept path
-        m = codecs.encode_shape_estimate_v2(1, 5.0, pos, theta, signer)
-        return codecs.decode_shape_any(m).verify(verifier, "d1", 5.0)
+        m = encode_shape_estimate_v2(1, 5.0, pos, theta, signer)
+        return decode_shape_any(m).verify(verifier, "d1", 5.0)
 
     body = b"x" * 64
     c, mac = signer.sign("shape", 2, 5.0, body)
@@ -55,14 +61,14 @@ def main() -> int:
     rows = [
         ("HMAC-SHA256 sign (64-byte body)", lambda: signer.sign("shape", 2, 5.0, body)),
         ("HMAC-SHA256 verify (64-byte body)", verify_only),
-        ("shape encode, layout 1 (unsigned)", lambda: codecs.encode_shape_estimate(1, 5.0, pos, theta)),
+        ("shape encode, layout 1 (unsigned)", lambda: encode_shape_estimate(1, 5.0, pos, theta)),
         ("shape encode + sign, layout 2",
-         lambda: codecs.encode_shape_estimate_v2(1, 5.0, pos, theta, signer)),
-        ("shape decode, layout 1", lambda: codecs.decode_shape_estimate(msg_v1)),
-        ("shape decode, layout 2 (no verify)", lambda: codecs.decode_shape_any(msg_v2)),
+         lambda: encode_shape_estimate_v2(1, 5.0, pos, theta, signer)),
+        ("shape decode, layout 1", lambda: decode_shape_estimate(msg_v1)),
+        ("shape decode, layout 2 (no verify)", lambda: decode_shape_any(msg_v2)),
         ("shape encode + sign + decode + verify", verify_fresh),
-        ("status encode (unsigned)", lambda: codecs.encode_status(status)),
-        ("status encode + sign", lambda: codecs.encode_status_v2(status, "d1", signer)),
+        ("status encode (unsigned)", lambda: encode_status(status)),
+        ("status encode + sign", lambda: encode_status_v2(status, "d1", signer)),
     ]
     print(f"per message, best of 5 x {n} [us]:")
     for name, fn in rows:

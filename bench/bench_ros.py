@@ -350,7 +350,8 @@ def bench_commander() -> None:
         if not rec.is_file():
             print("no recording\n" + (tmp / "launch.log").read_text()[-2000:])
             return
-        from formpursuit_msgs_py import decode_shape_any, decode_shape_rates
+        from formpursuit_msgs_py.shape_rates import decode_shape_rates
+        from formpursuit_msgs_py.shapes import decode_shape_any
         from formpursuit_nodes.station.recording import iter_recording
 
         commands: list[tuple[float, tuple[float, ...]]] = []

@@ -229,7 +229,7 @@ def test_the_json_hook_signs_and_verifies_any_kind() -> None:
     """The hook an e-stop codec uses: a code for one kind never verifies as another."""
     pytest.importorskip("std_msgs")
     from formpursuit.security.keys import KeyRing
-    from formpursuit_msgs_py.codecs import sign_json_payload, verify_json_payload
+    from formpursuit_msgs_py.json_payloads import sign_json_payload, verify_json_payload
 
     signer = Signer("ref", KEY)
     v = Verifier(KeyRing({"ref": KEY}), Freshness(1.0, 0.2))

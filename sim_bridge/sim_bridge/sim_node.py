@@ -49,21 +49,13 @@ from formpursuit.sim.referee import EpisodeState, Referee
 from formpursuit.world.dynamics import clamp_position
 from formpursuit.world.lab_models import MocapModel, TurtleBot3Base, drive
 from formpursuit.world.unicycle import Pose2D, UnicycleLimits, clamp_command, integrate_pose
-from formpursuit_msgs_py import (
-    CLOCK_QOS,
-    CLOCK_TOPIC,
-    COMMAND_QOS,
-    DIAGNOSTICS_QOS,
-    DIAGNOSTICS_TOPIC,
-    POSE_QOS,
-    SafeDecoder,
-    command_topic,
-    decode_command,
-    encode_clock,
-    encode_pose,
-    pose_topic,
-)
+from formpursuit_msgs_py.clock import encode_clock
+from formpursuit_msgs_py.commands import decode_command
+from formpursuit_msgs_py.decoding import SafeDecoder
 from formpursuit_msgs_py.diagnostics import encode_health
+from formpursuit_msgs_py.poses import encode_pose
+from formpursuit_msgs_py.qos import CLOCK_QOS, COMMAND_QOS, DIAGNOSTICS_QOS, POSE_QOS
+from formpursuit_msgs_py.topics import CLOCK_TOPIC, DIAGNOSTICS_TOPIC, command_topic, pose_topic
 from formpursuit_nodes.kit.auth import signing_param_specs, status_signer
 from formpursuit_nodes.kit.clock import clock_seconds
 from formpursuit_nodes.kit.config import load_node_config

@@ -14,7 +14,8 @@ from collections.abc import Sequence
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
 from formpursuit.monitor.health import HealthReport, Level
-from formpursuit_msgs_py.codecs import DecodeError, DecodeReason, seconds_to_time
+from formpursuit_msgs_py.clock import seconds_to_time
+from formpursuit_msgs_py.decoding import DecodeError, DecodeReason
 
 __all__ = ["decode_health", "encode_health"]
 

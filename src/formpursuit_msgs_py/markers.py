@@ -14,7 +14,7 @@ from numpy.typing import ArrayLike
 from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker
 
-from formpursuit_msgs_py.codecs import seconds_to_time
+from formpursuit_msgs_py.clock import seconds_to_time
 
 __all__ = ["RGBA", "cylinder", "line_strip", "sphere", "sphere_list"]
 

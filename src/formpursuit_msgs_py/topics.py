@@ -65,13 +65,13 @@ between the team and the base: the robot's node publishes here, the safety node 
 ``cmd_vel``."""
 
 ESTOP_TOPIC: Final = "/estop"
-"""Team-wide emergency stop (``codecs.encode_estop``); ``/{robot}/estop`` addresses one robot."""
+"""Team-wide emergency stop (``estop.encode_estop``); ``/{robot}/estop`` addresses one robot."""
 
 DEFAULT_ESTOP_TOPIC_TEMPLATE: Final = "/{robot}/estop"
 """One robot's emergency stop."""
 
 DEFAULT_SHAPE_ESTIMATE_TOPIC_TEMPLATE: Final = "/{robot}/shape_estimate"
-"""One defender's broadcast of its own shape estimate ``theta_i`` (see ``codecs.encode_shape_estimate``)."""
+"""One defender's broadcast of its own shape estimate ``theta_i`` (see ``shapes.encode_shape_estimate``)."""
 
 DEFAULT_SHAPE_RATE_COMMAND_TOPIC_TEMPLATE: Final = "/{robot}/shape_rate_cmd"
 """Shape-rate command addressed to one defender (see ``shape_rate_command_topic``)."""

@@ -63,7 +63,9 @@ def run_pub(args: argparse.Namespace) -> int:
     import rclpy
     from std_msgs.msg import Float64MultiArray
 
-    from formpursuit_msgs_py import SHAPE_ESTIMATE_QOS, encode_shape_estimate, shape_estimate_topic
+    from formpursuit_msgs_py.qos import SHAPE_ESTIMATE_QOS
+    from formpursuit_msgs_py.shapes import encode_shape_estimate
+    from formpursuit_msgs_py.topics import shape_estimate_topic
 
     flag = _init_ros()
     node = rclpy.create_node("loopback_pub")
@@ -106,7 +108,9 @@ def run_sub(args: argparse.Namespace) -> int:
     import rclpy
     from std_msgs.msg import Float64MultiArray
 
-    from formpursuit_msgs_py import SHAPE_ESTIMATE_QOS, ShapeEstimateFilter, shape_estimate_topic
+    from formpursuit_msgs_py.qos import SHAPE_ESTIMATE_QOS
+    from formpursuit_msgs_py.shapes import ShapeEstimateFilter
+    from formpursuit_msgs_py.topics import shape_estimate_topic
 
     flag = _init_ros()
     node = rclpy.create_node("loopback_sub")

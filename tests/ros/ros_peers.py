@@ -60,14 +60,10 @@ def run_listen(args: argparse.Namespace) -> int:
     from geometry_msgs.msg import PoseStamped, TwistStamped
     from std_msgs.msg import Float64MultiArray
 
-    from formpursuit_msgs_py import (
-        COMMAND_QOS,
-        POSE_QOS,
-        SHAPE_ESTIMATE_QOS,
-        decode_command,
-        decode_pose,
-        decode_shape_any,
-    )
+    from formpursuit_msgs_py.commands import decode_command
+    from formpursuit_msgs_py.poses import decode_pose
+    from formpursuit_msgs_py.qos import COMMAND_QOS, POSE_QOS, SHAPE_ESTIMATE_QOS
+    from formpursuit_msgs_py.shapes import decode_shape_any
 
     rclpy, flag = _init()
     node = rclpy.create_node("test_listener")
@@ -107,15 +103,11 @@ def run_mocap(args: argparse.Namespace) -> int:
     from geometry_msgs.msg import PoseStamped, TwistStamped
 
     from formpursuit.monitor.health import Level
-    from formpursuit_msgs_py import (
-        COMMAND_QOS,
-        DIAGNOSTICS_QOS,
-        DIAGNOSTICS_TOPIC,
-        POSE_QOS,
-        decode_command,
-        encode_pose,
-    )
+    from formpursuit_msgs_py.commands import decode_command
     from formpursuit_msgs_py.diagnostics import decode_health
+    from formpursuit_msgs_py.poses import encode_pose
+    from formpursuit_msgs_py.qos import COMMAND_QOS, DIAGNOSTICS_QOS, POSE_QOS
+    from formpursuit_msgs_py.topics import DIAGNOSTICS_TOPIC
 
     rclpy, flag = _init()
     node = rclpy.create_node("fake_vrpn_mocap")
@@ -167,7 +159,8 @@ def _poses(spec: str) -> dict[str, tuple[float, float, float]]:
 def run_jam(args: argparse.Namespace) -> int:
     from std_msgs.msg import Float64MultiArray
 
-    from formpursuit_msgs_py import SHAPE_ESTIMATE_QOS, encode_shape_estimate
+    from formpursuit_msgs_py.qos import SHAPE_ESTIMATE_QOS
+    from formpursuit_msgs_py.shapes import encode_shape_estimate
 
     rclpy, flag = _init()
     node = rclpy.create_node("shape_jammer")
@@ -210,13 +203,9 @@ def run_far(args: argparse.Namespace) -> int:
     from geometry_msgs.msg import PoseStamped
     from std_msgs.msg import Float64MultiArray
 
-    from formpursuit_msgs_py import (
-        POSE_QOS,
-        SHAPE_ESTIMATE_QOS,
-        decode_shape_any,
-        encode_pose,
-        encode_shape_estimate,
-    )
+    from formpursuit_msgs_py.poses import encode_pose
+    from formpursuit_msgs_py.qos import POSE_QOS, SHAPE_ESTIMATE_QOS
+    from formpursuit_msgs_py.shapes import decode_shape_any, encode_shape_estimate
 
     rclpy, flag = _init()
     node = rclpy.create_node("far_defender")

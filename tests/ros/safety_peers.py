@@ -49,7 +49,8 @@ def run_command(args: argparse.Namespace) -> int:
     from geometry_msgs.msg import TwistStamped
     from rclpy.signals import SignalHandlerOptions
 
-    from formpursuit_msgs_py import COMMAND_QOS, encode_command
+    from formpursuit_msgs_py.commands import encode_command
+    from formpursuit_msgs_py.qos import COMMAND_QOS
 
     flag = _flag()
     rclpy.init(args=None, signal_handler_options=SignalHandlerOptions.NO)
@@ -80,7 +81,8 @@ def run_scenario(args: argparse.Namespace) -> int:
     from geometry_msgs.msg import TwistStamped
     from rclpy.signals import SignalHandlerOptions
 
-    from formpursuit_msgs_py import COMMAND_QOS, command_stamp, decode_command
+    from formpursuit_msgs_py.commands import command_stamp, decode_command
+    from formpursuit_msgs_py.qos import COMMAND_QOS
 
     flag = _flag()
     robots = args.robots.split(",")

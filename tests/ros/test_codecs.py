@@ -15,21 +15,22 @@ from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, ReliabilityPolicy, qos_profile_sensor_data
 from std_msgs.msg import Float64MultiArray, String
 
-from formpursuit_msgs_py import codecs, qos, topics
-from formpursuit_msgs_py.codecs import (
+from formpursuit_msgs_py import qos, topics
+from formpursuit_msgs_py.clock import decode_clock, encode_clock, seconds_to_time, time_to_seconds
+from formpursuit_msgs_py.commands import UnicycleCommand, command_stamp, decode_command, encode_command
+from formpursuit_msgs_py.decoding import DecodeError, DecodeReason, SafeDecoder, ThrottledWarner
+from formpursuit_msgs_py.poses import decode_pose, encode_pose, yaw_from_quaternion
+from formpursuit_msgs_py.shape_rates import SHAPE_RATE_LAYOUT_LABEL, decode_shape_rates, encode_shape_rates
+from formpursuit_msgs_py.shapes import (
     SHAPE_LAYOUT_LABEL,
     SHAPE_LAYOUT_VERSION,
     SHAPE_MESSAGE_LENGTH,
-    SHAPE_RATE_LAYOUT_LABEL,
-    DecodeError,
-    DecodeReason,
-    EpisodeState,
-    EpisodeStatus,
-    SafeDecoder,
     ShapeEstimateFilter,
     ShapeIndex,
-    ThrottledWarner,
+    decode_shape_estimate,
+    encode_shape_estimate,
 )
+from formpursuit_msgs_py.status import EpisodeState, EpisodeStatus, decode_status, encode_status
 
 POSITION = np.array([1.25, -3.5])
 THETA = np.array([0.5, -1.0, 0.75, 1.2, -2.0])
@@ -52,7 +53,7 @@ class ListLogger:
 
 
 def shape_msg(**overrides: float) -> Float64MultiArray:
-    msg = codecs.encode_shape_estimate(4, 12.5, POSITION, THETA)
+    msg = encode_shape_estimate(4, 12.5, POSITION, THETA)
     data = list(msg.data)
     for name, value in overrides.items():
         data[ShapeIndex[name.upper()]] = value
@@ -62,8 +63,8 @@ def shape_msg(**overrides: float) -> Float64MultiArray:
 
 # ---------------------------------------------------------------------------------------------------- shape
 def test_shape_estimate_round_trip() -> None:
-    msg = codecs.encode_shape_estimate(4, 12.5, POSITION, THETA)
-    est = codecs.decode_shape_estimate(msg, known_ids={1, 4})
+    msg = encode_shape_estimate(4, 12.5, POSITION, THETA)
+    est = decode_shape_estimate(msg, known_ids={1, 4})
     assert est.sender_id == 4 and isinstance(est.sender_id, int)
     assert est.stamp == 12.5
     assert np.array_equal(est.position, POSITION) and est.position.shape == (2,)
@@ -72,7 +73,7 @@ def test_shape_estimate_round_trip() -> None:
 
 
 def test_shape_estimate_layout_is_documented_order_and_labelled() -> None:
-    msg = codecs.encode_shape_estimate(4, 12.5, POSITION, THETA)
+    msg = encode_shape_estimate(4, 12.5, POSITION, THETA)
     assert list(msg.data) == [1.0, 4.0, 12.5, *POSITION.tolist(), *THETA.tolist()]
     assert len(msg.data) == SHAPE_MESSAGE_LENGTH == 10
     assert SHAPE_LAYOUT_VERSION == 1
@@ -95,15 +96,15 @@ def test_shape_estimate_layout_is_documented_order_and_labelled() -> None:
 
 
 def test_shape_estimate_accepts_empty_layout() -> None:
-    msg = Float64MultiArray(data=list(codecs.encode_shape_estimate(0, 0.0, POSITION, THETA).data))
-    assert codecs.decode_shape_estimate(msg).sender_id == 0
+    msg = Float64MultiArray(data=list(encode_shape_estimate(0, 0.0, POSITION, THETA).data))
+    assert decode_shape_estimate(msg).sender_id == 0
 
 
 def test_encoder_copies_its_inputs() -> None:
     position = POSITION.copy()
-    msg = codecs.encode_shape_estimate(1, 1.0, position, THETA)
+    msg = encode_shape_estimate(1, 1.0, position, THETA)
     position[0] = 99.0
-    assert codecs.decode_shape_estimate(msg).position[0] == POSITION[0]
+    assert decode_shape_estimate(msg).position[0] == POSITION[0]
 
 
 @pytest.mark.parametrize(
@@ -123,12 +124,12 @@ def test_encoder_refuses_bad_input(kwargs: dict[str, object], match: str) -> Non
     args: dict[str, object] = {"sender_id": 1, "stamp": 1.0, "position": POSITION, "theta": THETA}
     args.update(kwargs)
     with pytest.raises(ValueError, match=match):
-        codecs.encode_shape_estimate(**args)  # type: ignore[arg-type]
+        encode_shape_estimate(**args)  # type: ignore[arg-type]
 
 
 def _reason(msg: Float64MultiArray, known_ids: set[int] | None = None) -> DecodeReason:
     with pytest.raises(DecodeError) as info:
-        codecs.decode_shape_estimate(msg, known_ids)
+        decode_shape_estimate(msg, known_ids)
     assert isinstance(info.value, ValueError)
     assert info.value.detail and str(info.value).startswith(info.value.reason.value)
     return info.value.reason
@@ -168,7 +169,7 @@ def test_decoder_rejects_non_integer_sender(sender: float) -> None:
 def test_decoder_rejects_unknown_sender() -> None:
     assert _reason(shape_msg(sender_id=7.0), known_ids={1, 2, 4}) is DecodeReason.SENDER_UNKNOWN
     assert _reason(shape_msg(), known_ids=set()) is DecodeReason.SENDER_UNKNOWN
-    assert codecs.decode_shape_estimate(shape_msg(sender_id=7.0), known_ids=None).sender_id == 7
+    assert decode_shape_estimate(shape_msg(sender_id=7.0), known_ids=None).sender_id == 7
 
 
 def test_decoder_rejects_negative_stamp() -> None:
@@ -231,118 +232,118 @@ def test_safe_decoder_lets_bugs_propagate() -> None:
 # ---------------------------------------------------------------------------------------------------- pose
 @pytest.mark.parametrize("yaw", [0.0, 0.3, -1.2, math.pi / 2, 3.0, -3.0, math.pi - 1e-9])
 def test_pose_round_trip(yaw: float) -> None:
-    msg = codecs.encode_pose(1234.5, 1.5, -2.25, yaw)
+    msg = encode_pose(1234.5, 1.5, -2.25, yaw)
     assert isinstance(msg, PoseStamped) and msg.header.frame_id == "world"
-    pose = codecs.decode_pose(msg, expected_frame_id="world")
+    pose = decode_pose(msg, expected_frame_id="world")
     assert pose.stamp == pytest.approx(1234.5, abs=1e-9)
     assert (pose.x, pose.y) == (1.5, -2.25)
     assert pose.yaw == pytest.approx(yaw, abs=1e-12)
 
 
 def test_pose_yaw_wraps_and_ignores_quaternion_scale_and_frame_is_parameter() -> None:
-    msg = codecs.encode_pose(0.0, 0.0, 0.0, 2 * math.pi + 0.5, frame_id="mocap", z=0.3)
+    msg = encode_pose(0.0, 0.0, 0.0, 2 * math.pi + 0.5, frame_id="mocap", z=0.3)
     assert msg.header.frame_id == "mocap" and msg.pose.position.z == 0.3
-    assert codecs.decode_pose(msg).yaw == pytest.approx(0.5)
+    assert decode_pose(msg).yaw == pytest.approx(0.5)
     q = msg.pose.orientation
     q.x, q.y, q.z, q.w = 0.0, 0.0, 3 * q.z, 3 * q.w  # not normalised
-    assert codecs.decode_pose(msg).yaw == pytest.approx(0.5)
+    assert decode_pose(msg).yaw == pytest.approx(0.5)
 
 
 def test_pose_yaw_of_tilted_body_is_its_heading() -> None:
     # Heading 0.7 rad, then a small roll of 0.1 rad about the body x axis: q = q_z(0.7) * q_x(0.1).
     cz, sz, cx, sx = math.cos(0.35), math.sin(0.35), math.cos(0.05), math.sin(0.05)
     x, y, z, w = cz * sx, sz * sx, sz * cx, cz * cx
-    assert codecs.yaw_from_quaternion(x, y, z, w) == pytest.approx(0.7)
+    assert yaw_from_quaternion(x, y, z, w) == pytest.approx(0.7)
 
 
 def test_pose_decoder_rejects() -> None:
-    msg = codecs.encode_pose(1.0, 0.0, 0.0, 0.0)
+    msg = encode_pose(1.0, 0.0, 0.0, 0.0)
     with pytest.raises(DecodeError) as info:
-        codecs.decode_pose(msg, expected_frame_id="map")
+        decode_pose(msg, expected_frame_id="map")
     assert info.value.reason is DecodeReason.FRAME
     for attr in ("x", "y", "z"):
-        bad = codecs.encode_pose(1.0, 0.0, 0.0, 0.0)
+        bad = encode_pose(1.0, 0.0, 0.0, 0.0)
         setattr(bad.pose.position, attr, math.nan)
         with pytest.raises(DecodeError) as info:
-            codecs.decode_pose(bad)
+            decode_pose(bad)
         assert info.value.reason is DecodeReason.NON_FINITE
-    bad = codecs.encode_pose(1.0, 0.0, 0.0, 0.0)
+    bad = encode_pose(1.0, 0.0, 0.0, 0.0)
     bad.pose.orientation.w = math.inf
     with pytest.raises(DecodeError) as info:
-        codecs.decode_pose(bad)
+        decode_pose(bad)
     assert info.value.reason is DecodeReason.NON_FINITE
     bad.pose.orientation.w = 0.0
     with pytest.raises(DecodeError) as info:
-        codecs.decode_pose(bad)
+        decode_pose(bad)
     assert info.value.reason is DecodeReason.QUATERNION
 
 
 def test_pose_encoder_refuses_non_finite() -> None:
     with pytest.raises(ValueError):
-        codecs.encode_pose(1.0, math.nan, 0.0, 0.0)
+        encode_pose(1.0, math.nan, 0.0, 0.0)
     with pytest.raises(ValueError):
-        codecs.encode_pose(1.0, 0.0, 0.0, math.inf)
+        encode_pose(1.0, 0.0, 0.0, math.inf)
 
 
 # ---------------------------------------------------------------------------------------------------- command
 def test_command_round_trip_stamped_and_plain() -> None:
-    stamped = codecs.encode_command(0.1, -1.2, stamp=3.25, frame_id="base_link")
+    stamped = encode_command(0.1, -1.2, stamp=3.25, frame_id="base_link")
     assert isinstance(stamped, TwistStamped)
     assert stamped.header.frame_id == "base_link"
-    assert codecs.command_stamp(stamped) == 3.25
-    assert codecs.decode_command(stamped) == (0.1, -1.2)
-    plain = codecs.encode_command(0.22, 2.84, stamped=False)
+    assert command_stamp(stamped) == 3.25
+    assert decode_command(stamped) == (0.1, -1.2)
+    plain = encode_command(0.22, 2.84, stamped=False)
     assert isinstance(plain, Twist)
-    assert codecs.decode_command(plain) == codecs.UnicycleCommand(v=0.22, omega=2.84)
-    assert codecs.command_stamp(plain) is None
+    assert decode_command(plain) == UnicycleCommand(v=0.22, omega=2.84)
+    assert command_stamp(plain) is None
     t = plain
     assert (t.linear.y, t.linear.z, t.angular.x, t.angular.y) == (0.0, 0.0, 0.0, 0.0)
 
 
 def test_command_codec_refuses_non_finite() -> None:
     with pytest.raises(ValueError):
-        codecs.encode_command(math.nan, 0.0)
+        encode_command(math.nan, 0.0)
     bad = Twist()
     bad.angular.z = math.inf
     with pytest.raises(DecodeError) as info:
-        codecs.decode_command(bad)
+        decode_command(bad)
     assert info.value.reason is DecodeReason.NON_FINITE
 
 
 # ---------------------------------------------------------------------------------------------------- stamps
 @pytest.mark.parametrize("t", [0.0, 1e-9, 0.5, 1.9999999999, 12.345678901, 1.7e9])
 def test_stamp_round_trip(t: float) -> None:
-    msg = codecs.seconds_to_time(t)
+    msg = seconds_to_time(t)
     assert isinstance(msg, Time) and 0 <= msg.nanosec < 1_000_000_000
-    assert codecs.time_to_seconds(msg) == pytest.approx(t, abs=1e-9, rel=1e-15)
-    assert codecs.decode_clock(codecs.encode_clock(t)) == pytest.approx(t, abs=1e-9, rel=1e-15)
+    assert time_to_seconds(msg) == pytest.approx(t, abs=1e-9, rel=1e-15)
+    assert decode_clock(encode_clock(t)) == pytest.approx(t, abs=1e-9, rel=1e-15)
 
 
 def test_stamp_carries_rounding_into_seconds_and_refuses_bad_values() -> None:
-    assert codecs.seconds_to_time(1.9999999999) == Time(sec=2, nanosec=0)
-    assert codecs.time_to_seconds(Time(sec=3, nanosec=250_000_000)) == 3.25
+    assert seconds_to_time(1.9999999999) == Time(sec=2, nanosec=0)
+    assert time_to_seconds(Time(sec=3, nanosec=250_000_000)) == 3.25
     for bad in (-1.0, math.nan, math.inf, 2.0**31):
         with pytest.raises(ValueError):
-            codecs.seconds_to_time(bad)
+            seconds_to_time(bad)
 
 
 # ---------------------------------------------------------------------------------------------------- rates
 def test_shape_rates_round_trip_and_rejections() -> None:
     rates = np.array([0.1, -0.2, 0.05, 0.0, -0.3])
-    msg = codecs.encode_shape_rates(rates)
+    msg = encode_shape_rates(rates)
     assert msg.layout.dim[0].label == SHAPE_RATE_LAYOUT_LABEL == "formpursuit_shape_rate_v1"
-    assert np.array_equal(codecs.decode_shape_rates(msg), rates)
+    assert np.array_equal(decode_shape_rates(msg), rates)
     cases = [([0.0] * 4, DecodeReason.LENGTH), ([0.0, 0.0, math.nan, 0.0, 0.0], DecodeReason.NON_FINITE)]
     for data, reason in cases:
         with pytest.raises(DecodeError) as info:
-            codecs.decode_shape_rates(Float64MultiArray(data=data))
+            decode_shape_rates(Float64MultiArray(data=data))
         assert info.value.reason is reason
     msg.layout.dim[0].label = SHAPE_LAYOUT_LABEL
     with pytest.raises(DecodeError) as info:
-        codecs.decode_shape_rates(msg)
+        decode_shape_rates(msg)
     assert info.value.reason is DecodeReason.LAYOUT
     with pytest.raises(ValueError):
-        codecs.encode_shape_rates([0.0] * 6)
+        encode_shape_rates([0.0] * 6)
 
 
 # ---------------------------------------------------------------------------------------------------- status
@@ -355,10 +356,10 @@ def test_shape_rates_round_trip_and_rejections() -> None:
     ],
 )
 def test_status_round_trip(status: EpisodeStatus) -> None:
-    msg = codecs.encode_status(status)
+    msg = encode_status(status)
     assert isinstance(msg, String)
-    assert codecs.decode_status(msg) == status
-    assert codecs.decode_status(msg).finished is (status.state is not EpisodeState.RUNNING)
+    assert decode_status(msg) == status
+    assert decode_status(msg).finished is (status.state is not EpisodeState.RUNNING)
 
 
 @pytest.mark.parametrize(
@@ -373,14 +374,14 @@ def test_status_round_trip(status: EpisodeStatus) -> None:
 )
 def test_status_decoder_rejects(text: str, reason: DecodeReason) -> None:
     with pytest.raises(DecodeError) as info:
-        codecs.decode_status(String(data=text))
+        decode_status(String(data=text))
     assert info.value.reason is reason
 
 
 def test_every_referee_state_round_trips() -> None:
     """Every state the core's referee decides converts to a status message and back."""
     for state in EpisodeState:
-        decoded = codecs.decode_status(codecs.encode_status(EpisodeStatus(state, 1.0)))
+        decoded = decode_status(encode_status(EpisodeStatus(state, 1.0)))
         assert decoded.state is state
 
 
@@ -398,10 +399,10 @@ def test_every_referee_state_round_trips() -> None:
 def test_status_decoder_rejects_bad_fields(key: str, value: object) -> None:
     import json
 
-    payload = json.loads(codecs.encode_status(EpisodeStatus(EpisodeState.BREACHED, 5.0)).data)
+    payload = json.loads(encode_status(EpisodeStatus(EpisodeState.BREACHED, 5.0)).data)
     payload[key] = value
     with pytest.raises(DecodeError) as info:
-        codecs.decode_status(String(data=json.dumps(payload)))
+        decode_status(String(data=json.dumps(payload)))
     assert info.value.reason is DecodeReason.SCHEMA
 
 

@@ -73,7 +73,8 @@ def _team_mean(samples: dict[int, list[tuple[float, np.ndarray]]], t: float) -> 
 
 @pytest.mark.slow
 def test_team_shape_follows_commanded_rates(tmp_path: Path) -> None:
-    from formpursuit_msgs_py import decode_shape_any, decode_shape_rates
+    from formpursuit_msgs_py.shape_rates import decode_shape_rates
+    from formpursuit_msgs_py.shapes import decode_shape_any
     from formpursuit_nodes.station.recording import iter_recording
 
     script = tmp_path / "script.yaml"

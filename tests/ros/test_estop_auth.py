@@ -19,7 +19,7 @@ pytest.importorskip("rclpy")
 
 from formpursuit.security.auth import Drop, Freshness, Signer, TrustCounters, Verifier
 from formpursuit.security.keys import init_keys, load_keyring
-from formpursuit_msgs_py import (
+from formpursuit_msgs_py.estop import (
     ESTOP_SIGNED_SCHEMA,
     EstopAction,
     EstopCommand,

@@ -10,18 +10,10 @@ pytest.importorskip("rclpy")
 
 from std_msgs.msg import String
 
-from formpursuit_msgs_py import (
-    ESTOP_QOS,
-    ESTOP_SCHEMA,
-    DecodeError,
-    DecodeReason,
-    EstopAction,
-    EstopCommand,
-    decode_estop,
-    encode_estop,
-    estop_topic,
-)
-from formpursuit_msgs_py.qos import DurabilityPolicy, ReliabilityPolicy
+from formpursuit_msgs_py.decoding import DecodeError, DecodeReason
+from formpursuit_msgs_py.estop import ESTOP_SCHEMA, EstopAction, EstopCommand, decode_estop, encode_estop
+from formpursuit_msgs_py.qos import ESTOP_QOS, DurabilityPolicy, ReliabilityPolicy
+from formpursuit_msgs_py.topics import estop_topic
 
 pytestmark = pytest.mark.ros
 

@@ -31,21 +31,11 @@ def run_peer(out: Path, keys: Path) -> int:
 
     from formpursuit.security.auth import Signer
     from formpursuit.security.keys import load_keyring
-    from formpursuit_msgs_py import (
-        COMMAND_QOS,
-        EPISODE_STATUS_TOPIC,
-        POSE_QOS,
-        STATUS_QOS,
-        EpisodeState,
-        EpisodeStatus,
-        command_stamp,
-        command_topic,
-        decode_command,
-        encode_pose,
-        encode_status,
-        encode_status_v2,
-        pose_topic,
-    )
+    from formpursuit_msgs_py.commands import command_stamp, decode_command
+    from formpursuit_msgs_py.poses import encode_pose
+    from formpursuit_msgs_py.qos import COMMAND_QOS, POSE_QOS, STATUS_QOS
+    from formpursuit_msgs_py.status import EpisodeState, EpisodeStatus, encode_status, encode_status_v2
+    from formpursuit_msgs_py.topics import EPISODE_STATUS_TOPIC, command_topic, pose_topic
 
     rclpy.init(args=None)
     node = rclpy.create_node("status_peer")

@@ -87,34 +87,39 @@ def test_decoders_never_raise_anything_but_decode_error() -> None:
     from std_msgs.msg import Float64MultiArray, String
 
     from formpursuit.security.auth import Signer
-    from formpursuit_msgs_py import codecs
+    from formpursuit_msgs_py.commands import decode_command
+    from formpursuit_msgs_py.decoding import DecodeError
+    from formpursuit_msgs_py.poses import decode_pose
+    from formpursuit_msgs_py.shape_rates import decode_shape_rates
+    from formpursuit_msgs_py.shapes import decode_shape_any, encode_shape_estimate, encode_shape_estimate_v2
+    from formpursuit_msgs_py.status import EpisodeState, EpisodeStatus, decode_status_any, encode_status_v2
 
     rng = np.random.default_rng(12)
     signer = Signer("d1", bytes(range(32)))
-    v1 = list(codecs.encode_shape_estimate(1, 5.0, [1.0, 2.0], [0.0, 1.0, 0.5, 1.5, -1.0]).data)
-    v2 = list(codecs.encode_shape_estimate_v2(1, 5.0, [1.0, 2.0], [0.0, 1.0, 0.5, 1.5, -1.0], signer).data)
-    running = codecs.EpisodeStatus(codecs.EpisodeState.RUNNING, 3.0)
-    status = codecs.encode_status_v2(running, "d1", signer).data
+    v1 = list(encode_shape_estimate(1, 5.0, [1.0, 2.0], [0.0, 1.0, 0.5, 1.5, -1.0]).data)
+    v2 = list(encode_shape_estimate_v2(1, 5.0, [1.0, 2.0], [0.0, 1.0, 0.5, 1.5, -1.0], signer).data)
+    running = EpisodeStatus(EpisodeState.RUNNING, 3.0)
+    status = encode_status_v2(running, "d1", signer).data
     outcomes = {"ok": 0, "rejected": 0}
 
     def attempt(fn: Any, *args: Any) -> None:
         try:
             fn(*args)
             outcomes["ok"] += 1
-        except codecs.DecodeError:
+        except DecodeError:
             outcomes["rejected"] += 1
 
     for _ in range(1500):
         arr = Float64MultiArray(data=fuzz_array(rng, v1 if rng.uniform() < 0.5 else v2))
-        attempt(codecs.decode_shape_any, arr)
-        attempt(codecs.decode_shape_any, arr, {1, 2})
-        attempt(codecs.decode_shape_rates, Float64MultiArray(data=fuzz_array(rng, [0.1] * 5)))
-        attempt(codecs.decode_status_any, String(data=fuzz_json(rng, status)))
-        attempt(codecs.decode_pose, _pose(rng, float(rng.uniform(0, 1e4))))
+        attempt(decode_shape_any, arr)
+        attempt(decode_shape_any, arr, {1, 2})
+        attempt(decode_shape_rates, Float64MultiArray(data=fuzz_array(rng, [0.1] * 5)))
+        attempt(decode_status_any, String(data=fuzz_json(rng, status)))
+        attempt(decode_pose, _pose(rng, float(rng.uniform(0, 1e4))))
         twist = Twist()
         twist.linear.x, twist.angular.z = _number(rng), _number(rng)
-        attempt(codecs.decode_command, twist)
-        attempt(codecs.decode_command, TwistStamped(twist=twist))
+        attempt(decode_command, twist)
+        attempt(decode_command, TwistStamped(twist=twist))
     assert outcomes["ok"] > 500 and outcomes["rejected"] > 2000, outcomes  # both paths really exercised
 
 
@@ -131,15 +136,9 @@ def run_node(out: Path, keys_dir: str, steps: int, seed: int) -> int:
     from formpursuit.robot.trust import PeerBounds
     from formpursuit.security.auth import Signer
     from formpursuit.security.keys import load_keyring
-    from formpursuit_msgs_py import (
-        EpisodeState,
-        EpisodeStatus,
-        decode_shape_any,
-        encode_pose,
-        encode_shape_estimate,
-        encode_shape_estimate_v2,
-        encode_status_v2,
-    )
+    from formpursuit_msgs_py.poses import encode_pose
+    from formpursuit_msgs_py.shapes import decode_shape_any, encode_shape_estimate, encode_shape_estimate_v2
+    from formpursuit_msgs_py.status import EpisodeState, EpisodeStatus, encode_status_v2
     from formpursuit_nodes.robot.defender_node import DefenderNode
 
     rclpy.init(args=None)

@@ -27,10 +27,25 @@ def _loaded(module: str) -> tuple[list[str], list[str]]:
     return core, heavy
 
 
+CODECS = ("decoding", "clock", "poses", "commands", "shapes", "shape_rates", "status", "estop",
+          "json_payloads", "qos", "topics")
+"""Every stream's codec module of the wire contract (``diagnostics`` aside: it reads the core's health
+report types, and only nodes that report or judge health import it)."""
+
+
 def test_the_codecs_load_only_the_episode_words_and_the_signatures() -> None:
-    core, heavy = _loaded("formpursuit_msgs_py")
+    core, heavy = _loaded(", ".join(f"formpursuit_msgs_py.{m}" for m in CODECS))
     assert core == ["formpursuit", "formpursuit.episode", "formpursuit.security", "formpursuit.security.auth",
                     "formpursuit.security.keys"], core  # it was 24 modules, the simulator among them
+    assert heavy == [], heavy
+
+
+def test_the_pose_and_command_codecs_load_nothing_of_the_core() -> None:
+    """The streams at mocap and command rate (and their stamps, names and QoS) need no core module at all;
+    the package itself imports none of its stream modules."""
+    core, heavy = _loaded("formpursuit_msgs_py, formpursuit_msgs_py.poses, formpursuit_msgs_py.commands, "
+                          "formpursuit_msgs_py.clock, formpursuit_msgs_py.qos, formpursuit_msgs_py.topics")
+    assert core == [], core  # 5 while every codec sat in one module
     assert heavy == [], heavy
 
 

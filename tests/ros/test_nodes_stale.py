@@ -40,15 +40,10 @@ def run_peer(out: Path, node_log: Path) -> int:
     from geometry_msgs.msg import PoseStamped, TwistStamped
     from rclpy.signals import SignalHandlerOptions
 
-    from formpursuit_msgs_py import (
-        COMMAND_QOS,
-        POSE_QOS,
-        command_stamp,
-        command_topic,
-        decode_command,
-        encode_pose,
-        pose_topic,
-    )
+    from formpursuit_msgs_py.commands import command_stamp, decode_command
+    from formpursuit_msgs_py.poses import encode_pose
+    from formpursuit_msgs_py.qos import COMMAND_QOS, POSE_QOS
+    from formpursuit_msgs_py.topics import command_topic, pose_topic
 
     rclpy.init(args=None, signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node("stale_peer")

@@ -85,8 +85,11 @@ def test_recording_holds_every_topic_and_decodes(recording: Path) -> None:
     from mcap_ros2.decoder import DecoderFactory
     from rclpy.serialization import deserialize_message
 
-    from formpursuit_msgs_py import decode_command, decode_pose, decode_shape_any, decode_status
+    from formpursuit_msgs_py.commands import decode_command
     from formpursuit_msgs_py.msgdefs import message_class
+    from formpursuit_msgs_py.poses import decode_pose
+    from formpursuit_msgs_py.shapes import decode_shape_any
+    from formpursuit_msgs_py.status import decode_status
 
     with open(recording, "rb") as stream:
         reader = make_reader(stream, decoder_factories=[DecoderFactory()])
@@ -197,8 +200,9 @@ def test_recording_holds_health_reports_and_the_live_view(recording: Path) -> No
     from formpursuit.monitor.health import Level
     from formpursuit.settings.config import load_config
     from formpursuit.world.formation import formation
-    from formpursuit_msgs_py import decode_shape_any, decode_status
     from formpursuit_msgs_py.diagnostics import decode_health
+    from formpursuit_msgs_py.shapes import decode_shape_any
+    from formpursuit_msgs_py.status import decode_status
     from formpursuit_nodes.station.recording import iter_recording
 
     world = load_config(None, scenario="paper").world

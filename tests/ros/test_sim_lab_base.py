@@ -39,18 +39,11 @@ def run_peer(out: Path) -> int:
     from rclpy.signals import SignalHandlerOptions
     from std_msgs.msg import String
 
-    from formpursuit_msgs_py import (
-        COMMAND_QOS,
-        EPISODE_STATUS_TOPIC,
-        POSE_QOS,
-        STATUS_QOS,
-        EpisodeState,
-        command_topic,
-        decode_pose,
-        decode_status,
-        encode_command,
-        pose_topic,
-    )
+    from formpursuit_msgs_py.commands import encode_command
+    from formpursuit_msgs_py.poses import decode_pose
+    from formpursuit_msgs_py.qos import COMMAND_QOS, POSE_QOS, STATUS_QOS
+    from formpursuit_msgs_py.status import EpisodeState, decode_status
+    from formpursuit_msgs_py.topics import EPISODE_STATUS_TOPIC, command_topic, pose_topic
 
     stop = {"flag": False}
 

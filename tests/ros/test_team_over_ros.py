@@ -60,14 +60,10 @@ def _disagreement(thetas: np.ndarray) -> float:
 
 
 def test_team_captures_through_bad_messages_agrees_and_stops_clean(tmp_path: Path, cfg: Config) -> None:
-    from formpursuit_msgs_py import (
-        EPISODE_STATUS_TOPIC,
-        EpisodeState,
-        command_stamp,
-        decode_command,
-        decode_shape_any,
-        decode_status,
-    )
+    from formpursuit_msgs_py.commands import command_stamp, decode_command
+    from formpursuit_msgs_py.shapes import decode_shape_any
+    from formpursuit_msgs_py.status import EpisodeState, decode_status
+    from formpursuit_msgs_py.topics import EPISODE_STATUS_TOPIC
     from formpursuit_nodes.station.recording import iter_recording
 
     env = loopback_env(log_dir=tmp_path / "ros_log")

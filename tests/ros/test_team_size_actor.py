@@ -23,7 +23,8 @@ def run_node(out: Path, weights: str, seconds: float) -> int:
     import rclpy
 
     from formpursuit.policies.base import Observation, PolicyAction
-    from formpursuit_msgs_py import encode_pose, encode_shape_estimate
+    from formpursuit_msgs_py.poses import encode_pose
+    from formpursuit_msgs_py.shapes import encode_shape_estimate
     from formpursuit_nodes.robot.defender_node import DefenderNode
 
     rclpy.init(args=None)

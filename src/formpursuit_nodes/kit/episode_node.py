@@ -17,15 +17,10 @@ from std_msgs.msg import String
 
 from formpursuit.security.auth import Drop, Freshness, TrustCounters, Verifier
 from formpursuit.security.keys import KeyRing
-from formpursuit_msgs_py import (
-    EPISODE_STATUS_TOPIC,
-    STATUS_QOS,
-    EpisodeState,
-    EpisodeStatus,
-    SafeDecoder,
-    ThrottledWarner,
-    decode_status_any,
-)
+from formpursuit_msgs_py.decoding import SafeDecoder, ThrottledWarner
+from formpursuit_msgs_py.qos import STATUS_QOS
+from formpursuit_msgs_py.status import EpisodeState, EpisodeStatus, decode_status_any
+from formpursuit_msgs_py.topics import EPISODE_STATUS_TOPIC
 from formpursuit_nodes.kit.auth import load_auth
 from formpursuit_nodes.kit.clock import clock_seconds
 from formpursuit_nodes.kit.params import ParamSpec, declare_all

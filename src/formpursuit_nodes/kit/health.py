@@ -26,8 +26,10 @@ class HealthGate:
         from diagnostic_msgs.msg import DiagnosticArray
 
         from formpursuit.monitor.health import TeamHealth
-        from formpursuit_msgs_py import DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC, SafeDecoder
+        from formpursuit_msgs_py.decoding import SafeDecoder
         from formpursuit_msgs_py.diagnostics import decode_health
+        from formpursuit_msgs_py.qos import DIAGNOSTICS_QOS
+        from formpursuit_msgs_py.topics import DIAGNOSTICS_TOPIC
 
         self.wanted = wanted
         self.team = TeamHealth(list(defenders), list(others), max_report_age)

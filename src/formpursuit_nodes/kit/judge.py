@@ -42,14 +42,9 @@ def status_announcer(node: Node, stamp: Callable[[], float], signer: Any = None,
     signed by ``signer`` (``formpursuit.security.auth.Signer``, schema version 2) when given."""
     from std_msgs.msg import String
 
-    from formpursuit_msgs_py import (
-        EPISODE_STATUS_TOPIC,
-        STATUS_QOS,
-        EpisodeState,
-        EpisodeStatus,
-        encode_status,
-        encode_status_v2,
-    )
+    from formpursuit_msgs_py.qos import STATUS_QOS
+    from formpursuit_msgs_py.status import EpisodeState, EpisodeStatus, encode_status, encode_status_v2
+    from formpursuit_msgs_py.topics import EPISODE_STATUS_TOPIC
 
     pub = node.create_publisher(String, EPISODE_STATUS_TOPIC, STATUS_QOS)
 
@@ -67,7 +62,8 @@ class RecorderGate:
     def __init__(self, node: Node, wanted: bool) -> None:
         from std_msgs.msg import String
 
-        from formpursuit_msgs_py import RECORDER_READY_TOPIC, STATUS_QOS
+        from formpursuit_msgs_py.qos import STATUS_QOS
+        from formpursuit_msgs_py.topics import RECORDER_READY_TOPIC
 
         self._node = node
         self.ready = not wanted

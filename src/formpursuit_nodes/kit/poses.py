@@ -6,7 +6,7 @@ that come with a pose, and every node that reads poses reads or writes some of t
 
 from __future__ import annotations
 
-from formpursuit_msgs_py import PlanarPose
+from formpursuit_msgs_py.poses import PlanarPose
 from formpursuit_nodes.kit.params import ParamSpec
 
 __all__ = [

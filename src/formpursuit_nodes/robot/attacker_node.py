@@ -27,7 +27,9 @@ from geometry_msgs.msg import PoseStamped
 from formpursuit.attackers.registry import attacker_rngs, make_strategy
 from formpursuit.robot.agent import VelocityEstimator
 from formpursuit.world.strategy import AttackerView, StrategyError, checked_input
-from formpursuit_msgs_py import POSE_QOS, PlanarPose, pose_topic
+from formpursuit_msgs_py.poses import PlanarPose
+from formpursuit_msgs_py.qos import POSE_QOS
+from formpursuit_msgs_py.topics import pose_topic
 from formpursuit_nodes.kit.auth import auth_param_specs
 from formpursuit_nodes.kit.config import load_node_config
 from formpursuit_nodes.kit.params import ParamSpec

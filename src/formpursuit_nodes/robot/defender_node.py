@@ -46,22 +46,12 @@ from formpursuit.robot.agent import DefenderAgent, initial_guess
 from formpursuit.robot.membership import Membership
 from formpursuit.robot.trust import NeighbourTable, PeerBounds
 from formpursuit.security.auth import Freshness, Verifier
-from formpursuit_msgs_py import (
-    POSE_QOS,
-    SHAPE_ESTIMATE_QOS,
-    SHAPE_RATE_COMMAND_QOS,
-    PlanarPose,
-    SafeDecoder,
-    SignedShape,
-    ThrottledWarner,
-    decode_pose,
-    decode_shape_any,
-    decode_shape_rates,
-    encode_shape_estimate_v2,
-    pose_topic,
-    shape_estimate_topic,
-    shape_rate_command_topic,
-)
+from formpursuit_msgs_py.decoding import SafeDecoder, ThrottledWarner
+from formpursuit_msgs_py.poses import PlanarPose, decode_pose
+from formpursuit_msgs_py.qos import POSE_QOS, SHAPE_ESTIMATE_QOS, SHAPE_RATE_COMMAND_QOS
+from formpursuit_msgs_py.shape_rates import decode_shape_rates
+from formpursuit_msgs_py.shapes import SignedShape, decode_shape_any, encode_shape_estimate_v2
+from formpursuit_msgs_py.topics import pose_topic, shape_estimate_topic, shape_rate_command_topic
 from formpursuit_nodes.kit.auth import auth_param_specs, signer_for
 from formpursuit_nodes.kit.config import build_policy, load_node_config
 from formpursuit_nodes.kit.params import ParamSpec

@@ -37,22 +37,12 @@ from formpursuit.robot.agent import TickScheduler, VelocityEstimator
 from formpursuit.robot.trust import stamp_is_plausible
 from formpursuit.security.auth import Drop
 from formpursuit.world.unicycle import HeadingController, UnicycleLimits
-from formpursuit_msgs_py import (
-    BATTERY_QOS,
-    COMMAND_QOS,
-    DIAGNOSTICS_QOS,
-    DIAGNOSTICS_TOPIC,
-    DecodeError,
-    DecodeReason,
-    PlanarPose,
-    SafeDecoder,
-    ThrottledWarner,
-    command_topic,
-    decode_pose,
-    encode_command,
-)
+from formpursuit_msgs_py.commands import encode_command
+from formpursuit_msgs_py.decoding import DecodeError, DecodeReason, SafeDecoder, ThrottledWarner
 from formpursuit_msgs_py.diagnostics import encode_health
-from formpursuit_msgs_py.topics import battery_topic
+from formpursuit_msgs_py.poses import PlanarPose, decode_pose
+from formpursuit_msgs_py.qos import BATTERY_QOS, COMMAND_QOS, DIAGNOSTICS_QOS
+from formpursuit_msgs_py.topics import DIAGNOSTICS_TOPIC, battery_topic, command_topic
 from formpursuit_nodes.kit.episode_node import EpisodeNode
 from formpursuit_nodes.kit.params import ParamSpec
 from formpursuit_nodes.kit.poses import pose_is_fresh

@@ -36,22 +36,17 @@ from std_msgs.msg import String
 from formpursuit.robot.safety import DEFAULT_CMD_TIMEOUT_S, EstopAction, GateOutput, Reason, SafetyGate
 from formpursuit.security.auth import Freshness, TrustCounters, Verifier
 from formpursuit.world.unicycle import UnicycleLimits
-from formpursuit_msgs_py import (
-    COMMAND_QOS,
+from formpursuit_msgs_py.commands import command_stamp, decode_command, encode_command
+from formpursuit_msgs_py.decoding import DecodeError, ThrottledWarner
+from formpursuit_msgs_py.estop import EstopCommand, decode_estop, verify_estop
+from formpursuit_msgs_py.qos import COMMAND_QOS, ESTOP_QOS
+from formpursuit_msgs_py.topics import (
+    DEFAULT_COMMAND_TOPIC_TEMPLATE,
+    DEFAULT_ESTOP_TOPIC_TEMPLATE,
     DEFAULT_TEAM_COMMAND_TOPIC_TEMPLATE,
-    ESTOP_QOS,
-    DecodeError,
-    EstopCommand,
-    ThrottledWarner,
-    command_stamp,
     command_topic,
-    decode_command,
-    decode_estop,
-    encode_command,
     estop_topic,
-    verify_estop,
 )
-from formpursuit_msgs_py.topics import DEFAULT_COMMAND_TOPIC_TEMPLATE, DEFAULT_ESTOP_TOPIC_TEMPLATE
 from formpursuit_nodes.kit.auth import load_auth
 from formpursuit_nodes.kit.clock import clock_seconds
 from formpursuit_nodes.kit.params import ParamSpec, declare_all

@@ -32,7 +32,9 @@ from typing import Any
 import yaml
 from std_msgs.msg import Float64MultiArray
 
-from formpursuit_msgs_py import SHAPE_RATE_COMMAND_QOS, encode_shape_rates, shape_rate_command_topic
+from formpursuit_msgs_py.qos import SHAPE_RATE_COMMAND_QOS
+from formpursuit_msgs_py.shape_rates import encode_shape_rates
+from formpursuit_msgs_py.topics import shape_rate_command_topic
 from formpursuit_nodes.kit.auth import auth_param_specs
 from formpursuit_nodes.kit.config import load_node_config
 from formpursuit_nodes.kit.episode_node import EpisodeNode

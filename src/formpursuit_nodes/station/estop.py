@@ -5,8 +5,8 @@
     formpursuit-estop release               # clears the team-wide stop (a robot's own stop stays)
     formpursuit-estop release --robot d3
 
-Publishes one ``formpursuit_estop_v1`` message (``formpursuit_msgs_py.encode_estop``) on each topic with the
-e-stop QoS (reliable, transient local), waits up to ``--discovery`` seconds (5) for ``--expect`` safety
+Publishes one ``formpursuit_estop_v1`` message (``formpursuit_msgs_py.estop.encode_estop``) on each topic with
+the e-stop QoS (reliable, transient local), waits up to ``--discovery`` seconds (5) for ``--expect`` safety
 nodes to be matched, then until every matched subscriber acknowledged it (``--ack-timeout``), and exits:
 status 0 if at least ``--expect`` subscribers (default 1) were matched on every topic, else 1.  A stop
 latches in each safety node until a release on the same topic; ``--hold`` keeps the publisher up until
@@ -23,8 +23,9 @@ import sys
 import time
 from collections.abc import Sequence
 
-from formpursuit_msgs_py import ESTOP_QOS, EstopAction, EstopCommand, encode_estop, estop_topic
-from formpursuit_msgs_py.topics import validate_robot_name
+from formpursuit_msgs_py.estop import EstopAction, EstopCommand, encode_estop
+from formpursuit_msgs_py.qos import ESTOP_QOS
+from formpursuit_msgs_py.topics import estop_topic, validate_robot_name
 from formpursuit_nodes.kit.spin import init_ros
 
 

@@ -32,7 +32,9 @@ _OUTCOMES = {"captured": Outcome.CAPTURE, "breached": Outcome.BREACH, "timeout":
 def trajectories_from_recording(path: str | Path, dt: float = 1.0 / 15.0, robot_prefix: str | None = None,
                                 attacker: str | None = None) -> Trajectories:
     """A one-episode ``Trajectories`` (batch 1) from a recording; see the module doc."""
-    from formpursuit_msgs_py import decode_pose, decode_shape_any, decode_status
+    from formpursuit_msgs_py.poses import decode_pose
+    from formpursuit_msgs_py.shapes import decode_shape_any
+    from formpursuit_msgs_py.status import decode_status
 
     info = read_run_info(path)
     prefix = robot_prefix if robot_prefix is not None else str(info.get("robot_prefix", "d"))

@@ -28,8 +28,9 @@ from typing import IO, Any
 from rclpy.node import Node
 from std_msgs.msg import String
 
-from formpursuit_msgs_py import RECORDER_READY_TOPIC, STATUS_QOS
 from formpursuit_msgs_py.msgdefs import message_definition, type_name
+from formpursuit_msgs_py.qos import STATUS_QOS
+from formpursuit_msgs_py.topics import RECORDER_READY_TOPIC
 from formpursuit_nodes.kit.params import ParamSpec, declare_all
 from formpursuit_nodes.kit.poses import pose_param_specs
 from formpursuit_nodes.kit.spin import run_nodes

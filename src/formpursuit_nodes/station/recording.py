@@ -25,29 +25,29 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray, String
 from visualization_msgs.msg import MarkerArray
 
-from formpursuit_msgs_py import (
+from formpursuit_msgs_py.qos import (
     CLOCK_QOS,
-    CLOCK_TOPIC,
     COMMAND_QOS,
     DIAGNOSTICS_QOS,
-    DIAGNOSTICS_TOPIC,
-    EPISODE_STATUS_TOPIC,
     MARKERS_QOS,
-    MARKERS_TOPIC,
     POSE_QOS,
     SHAPE_ESTIMATE_QOS,
     SHAPE_RATE_COMMAND_QOS,
-    SHAPE_RATE_COMMAND_TOPIC,
     STATUS_QOS,
+)
+from formpursuit_msgs_py.topics import (
+    CLOCK_TOPIC,
+    DEFAULT_COMMAND_TOPIC_TEMPLATE,
+    DEFAULT_POSE_TOPIC_TEMPLATE,
+    DEFAULT_SHAPE_ESTIMATE_TOPIC_TEMPLATE,
+    DIAGNOSTICS_TOPIC,
+    EPISODE_STATUS_TOPIC,
+    MARKERS_TOPIC,
+    SHAPE_RATE_COMMAND_TOPIC,
     command_topic,
     pose_topic,
     shape_estimate_topic,
     shape_rate_command_topic,
-)
-from formpursuit_msgs_py.topics import (
-    DEFAULT_COMMAND_TOPIC_TEMPLATE,
-    DEFAULT_POSE_TOPIC_TEMPLATE,
-    DEFAULT_SHAPE_ESTIMATE_TOPIC_TEMPLATE,
 )
 
 __all__ = [

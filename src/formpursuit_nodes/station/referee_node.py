@@ -25,16 +25,10 @@ from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
 from rclpy.node import Node
 
 from formpursuit.sim.referee import EpisodeState, Referee
-from formpursuit_msgs_py import (
-    COMMAND_QOS,
-    POSE_QOS,
-    PlanarPose,
-    SafeDecoder,
-    ThrottledWarner,
-    command_topic,
-    decode_pose,
-    pose_topic,
-)
+from formpursuit_msgs_py.decoding import SafeDecoder, ThrottledWarner
+from formpursuit_msgs_py.poses import PlanarPose, decode_pose
+from formpursuit_msgs_py.qos import COMMAND_QOS, POSE_QOS
+from formpursuit_msgs_py.topics import command_topic, pose_topic
 from formpursuit_nodes.kit.auth import signing_param_specs, status_signer
 from formpursuit_nodes.kit.clock import clock_seconds
 from formpursuit_nodes.kit.config import load_node_config

@@ -24,7 +24,8 @@ from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
 
 from formpursuit.sim.faults import FaultSpec, LinkFaults
-from formpursuit_msgs_py import POSE_QOS, SHAPE_ESTIMATE_QOS, pose_topic, shape_estimate_topic
+from formpursuit_msgs_py.qos import POSE_QOS, SHAPE_ESTIMATE_QOS
+from formpursuit_msgs_py.topics import pose_topic, shape_estimate_topic
 from formpursuit_nodes.kit.params import ParamSpec, declare_all
 from formpursuit_nodes.kit.poses import pose_param_specs
 from formpursuit_nodes.kit.spin import run_nodes

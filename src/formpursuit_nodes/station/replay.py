@@ -37,7 +37,7 @@ def select(messages: Sequence[RecordedMessage], topics: str) -> list[RecordedMes
 
 
 def _set_stamp(msg: Any, seconds: float) -> None:
-    from formpursuit_msgs_py import seconds_to_time
+    from formpursuit_msgs_py.clock import seconds_to_time
 
     msg.header.stamp = seconds_to_time(max(seconds, 0.0))
 
@@ -47,7 +47,7 @@ def replay(path: Path, topics: str = "mocap", rate: float = 1.0, stamps: str = "
     """Publish the selected messages of ``path``; returns the number published."""
     import rclpy
 
-    from formpursuit_msgs_py import time_to_seconds
+    from formpursuit_msgs_py.clock import time_to_seconds
     from formpursuit_msgs_py.msgdefs import message_class
     from formpursuit_nodes.kit.clock import clock_seconds
     from formpursuit_nodes.kit.spin import init_ros

@@ -34,21 +34,11 @@ from std_msgs.msg import Float64MultiArray, String
 
 from formpursuit.policies.adversary import adversarial_estimate
 from formpursuit.security.auth import Signer
-from formpursuit_msgs_py import (
-    EPISODE_STATUS_TOPIC,
-    POSE_QOS,
-    SHAPE_ESTIMATE_QOS,
-    STATUS_QOS,
-    EpisodeState,
-    EpisodeStatus,
-    decode_pose,
-    encode_shape_estimate,
-    encode_shape_estimate_v2,
-    encode_status,
-    encode_status_v2,
-    pose_topic,
-    shape_estimate_topic,
-)
+from formpursuit_msgs_py.poses import decode_pose
+from formpursuit_msgs_py.qos import POSE_QOS, SHAPE_ESTIMATE_QOS, STATUS_QOS
+from formpursuit_msgs_py.shapes import encode_shape_estimate, encode_shape_estimate_v2
+from formpursuit_msgs_py.status import EpisodeState, EpisodeStatus, encode_status, encode_status_v2
+from formpursuit_msgs_py.topics import EPISODE_STATUS_TOPIC, pose_topic, shape_estimate_topic
 from formpursuit_nodes.kit.clock import clock_seconds
 from formpursuit_nodes.kit.config import load_node_config
 from formpursuit_nodes.kit.params import ParamSpec, declare_all

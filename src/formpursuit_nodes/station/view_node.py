@@ -26,20 +26,12 @@ from std_msgs.msg import Float64MultiArray
 from visualization_msgs.msg import Marker, MarkerArray
 
 from formpursuit.monitor.view import arc_of, arc_points
-from formpursuit_msgs_py import (
-    MARKERS_QOS,
-    MARKERS_TOPIC,
-    POSE_QOS,
-    SHAPE_ESTIMATE_QOS,
-    PlanarPose,
-    SafeDecoder,
-    ShapeEstimate,
-    ShapeEstimateFilter,
-    decode_pose,
-    pose_topic,
-    shape_estimate_topic,
-)
+from formpursuit_msgs_py.decoding import SafeDecoder
 from formpursuit_msgs_py.markers import cylinder, line_strip, sphere, sphere_list
+from formpursuit_msgs_py.poses import PlanarPose, decode_pose
+from formpursuit_msgs_py.qos import MARKERS_QOS, POSE_QOS, SHAPE_ESTIMATE_QOS
+from formpursuit_msgs_py.shapes import ShapeEstimate, ShapeEstimateFilter
+from formpursuit_msgs_py.topics import MARKERS_TOPIC, pose_topic, shape_estimate_topic
 from formpursuit_nodes.kit.clock import clock_seconds
 from formpursuit_nodes.kit.config import load_node_config
 from formpursuit_nodes.kit.params import ParamSpec, declare_all
