@@ -10,6 +10,6 @@
 - ``relay_node`` and ``rogue_node``: fault injection for experiments (a lossy network, a rogue publisher);
   they are test equipment a station runs against the team, not part of any robot.
 
-Station code may use ``formpursuit_nodes.kit`` and the wire contract, not ``launch`` (the launcher starts
-station processes; they do not start anything).
+Station code may use ``formpursuit_nodes.kit`` and the wire contract, neither ``robot`` nor ``launch`` (the
+launcher starts station processes; they start nothing).
 """
