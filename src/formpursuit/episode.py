@@ -39,7 +39,7 @@ class EpisodeState(StrEnum):
 
 
 class EstopAction(StrEnum):
-    """What an emergency-stop message asks (the wire's values, ``formpursuit_msgs_py.encode_estop``)."""
+    """What an emergency-stop message asks (the wire's values, ``formpursuit_msgs_py.estop.encode_estop``)."""
 
     STOP = "stop"
     RELEASE = "release"

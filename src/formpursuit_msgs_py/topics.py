@@ -60,17 +60,18 @@ DEFAULT_COMMAND_TOPIC_TEMPLATE: Final = "/{robot}/cmd_vel"
 """Unicycle command of one base (TurtleBot3 convention, under the robot's namespace)."""
 
 DEFAULT_TEAM_COMMAND_TOPIC_TEMPLATE: Final = "/{robot}/cmd_vel_team"
-"""The team's command to one robot when a safety layer (``formpursuit_nodes.safety_node``) stands between the
-team and the base: the robot's node publishes here, the safety node forwards fresh commands to ``cmd_vel``."""
+"""The team's command to one robot when a safety layer (``formpursuit_nodes.robot.safety_node``) stands
+between the team and the base: the robot's node publishes here, the safety node forwards fresh commands to
+``cmd_vel``."""
 
 ESTOP_TOPIC: Final = "/estop"
-"""Team-wide emergency stop (``codecs.encode_estop``); ``/{robot}/estop`` addresses one robot."""
+"""Team-wide emergency stop (``estop.encode_estop``); ``/{robot}/estop`` addresses one robot."""
 
 DEFAULT_ESTOP_TOPIC_TEMPLATE: Final = "/{robot}/estop"
 """One robot's emergency stop."""
 
 DEFAULT_SHAPE_ESTIMATE_TOPIC_TEMPLATE: Final = "/{robot}/shape_estimate"
-"""One defender's broadcast of its own shape estimate ``theta_i`` (see ``codecs.encode_shape_estimate``)."""
+"""One defender's broadcast of its own shape estimate ``theta_i`` (see ``shapes.encode_shape_estimate``)."""
 
 DEFAULT_SHAPE_RATE_COMMAND_TOPIC_TEMPLATE: Final = "/{robot}/shape_rate_cmd"
 """Shape-rate command addressed to one defender (see ``shape_rate_command_topic``)."""
@@ -94,7 +95,7 @@ DIAGNOSTICS_TOPIC: Final = "/diagnostics"
 
 MARKERS_TOPIC: Final = "/formpursuit/markers"
 """The live view (``visualization_msgs/MarkerArray`` in the mocap frame): each defender's arc and slot,
-the protected disk, capture and communication radii (``formpursuit_nodes.view_node``)."""
+the protected disk, capture and communication radii (``formpursuit_nodes.station.view_node``)."""
 
 DEFAULT_BATTERY_TOPIC_TEMPLATE: Final = "/{robot}/battery_state"
 """The base's ``sensor_msgs/BatteryState`` (``turtlebot3_node`` publishes ``battery_state`` in its

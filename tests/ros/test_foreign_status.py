@@ -31,21 +31,11 @@ def run_peer(out: Path, keys: Path) -> int:
 
     from formpursuit.security.auth import Signer
     from formpursuit.security.keys import load_keyring
-    from formpursuit_msgs_py import (
-        COMMAND_QOS,
-        EPISODE_STATUS_TOPIC,
-        POSE_QOS,
-        STATUS_QOS,
-        EpisodeState,
-        EpisodeStatus,
-        command_stamp,
-        command_topic,
-        decode_command,
-        encode_pose,
-        encode_status,
-        encode_status_v2,
-        pose_topic,
-    )
+    from formpursuit_msgs_py.commands import command_stamp, decode_command
+    from formpursuit_msgs_py.poses import encode_pose
+    from formpursuit_msgs_py.qos import COMMAND_QOS, POSE_QOS, STATUS_QOS
+    from formpursuit_msgs_py.status import EpisodeState, EpisodeStatus, encode_status, encode_status_v2
+    from formpursuit_msgs_py.topics import EPISODE_STATUS_TOPIC, command_topic, pose_topic
 
     rclpy.init(args=None)
     node = rclpy.create_node("status_peer")
@@ -114,13 +104,14 @@ def run_peer(out: Path, keys: Path) -> int:
 def test_foreign_status_neither_starts_nor_stops_the_team(tmp_path: Path) -> None:
     pytest.importorskip("rclpy")
     from formpursuit.security.keys import init_keys
-    from formpursuit_nodes.processes import ProcessSpec, loopback_env, run_isolated_group
+    from formpursuit_nodes.launch.processes import ProcessSpec, loopback_env, run_isolated_group
 
     keys = tmp_path / "keys"
     init_keys(keys, ["d0", "d1", "sim"])
     specs = []
     for i in (0, 1):
-        argv = [sys.executable, "-m", "formpursuit_nodes.defender_node", "--ros-args", "-r", f"__ns:=/d{i}",
+        argv = [sys.executable, "-m", "formpursuit_nodes.robot.defender_node",
+                "--ros-args", "-r", f"__ns:=/d{i}",
                 "-r", "__node:=defender", "-p", f"id:={i}", "-p", "team_size:=2", "-p", f"keys_dir:={keys}",
                 "-p", "stale_timeout:=0.5"]
         specs.append(ProcessSpec(f"d{i}", argv, stdout=str(tmp_path / f"d{i}.log"),

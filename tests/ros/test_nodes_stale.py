@@ -40,15 +40,10 @@ def run_peer(out: Path, node_log: Path) -> int:
     from geometry_msgs.msg import PoseStamped, TwistStamped
     from rclpy.signals import SignalHandlerOptions
 
-    from formpursuit_msgs_py import (
-        COMMAND_QOS,
-        POSE_QOS,
-        command_stamp,
-        command_topic,
-        decode_command,
-        encode_pose,
-        pose_topic,
-    )
+    from formpursuit_msgs_py.commands import command_stamp, decode_command
+    from formpursuit_msgs_py.poses import encode_pose
+    from formpursuit_msgs_py.qos import COMMAND_QOS, POSE_QOS
+    from formpursuit_msgs_py.topics import command_topic, pose_topic
 
     rclpy.init(args=None, signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node("stale_peer")
@@ -64,7 +59,7 @@ def run_peer(out: Path, node_log: Path) -> int:
         cmds.append((command_stamp(msg), c.v, c.omega))
 
     node.create_subscription(TwistStamped, command_topic("d0"), on_cmd, COMMAND_QOS)
-    argv = [sys.executable, "-m", "formpursuit_nodes.defender_node", "--ros-args", "-r", "__ns:=/d0",
+    argv = [sys.executable, "-m", "formpursuit_nodes.robot.defender_node", "--ros-args", "-r", "__ns:=/d0",
             "-p", "id:=0", "-p", "team_size:=1", "-p", f"stale_timeout:={STALE_S}",
             "-p", "wait_for_start:=false"]
     with open(node_log, "w") as log:
@@ -119,7 +114,7 @@ def run_peer(out: Path, node_log: Path) -> int:
 @pytest.mark.ros
 def test_stale_pose_gives_zero_command_and_sigint_a_final_zero(tmp_path: Path) -> None:
     pytest.importorskip("rclpy")
-    from formpursuit_nodes.processes import ProcessSpec, loopback_env, run_isolated_group
+    from formpursuit_nodes.launch.processes import ProcessSpec, loopback_env, run_isolated_group
 
     out = tmp_path / "peer.json"
     node_log = tmp_path / "defender.log"

@@ -1,5 +1,6 @@
-"""Network faults for the fault-injection relay (``formpursuit_nodes.relay_node``): the machine's kernel
-has no netem, so a relay node between the real topics and the team's inputs applies them per message.
+"""Network faults for the fault-injection relay (``formpursuit_nodes.station.relay_node``): the machine's
+kernel has no netem, so a relay node between the real topics and the team's inputs applies them per
+message.
 
 One :class:`LinkFaults` per stream (topic) decides, for each message, at which times it is delivered:
 never (lost), once, or twice (duplicated).  Loss is independent (``burst = 1``) or bursty: a

@@ -65,7 +65,7 @@ KEYS: Final = {
     "battery_percent": "the base's battery_state percentage [%] (absent: no battery_state heard)",
     "battery_voltage_v": "the base's battery_state voltage [V]",
 }
-"""The keys of a report's values and what they mean (``docs``: the README's health section)."""
+"""The keys of a report's values and what they mean (docs/ros.md, the health section)."""
 
 
 @dataclass(frozen=True)

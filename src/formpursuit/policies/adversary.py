@@ -1,5 +1,5 @@
 """The misbehaving defender of the fault experiments: what a compromised teammate with a valid key
-broadcasts (README, "Security").
+broadcasts (docs/security.md).
 
 It cannot send impossible values (receivers drop them, :mod:`formpursuit.robot.trust`), so it sends the
 most harmful possible ones: the formation's centre on the far side of the protected disk from the attacker,

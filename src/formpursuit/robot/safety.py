@@ -2,8 +2,8 @@
 
 A TurtleBot3 base keeps driving its last ``cmd_vel`` when whoever sent it falls silent: its driver writes
 each command to the OpenCR board, which stops the wheels only when the driver itself stops talking.  So a
-small gate runs on each robot's own computer (``formpursuit_nodes.safety_node``) between the team's command
-and the base, and this module is what it decides:
+small gate runs on each robot's own computer (``formpursuit_nodes.robot.safety_node``) between the team's
+command and the base, and this module is what it decides:
 
 - **fresh commands only**: a command is forwarded if it arrived now and, when it carries a stamp, the stamp
   is at most ``cmd_timeout`` old (or ahead: clocks that disagree are refused too).  Once no command was

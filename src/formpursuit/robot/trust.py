@@ -2,7 +2,7 @@
 
 Authentication (:mod:`formpursuit.security.auth`) says *who* sent a message; this module says whether
 its content is physically possible, so that a compromised or buggy teammate with a valid key is still
-bounded (README, "Security"):
+bounded (docs/security.md):
 
 - :class:`PeerBounds`: a broadcast estimate is kept only if its centre lies within the field plus a
   margin, ``phi`` within ``[-pi, pi]``, ``zeta`` in ``[zeta_min, zeta_max]``, ``|beta| <= beta_max`` (a

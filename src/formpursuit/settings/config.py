@@ -244,7 +244,7 @@ class ExpertConfig:
 
 @dataclass(frozen=True)
 class ResilienceConfig:
-    """Faults and their defence in the batched simulator (README, "Security"); the defaults are an honest
+    """Faults and their defence in the batched simulator (docs/security.md); the defaults are an honest
     team of the paper."""
 
     trim_f: int

@@ -234,7 +234,7 @@ def _rules(cfg: Config, keeps_slots: bool, faults: bool = False) -> DefenceRules
 
 def _step_faulty(cfg: Config, state: State, act_idx: np.ndarray, obs: Observation, action: PolicyAction,
                  ua: Array, info: StepInfo, keeps_slots: bool = False) -> tuple[State, StepInfo]:
-    """:func:`step` with ``cfg.resilience``'s faults and defence (README, "Security"), after the policy
+    """:func:`step` with ``cfg.resilience``'s faults and defence (docs/security.md), after the policy
     and the attacker's input ``ua`` (its strategy sees every defender, the rogue and the dead one too).
 
     - ``rogue``: that defender's broadcast (what its neighbours' eq. 3 sees) is
@@ -422,7 +422,7 @@ def _step_compiled(
 
 @dataclass
 class Trajectories:
-    """Recorded episodes; the arrays of ``--trajectories FILE.npz`` (see the README for the format)."""
+    """Recorded episodes; the arrays of ``--trajectories FILE.npz`` (docs/usage.md gives the format)."""
 
     dt: float
     t: Array  # [T]
