@@ -169,3 +169,75 @@ def test_a_policy_that_keeps_slots_switches_the_last_line_off_and_faults_need_th
     # exact: bounded, then the finite bound itself
     assert np.all(np.abs(out.policy_rate) <= np.asarray(cfg.rates.a_max))
     assert np.all(np.linalg.norm(out.v_cmd, axis=-1) <= 5.0 * cfg.defender.v_max * (1 + 1e-12))
+
+
+def both_last_lines(cfg: Config, pos: list[list[float]], attacker: list[float],
+                    slots: list[list[float]] | None = None) -> np.ndarray:
+    """The last line's decisions of one episode by the array form and the scalar form, checked equal."""
+    w, d = cfg.world, cfg.defence
+    p, a = np.array(pos, dtype=np.float64), np.array(attacker, dtype=np.float64)
+    s = p.copy() if slots is None else np.array(slots, dtype=np.float64)
+    on, aim = last_line(p, a, comm_graph(p, w.r_com), d.last_line_s, w.rho_p, w.r_cap, cfg.attacker.v_max,
+                        cfg.defender.v_max, s)
+    got_on, got_aim = np.zeros(len(p), dtype=bool), np.zeros_like(p)
+    compiled.python_form(last_line_scalar)(p, a[0], a[1], s, w.r_com, d.last_line_s, w.rho_p, w.r_cap,
+                                           cfg.attacker.v_max, cfg.defender.v_max, FRACTIONS, got_on,
+                                           got_aim, np.empty(4 * len(p)))
+    np.testing.assert_array_equal(got_on, on)  # exact: the same comparisons of the same numbers
+    np.testing.assert_array_equal(got_aim[on], aim[on])
+    return on
+
+
+def test_the_two_forms_agree_at_the_edges_of_every_comparison() -> None:
+    """Ties and boundaries, where a changed comparison would show: values chosen to be exact in binary."""
+    cfg = load_config()  # rho_p 2 m, r_cap 1 m, r_com 4 m, v_a 2.5 m/s, v_d 2 m/s, horizon 2 s
+    assert (cfg.world.rho_p, cfg.world.r_com, cfg.attacker.v_max, cfg.defence.last_line_s) == (2, 4, 2.5, 2)
+    # two defenders mirrored across the run: the same score and lead; the smaller y goes (x is equal) ...
+    on = both_last_lines(cfg, [[3.0, 1.5], [3.0, -1.5]], [6.0, 0.0])
+    assert on.tolist() == [False, True]
+    # ... and turned by 90 degrees the smaller x goes
+    on = both_last_lines(cfg, [[1.5, 3.0], [-1.5, 3.0]], [0.0, 6.0])
+    assert on.tolist() == [False, True]
+    # the run reaches the disk in exactly the horizon: 7 m from the centre is 5 m from the disk, 2 s at
+    # 2.5 m/s (a threat), a little further is none
+    assert both_last_lines(cfg, [[4.0, 2.5]], [7.0, 0.0]).tolist() == [True]
+    assert both_last_lines(cfg, [[4.0, 2.5]], [7.0 + 1e-9, 0.0]).tolist() == [False]
+    # two defenders exactly r_com apart do not hear each other: both go; a little closer, one does
+    assert both_last_lines(cfg, [[4.0, 2.0], [4.0, -2.0]], [7.0, 0.0]).tolist() == [True, True]
+    assert both_last_lines(cfg, [[4.0, 1.999], [4.0, -1.999]], [7.0, 0.0]).sum() == 1
+    # an attacker already inside the disk: every sample is its position, nobody is in time, the least late
+    # of two that hear each other goes
+    on = both_last_lines(cfg, [[1.5, 2.0], [-1.0, 1.0]], [0.5, 0.0])
+    assert on.tolist() == [False, True]
+    # a defender on the run whose own slot is there too stays, and so does the one that hears it; with its
+    # slot elsewhere it stood there only by the last line: it holds the run
+    assert both_last_lines(cfg, [[4.0, 0.5], [4.0, 1.5]], [7.0, 0.0],
+                           slots=[[4.0, 0.5], [5.0, 3.0]]).tolist() == [False, False]
+    assert both_last_lines(cfg, [[4.0, 0.5], [4.0, 1.5]], [7.0, 0.0],
+                           slots=[[4.0, 3.0], [5.0, 3.0]]).tolist() == [True, False]
+
+
+def test_a_lone_defender_takes_the_last_line_in_both_forms() -> None:
+    cfg = load_config()
+    rules = DefenceRules.of(cfg)
+    theta, rates, pos, attacker = situations(cfg, 1, 200, seed=5)
+    ref = defend(Situation(theta, rates, pos, attacker), rules, cfg.world.dt)
+    _, _, got_on = run_scalar(compiled.python_form(defend_scalar), cfg, rules, theta, rates, pos, attacker)
+    np.testing.assert_array_equal(got_on, ref.last_line)
+    assert 0 < ref.last_line.sum() < ref.last_line.size
+
+
+def test_a_held_row_keeps_its_estimate_and_drives_to_a_still_slot() -> None:
+    """The fault experiments' liar: its estimate is exactly what it broadcasts, its slot has no velocity."""
+    cfg = load_config()
+    theta, rates, pos, attacker = situations(cfg, 4, 20, seed=9)
+    theta[..., 2] = np.pi  # a heading at the wrap's edge: a second wrap would move it
+    held = np.array([False, True, False, False])
+    out = defend(Situation(theta, rates, pos, attacker, held=np.broadcast_to(held, (20, 4))),
+                 DefenceRules.of(cfg, trim_f=1, bound_negotiation=True), cfg.world.dt)
+    np.testing.assert_array_equal(out.theta[:, 1], theta[:, 1])  # exact: copied
+    np.testing.assert_array_equal(out.applied[:, 1], 0.0)
+    assert not np.array_equal(out.theta[:, 0], theta[:, 0])
+    with pytest.raises(ValueError, match=r"slots must give each of the 4 rows a slot in 0\.\.2"):
+        defend(Situation(theta, rates, pos, attacker, slots=np.array([0, 1, 2, 3]), team=3),
+               DefenceRules.of(cfg), cfg.world.dt)

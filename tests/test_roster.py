@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import pytest
 import yaml
 
 from formpursuit.settings.config import ConfigError, config_dir, load_config
-from formpursuit.settings.roster import load_roster, roster_from_dict, team_roster
+from formpursuit.settings.roster import RosterRobot, load_roster, roster_from_dict, team_roster
 
 ROSTERS = config_dir() / "rosters"
 
@@ -112,6 +113,44 @@ def test_bad_rosters_are_clear_errors(change: dict[str, object], message: str) -
     data = {"defaults": {"all": {}}, **change}
     with pytest.raises(ConfigError, match=message):
         roster_from_dict(yaml.safe_load(yaml.safe_dump(data)), source="bad.yaml")
+
+
+def test_what_a_user_trips_over_is_caught(tmp_path: Path) -> None:
+    path = tmp_path / "twice.yaml"
+    path.write_text("defaults: {all: {omega_max: 1}}\nrobots:\n  d0: {role: defender}\n"
+                    "  d1: {role: defender}\n  d1: {role: defender, body: other}\n")
+    with pytest.raises(ConfigError, match=r"key\(s\) given twice: d1"):  # not silently one robot fewer
+        load_roster(path)
+    path.write_text("defaults: {all: {omega_max: 1}}\nrobots:\n  d0: {role: defender}\n"
+                    "  on: {role: attacker}\n")
+    with pytest.raises(ConfigError, match=r"robot name True is not a string \(quote it\)"):
+        load_roster(path)
+    with pytest.raises(ConfigError, match=r"robots\.d0\.omega_max: give"):
+        roster_from_dict({"defaults": {"all": {"omega_max": 1}}, "robots": {"d0": {"role": "defender",
+                                                                                     "omega_max": None}}})
+    with pytest.raises(ConfigError, match=r"v_max 5 m/s is above what a burger base does \(0.22 m/s\)"):
+        roster_from_dict({"robots": {"d0": {"role": "defender", "omega_max": 1, "base": "burger",
+                                            "v_max": 5.0}}})
+    with pytest.raises(ConfigError, match=r"robots\.d0\.backend must be a text"):
+        roster_from_dict({"robots": {"d0": {"role": "defender", "omega_max": 1, "backend": None}}})
+    with pytest.raises(ConfigError, match=r"params_files must be a list"):
+        roster_from_dict({"params_files": "", "robots": {"d0": {"role": "defender", "omega_max": 1}}})
+    # a prefix that ends in a digit (tb3 -> tb30, tb31, ... tb310) and more than ten defenders
+    many = team_roster(11, prefix="tb3")
+    assert many.prefix == "tb3" and many.defenders[-1].name == "tb310"
+    shuffled = {r.name: {"role": r.role, "omega_max": 1} for r in reversed(many.robots)}
+    assert load_roster(write(tmp_path, {"robots": shuffled})).robots == replace_omega(many.robots, 1.0)
+    with pytest.raises(ConfigError, match=r"in order \(d0, d1\b.*got d1, d2"):
+        roster_from_dict({"robots": {"d1": {"role": "defender", "omega_max": 1},
+                                     "d2": {"role": "defender", "omega_max": 1}}})
+    # a base given for one run drops the v_max that said what the other base does
+    waffle = roster_from_dict({"robots": {"d0": {"role": "defender", "omega_max": 1, "base": "waffle",
+                                                 "v_max": 0.26}}})
+    assert waffle.overridden(base="burger").robots[0].base_limits() == (0.22, 2.84)
+
+
+def replace_omega(robots: tuple[RosterRobot, ...], omega: float) -> tuple[RosterRobot, ...]:
+    return tuple(dataclasses.replace(r, omega_max=omega) for r in robots)
 
 
 def test_unreadable_and_malformed_files_name_the_file(tmp_path: Path) -> None:

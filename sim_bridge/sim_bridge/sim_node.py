@@ -21,7 +21,7 @@ Motion capture (``formpursuit.world.lab_models.MocapModel``): Gaussian position 
 bursty message loss, and a delay can be switched on; stamps are the publication time, as vrpn_mocap does.
 The result file also holds each robot's largest received |v| and |omega| (``command_peaks``).
 
-Initial positions come from ``formpursuit.sim.batched.initial_state`` for episode ``episode`` of ``seed``, so
+Initial positions come from ``formpursuit.world.spawn.spawn`` for episode ``episode`` of ``seed``, so
 a run starts where the batched simulator's episode starts (defenders face the attacker, the attacker faces the
 protected disk).  The episode starts once every robot has sent a command (its node is up: on ``cmd_vel``, or
 on ``ready_topic_template`` when a safety layer stands between the robot's node and the base), plus
@@ -44,10 +44,10 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
 from formpursuit.monitor.health import base_report
-from formpursuit.sim.batched import episode_rngs, initial_state
 from formpursuit.sim.referee import EpisodeState, Referee
 from formpursuit.world.dynamics import clamp_position
 from formpursuit.world.lab_models import MocapModel, TurtleBot3Base, drive
+from formpursuit.world.spawn import episode_rngs, spawn
 from formpursuit.world.unicycle import Pose2D, UnicycleLimits, clamp_command, integrate_pose
 from formpursuit_msgs_py.clock import encode_clock
 from formpursuit_msgs_py.commands import decode_command
@@ -129,7 +129,7 @@ class SimNode(Node):
         n = p["team_size"]
         self.names = [f"{p['robot_prefix']}{i}" for i in range(n)] + [p["attacker_robot"]]
         self.n = n
-        s0 = initial_state(self.cfg, n, episode_rngs(p["seed"], 1, offset=p["episode"]))
+        s0 = spawn(self.cfg, n, episode_rngs(p["seed"], 1, offset=p["episode"]))
         dp, ap = s0.defender_pos[0], s0.attacker_pos[0]
         self.poses = [Pose2D(float(x), float(y), math.atan2(ap[1] - y, ap[0] - x)) for x, y in dp]
         self.poses.append(Pose2D(float(ap[0]), float(ap[1]), math.atan2(-ap[1], -ap[0])))

@@ -56,7 +56,6 @@ for the simulator's ideal unicycle (no limits of its own)."""
 DEFAULT_COMMAND_TOPIC = "/{name}/cmd_vel"
 FIELDS = ("role", "backend", "body", "base", "command_topic", "command_type", "omega_max", "v_max")
 _NAME = re.compile(r"[A-Za-z][A-Za-z0-9_]*\Z")
-_INDEXED = re.compile(r"(?P<prefix>[A-Za-z][A-Za-z0-9_]*?)(?P<index>0|[1-9][0-9]*)\Z")
 
 
 @dataclass(frozen=True)
@@ -127,13 +126,12 @@ class Roster:
 
     @property
     def prefix(self) -> str:
-        """The defenders' name prefix (``d`` for ``d0 .. d5``)."""
-        m = _INDEXED.match(self.defenders[0].name)
-        assert m is not None
-        return m.group("prefix")
+        """The defenders' name prefix (``d`` for ``d0 .. d5``): the first defender's name without its 0."""
+        return self.defenders[0].name[:-1]
 
     @property
     def attacker_name(self) -> str:
+        """The attacker's name (``a`` when the roster has none: what the nodes are told to ignore)."""
         a = self.attacker
         return a.name if a is not None else "a"
 
@@ -166,8 +164,8 @@ class Roster:
             robots = [r for r in robots if r.role != "attacker"]
         if backend is not None:
             robots = [replace(r, backend=backend) for r in robots]
-        if base is not None:
-            robots = [replace(r, base=base) for r in robots]
+        if base is not None:  # a v_max said what the other base can do
+            robots = [replace(r, base=base, v_max=None) for r in robots]
         return replace(self, robots=tuple(robots))
 
     def problems(self, cfg: Config) -> list[str]:
@@ -194,7 +192,7 @@ class Roster:
             out["params_files"] = list(self.params_files)
         if self.keys:
             out["keys"] = self.keys
-        out["robots"] = {r.name: {k: getattr(r, k) for k in FIELDS if getattr(r, k) is not None}
+        out["robots"] = {r.name: {k: getattr(r, k) for k in FIELDS if getattr(r, k) not in (None, "")}
                          for r in self.robots}
         return out
 
@@ -217,11 +215,28 @@ def team_roster(defenders: int, *, prefix: str = "d", attacker: str | None = "a"
     return Roster(tuple(robots))
 
 
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """A safe loader that refuses a key given twice in one mapping (PyYAML keeps the last one silently,
+    which would drop a robot listed twice)."""
+
+
+def _mapping(loader: yaml.SafeLoader, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
+    keys = [loader.construct_object(k, deep=deep) for k, _ in node.value]
+    twice = sorted({str(k) for k in keys if keys.count(k) > 1})
+    if twice:
+        raise yaml.constructor.ConstructorError(None, None, f"key(s) given twice: {', '.join(twice)}",
+                                                node.start_mark)
+    return loader.construct_mapping(node, deep=deep)
+
+
+_UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _mapping)
+
+
 def load_roster(path: str | Path) -> Roster:
     """Read and check a roster file (module doc); a :class:`ConfigError` names the file and the field."""
     path = Path(path)
     try:
-        data = yaml.safe_load(path.read_text())
+        data = yaml.load(path.read_text(), Loader=_UniqueKeyLoader)  # a SafeLoader
     except OSError as exc:
         raise ConfigError(f"roster {path}: cannot read it: {exc.strerror or exc}") from None
     except yaml.YAMLError as exc:
@@ -249,24 +264,27 @@ def roster_from_dict(data: Any, source: str = "roster", base_dir: Path | None = 
     if not isinstance(defaults, Mapping) or set(defaults) - {"all", *ROLES}:
         raise ConfigError(f"{where}: defaults must map 'all', 'defender' or 'attacker' to fields")
     for key, value in defaults.items():
-        _fields(value, f"{where}: defaults.{key}", allow_role=False)
+        _fields(value or {}, f"{where}: defaults.{key}", allow_role=False)
     robots_data = data.get("robots")
     if not isinstance(robots_data, Mapping) or not robots_data:
         raise ConfigError(f"{where}: robots must map each robot's name to its fields")
     robots = []
     for name, values in robots_data.items():
+        if not isinstance(name, str):  # YAML reads on, off, yes, no, 1 ... as other types
+            raise ConfigError(f"{where}: robot name {name!r} is not a string (quote it)")
         own = _fields(values if values is not None else {}, f"{where}: robots.{name}", allow_role=True)
         role = own.get("role")
         if role not in ROLES:
             raise ConfigError(f"{where}: robots.{name}.role must be one of {', '.join(ROLES)}, got {role!r}")
         merged = {**_fields(defaults.get("all") or {}, "", False),
                   **_fields(defaults.get(role) or {}, "", False), **own}
-        if "omega_max" not in merged:
+        if merged.get("omega_max") is None:
             raise ConfigError(f"{where}: robots.{name}.omega_max: give the robot's turn-rate limit [rad/s] "
                               f"(here or in defaults.{role})")
         robots.append(_robot(str(name), merged, f"{where}: robots.{name}"))
     robots.sort(key=_order)  # defenders by index, then the attacker: the order of the file does not matter
-    files = data.get("params_files") or []
+    files = data.get("params_files")
+    files = [] if files is None else files
     if not isinstance(files, Sequence) or isinstance(files, str):
         raise ConfigError(f"{where}: params_files must be a list of paths")
     return Roster(
@@ -279,8 +297,8 @@ def roster_from_dict(data: Any, source: str = "roster", base_dir: Path | None = 
 
 
 def _order(r: RosterRobot) -> tuple[int, int, str]:
-    m = _INDEXED.match(r.name)
-    return (ROLES.index(r.role), int(m.group("index")) if m else 0, r.name)
+    """Defenders first, by index (names of one prefix: shorter is smaller), then the attacker."""
+    return (ROLES.index(r.role), len(r.name), r.name)
 
 
 def _fields(values: Any, where: str, allow_role: bool) -> dict[str, Any]:
@@ -299,12 +317,17 @@ def _robot(name: str, values: Mapping[str, Any], where: str) -> RosterRobot:
         v = values.get(key)
         if v is None:
             return None
+        if isinstance(v, str):
+            raise ConfigError(f"{where}.{key} must be a finite number > 0, got the text {v!r}")
         if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or v <= 0:
             raise ConfigError(f"{where}.{key} must be a finite number > 0, got {v!r}")
         return float(v)
 
     omega = number("omega_max")
     assert omega is not None
+    for key in ("backend", "body", "base", "command_topic", "command_type"):
+        if key in values and not isinstance(values[key], str):
+            raise ConfigError(f"{where}.{key} must be a text, got {values[key]!r}")
     return RosterRobot(
         name=name, role=str(values["role"]), backend=str(values.get("backend", "sim")),
         body=str(values.get("body", "") or ""), base=str(values.get("base", "ideal")),
@@ -338,6 +361,10 @@ def _check(roster: Roster) -> None:
                               "('{name}' is the only placeholder)")
         if not (math.isfinite(r.omega_max) and r.omega_max > 0):
             raise ConfigError(f"{at}: omega_max must be a finite number > 0, got {r.omega_max!r}")
+        model = BASE_LIMITS.get(r.base)
+        if r.v_max is not None and model is not None and r.v_max > model[0]:
+            raise ConfigError(f"{at}: v_max {r.v_max:g} m/s is above what a {r.base} base does "
+                              f"({model[0]:g} m/s)")
     duplicated = sorted({n for n in names if names.count(n) > 1})
     if duplicated:
         raise ConfigError(f"{where}: robot name(s) listed twice: {', '.join(duplicated)}")
@@ -350,8 +377,8 @@ def _check(roster: Roster) -> None:
         raise ConfigError(f"{where}: lists no defender")
     if sum(r.role == "attacker" for r in robots) > 1:
         raise ConfigError(f"{where}: lists more than one attacker")
-    first = _INDEXED.match(defenders[0].name)
-    prefix = first.group("prefix") if first else ""
+    first = defenders[0].name
+    prefix = first[:-1] if first.endswith("0") else first.rstrip("0123456789")
     expected = [f"{prefix}{i}" for i in range(len(defenders))]
     if [r.name for r in defenders] != expected:
         raise ConfigError(f"{where}: defenders must be named by one prefix and their index in order "

@@ -141,6 +141,7 @@ class StepInfo:
     theta_dot_policy: Array | None = None  # [Ba, n, 5]
     attacker_input: Array | None = None  # [Ba, 2]
     nearest: np.ndarray | None = None  # [Ba] nearest defender index before the step
+    last_line: np.ndarray | None = None  # [Ba, n] bool: who left its slot for the last line (shape policies)
     active: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
 
 
@@ -209,7 +210,7 @@ def _step(
     else:
         assert action.theta_dot is not None, "a policy must return theta_dot or u"
         cmd = defend(Situation(theta, action.theta_dot, dp, ap), _rules(cfg, policy.keeps_slots), w.dt)
-        info.theta_dot_policy = cmd.policy_rate
+        info.theta_dot_policy, info.last_line = cmd.policy_rate, cmd.last_line
         u, theta_next = cmd.u, cmd.theta
     return _finish_step(cfg, state, act_idx, dp, dv, u, ap, av, ua, theta_next), info
 
@@ -258,25 +259,26 @@ def _step_faulty(cfg: Config, state: State, act_idx: np.ndarray, obs: Observatio
     t = state.step * w.dt
     dead = res.dropout >= 0 and t >= res.dropout_time_s
     assert action.theta_dot is not None
-    rates = np.broadcast_to(action.theta_dot, theta.shape).copy()
+    rates = action.theta_dot
     hears = comm_graph(dp, w.r_com)
     if dead:  # nobody hears the dead one, and it hears nobody
         hears[..., res.dropout, :] = False
         hears[..., :, res.dropout] = False
     may_leave = np.ones(theta.shape[:-1], dtype=bool)
-    if res.rogue >= 0:  # it broadcasts the lie and drives to its slot of it: no rate, no negotiation
+    held = np.zeros(theta.shape[:-1], dtype=bool)
+    if res.rogue >= 0:  # it broadcasts the lie and drives to its still slot of it; it never leaves it
         theta[:, res.rogue] = adversarial_estimate(ap, cfg)
-        rates[:, res.rogue] = 0.0
-        hears[:, res.rogue, :] = False
+        held[:, res.rogue] = True
         may_leave[:, res.rogue] = False
     slots, team = None, None
     if dead and res.reform and n > 1 and t >= res.dropout_time_s + res.membership_timeout_s:
         alive = [i for i in range(n) if i != res.dropout]
         slots, team = np.zeros(n, dtype=np.int64), n - 1
         slots[alive] = np.arange(n - 1)  # each the rank of its id among the alive ids
-    cmd = defend(Situation(theta, rates, dp, ap, hears=hears, slots=slots, team=team, may_leave=may_leave),
-                 _rules(cfg, keeps_slots, faults=True), w.dt)
+    cmd = defend(Situation(theta, rates, dp, ap, hears=hears, slots=slots, team=team, may_leave=may_leave,
+                           held=held), _rules(cfg, keeps_slots, faults=True), w.dt)
     info.theta_dot_policy = clip_rates(action.theta_dot, np.asarray(cfg.rates.a_max))
+    info.last_line = cmd.last_line
     u = cmd.u
     if dead:
         u[:, res.dropout] = 0.0
@@ -409,13 +411,14 @@ def _step_compiled(
     world[7] = float(k)
     started = np.zeros(state.batch, dtype=np.int64) if state.start_step is None else state.start_step
     new = state.advanced_copy(k)
+    info.last_line = np.zeros((act_idx.size, state.n), dtype=np.bool_)
     loop.advance(
         act_idx.astype(np.int64), state.theta, np.ascontiguousarray(rates, dtype=np.float64),
         state.defender_pos, state.defender_vel, state.attacker_pos, state.attacker_vel,
         np.ascontiguousarray(ua, dtype=np.float64), world, consts.rules, consts.gains, cfg.attacker.drag,
         consts.coeff_c, consts.coeff_m, FRACTIONS, np.asarray(started, dtype=np.int64), new.theta,
         new.defender_pos, new.defender_vel, new.attacker_pos, new.attacker_vel, new.outcome, new.end_step,
-        np.zeros((act_idx.size, state.n), dtype=np.bool_),
+        info.last_line,
     )
     return new, info
 

@@ -24,7 +24,7 @@ import numpy as np
 
 from formpursuit.sim.batched import judge_scalar
 from formpursuit.world.compiled import scalar
-from formpursuit.world.defence import RULE_R_COM, WORK_COLS, defend_scalar
+from formpursuit.world.defence import R_DRAG, WORK_COLS, defend_scalar
 from formpursuit.world.dynamics import clamp_scalar, integrate_scalar
 
 
@@ -57,7 +57,7 @@ def advance(
 ) -> None:
     dt, walls, half_x, half_y = world[0], world[1] != 0.0, world[2], world[3]
     r_cap, rho_p, max_steps, k_step = world[4], world[5], world[6], world[7]
-    drag = rules[RULE_R_COM + 6]
+    drag = rules[R_DRAG]
     n = theta.shape[1]
     d_decay, d_bv, a_decay, a_bv = gains[0], gains[1], gains[2], gains[3]
     u = np.empty((n, 2))

@@ -57,7 +57,7 @@ V_DES_FACTOR = 5.0
 (the base then clips it to its own limit)."""
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class DefenceRules:
     """The numbers of the defender step: one build per run (the simulator) or per robot (its node).
 
@@ -99,22 +99,24 @@ class DefenceRules:
         )
 
     def packed(self) -> Array:
-        """The numbers :func:`defend_scalar` reads (``RULE_*`` indices); only the plain rules (no trimming,
+        """The numbers :func:`defend_scalar` reads (the ``R_*`` indices); only the plain rules (no trimming,
         no bound: the fault experiments run on the numpy form)."""
         if self.trim_f or self.negotiation_bound is not None:
             raise ValueError("the scalar step has no trimming or negotiation bound: use defend()")
         out = np.empty(RULES_SIZE)
-        out[RULE_A_MAX:RULE_A_MAX + THETA_DIM] = self.a_max
-        out[RULE_R_COM:] = (self.r_com, self.c_neg, self.zeta_min, self.zeta_max, self.beta_max, self.k_p,
-                            self.drag, self.u_max, self.last_line_s, self.rho_p, self.r_cap, self.v_attacker,
-                            self.v_max)
+        out[R_A_MAX:R_A_MAX + THETA_DIM] = self.a_max
+        for index, name in enumerate(_PACKED, start=R_R_COM):
+            out[index] = getattr(self, name)
         return out
 
 
-RULE_A_MAX, RULE_R_COM = 0, 5
-RULES_SIZE = 18
-"""Layout of :meth:`DefenceRules.packed`: ``a_max [5]``, then r_com, c_neg, zeta_min, zeta_max, beta_max,
-k_p, drag, u_max, last_line_s, rho_p, r_cap, v_attacker, v_max."""
+_PACKED = ("r_com", "c_neg", "zeta_min", "zeta_max", "beta_max", "k_p", "drag", "u_max", "last_line_s",
+           "rho_p", "r_cap", "v_attacker", "v_max")
+(R_A_MAX, R_R_COM, R_C_NEG, R_ZETA_MIN, R_ZETA_MAX, R_BETA_MAX, R_K_P, R_DRAG, R_U_MAX, R_LAST_LINE_S,
+ R_RHO_P, R_R_CAP, R_V_ATTACKER, R_V_MAX) = (0, *range(THETA_DIM, THETA_DIM + len(_PACKED)))
+RULES_SIZE = THETA_DIM + len(_PACKED)
+"""Layout of :meth:`DefenceRules.packed`: ``a_max`` at ``R_A_MAX .. R_A_MAX + 4``, then one number at each
+``R_*`` index (the field of the same name)."""
 
 
 @dataclass(frozen=True)
@@ -142,6 +144,9 @@ class Situation:
     """Slots of the formation ``F(theta, team)`` (``None``: ``n``)."""
     may_leave: np.ndarray | None = None
     """``[..., n]`` bool: rows allowed to take the last line (``None``: all)."""
+    held: np.ndarray | None = None
+    """``[..., n]`` bool: rows whose estimate stays as given (no rate, no negotiation: a defender that
+    broadcasts a fixed estimate and drives to its still slot of it, the fault experiments' liar)."""
 
 
 class Commands(NamedTuple):
@@ -180,6 +185,14 @@ def defend(s: Situation, rules: DefenceRules, dt: float) -> Commands:
         neg = bound_rate(neg, r.negotiation_bound)
     theta_dot = rates + neg
     theta_next, applied = advance_estimate(s.theta, theta_dot, dt, r.zeta_min, r.zeta_max, r.beta_max)
+    if s.held is not None:
+        theta_next = np.where(s.held[..., None], s.theta, theta_next)
+        applied = np.where(s.held[..., None], 0.0, applied)
+    if s.slots is not None:
+        slots, team = np.asarray(s.slots), s.theta.shape[-2] if s.team is None else s.team
+        if slots.shape != (s.theta.shape[-2],) or slots.min() < 0 or slots.max() >= team:
+            raise ValueError(f"slots must give each of the {s.theta.shape[-2]} rows a slot in 0..{team - 1}, "
+                             f"got {slots.tolist()}")
     p_ref, v_ref = own_slot_reference(theta_next, applied, s.slots, s.team)
     on = np.zeros(p_ref.shape[:-1], dtype=bool)
     if r.last_line_s > 0:
@@ -237,15 +250,15 @@ def defend_scalar(theta: Array, rates: Array, pos: Array, ax: float, ay: float, 
     sample instants as fractions of the run (:data:`formpursuit.world.intercept.FRACTIONS`); ``work``:
     :func:`scalar_work`; ``scratch [5 * n + 5]``."""
     n = theta.shape[0]
-    r_com, c_neg = rules[RULE_R_COM], rules[RULE_R_COM + 1]
-    zeta_min, zeta_max, beta_max = rules[RULE_R_COM + 2], rules[RULE_R_COM + 3], rules[RULE_R_COM + 4]
-    k_p, drag, u_max = rules[RULE_R_COM + 5], rules[RULE_R_COM + 6], rules[RULE_R_COM + 7]
-    horizon, rho_p, r_cap = rules[RULE_R_COM + 8], rules[RULE_R_COM + 9], rules[RULE_R_COM + 10]
-    v_attacker, v_max = rules[RULE_R_COM + 11], rules[RULE_R_COM + 12]
+    r_com, c_neg = rules[R_R_COM], rules[R_C_NEG]
+    zeta_min, zeta_max, beta_max = rules[R_ZETA_MIN], rules[R_ZETA_MAX], rules[R_BETA_MAX]
+    k_p, drag, u_max = rules[R_K_P], rules[R_DRAG], rules[R_U_MAX]
+    horizon, rho_p, r_cap = rules[R_LAST_LINE_S], rules[R_RHO_P], rules[R_R_CAP]
+    v_attacker, v_max = rules[R_V_ATTACKER], rules[R_V_MAX]
     td = scratch[0:5]
     for i in range(n):
         for q in range(5):  # 1. the policy's rate, bounded (np.clip's order: the lower bound, then the upper)
-            a = rules[RULE_A_MAX + q]
+            a = rules[R_A_MAX + q]
             td[q] = min(max(rates[i, q], -a), a)
         negotiation_scalar(theta, pos, i, r_com, c_neg, td, work[i, 0:5])  # 2. eq. 3
         advance_scalar(theta[i], td, dt, zeta_min, zeta_max, beta_max, theta_out[i], work[i, 5:10])  # 3.
@@ -266,6 +279,7 @@ def defend_scalar(theta: Array, rates: Array, pos: Array, ax: float, ay: float, 
 
 __all__ = [
     "RULES_SIZE",
+    "R_DRAG",
     "V_DES_FACTOR",
     "WORK_COLS",
     "Commands",

@@ -65,7 +65,7 @@ jitter, reordering and duplication between the poses and shape topics and the de
 ``formpursuit_nodes.station.relay_node``); ``--trim-f F`` sets the defenders' W-MSR trimming.
 
 Initial estimates (simulation): defender ``i`` starts from ``theta_i`` of episode ``--episode`` of
-``--seed`` in ``formpursuit.sim.batched.initial_state`` (the simulator node places the robots from the same
+``--seed`` in ``formpursuit.world.spawn.spawn`` (the simulator node places the robots from the same
 call).
 """
 
@@ -88,7 +88,7 @@ from pathlib import Path
 from typing import IO
 
 from formpursuit.settings.config import config_dir, load_config
-from formpursuit.sim.batched import episode_rngs, initial_state
+from formpursuit.world.spawn import episode_rngs, spawn
 from formpursuit_msgs_py.topics import (
     DEFAULT_POSE_TOPIC_TEMPLATE,
     DEFAULT_SHAPE_ESTIMATE_TOPIC_TEMPLATE,
@@ -195,7 +195,7 @@ def build_children(args: argparse.Namespace, result_file: Path, workdir: Path | 
     defenders' arguments in ``workdir/team_nodes.json`` (default: beside ``result_file``) for one child."""
     cfg = load_config(args.config, scenario=args.scenario)
     n = args.defenders
-    s0 = initial_state(cfg, n, episode_rngs(args.seed, 1, offset=args.episode))
+    s0 = spawn(cfg, n, episode_rngs(args.seed, 1, offset=args.episode))
     pdir = Path(args.params_dir) if args.params_dir else config_dir()
 
     extra = [Path(f).resolve() for f in args.params_file]
