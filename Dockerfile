@@ -6,7 +6,7 @@
 # The launcher puts every node in a network namespace of its own when the container may create one
 # (--cap-add SYS_ADMIN); otherwise it warns and relies on the container's own network namespace and the
 # loopback Fast DDS profile. For real robots use the host network and your lab's ROS_DOMAIN_ID instead:
-#   docker run --rm --network host -e ROS_DOMAIN_ID=... formpursuit formpursuit-launch --real ...
+#   docker run --rm --network host -e ROS_DOMAIN_ID=... formpursuit formpursuit-launch --roster <your roster> ...
 FROM ros:jazzy
 
 SHELL ["/bin/bash", "-o", "pipefail", "-c"]

@@ -27,7 +27,7 @@ Suites (``--suites``, default ``nodes``):
 The ``nodes`` suite:
 
 For each team size the launcher runs the simulator, the attacker (kept still by
-``config/ros_static_attacker.yaml``, so the episode lasts until its timeout and the window sees steady
+``--attacker parked``, so the episode lasts until its timeout and the window sees steady
 state) and the defenders, with policy ``commander`` and no commander (zero shape rates: they hold the
 formation they start in, far from the attacker, and never end the episode early; a tick costs the same
 negotiation, tracking and heading control as with any cheap policy.  A capture radius of 1 mm, which did
@@ -154,7 +154,7 @@ def run_one(n: int, window: float, timeout: float, mode: str, executor: str) -> 
         argv = [sys.executable, "-m", "formpursuit_nodes.launch.launcher",
                 "--defenders", str(n), "--seed", "0",
                 "--timeout", str(timeout), "--grace", "2", "--policy", "commander",
-                "--params-file", str(REPO / "config" / "ros_static_attacker.yaml"),
+                "--attacker", "parked",
                 "--params-file", str(debug), "--executor", executor]
         if mode == "single-process":
             argv.append("--single-process")
@@ -265,9 +265,8 @@ def bench_referee(timeout_s: float = 9.0) -> None:
                                       "--out", str(out), "--seconds", str(timeout_s + 12)], wait=True,
                             stderr=str(tmp / "mocap.err"))
         launch = ProcessSpec("launch", [PY, "-m", "formpursuit_nodes.launch.launcher",
-                                        "--real", "--defenders", "2",
-                                        "--config", str(REPO / "config" / "lab.yaml"),
-                                        "--params-file", str(REPO / "config" / "ros_lab.yaml"),
+                                        "--roster", str(REPO / "config" / "rosters" / "lab_real.yaml"),
+                                        "--no-auth", "--defenders", "2",
                                         "--timeout", str(timeout_s), "--grace", "2"],
                              wait=True, stdout=str(tmp / "launch.log"), stderr=str(tmp / "launch.err"))
         run_isolated_group([mocap, launch], timeout_s=timeout_s + 35, grace_s=2.0,
@@ -345,7 +344,7 @@ def bench_commander() -> None:
         script, rec = tmp / "script.yaml", tmp / "run.mcap"
         script.write_text(COMMANDER_SCRIPT)
         _launch(["--defenders", "3", "--seed", "0", "--commander", str(script),
-                 "--params-file", str(REPO / "config" / "ros_static_attacker.yaml"), "--timeout", "10",
+                 "--attacker", "parked", "--timeout", "10",
                  "--record", str(rec), "--grace", "2"], tmp / "launch.log", 70.0)
         if not rec.is_file():
             print("no recording\n" + (tmp / "launch.log").read_text()[-2000:])

@@ -1,8 +1,8 @@
 """ROS 2 episodes with the shipped actor against the batched simulator on the same seeds (figures only).
 
     .venv/bin/python bench/ros_vs_batched.py --episodes 20 --policy actor [--launch-arg=--single-process]
-    .venv/bin/python bench/ros_vs_batched.py --episodes 20 --config config/lab.yaml \
-        --params-file config/ros_lab.yaml --timeout 240          # the simulated lab
+    .venv/bin/python bench/ros_vs_batched.py --episodes 20 --roster config/rosters/lab.yaml \
+        --timeout 240                                            # the simulated lab
     .venv/bin/python bench/ros_vs_batched.py --episodes 20 --scenario avoid_all   # a harder attacker
 
 Runs ``formpursuit-launch --defenders 6 --policy P --seed S`` for S = 0..E-1 (each in its own network
@@ -35,6 +35,8 @@ def main() -> int:
     ap.add_argument("--policy", default="actor")
     ap.add_argument("--defenders", type=int, default=6)
     ap.add_argument("--timeout", type=float, default=60.0)
+    ap.add_argument("--roster", default="",
+                    help="the launcher's roster (its configuration serves both worlds)")
     ap.add_argument("--config", default=None, help="formpursuit YAML merged over the scenario (both worlds)")
     ap.add_argument("--scenario", default="paper", help="scenario of config/scenarios (both worlds), e.g. "
                     "one of the harder attackers")
@@ -42,8 +44,13 @@ def main() -> int:
     ap.add_argument("--launch-arg", action="append", default=[],
                     help="extra formpursuit-launch argument, e.g. --launch-arg=--single-process (repeatable)")
     args = ap.parse_args()
+    if args.roster and args.config is None:
+        from formpursuit.settings.roster import load_roster
+
+        args.config = load_roster(args.roster).config
     cfg = load_config(args.config, scenario=args.scenario, overrides=[f"world.timeout_s={args.timeout}"])
-    extra = [*(["--config", args.config] if args.config else []), "--scenario", args.scenario,
+    extra = [*(["--roster", args.roster] if args.roster else []),
+             *(["--config", args.config] if args.config else []), "--scenario", args.scenario,
              *(a for f in args.params_file for a in ("--params-file", f))]
     peaks: list[dict[str, list[float]]] = []
     launch = str(Path(sys.executable).with_name("formpursuit-launch"))

@@ -3,7 +3,7 @@
 # with it (x 2.2, accelerations x 4.84), lengths unchanged. So, in the characteristic units of
 # formpursuit.settings.units, it is config/lab.yaml's world except for its time step: commands stay at 15 Hz, which
 # is 0.073 time units here (0.033 in config/lab.yaml, 0.133 in the paper's field).
-# Turn rates are node parameters: the Burger turns at up to 2.84 rad/s (config/ros_lab.yaml holds 1.2/2.4).
+# Turn rates are the roster's: the Burger turns at up to 2.84 rad/s (config/rosters/lab.yaml holds 1.2/2.4).
 world:
   timeout_s: 218.18181818181819  # s; 480 s / 2.2
   field_x: 4.0                # m; paper Sec. V arena

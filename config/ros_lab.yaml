@@ -1,47 +1,32 @@
 # Extra node parameters for the lab: the paper's experiment (Sec. V, docs/paper.md #10), TurtleBot3 robots in a
-# 4 m x 5 m arena (config/lab.yaml holds the arena and the lab-scale algorithm), commands at 15 Hz, defenders
-# v <= 0.1 m/s and omega <= 1.2 rad/s, attacker v <= 0.15 m/s and omega <= 2.4 rad/s. Given after the
-# per-node files. Sections match the launcher's node names (defender, attacker, sim_bridge, referee) in any
-# namespace.
-#
-# Simulated lab:  formpursuit-launch --config config/lab.yaml --params-file config/ros_lab.yaml
-# Real robots:    formpursuit-launch --real --config config/lab.yaml --params-file config/ros_lab.yaml
-#   Poses: the vrpn_mocap driver (one tracker per robot, named d0..d{N-1} and a) publishes
-#   /vrpn_mocap/<robot>/pose as geometry_msgs/PoseStamped, best effort (sensor-data QoS), frame "world".
-#   Commands: each TurtleBot3 (ROS 2 Jazzy) listens on /<robot>/cmd_vel as geometry_msgs/TwistStamped
-#   (bring each base up in namespace /<robot>); set stamped_cmd: false for bases that take Twist.
-#   command_topic_template below is the BASE's topic: the launcher makes each robot node publish on
-#   /<robot>/cmd_vel_team and runs the robot's safety layer (formpursuit-safety), which alone drives
-#   /<robot>/cmd_vel, with the v_max/omega_max given here (a /**/safety section may set cmd_timeout).
-#   Both topic templates and the frame are node parameters (pose_topic_template, command_topic_template,
-#   frame_id); the values below are the defaults, written out for the lab.
+# 4 m x 5 m arena (config/lab.yaml holds the arena and the lab-scale algorithm). The lab's rosters give this
+# file after the per-node files (config/rosters/lab.yaml simulated, config/rosters/lab_real.yaml real):
+#   formpursuit-launch --roster config/rosters/lab.yaml
+# It holds what is neither a robot's fact (the roster's: base, turn rate, command topic and type, mocap body)
+# nor the algorithm's (the configuration's: top speeds 0.1 and 0.15 m/s, the 15 Hz tick): the heading
+# controllers' gains and the simulator's models of the Burger's driver and of vrpn_mocap. Sections match the
+# launcher's node names (defender, attacker, sim_bridge, referee) in any namespace.
+#   Poses: the vrpn_mocap driver (one tracker per robot, named like the robot unless the roster gives its
+#   body) publishes /vrpn_mocap/<body>/pose as geometry_msgs/PoseStamped, best effort (sensor-data QoS),
+#   frame "world". Each robot node publishes on /<robot>/cmd_vel_team; its safety layer
+#   (formpursuit-safety) alone drives the base's topic (a /**/safety section may set cmd_timeout).
+#   The pose topic template and the frame are node parameters (pose_topic_template, frame_id); the values
+#   below are the defaults, written out for the lab.
 /**/defender:
   ros__parameters:
-    v_max: 0.1                # m/s; paper Sec. V (Burger: 0.22)
-    omega_max: 1.2            # rad/s; paper Sec. V (Burger: 2.84)
     k_w: 1.5
-    stamped_cmd: true
     pose_topic_template: "/vrpn_mocap/{robot}/pose"
-    command_topic_template: "/{robot}/cmd_vel"
     frame_id: "world"
 /**/attacker:
   ros__parameters:
-    v_max: 0.15               # m/s; paper Sec. V
-    omega_max: 2.4            # rad/s; paper Sec. V
     k_w: 2.5
-    stamped_cmd: true
     pose_topic_template: "/vrpn_mocap/{robot}/pose"
-    command_topic_template: "/{robot}/cmd_vel"
     frame_id: "world"
 # Simulated lab: the simulator behaves like TurtleBot3 Burgers under vrpn_mocap (docs/lab_models.md).
 /**/sim_bridge:
   ros__parameters:
-    base_model: "burger"      # turtlebot3_node + OpenCR firmware: 0.01 steps truncated toward zero, the
-                              # Burger's own limits 0.2108 m/s / 2.635 rad/s, integer wheel speeds at 20 ms ticks
-    defender_v_max: 0.1       # commanded limits (paper Sec. V): the robot nodes clamp to them, the base
-    defender_omega_max: 1.2   # does not; the simulator logs a command beyond them
-    attacker_v_max: 0.15
-    attacker_omega_max: 2.4
+    # the base model (the roster's 'burger'): turtlebot3_node + OpenCR firmware, 0.01 steps truncated toward
+    # zero, the Burger's own limits 0.2108 m/s / 2.635 rad/s, integer wheel speeds at 20 ms ticks
     cmd_timeout: 0.0          # none: a real base keeps driving its last command
     cmd_resolution_v: 0.01    # m/s; turtlebot3_node writes int32(v * 100)
     cmd_resolution_omega: 0.01  # rad/s
@@ -57,7 +42,5 @@
     noise_seed: 0
 /**/referee:
   ros__parameters:
-    stamped_cmd: true
     pose_topic_template: "/vrpn_mocap/{robot}/pose"
-    command_topic_template: "/{robot}/cmd_vel"
     frame_id: "world"

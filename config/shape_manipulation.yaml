@@ -3,8 +3,7 @@
 # [p_cx', p_cy', phi', zeta', beta'] in [m/s, m/s, rad/s, m/s, rad/s], at lab scale (config/lab.yaml:
 # |rate| <= a_max = [0.08, 0.08, 0.375, 0.05, 0.5]; zeta stays in [0.25, 0.6] m). Values are chosen, not
 # from the paper (its Fig. 7 is missing). Run on the lab scale:
-#   formpursuit-launch --config config/lab.yaml --params-file config/ros_lab.yaml \
-#       --params-file config/ros_static_attacker.yaml \
+#   formpursuit-launch --roster config/rosters/lab.yaml --attacker parked \
 #       --commander config/shape_manipulation.yaml --timeout 80
 # The commander starts when the episode runs; before and after the script it sends zero rates.
 rate_hz: 15.0

@@ -33,7 +33,7 @@ done
 test -x "$tmp/install/sim_bridge/lib/sim_bridge/sim"
 share="$tmp/install/formpursuit_bringup/share/formpursuit_bringup"
 for f in launch/sim_team.launch.py launch/real_team.launch.py launch/robot.launch.py config/paper.yaml \
-    config/lab.yaml config/ros_lab.yaml config/scenarios/paper.yaml; do
+    config/lab.yaml config/ros_lab.yaml config/scenarios/paper.yaml config/rosters/lab_real.yaml; do
   test -f "$share/$f" || { echo "colcon_check: formpursuit_bringup does not install $f" >&2; exit 1; }
 done
 # The installed configuration is found from the install prefix alone (a robot without the source tree).
@@ -42,6 +42,9 @@ import sys
 from formpursuit.settings.config import installed_config_dir
 found = installed_config_dir([sys.argv[1]])
 assert found is not None and (found / "scenarios" / "arena.yaml").is_file(), found
+from formpursuit.settings.roster import load_roster
+roster = load_roster(found / "rosters" / "lab_real.yaml")  # its configuration, relative to it, installed too
+assert roster.config is not None and roster.config.startswith(str(found)), roster.config
 print("installed config:", found)
 ' "$tmp/install/formpursuit_bringup"
 # The installed copies import from the install prefix (not from the source tree) and find the profile there.

@@ -49,12 +49,11 @@ def test_the_file_s_order_does_not_matter_and_defaults_apply_by_role(tmp_path: P
         "defaults": {"all": {"base": "waffle"}, "defender": {"omega_max": 1.5},
                      "attacker": {"omega_max": 1.8}},
         "robots": {"a": {"role": "attacker", "body": "tb3_02"}, "d1": {"role": "defender", "omega_max": 1.0},
-                   "d0": {"role": "defender", "command_type": "Twist"}}}))
+                   "d0": {"role": "defender", "base": "burger"}}}))
     assert [r.name for r in roster.robots] == ["d0", "d1", "a"]
     assert [r.omega_max for r in roster.robots] == [1.5, 1.0, 1.8]
-    assert not roster.robot("d0").stamped and roster.robot("d1").stamped
     assert roster.mocap_bodies() == {"a": "tb3_02"}
-    assert {r.base for r in roster.robots} == {"waffle"}
+    assert [r.base for r in roster.robots] == ["burger", "waffle", "waffle"]
 
 
 def test_flags_override_a_roster_for_one_run() -> None:
@@ -63,8 +62,11 @@ def test_flags_override_a_roster_for_one_run() -> None:
     assert [r.name for r in four.robots] == ["d0", "d1", "d2", "d3"] and four.attacker is None
     assert {r.backend for r in four.robots} == {"real"} and {r.base for r in four.robots} == {"waffle_pi"}
     assert four.config == roster.config
-    with pytest.raises(ConfigError, match=r"--defenders 7 but it lists 6 defenders"):
-        roster.overridden(defenders=7)
+    eight = roster.overridden(defenders=8, prefix="r", attacker="x")  # two more made like the last one
+    assert [r.name for r in eight.robots] == [*(f"r{i}" for i in range(8)), "x"]
+    assert eight.robots[7] == dataclasses.replace(roster.robots[5], name="r7")
+    with pytest.raises(ConfigError, match=r"--defenders must be >= 1"):
+        roster.overridden(defenders=0)
 
 
 def test_a_roster_from_the_team_flags_round_trips_through_its_file(tmp_path: Path) -> None:
@@ -107,6 +109,10 @@ def test_a_base_too_slow_for_the_plan_is_a_problem() -> None:
     ({"robots": {"d0": {"role": "defender", "omega_max": 1}, "d1": {"role": "attacker", "omega_max": 1}}},
      r"attacker's name must not look like a defender's"),
     ({"robots": {"d0": {"role": "defender", "omega_max": 1}}, "teams": 2}, r"unknown key\(s\) teams"),
+    ({"robots": {"d0": {"role": "defender", "omega_max": 1, "command_type": "Twist"},
+                 "a": {"role": "attacker", "omega_max": 1}}}, r"the same command_type"),
+    ({"robots": {"d0": {"role": "defender", "omega_max": 1, "command_topic": "/x/{name}/cmd"},
+                 "a": {"role": "attacker", "omega_max": 1}}}, r"the same command_topic"),
     ({"robots": {"0d": {"role": "defender", "omega_max": 1}}}, r"a robot's name must be letters"),
 ])
 def test_bad_rosters_are_clear_errors(change: dict[str, object], message: str) -> None:

@@ -30,7 +30,9 @@ ROOT = Path(__file__).resolve().parents[1]
 DATA = Path(__file__).with_name("data")
 EXAMPLE = ROOT / "examples" / "zigzag_attacker.py"
 SUITE = [name for name in strategy_names() if name != "eq1"]
-COMMITTING = [name for name in SUITE if name != "orbit"]
+COMMITTING = [name for name in SUITE if name not in ("orbit", "parked")]
+"""The strategies that attack: ``orbit`` never commits, ``parked`` stands still (not an attack: the
+shape-manipulation experiment's target)."""
 EQ1_STATE_ATOL = 1e-9
 """Bound on a final state's difference from the recorded one [m; m/s]: see the test below."""
 
@@ -129,6 +131,18 @@ def test_every_committing_suite_strategy_breaches_an_empty_field(name: str) -> N
     outcome, end = free_run(cfg, seed=0, episodes=40)
     assert np.all(outcome == Outcome.BREACH), name
     assert end.max() * cfg.world.dt < 30.0  # no dawdling: the straight run takes ~5 s
+
+
+def test_a_parked_attacker_stands_where_it_started() -> None:
+    from formpursuit.world.strategy import AttackerView
+
+    cfg = load_config(strategy="parked")
+    outcome, end = free_run(cfg, seed=0, episodes=5)
+    assert np.all(outcome == Outcome.TIMEOUT) and np.all(end == cfg.world.max_steps)  # exact: discrete
+    strategy = make_strategy(cfg)
+    view = AttackerView(position=np.ones((3, 2)), velocity=np.ones((3, 2)), defender_pos=np.zeros((3, 2, 2)),
+                        defender_vel=np.zeros((3, 2, 2)), time_s=np.zeros(3), episode=np.arange(3))
+    np.testing.assert_array_equal(strategy.act(view), np.zeros((3, 2)))  # exact: no input at all
 
 
 def test_scenario_strategies_breach_an_empty_field() -> None:

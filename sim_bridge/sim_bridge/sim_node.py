@@ -44,6 +44,7 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
 from formpursuit.monitor.health import base_report
+from formpursuit.settings.roster import load_roster
 from formpursuit.sim.referee import EpisodeState, Referee
 from formpursuit.world.dynamics import clamp_position
 from formpursuit.world.lab_models import MocapModel, TurtleBot3Base, drive
@@ -55,20 +56,24 @@ from formpursuit_msgs_py.decoding import SafeDecoder
 from formpursuit_msgs_py.diagnostics import encode_health
 from formpursuit_msgs_py.poses import encode_pose
 from formpursuit_msgs_py.qos import CLOCK_QOS, COMMAND_QOS, DIAGNOSTICS_QOS, POSE_QOS
-from formpursuit_msgs_py.topics import CLOCK_TOPIC, DIAGNOSTICS_TOPIC, command_topic, pose_topic
+from formpursuit_msgs_py.topics import CLOCK_TOPIC, DIAGNOSTICS_TOPIC, command_topic
 from formpursuit_nodes.kit.auth import signing_param_specs, status_signer
 from formpursuit_nodes.kit.clock import clock_seconds
 from formpursuit_nodes.kit.config import load_node_config
 from formpursuit_nodes.kit.health import HealthGate
 from formpursuit_nodes.kit.judge import RecorderGate, episode_param_specs, status_announcer
 from formpursuit_nodes.kit.params import ParamSpec, declare_all
-from formpursuit_nodes.kit.poses import pose_param_specs
+from formpursuit_nodes.kit.poses import mocap_bodies, mocap_pose_topic, pose_param_specs
+from formpursuit_nodes.kit.roster import sim_params, sim_robots, top_speed
 from formpursuit_nodes.kit.spin import run_nodes
 
 IDEAL_CMD_TIMEOUT = 0.5
 """The ideal base's command timeout [s] when ``cmd_timeout`` is left to the model (paper-scale runs)."""
 
 PARAMS: list[ParamSpec] = [
+    ParamSpec("roster", "", "the deployment's roster file (formpursuit.settings.roster): every robot's name, "
+              "base model, turn-rate limit, command topic and type and mocap body come from it, over the "
+              "parameters below (empty: those parameters)"),
     ParamSpec("robot_prefix", "d", "defender robot names are <robot_prefix><id>"),
     ParamSpec("team_size", 6, "number of defenders", 1, 1024),
     ParamSpec("attacker_robot", "a", "robot name of the attacker"),
@@ -124,8 +129,11 @@ class SimNode(Node):
     def __init__(self, node_name: str = "sim_bridge") -> None:
         super().__init__(node_name)
         p = declare_all(self, PARAMS)
-        self.p = p
         self.cfg = load_node_config(p["config"], p["scenario"])
+        roster = load_roster(p["roster"]) if p["roster"] else None
+        if roster is not None:
+            p = {**p, **sim_params(roster)}
+        self.p = p
         n = p["team_size"]
         self.names = [f"{p['robot_prefix']}{i}" for i in range(n)] + [p["attacker_robot"]]
         self.n = n
@@ -133,8 +141,14 @@ class SimNode(Node):
         dp, ap = s0.defender_pos[0], s0.attacker_pos[0]
         self.poses = [Pose2D(float(x), float(y), math.atan2(ap[1] - y, ap[0] - x)) for x, y in dp]
         self.poses.append(Pose2D(float(ap[0]), float(ap[1]), math.atan2(-ap[1], -ap[0])))
-        self.limits = [UnicycleLimits(p["defender_v_max"], p["defender_omega_max"])] * n
-        self.limits.append(UnicycleLimits(p["attacker_v_max"], p["attacker_omega_max"]))
+        if roster is not None:  # each robot's own: the configuration's top speed, the roster's turn rate
+            self.limits = [UnicycleLimits(top_speed(r, self.cfg), r.omega_max) for r in sim_robots(roster)]
+            self.cmd_topics = [r.base_command_topic for r in sim_robots(roster)]
+        else:
+            self.limits = [UnicycleLimits(p["defender_v_max"], p["defender_omega_max"])] * n
+            self.limits.append(UnicycleLimits(p["attacker_v_max"], p["attacker_omega_max"]))
+            self.cmd_topics = [command_topic(name, p["command_topic_template"]) for name in self.names]
+        bodies = mocap_bodies(p["mocap_bodies"])
         self.cmds: list[tuple[float, float, float]] = [(0.0, 0.0, -math.inf)] * (n + 1)  # v, omega, t_recv
         self.bases = self._make_bases(p, n + 1)
         self.over_limit = [0] * (n + 1)
@@ -172,12 +186,12 @@ class SimNode(Node):
         self._dec_cmd = SafeDecoder(decode_command, log, what="cmd_vel")
         self.pose_pubs = []
         for k, name in enumerate(self.names):
-            self.create_subscription(cmd_type, command_topic(name, p["command_topic_template"]),
-                                     functools.partial(self._on_cmd, k), COMMAND_QOS)
+            self.create_subscription(cmd_type, self.cmd_topics[k], functools.partial(self._on_cmd, k),
+                                     COMMAND_QOS)
             if p["ready_topic_template"]:
                 self.create_subscription(cmd_type, command_topic(name, p["ready_topic_template"]),
                                          functools.partial(self._on_ready, k), COMMAND_QOS)
-            topic = pose_topic(name, p["pose_topic_template"])
+            topic = mocap_pose_topic(name, p["pose_topic_template"], bodies)
             self.pose_pubs.append(self.create_publisher(PoseStamped, topic, POSE_QOS))
         self.clock_pub = self.create_publisher(Clock, CLOCK_TOPIC, CLOCK_QOS) if p["publish_clock"] else None
         self.create_timer(1.0 / p["physics_rate"], self._on_physics)

@@ -129,7 +129,7 @@ def test_team_launch_files_hold_every_child_of_the_plan() -> None:
         for spec, child in zip(specs, children, strict=True):
             _check(spec, child, exes)
         ends = _table(PKG / "launch" / entry.name, "END_WITH")
-        assert ends == ("ref" if "--real" in entry.argv else "sim")
+        assert ends == ("ref" if "lab_real.yaml" in " ".join(entry.argv) else "sim")  # a real roster: referee
     sim_team = _table(PKG / "launch" / "sim_team.launch.py", "NODES")
     assert {s["executable"] for s in sim_team} >= {"sim", "attacker", "defender", "view"}
     real = _table(PKG / "launch" / "real_team.launch.py", "NODES")

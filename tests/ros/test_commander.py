@@ -81,7 +81,7 @@ def test_team_shape_follows_commanded_rates(tmp_path: Path) -> None:
     script.write_text(SCRIPT)
     rec = tmp_path / "run.mcap"
     argv = [sys.executable, "-m", "formpursuit_nodes.launch.launcher", "--defenders", str(N), "--seed", "0",
-            "--commander", str(script), "--params-file", str(REPO / "config" / "ros_static_attacker.yaml"),
+            "--commander", str(script), "--attacker", "parked",
             "--timeout", "10", "--record", str(rec), "--grace", "2"]
     env = dict(os.environ)
     env.pop("ROS_AUTOMATIC_DISCOVERY_RANGE", None)

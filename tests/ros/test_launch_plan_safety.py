@@ -1,8 +1,9 @@
-"""The launcher's plan with safety layers, its ``--only`` hosts, and the guards of ``--real``.
+"""The launcher's plan with safety layers, its ``--only`` hosts, and the guards of a real run.
 
-``--real`` refuses (exit status 2, before anything starts) unless the robots' limits come from a parameter
-file given on the command line and lie within the base's, and the world is an arena; the message names the
-files to pass.  Run as ``python -m formpursuit_nodes.launch.launcher`` so the message is the one a user reads.
+A real run refuses (exit status 2, before anything starts) unless every robot of the roster is on a
+TurtleBot3 base that can drive the configuration's top speed and the roster's turn rate, and the world is
+an arena; the message names the roster to pass.  A parameter file that sets what the roster says is refused
+too.  Run as ``python -m formpursuit_nodes.launch.launcher`` so the message is the one a user reads.
 """
 
 from __future__ import annotations
@@ -21,12 +22,13 @@ pytestmark = pytest.mark.ros
 
 REPO = Path(__file__).resolve().parents[2]
 LAB = str(REPO / "config" / "lab.yaml")
-ROS_LAB = str(REPO / "config" / "ros_lab.yaml")
-FIX = "--config config/lab.yaml --params-file config/ros_lab.yaml"
+LAB_ROSTER = str(REPO / "config" / "rosters" / "lab.yaml")
+REAL_ROSTER = str(REPO / "config" / "rosters" / "lab_real.yaml")
+FIX = "--roster config/rosters/lab_real.yaml"
 
 
 def _refusal(*argv: str) -> str:
-    """The launcher's refusal of ``argv`` (with ``--no-auth``: the key directory ``--real`` asks for is
+    """The launcher's refusal of ``argv`` (with ``--no-auth``: the key directory a real run asks for is
     another guard, whose message would come first)."""
     done = subprocess.run([sys.executable, "-m", "formpursuit_nodes.launch.launcher", *argv, "--no-auth"],
                           capture_output=True,
@@ -42,58 +44,62 @@ def _write(tmp_path: Path, name: str, text: str) -> str:
     return str(path)
 
 
-def test_real_without_a_config_names_the_lab_files() -> None:
-    err = _refusal("--real", "--defenders", "2", "--params-file", ROS_LAB)
-    assert "--real needs an arena configuration" in err and FIX in err, err
+def test_real_on_the_paper_roster_names_the_lab_roster() -> None:
+    err = _refusal("--real", "--defenders", "2")  # the default roster: the simulator's ideal bases
+    assert "are on the simulator's ideal base" in err and FIX in err, err
 
 
 def test_real_with_the_paper_world_is_not_an_arena(tmp_path: Path) -> None:
     open_field = _write(tmp_path, "open.yaml", "world:\n  walls: false\n")
-    err = _refusal("--real", "--defenders", "2", "--config", open_field)
+    err = _refusal("--roster", REAL_ROSTER, "--defenders", "2", "--config", open_field)
     assert "is not an arena configuration" in err and "world.walls is false" in err and FIX in err, err
     assert "world.r_cap 1 m is not within 0.05..0.5 m" in err, err
 
 
 def test_real_refuses_the_paper_field_for_its_capture_radius_and_size(tmp_path: Path) -> None:
     walls = _write(tmp_path, "walls.yaml", "world:\n  walls: true\n")  # the paper's field, with walls
-    err = _refusal("--real", "--defenders", "2", "--config", walls, "--params-file", ROS_LAB)
+    err = _refusal("--roster", LAB_ROSTER, "--real", "--defenders", "2", "--config", walls)
     assert "is not an arena configuration" in err and "world.r_cap 1 m is not within 0.05..0.5 m" in err, err
 
 
-def test_real_without_explicit_limits_refuses(tmp_path: Path) -> None:
-    # the lab world with the lab's tick rate and speed, but no omega_max given: the defaults would apply
-    partial = _write(tmp_path, "partial.yaml", "/**/defender:\n  ros__parameters:\n    v_max: 0.1\n"
-                     "/**/attacker:\n  ros__parameters:\n    v_max: 0.15\n    omega_max: 2.4\n")
-    err = _refusal("--real", "--defenders", "2", "--config", LAB, "--params-file", partial)
-    assert "the defenders' limits (omega_max) were not given explicitly" in err and FIX in err, err
+def test_a_parameter_file_may_not_say_what_the_roster_says(tmp_path: Path) -> None:
+    fast = _write(tmp_path, "fast.yaml", "/**/defender:\n  ros__parameters:\n    omega_max: 3.0\n"
+                  "    k_w: 2.0\n")
+    err = _refusal("--roster", LAB_ROSTER, "--defenders", "2", "--params-file", fast)
+    assert f"{fast} sets omega_max for the defender node: the roster says these" in err, err
+    base = _write(tmp_path, "base.yaml", "/**/sim_bridge:\n  ros__parameters:\n    base_model: ideal\n")
+    err = _refusal("--roster", LAB_ROSTER, "--params-file", base)
+    assert "sets base_model for the sim_bridge node" in err, err
 
 
 def test_real_refuses_limits_beyond_the_base(tmp_path: Path) -> None:
-    fast = _write(tmp_path, "fast.yaml", "/**/defender:\n  ros__parameters:\n    omega_max: 3.0\n")
-    err = _refusal("--real", "--defenders", "2", "--config", LAB, "--params-file", ROS_LAB,
-                   "--params-file", fast)
-    assert "the defenders' limits 0.1 m/s 3 rad/s are not within the burger's 0.22 m/s 2.84 rad/s" in err
-    # a Waffle turns slower still: the lab's attacker (2.4 rad/s) is beyond it
-    err = _refusal("--real", "--defenders", "2", "--config", LAB, "--params-file", ROS_LAB,
-                   "--base", "waffle")
-    assert "the attacker' limits 0.15 m/s 2.4 rad/s are not within the waffle's 0.26 m/s 1.82 rad/s" in err
+    # a Waffle turns slower than the lab's attacker is allowed to (2.4 rad/s)
+    err = _refusal("--roster", REAL_ROSTER, "--defenders", "2", "--base", "waffle")
+    assert "a: omega_max 2.4 rad/s is beyond its base's 1.82 rad/s (waffle)" in err and FIX in err, err
+    # a roster whose defenders turn faster than a Burger can
+    quick = _write(tmp_path, "quick.yaml", f"config: {LAB}\n"
+                   "defaults:\n  all: {backend: real, base: burger}\nrobots:\n"
+                   "  d0: {role: defender, omega_max: 3.0}\n  a: {role: attacker, omega_max: 2.4}\n")
+    err = _refusal("--roster", quick)
+    assert "d0: omega_max 3 rad/s is beyond its base's 2.84 rad/s (burger)" in err, err
 
 
-def test_real_with_the_lab_files_is_accepted(tmp_path: Path) -> None:
+def test_real_with_the_lab_roster_is_accepted(tmp_path: Path) -> None:
     from formpursuit.security.keys import init_keys
 
     keys = tmp_path / "keys"
     init_keys(keys, ["d0", "d1", "a", "ref"])
-    args = parse_args(["--real", "--defenders", "2", "--config", LAB, "--params-file", ROS_LAB,
-                       "--keys", str(keys)])
-    assert args.real and args.base == "burger"
-    args = parse_args(["--real", "--defenders", "2", "--config", LAB, "--params-file", ROS_LAB, "--keys",
-                       str(keys), "--no-attacker", "--base", "waffle"])  # no attacker: the defenders' limits
-    assert args.no_attacker
+    args = parse_args(["--roster", REAL_ROSTER, "--defenders", "2", "--keys", str(keys)])
+    assert args.real and {r.base for r in args.roster.robots} == {"burger"}
+    assert args.config == LAB and args.params_file == [str(REPO / "config" / "ros_lab.yaml")]
+    # the simulated lab's roster made real for one run; no attacker node: only the defenders' limits count
+    args = parse_args(["--roster", LAB_ROSTER, "--real", "--defenders", "2", "--keys", str(keys),
+                       "--no-attacker", "--base", "waffle"])
+    assert args.real and args.no_attacker and args.roster.backend == "real"
 
 
 def test_the_plan_puts_a_safety_layer_before_each_robot_node(tmp_path: Path) -> None:
-    args = parse_args(["--defenders", "3", "--config", LAB, "--params-file", ROS_LAB, "--cmd-timeout", "0.4"])
+    args = parse_args(["--roster", LAB_ROSTER, "--defenders", "3", "--cmd-timeout", "0.4"])
     plan = build_children(args, tmp_path / "result.json", tmp_path)
     names = [c.name for c in plan]
     for robot in ("a", "d0", "d1", "d2"):
@@ -105,14 +111,17 @@ def test_the_plan_puts_a_safety_layer_before_each_robot_node(tmp_path: Path) -> 
         lim = "-p v_max:=0.15 -p omega_max:=2.4" if robot == "a" else "-p v_max:=0.1 -p omega_max:=1.2"
         assert "formpursuit_nodes.robot.safety_node" in text, text
         assert lim in text and "cmd_timeout:=0.4" in text, text
-        assert "command_topic_template:=/{robot}/cmd_vel " in text + " "  # the base's topic, from the files
+        assert "command_topic_template:=/{robot}/cmd_vel " in text + " "  # the base's topic: the roster's
         assert "via_safety:=true" in " ".join(node.argv)
     sim = next(c for c in plan if c.name == "sim")
-    assert sim.host == STATION and "ready_topic_template:=/{robot}/cmd_vel_team" in " ".join(sim.argv)
+    text = " ".join(sim.argv)
+    assert sim.host == STATION and "ready_topic_template:=/{robot}/cmd_vel_team" in text
+    assert "base_model:=burger" in text and "team_size:=3" in text
+    assert "roster:=" + str(tmp_path / "roster.yaml") in text  # three of the six: the run's own copy
 
 
 def test_only_selects_one_computers_processes(tmp_path: Path) -> None:
-    base = ["--defenders", "6", "--config", LAB, "--params-file", ROS_LAB]
+    base = ["--roster", LAB_ROSTER]
     whole = build_children(parse_args(base), tmp_path / "r.json", tmp_path)
     one = build_children(parse_args([*base, "--only-robot", "d3"]), tmp_path / "r.json", tmp_path)
     assert [c.name for c in one] == ["d3_safety", "d3"]

@@ -27,7 +27,7 @@ pytestmark = pytest.mark.ros
 
 REPO = Path(__file__).resolve().parents[2]
 MARK = "FORMPURSUIT_TEST_RUN_MARK"
-LAB = ["--config", str(REPO / "config" / "lab.yaml"), "--params-file", str(REPO / "config" / "ros_lab.yaml")]
+LAB = ["--roster", str(REPO / "config" / "rosters" / "lab.yaml")]
 
 
 def marked(mark: str) -> list[int]:

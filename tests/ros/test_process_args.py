@@ -67,23 +67,24 @@ def test_params_from_files_follows_the_ros_section_rules(tmp_path: Path) -> None
     assert params_from_files([b, a], "/d0/defender")["v_max"] == 2.0  # later files win
 
 
-def test_launcher_refuses_node_parameters_that_do_not_fit_the_configuration(
+def test_the_roster_gives_each_robot_its_speed_turn_rate_and_tick_from_one_source(
         capsys: pytest.CaptureFixture[str]) -> None:
+    """The lab's world with the paper's roster still drives the lab's speeds: the top speed and the tick are
+    the configuration's, not a second file's (before the roster, that pairing was a refused mismatch)."""
     from formpursuit.settings.config import config_dir
-    from formpursuit_nodes.launch.launcher import parse_args
+    from formpursuit_nodes.launch.launcher import build_children, parse_args
 
     lab = str(config_dir() / "lab.yaml")
-    with pytest.raises(SystemExit) as stop:
-        parse_args(["--config", lab])  # the lab's world with the paper's robots (2 m/s)
-    assert stop.value.code == 2
-    err = capsys.readouterr().err
-    assert "speed limit 2 m/s but the team's top speed defender.v_max = 0.1 m/s" in err
-    assert "--params-file config/ros_lab.yaml" in err
-    assert parse_args(["--config", lab, "--params-file", str(config_dir() / "ros_lab.yaml")]).config == lab
-    assert parse_args([]).config is None  # the paper field with its own parameters
-    with pytest.raises(SystemExit):
-        parse_args(["--params-file", str(config_dir() / "ros_lab.yaml")])
-    assert "defender.v_max = 2 m/s" in capsys.readouterr().err  # lab robots in the paper's field
+    args = parse_args(["--config", lab, "--defenders", "2"])
+    plan = {c.name: " ".join(c.argv) for c in build_children(args, Path("/nonexistent/r.json"), Path("/tmp"))}
+    assert "v_max:=0.1 -p omega_max:=4.0" in plan["d0"] and "rate_hz:=15.0" in plan["d0"]
+    assert "v_max:=0.15 -p omega_max:=6.0" in plan["a_safety"]
+    lab_run = parse_args(["--roster", str(config_dir() / "rosters" / "lab.yaml")])
+    assert lab_run.config == lab and lab_run.defenders == 6
+    assert parse_args([]).config is None  # the paper field with its own roster
     with pytest.raises(SystemExit):
         parse_args(["--params-file", "/nonexistent/params.yaml"])
     assert "no such file" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        parse_args(["--roster", "/nonexistent/roster.yaml"])
+    assert "--roster: roster /nonexistent/roster.yaml: cannot read it" in capsys.readouterr().err

@@ -5,12 +5,12 @@ The referee node judges the (fixed) mocap poses: a timeout, or a capture when th
 
 A fake motion-capture process (``ros_peers.py mocap``) publishes fixed poses of ``d0``, ``d1`` and ``a`` on
 ``/vrpn_mocap/<robot>/pose`` (best effort, frame ``world``) and records every ``/<robot>/cmd_vel``; the
-launcher in ``--real`` mode (lab scale, ``config/ros_lab.yaml``) runs beside it in one loopback network
-namespace.  Commands must arrive from both defenders and the attacker within the lab limits, and each robot's
-last command (after the launcher stops) must be zero.  The checks are about order and outcome, never about
-how late a loaded machine is: the referee announces the start only after every robot is ready, calls the
-timeout no earlier than the episode's length, and the robots hold still after the end (how late the 30 Hz
-judge calls it is measured by ``bench/bench_ros.py --suites referee``).
+launcher with a real roster (lab scale, ``config/rosters/lab_real.yaml``) runs beside it in one loopback
+network namespace. Commands must arrive from both defenders and the attacker within the lab limits, and each
+robot's last command (after the launcher stops) must be zero. The checks are about order and outcome, never
+about how late a loaded machine is: the referee announces the start only after every robot is ready, calls
+the timeout no earlier than the episode's length, and the robots hold still after the end (how late the 30
+Hz judge calls it is measured by ``bench/bench_ros.py --suites referee``).
 """
 
 from __future__ import annotations
@@ -32,11 +32,13 @@ REPO = Path(__file__).resolve().parents[2]
 PEERS = Path(__file__).with_name("ros_peers.py")
 
 
-LAB_LIMITS = {"d0": (0.1, 1.2), "d1": (0.1, 1.2), "a": (0.15, 2.4)}  # config/ros_lab.yaml
+LAB_LIMITS = {"d0": (0.1, 1.2), "d1": (0.1, 1.2), "a": (0.15, 2.4)}
+"""Top speeds of config/lab.yaml, turn rates of config/rosters/lab_real.yaml."""
+REAL_ROSTER = str(REPO / "config" / "rosters" / "lab_real.yaml")
 
 
 def _real_run(tmp_path: Path, robots: str, *extra: str, timeout_s: float = 9.0,
-              late: str = "") -> tuple[int, str, list]:
+              late: str = "", roster: str = REAL_ROSTER) -> tuple[int, str, list]:
     """Fake mocap (fixed poses) + ``formpursuit-launch --real`` with 2 defenders in one loopback namespace;
     returns the launcher's exit status, its log and every recorded command ``[t, robot, v, omega]``."""
     out = tmp_path / "mocap.json"
@@ -48,10 +50,8 @@ def _real_run(tmp_path: Path, robots: str, *extra: str, timeout_s: float = 9.0,
     keys = tmp_path / "keys"
     if not keys.is_dir():
         init_keys(keys, ["d0", "d1", "a", "ref"])  # --real authenticates the team's messages
-    launch = ProcessSpec("launch", [sys.executable, "-m", "formpursuit_nodes.launch.launcher", "--real",
-                                    "--keys", str(keys), "--defenders", "2",
-                                    "--config", str(REPO / "config" / "lab.yaml"),
-                                    "--params-file", str(REPO / "config" / "ros_lab.yaml"),
+    launch = ProcessSpec("launch", [sys.executable, "-m", "formpursuit_nodes.launch.launcher",
+                                    "--roster", roster, "--keys", str(keys), "--defenders", "2",
                                     "--timeout", str(timeout_s), "--grace", "2", *extra],
                          wait=True, stdout=str(tmp_path / "launch.log"), stderr=str(tmp_path / "launch.err"))
     env = loopback_env(log_dir=tmp_path / "ros_log")
@@ -101,11 +101,18 @@ def test_real_mode_referee_starts_the_robots_and_calls_the_timeout(tmp_path: Pat
 
 
 def test_real_mode_referee_decides_a_capture_and_the_exit_status(tmp_path: Path) -> None:
-    # the attacker stands 0.15 m from d1 (r_cap 0.2 m at lab scale): captured as soon as the episode starts
+    # the attacker stands 0.15 m from d1 (r_cap 0.2 m at lab scale): captured as soon as the episode starts.
+    # d1 is tracked as the mocap body tb3_1 (the roster says so): every node must read d1's pose there
     slow_start = tmp_path / "slow_start.yaml"  # time for the fake mocap to hear every cmd_vel before the end
     slow_start.write_text("/**/referee:\n  ros__parameters:\n    start_delay: 3.0\n")
-    rc, log, cmds = _real_run(tmp_path, "d0=-0.6,-1.2,0.0;d1=0.6,-1.2,3.0;a=0.6,-1.05,-1.57",
-                              "--params-file", str(slow_start))
+    roster = tmp_path / "roster.yaml"
+    roster.write_text(f"config: {REPO / 'config' / 'lab.yaml'}\n"
+                      f"params_files: [{REPO / 'config' / 'ros_lab.yaml'}]\n"
+                      "defaults:\n  all: {backend: real, base: burger}\n  defender: {omega_max: 1.2}\n"
+                      "  attacker: {omega_max: 2.4}\nrobots:\n  d0: {role: defender}\n"
+                      "  d1: {role: defender, body: tb3_1}\n  a: {role: attacker}\n")
+    rc, log, cmds = _real_run(tmp_path, "d0=-0.6,-1.2,0.0;tb3_1=0.6,-1.2,3.0;a=0.6,-1.05,-1.57",
+                              "--params-file", str(slow_start), roster=str(roster))
     assert "episode captured at t = " in log and "d1 within 0.150 m" in log, log[-3000:]
     assert "formpursuit-launch: captured" in log and "capturer 1" in log
     assert rc == 0, log[-3000:]

@@ -18,6 +18,7 @@ setup(
         ("share/" + package_name + "/launch", sorted(glob("launch/*.launch.py"))),
         ("share/" + package_name + "/config", sorted(glob("config/*.yaml"))),
         ("share/" + package_name + "/config/scenarios", sorted(glob("config/scenarios/*.yaml"))),
+        ("share/" + package_name + "/config/rosters", sorted(glob("config/rosters/*.yaml"))),
     ],
     install_requires=["setuptools"],
     zip_safe=True,

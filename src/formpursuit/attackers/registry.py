@@ -64,6 +64,8 @@ _REGISTRY: dict[str, StrategySpec] = {
                      f"{_SUITE}:PredictiveRun"),
         StrategySpec("orbit", "never commits: circles the disk at a distance, fleeing any defender",
                      f"{_SUITE}:Orbit"),
+        StrategySpec("parked", "no attack: stands still (the shape-manipulation experiment's target)",
+                     f"{_SUITE}:Parked"),
     )
 }
 

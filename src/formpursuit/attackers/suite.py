@@ -356,5 +356,17 @@ class Orbit(AttackerStrategy):
         return self.toward(d)
 
 
-__all__ = ["AvoidAll", "CircleThenCommit", "Feint", "Orbit", "PredictiveRun", "WidestGap",
+class Parked(AttackerStrategy):
+    """No input at all: the attacker stays where it stands (brakes under drag if it moves).  Not an
+    attack: the target of the shape-manipulation experiment, where the team is steered by the shape
+    commander and the attacker robot is parked out of the way."""
+
+    name = "parked"
+    stateless = True
+
+    def act(self, view: AttackerView) -> Array:
+        return np.zeros_like(view.position)
+
+
+__all__ = ["AvoidAll", "CircleThenCommit", "Feint", "Orbit", "Parked", "PredictiveRun", "WidestGap",
            "clearance", "cone_half_widths", "run_is_open"]

@@ -4,8 +4,10 @@ A roster names each robot and says what it is: its role (``defender`` or ``attac
 (``sim``: the simulator node stands in for its base and its motion capture; ``real``: a TurtleBot3 under
 ``vrpn_mocap``), its rigid body in the motion capture, the base model, the topic and type its base takes
 commands on, its turn-rate limit, and optionally the algorithm configuration and node parameter files of the
-deployment.  The launcher, the per-robot bringup and the simulator node all read it; the launcher's flags
-override it for one run (:meth:`Roster.overridden`).  ``config/rosters/`` ships the paper's team, the
+deployment.  One run is simulated or real as a whole, and its bases share one command topic pattern and one
+message type (the team's nodes take one of each); everything else may differ from robot to robot.  The
+launcher, the per-robot bringup and the simulator node all read it; the launcher's flags override it for one
+run (:meth:`Roster.overridden`).  ``config/rosters/`` ships the paper's team, the
 simulated lab and the real lab.
 
 What is *not* in a roster, because it has a source already: a robot's top speed is the configuration's
@@ -150,16 +152,23 @@ class Roster:
         return {r.name: r.body for r in self.robots if r.body and r.body != r.name}
 
     def overridden(self, *, defenders: int | None = None, backend: str | None = None,
-                   base: str | None = None, without_attacker: bool = False) -> Roster:
-        """This roster with a launcher's flags applied for one run: the first ``defenders`` defenders, every
-        robot on ``backend`` and ``base``, and without its attacker."""
+                   base: str | None = None, without_attacker: bool = False, prefix: str | None = None,
+                   attacker: str | None = None) -> Roster:
+        """This roster with a launcher's flags applied for one run: ``defenders`` defenders (the first ones,
+        or more made like the last one), renamed ``prefix0 ..`` and ``attacker``, every robot on ``backend``
+        and ``base``, or without its attacker."""
         robots = list(self.robots)
         if defenders is not None:
-            have = self.team_size
-            if not 1 <= defenders <= have:
-                raise ConfigError(f"roster {self.source}: --defenders {defenders} but it lists {have} "
-                                  f"defender{'s' * (have != 1)} (1 .. {have})")
-            robots = [*self.defenders[:defenders], *([self.attacker] if self.attacker else [])]
+            if defenders < 1:
+                raise ConfigError(f"roster {self.source}: --defenders must be >= 1, got {defenders}")
+            have, last = self.team_size, self.defenders[-1]
+            more = [replace(last, name=f"{self.prefix}{i}", body="") for i in range(have, defenders)]
+            robots = [*self.defenders[:defenders], *more, *([self.attacker] if self.attacker else [])]
+        if prefix is not None:
+            robots = [replace(r, name=f"{prefix}{i}") if r.role == "defender" else r
+                      for i, r in enumerate(robots)]
+        if attacker is not None:
+            robots = [replace(r, name=attacker) if r.role == "attacker" else r for r in robots]
         if without_attacker:
             robots = [r for r in robots if r.role != "attacker"]
         if backend is not None:
@@ -387,6 +396,11 @@ def _check(roster: Roster) -> None:
     if any(r.role == "attacker" and r.name.startswith(prefix) and r.name[len(prefix):].isdigit()
            for r in robots):
         raise ConfigError(f"{where}: the attacker's name must not look like a defender's ({prefix}<index>)")
+    for key in ("command_topic", "command_type"):
+        values = {getattr(r, key) for r in robots}
+        if len(values) > 1:  # the nodes take one template and one type for the whole team
+            raise ConfigError(f"{where}: every robot must have the same {key} (a pattern with {{name}} for "
+                              f"the topic), got {', '.join(sorted(values))}")
     backends = {r.backend for r in robots}
     if len(backends) > 1:
         raise ConfigError(f"{where}: every robot must have the same backend (one run is either simulated or "

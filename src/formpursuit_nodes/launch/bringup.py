@@ -30,6 +30,7 @@ from typing import Any
 import yaml
 
 from formpursuit.settings.config import config_dir
+from formpursuit.settings.roster import load_roster
 from formpursuit_nodes.launch.launcher import RECORDER, REFEREE, TEAM, Child, build_children, parse_args
 
 REPO = Path(__file__).resolve().parents[3]  # src/formpursuit_nodes/launch/bringup.py
@@ -50,15 +51,15 @@ class LaunchFile:
     per_robot: bool = False
 
 
-LAB = ("--config", "config/lab.yaml", "--params-file", "config/ros_lab.yaml")
 LAUNCH_FILES: tuple[LaunchFile, ...] = (
-    LaunchFile("sim_team.launch.py", ("--defenders", "6", "--policy", "actor", *LAB, "--seed", "0"),
+    LaunchFile("sim_team.launch.py",
+               ("--roster", "config/rosters/lab.yaml", "--policy", "actor", "--seed", "0"),
                "the simulated lab: simulator (TurtleBot3 Burger bases, motion capture), attacker, six "
                "defenders, live view; ends when the simulator ends the episode"),
-    LaunchFile("real_team.launch.py", ("--real", "--defenders", "6", "--policy", "actor", *LAB),
+    LaunchFile("real_team.launch.py", ("--roster", "config/rosters/lab_real.yaml", "--policy", "actor"),
                "the real team on one computer: referee, attacker, six defenders, live view; ends when the "
                "referee ends the episode"),
-    LaunchFile("robot.launch.py", ("--real", "--defenders", "6", "--policy", "actor", *LAB),
+    LaunchFile("robot.launch.py", ("--roster", "config/rosters/lab_real.yaml", "--policy", "actor"),
                "one robot's own nodes on its own computer (launch argument robot:=d0..d5 or a): the "
                "processes of the real team's plan in that robot's namespace", per_robot=True),
 )
@@ -174,7 +175,9 @@ def _plan(entry: LaunchFile) -> tuple[argparse.Namespace, list[Child]]:
         os.chdir(REPO)  # the command lines name config/ relative to the repository
         argv = list(entry.argv)
         with tempfile.TemporaryDirectory() as keys:  # --real needs keys: the file names them at launch
-            if "--real" in argv and not {"--keys", "--no-auth"} & set(argv):
+            roster = argv[argv.index("--roster") + 1] if "--roster" in argv else None
+            real = "--real" in argv or (roster is not None and load_roster(roster).backend == "real")
+            if real and not {"--keys", "--no-auth"} & set(argv):
                 argv += ["--keys", keys]
             args = parse_args(argv)
             children = build_children(args, RESULT_PLACEHOLDER)

@@ -37,23 +37,31 @@ every report is healthy.
 ``--commander SCRIPT.yaml`` adds the shape commander (``formpursuit_nodes.station.commander_node``) and makes
 the defenders' policy ``commander``.
 
-Real robots (``--real``; the paper's experiment: TurtleBot3 bases tracked by motion capture):
+The team comes from a roster (``--roster FILE``, :mod:`formpursuit.settings.roster`; default
+``config/rosters/paper.yaml``): every robot's name, role, backend, mocap body, base model, command topic and
+type and turn-rate limit, and the configuration and parameter files of the deployment.  The launcher hands
+each node what the roster says of its robot (``formpursuit_nodes.kit.roster``), the top speeds of the
+configuration and its tick rate ``1 / world.dt``, and refuses a parameter file that sets any of them
+(``roster_key_problem``).  ``--defenders``, ``--robot-prefix``, ``--attacker-robot``, ``--base`` and
+``--real`` override the roster for one run.
 
-    formpursuit-launch --real --defenders 6 --config config/lab.yaml --params-file config/ros_lab.yaml
+Real robots (a real roster, or ``--real``; the paper's experiment: TurtleBot3 bases under motion capture):
+
+    formpursuit-launch --roster config/rosters/lab_real.yaml --keys lab_keys
 
 starts no simulator and no network namespace: the nodes run in this shell's ROS environment (its
-``ROS_DOMAIN_ID``, the lab network), read ``/vrpn_mocap/<robot>/pose`` (``geometry_msgs/PoseStamped``, best
+``ROS_DOMAIN_ID``, the lab network), read ``/vrpn_mocap/<body>/pose`` (``geometry_msgs/PoseStamped``, best
 effort, as the vrpn_mocap driver publishes them; run the driver with one tracker per robot, named like the
-robots) and publish ``/<robot>/cmd_vel`` (``geometry_msgs/TwistStamped``, reliable, TurtleBot3 on Jazzy).
-Robot names are ``--robot-prefix`` + index and ``--attacker-robot`` (mocap body names must match); the
-limits come from ``config/ros_lab.yaml``.  The referee node (``formpursuit_nodes.station.referee_node``)
-stands in for the simulator's judgement: it announces the start once every robot's mocap pose is fresh,
-decides capture, breach and timeout from the poses with the simulator's rule, and the robots hold still at the
-end; the exit status says whether the attacker was captured.  ``--real`` refuses to start without explicit
-robot limits within the ``--base`` model's (``real_problem``) or without an arena configuration.
-``--no-referee``: nobody announces the start, the
-robots move as soon as their poses are fresh and run until Ctrl-C or ``--timeout``.  Each node sends a final
-zero command; initial estimates are each robot's own guess (centred on itself, facing the attacker).
+robots unless the roster gives a body) and drive each base's command topic (``geometry_msgs/TwistStamped``,
+reliable, TurtleBot3 on Jazzy, unless the roster says ``Twist``).  The referee node
+(``formpursuit_nodes.station.referee_node``) stands in for the simulator's judgement: it announces the start
+once every robot's mocap pose is fresh, decides capture, breach and timeout from the poses with the
+simulator's rule, and the robots hold still at the end; the exit status says whether the attacker was
+captured.  A real run refuses to start with a robot on the simulator's ideal base, a base that cannot drive
+the planned speed or turn rate, or without an arena configuration (``real_problem``).  ``--no-referee``:
+nobody announces the start, the robots move as soon as their poses are fresh and run until Ctrl-C or
+``--timeout``.  Each node sends a final zero command; initial estimates are each robot's own guess (centred
+on itself, facing the attacker).
 
 Authentication (docs/security.md): ``--keys DIR`` (made by ``formpursuit keys init``) gives every node
 the key directory, so shape estimates and the episode status are signed and verified; ``--auth`` makes
@@ -88,6 +96,7 @@ from pathlib import Path
 from typing import IO
 
 from formpursuit.settings.config import config_dir, load_config
+from formpursuit.settings.roster import BASE_LIMITS
 from formpursuit.world.spawn import episode_rngs, spawn
 from formpursuit_msgs_py.topics import (
     DEFAULT_POSE_TOPIC_TEMPLATE,
@@ -125,9 +134,6 @@ STATION = "station"
 ``--only station``."""
 SAFETY_SUFFIX = "_safety"
 """A robot's safety layer is the child ``<robot>_safety`` (node ``/<robot>/safety``)."""
-BASE_LIMITS: dict[str, tuple[float, float]] = {"burger": (0.22, 2.84), "waffle": (0.26, 1.82),
-                                               "waffle_pi": (0.26, 1.82)}
-"""TurtleBot3 bases' top speed [m/s] and turn rate [rad/s] (their teleop's limits): ``--base``."""
 ARENA_FIELD_M = (1.0, 20.0)
 """``--real``: each side of the world's field must lie in this range [m] (a lab room)."""
 ARENA_R_CAP_M = (0.05, 0.5)
@@ -167,34 +173,66 @@ TEAM = "team"
 """Name of the child that hosts every defender with ``--single-process``."""
 
 
-def node_params(args: argparse.Namespace, per_node_file: str, fqn: str) -> dict[str, object]:
-    """The parameters the files give node ``fqn`` (``/d0/defender``): its per-node file in ``--params-dir``
-    (or ``config/``), then every ``--params-file``; the node's own defaults are not included."""
+ROSTER_KEYS: dict[str, tuple[str, ...]] = {
+    "defender": ("v_max", "omega_max", "stamped_cmd", "command_topic_template", "rate_hz", "team_size",
+                 "robot_prefix", "attacker_robot", "mocap_bodies"),
+    "attacker": ("v_max", "omega_max", "stamped_cmd", "command_topic_template", "rate_hz", "team_size",
+                 "robot", "defender_prefix", "mocap_bodies"),
+    "safety": ("v_max", "omega_max", "stamped_cmd", "command_topic_template", "robot"),
+    "sim_bridge": ("base_model", "defender_v_max", "defender_omega_max", "attacker_v_max",
+                   "attacker_omega_max", "stamped_cmd", "command_topic_template", "team_size",
+                   "robot_prefix", "attacker_robot", "mocap_bodies", "roster"),
+    "referee": ("stamped_cmd", "command_topic_template", "team_size", "robot_prefix", "attacker_robot",
+                "mocap_bodies"),
+}
+"""Node parameters whose one source is the roster (or, for speeds and the tick rate, the configuration):
+a parameter file that sets one is refused (:func:`roster_key_problem`), so no file says otherwise unseen."""
+
+
+def roster_key_problem(args: argparse.Namespace) -> str:
+    """Why the parameter files of the run must not be used (empty: they may): one of them sets a key the
+    roster owns (:data:`ROSTER_KEYS`) for a node of the run."""
     from formpursuit_nodes.kit.params import params_from_files
 
     pdir = Path(args.params_dir) if args.params_dir else config_dir()
-    files = [pdir / per_node_file, *(Path(f) for f in args.params_file)]
-    return params_from_files([f for f in files if f.is_file()], fqn)
+    files = [*(pdir / f"ros_{n}.yaml" for n in ("defender", "attacker", "sim")), *map(Path, args.params_file)]
+    missing = [str(f) for f in files[3:] if not f.is_file()]
+    if missing:
+        return f"--params-file: no such file {missing[0]}"
+    roster = args.roster
+    nodes = {"defender": f"/{roster.prefix}0/defender", "attacker": f"/{roster.attacker_name}/attacker",
+             "safety": f"/{roster.prefix}0/safety", "sim_bridge": "/sim/sim_bridge",
+             "referee": "/referee/referee"}
+    for path in (f for f in files if f.is_file()):
+        for node, fqn in nodes.items():
+            owned = sorted(set(params_from_files([path], fqn)) & set(ROSTER_KEYS[node]))
+            if owned:
+                return (f"{path} sets {', '.join(owned)} for the {node} node: the roster says these (each "
+                        f"robot's turn rate, base, command topic and type, mocap body; the top speeds and "
+                        f"the tick rate are the configuration's): edit the roster ({roster.source}) instead")
+    return ""
 
 
-def robot_limits(args: argparse.Namespace, robot: str, attacker: bool) -> dict[str, object]:
-    """What ``robot``'s safety layer takes from its robot node's parameters: ``v_max``, ``omega_max``,
-    ``stamped_cmd`` and the base's topic (``command_topic_template``), with the node's defaults."""
-    from formpursuit_nodes.robot.attacker_node import PARAMS as ATTACKER_PARAMS
-    from formpursuit_nodes.robot.defender_node import PARAMS as DEFENDER_PARAMS
+def roster_path(args: argparse.Namespace, workdir: Path) -> Path:
+    """The file the simulator node reads the run's roster from: the roster file itself when the flags left
+    it as it is, else the run's own copy in ``workdir``."""
+    from formpursuit.settings.roster import load_roster
 
-    specs = ATTACKER_PARAMS if attacker else DEFENDER_PARAMS
-    values: dict[str, object] = {spec.name: spec.default for spec in specs}
-    values.update(node_params(args, "ros_attacker.yaml" if attacker else "ros_defender.yaml",
-                              f"/{robot}/{'attacker' if attacker else 'defender'}"))
-    return {k: values[k] for k in ("v_max", "omega_max", "stamped_cmd", "command_topic_template")}
+    if args.roster.source != "flags" and Path(args.roster.source).is_file():
+        if load_roster(args.roster.source) == args.roster:
+            return Path(args.roster.source).resolve()
+    return args.roster.write(workdir / "roster.yaml").resolve()
 
 
 def build_children(args: argparse.Namespace, result_file: Path, workdir: Path | None = None) -> list[Child]:
     """The simulator, the attacker and the defenders, in start order.  ``--single-process`` puts the
     defenders' arguments in ``workdir/team_nodes.json`` (default: beside ``result_file``) for one child."""
+    from formpursuit_nodes.kit.roster import command_template, robot_params, team_params
+    from formpursuit_nodes.kit.roster import sim_params as roster_sim_params
+
     cfg = load_config(args.config, scenario=args.scenario)
-    n = args.defenders
+    roster = args.roster
+    n = roster.team_size
     s0 = spawn(cfg, n, episode_rngs(args.seed, 1, offset=args.episode))
     pdir = Path(args.params_dir) if args.params_dir else config_dir()
 
@@ -205,6 +243,10 @@ def build_children(args: argparse.Namespace, result_file: Path, workdir: Path | 
         return [path if path.is_file() else None, *extra]
 
     common: dict[str, object] = {"scenario": args.scenario}
+    # the mocap bodies (when a robot's is not its name), for every node that reads poses
+    tracked = {k: v for k, v in team_params(roster).items() if k == "mocap_bodies"}
+    stamped = roster.robots[0].stamped  # one command type and topic pattern for the team (the roster checks)
+    cmd_template = command_template(roster.robots[0])
     if args.config:
         common["config"] = str(Path(args.config).resolve())
     keys = keys_dir_of(args, workdir or result_file.parent)
@@ -228,7 +270,8 @@ def build_children(args: argparse.Namespace, result_file: Path, workdir: Path | 
                 "episode": args.episode, "defenders": n, "policy": args.policy, "robot_prefix": dp,
                 "attacker_robot": att, "real": bool(args.real)}
         rec_params = {"output": str(Path(args.record).resolve()), "team_size": n, "robot_prefix": dp,
-                      "attacker_robot": att,
+                      "attacker_robot": att, "stamped_cmd": stamped, "command_topic_template": cmd_template,
+                      **tracked,
                       "run_info": "'" + json.dumps(info).replace("'", "''") + "'"}  # a YAML string
         children.append(Child(RECORDER, [py, "-m", "formpursuit_nodes.station.recorder_node", *ex,
                                          *_ros_args(extra, "recorder", "recorder", rec_params)]))
@@ -240,7 +283,7 @@ def build_children(args: argparse.Namespace, result_file: Path, workdir: Path | 
     start["team_topic_template"] = team_topic
 
     def safety(robot: str, attacker: bool) -> Child:
-        lim = robot_limits(args, robot, attacker)
+        lim = {k: v for k, v in robot_params(roster, robot, cfg).items() if k != "rate_hz"}
         params = {**lim, "robot": robot, "team_topic_template": team_topic,
                   "cmd_timeout": float(args.cmd_timeout)}
         if "keys_dir" in common:  # with keys, only a signed e-stop release frees the base
@@ -249,6 +292,7 @@ def build_children(args: argparse.Namespace, result_file: Path, workdir: Path | 
                                                *_ros_args(extra, "safety", robot, params)], host=robot)
     if args.real and not args.no_referee:
         ref_params = {**common, "team_size": n, "robot_prefix": dp, "attacker_robot": att,
+                      "stamped_cmd": stamped, "command_topic_template": cmd_template, **tracked,
                       "ready_topic_template": team_topic,  # a robot's node is up once it commands
                       "result_file": str(result_file), "ready_timeout": STARTUP_MARGIN_S,
                       "attacker_commands": not args.no_attacker, "wait_for_recorder": bool(args.record)}
@@ -257,12 +301,13 @@ def build_children(args: argparse.Namespace, result_file: Path, workdir: Path | 
         children.append(Child(REFEREE, [py, "-m", "formpursuit_nodes.station.referee_node", *ex,
                                         *_ros_args(extra, "referee", "referee", ref_params)]))
     if not args.real:
-        sim_params.update({"robot_prefix": dp, "attacker_robot": att, "ready_topic_template": team_topic})
+        sim_params.update({**roster_sim_params(roster), "ready_topic_template": team_topic,
+                           "roster": str(roster_path(args, workdir or result_file.parent))})
         children.append(Child("sim", [py, "-m", "sim_bridge.sim_node", *ex,
                                       *_ros_args(pfile("ros_sim.yaml"), "sim_bridge", "sim", sim_params)]))
     if not args.no_attacker:
-        att_params = {**common, **start, "team_size": n, "robot": att, "defender_prefix": dp,
-                      "seed": args.seed, "episode": args.episode}
+        att_params = {**common, **start, **robot_params(roster, att, cfg), "team_size": n, "robot": att,
+                      "defender_prefix": dp, **tracked, "seed": args.seed, "episode": args.episode}
         if args.attacker:
             where, sep, cls = args.attacker.rpartition(":")
             att_params["strategy"] = (f"{Path(where).resolve()}:{cls}" if sep and where.endswith(".py")
@@ -272,20 +317,22 @@ def build_children(args: argparse.Namespace, result_file: Path, workdir: Path | 
                                     *_ros_args(pfile("ros_attacker.yaml"), "attacker", att, att_params)],
                               host=att))
     if args.faults:
-        relay = {"team_size": n, "robot_prefix": dp, "attacker_robot": att, "prefix": FAULTY_PREFIX,
-                 "faults": args.faults, "seed": args.seed}
+        relay = {"team_size": n, "robot_prefix": dp, "attacker_robot": att, **tracked,
+                 "prefix": FAULTY_PREFIX, "faults": args.faults, "seed": args.seed}
         children.append(Child("relay", [py, "-m", "formpursuit_nodes.station.relay_node", *ex,
                                         *_ros_args(extra, "fault_relay", "relay", relay)]))
     if args.rogue:
         modes, _, victim = args.rogue.partition(":")
         rogue = {**{k: v for k, v in common.items() if k != "keys_dir"}, "mode": modes,
-                 "victim": int(victim or 0), "team_size": n, "robot_prefix": dp, "attacker_robot": att}
+                 "victim": int(victim or 0), "team_size": n, "robot_prefix": dp, "attacker_robot": att,
+                 **tracked}
         children.append(Child("rogue", [py, "-m", "formpursuit_nodes.station.rogue_node", *ex,
                                         *_ros_args(extra, "rogue", "rogue", rogue)]))
     team: list[list[str]] = []
     for i in range(n):
-        params = {**common, **start, "id": i, "team_size": n, "policy": args.policy, "seed": args.seed + i,
-                  "robot_prefix": dp, "attacker_robot": att}
+        params = {**common, **start, **robot_params(roster, f"{dp}{i}", cfg), "id": i, "team_size": n,
+                  "policy": args.policy, "seed": args.seed + i, "robot_prefix": dp, "attacker_robot": att,
+                  **tracked}
         if args.trim_f is not None:
             params["trim_f"] = args.trim_f
         if args.faults:
@@ -308,7 +355,7 @@ def build_children(args: argparse.Namespace, result_file: Path, workdir: Path | 
         children += [Child(f"{dp}{i}", [py, "-m", "formpursuit_nodes.robot.defender_node", *ex, *ros],
                            host=f"{dp}{i}") for i, ros in enumerate(team)]
     # the live view (markers of every defender's formation, for Foxglove / RViz and the recording)
-    view_params = {**common, "team_size": n, "robot_prefix": dp, "attacker_robot": att}
+    view_params = {**common, "team_size": n, "robot_prefix": dp, "attacker_robot": att, **tracked}
     children.append(Child(VIEW, [py, "-m", "formpursuit_nodes.station.view_node", *ex,
                                  *_ros_args(extra, "view", "view", view_params)]))
     if args.only:
@@ -480,7 +527,15 @@ def run_isolated(args: argparse.Namespace, argv: Sequence[str]) -> int:
 
 def parse_args(argv: Sequence[str]) -> argparse.Namespace:
     ap = argparse.ArgumentParser(prog="formpursuit-launch", description=__doc__.split("\n\n")[0])
-    ap.add_argument("--defenders", type=int, default=6, help="team size N (robots d0..d{N-1})")
+    ap.add_argument("--roster", default="", metavar="FILE.yaml",
+                    help="the deployment's roster: every robot's name, role, backend, mocap body, base, "
+                         "command topic and type and turn-rate limit, and the configuration and parameter "
+                         "files to run it with (default: config/rosters/paper.yaml; the lab: "
+                         "config/rosters/lab.yaml, config/rosters/lab_real.yaml); the flags below override "
+                         "it for one run")
+    ap.add_argument("--defenders", type=int, default=None,
+                    help="team size N for this run: the roster's first N defenders, or more made like its "
+                         "last one (default: the roster's)")
     ap.add_argument("--policy", default=None,
                     help="shape policy of every defender (default: schedule; commander with --commander)")
     ap.add_argument("--weights", default="", help="exported actor .npz for --policy actor")
@@ -514,8 +569,10 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
     ap.add_argument("--no-referee", action="store_true",
                     help="--real without the referee node: nobody judges the episode, the robots start at "
                          "once and run until Ctrl-C or --timeout (exit status 0)")
-    ap.add_argument("--robot-prefix", default="d", help="defender robot names <prefix><i> (mocap bodies)")
-    ap.add_argument("--attacker-robot", default="a", help="robot name of the attacker (its mocap body)")
+    ap.add_argument("--robot-prefix", default=None,
+                    help="defender robot names <prefix><i> for this run (default: the roster's)")
+    ap.add_argument("--attacker-robot", default=None,
+                    help="robot name of the attacker for this run (default: the roster's)")
     ap.add_argument("--no-attacker", action="store_true",
                     help="start no attacker node (a human or another program drives the attacker)")
     ap.add_argument("--single-process", action="store_true",
@@ -536,9 +593,10 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
                     help="the same as --only NAME")
     ap.add_argument("--cmd-timeout", type=float, default=0.5,
                     help="safety layer: a team command drives a base for at most this long [s]")
-    ap.add_argument("--base", default="burger", choices=sorted(BASE_LIMITS),
-                    help="--real: the TurtleBot3 model, whose top speed and turn rate bound the robots' "
-                         "limits (burger 0.22 m/s 2.84 rad/s; waffle, waffle_pi 0.26 m/s 1.82 rad/s)")
+    ap.add_argument("--base", default=None, choices=sorted(BASE_LIMITS),
+                    help="every robot's base model for this run (default: the roster's): ideal (the "
+                         "simulator's unicycle) or a TurtleBot3, whose top speed and turn rate bound the "
+                         "robots' (burger 0.22 m/s 2.84 rad/s; waffle, waffle_pi 0.26 m/s 1.82 rad/s)")
     ap.add_argument("--auth", action="store_true",
                     help="authenticate the team's messages (shape estimates, episode status) with fresh keys "
                          "made for this run (default with --real, which needs --keys)")
@@ -564,8 +622,9 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
                     help="SIGKILL robot NAME's process T s after the episode started (a robot that dies)")
     ap.add_argument(INNER_FLAG, dest="inner", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
-    if args.defenders < 1:
-        ap.error("--defenders must be >= 1")
+    problem = apply_roster(args)
+    if problem:
+        ap.error(problem)
     if args.domain_id and not 1 <= args.domain_id <= 101:
         ap.error("--domain-id must lie in 1..101")
     if args.real and args.domain_id:
@@ -617,28 +676,60 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
         ap.error("--only starts one computer's processes; drop --single-process")
     if not 0.01 <= args.cmd_timeout <= 10.0:
         ap.error("--cmd-timeout must lie in 0.01..10 s")
-    problem = (real_problem(args) if args.real else "") or robot_settings_problem(args)
+    problem = (real_problem(args) if args.real else "") or roster_key_problem(args)
     if problem:
         ap.error(problem)
     return args
 
 
+def apply_roster(args: argparse.Namespace) -> str:
+    """Read ``--roster`` (or the default, the paper's team), apply the flags that override it for this run,
+    and set from it what the rest of the launcher reads (``args.roster``, the team's names and size, the
+    configuration, parameter files and keys it names; a real roster makes the run ``--real``).  Returns
+    why the run cannot start (empty: it can)."""
+    from formpursuit.settings.config import ConfigError
+    from formpursuit.settings.roster import load_roster
+
+    path = Path(args.roster) if args.roster else config_dir() / "rosters" / "paper.yaml"
+    try:
+        roster = load_roster(path).overridden(
+            defenders=args.defenders, backend="real" if args.real else None, base=args.base,
+            prefix=args.robot_prefix, attacker=args.attacker_robot)
+    except ConfigError as exc:
+        return f"--roster: {exc}"
+    args.roster = roster
+    args.real = roster.backend == "real"
+    args.defenders, args.robot_prefix = roster.team_size, roster.prefix
+    args.attacker_robot = roster.attacker_name
+    if args.config is None and roster.config:
+        args.config = roster.config
+    args.params_file = [*roster.params_files, *args.params_file]
+    if roster.keys and not args.keys and not args.no_auth:
+        args.keys = roster.keys
+    return ""
+
+
 def real_problem(args: argparse.Namespace) -> str:
     """Why ``--real`` must not start (empty: it may).  Real robots need, explicitly:
 
-    - limits: a ``--params-file`` (not only the per-node defaults) that sets ``v_max`` and ``omega_max`` of
-      the defenders (``/<prefix>0/defender``) and, unless ``--no-attacker``, of the attacker, each within the
-      ``--base`` model's top speed and turn rate (``BASE_LIMITS``);
-    - an arena: a ``--config`` whose world has walls, each field side within ``ARENA_FIELD_M`` and a capture
+    - real bases: every robot of the roster on a TurtleBot3 model (not the simulator's ideal unicycle),
+      whose top speed and turn rate bound the robot's (``Roster.problems``: the configuration's top speed
+      and the roster's ``omega_max`` within ``BASE_LIMITS``);
+    - an arena: a configuration whose world has walls, each field side within ``ARENA_FIELD_M`` and a capture
       radius within ``ARENA_R_CAP_M`` (the paper-scale defaults, a 1 m capture radius in an open 12 m field,
       would judge nothing a lab can see)."""
-    from formpursuit_nodes.kit.params import params_from_files
-
-    fix = ("pass the lab's files: --config config/lab.yaml --params-file config/ros_lab.yaml "
-           "(or your own arena config and node parameter file)")
+    fix = ("pass the lab's roster: --roster config/rosters/lab_real.yaml (or your own roster, naming an "
+           "arena configuration)")
+    roster = args.roster
+    ideal = [r.name for r in roster.robots if BASE_LIMITS[r.base] is None]
+    if ideal:
+        return (f"--real: {', '.join(ideal)} {'is' if len(ideal) == 1 else 'are'} on the simulator's ideal "
+                f"base in roster {roster.source}; real robots need their TurtleBot3 model (--base or the "
+                f"roster's base): {fix}")
     if not args.config:
         return f"--real needs an arena configuration: {fix}"
-    w = load_config(args.config, scenario=args.scenario).world
+    cfg = load_config(args.config, scenario=args.scenario)
+    w = cfg.world
     lo, hi = ARENA_FIELD_M
     rlo, rhi = ARENA_R_CAP_M
     wrong = []
@@ -650,48 +741,11 @@ def real_problem(args: argparse.Namespace) -> str:
         wrong.append(f"world.r_cap {w.r_cap:g} m is not within {rlo:g}..{rhi:g} m")
     if wrong:
         return f"--real: {args.config} is not an arena configuration ({'; '.join(wrong)}): {fix}"
-    v_base, w_base = BASE_LIMITS[args.base]
-    robots = [(f"/{args.robot_prefix}0/defender", "defenders")]
-    if not args.no_attacker:
-        robots.append((f"/{args.attacker_robot}/attacker", "attacker"))
-    for fqn, what in robots:
-        given = params_from_files([Path(f) for f in args.params_file], fqn)
-        missing = [k for k in ("v_max", "omega_max") if k not in given]
-        if missing:
-            return (f"--real: the {what}' limits ({', '.join(missing)}) were not given explicitly; {fix}")
-        v, om = float(given["v_max"]), float(given["omega_max"])
-        if not (0.0 < v <= v_base and 0.0 < om <= w_base):
-            return (f"--real: the {what}' limits {v:g} m/s {om:g} rad/s are not within the {args.base}'s "
-                    f"{v_base:g} m/s {w_base:g} rad/s (--base picks another model); {fix}")
+    robots = [r for r in roster.robots if not (args.no_attacker and r.role == "attacker")]
+    problems = [p for p in roster.problems(cfg) if p.split(":", 1)[0] in {r.name for r in robots}]
+    if problems:
+        return f"--real: {'; '.join(problems)}: {fix}"
     return ""
-
-
-def robot_settings_problem(args: argparse.Namespace) -> str:
-    """Why the defenders' node parameters (their files, as ``d0`` would read them) do not fit the core
-    configuration of the run (empty: they do).  Checked before anything starts, so that a lab
-    configuration without the lab's node parameters is an error at once, not robots at the wrong speed."""
-    from formpursuit.settings.config import ConfigError
-    from formpursuit_nodes.kit.params import params_from_files
-    from formpursuit_nodes.robot.defender_node import PARAMS as DEFENDER_PARAMS
-
-    try:
-        cfg = load_config(args.config, scenario=args.scenario)
-    except ConfigError as exc:
-        return f"--config/--scenario: {exc}"
-    pdir = Path(args.params_dir) if args.params_dir else config_dir()
-    files = [pdir / "ros_defender.yaml", *(Path(f) for f in args.params_file)]
-    missing = [str(f) for f in files if not f.is_file() and f != pdir / "ros_defender.yaml"]
-    if missing:
-        return f"--params-file: no such file {missing[0]}"
-    given = params_from_files([f for f in files if f.is_file()], f"/{args.robot_prefix}0/defender")
-    defaults = {spec.name: spec.default for spec in DEFENDER_PARAMS}
-    rate_hz, v_max = (float(given.get(k, defaults[k])) for k in ("rate_hz", "v_max"))
-    problems = cfg.robot_settings_problems(rate_hz, v_max)
-    if not problems:
-        return ""
-    hint = " (for config/lab.yaml: --params-file config/ros_lab.yaml)" if args.config else ""
-    return ("the defenders' node parameters do not fit the configuration: " + "; ".join(problems)
-            + f"; give the node parameters that go with it{hint}")
 
 
 def plot_recording(recording: Path, out_dir: Path) -> None:

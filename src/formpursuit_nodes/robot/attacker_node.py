@@ -29,11 +29,10 @@ from formpursuit.robot.agent import VelocityEstimator
 from formpursuit.world.strategy import AttackerView, StrategyError, checked_input
 from formpursuit_msgs_py.poses import PlanarPose
 from formpursuit_msgs_py.qos import POSE_QOS
-from formpursuit_msgs_py.topics import pose_topic
 from formpursuit_nodes.kit.auth import auth_param_specs
 from formpursuit_nodes.kit.config import load_node_config
 from formpursuit_nodes.kit.params import ParamSpec
-from formpursuit_nodes.kit.poses import pose_param_specs
+from formpursuit_nodes.kit.poses import mocap_bodies, mocap_pose_topic, pose_param_specs
 from formpursuit_nodes.kit.spin import run_nodes
 from formpursuit_nodes.robot.robot_node import RobotNode, health_param_specs, safety_param_specs
 
@@ -89,10 +88,12 @@ class AttackerNode(RobotNode):
         log = self.get_logger()
         self._dec_pose = self.pose_decoder("pose")
         tmpl = p["pose_topic_template"]
-        self.create_subscription(PoseStamped, pose_topic(p["robot"], tmpl), self._guarded(self._on_own),
-                                 POSE_QOS)
+        bodies = mocap_bodies(p["mocap_bodies"])
+        self.create_subscription(PoseStamped, mocap_pose_topic(p["robot"], tmpl, bodies),
+                                 self._guarded(self._on_own), POSE_QOS)
         for j in range(p["team_size"]):  # no input may end the node (a guarded callback logs and counts)
-            self.create_subscription(PoseStamped, pose_topic(f"{p['defender_prefix']}{j}", tmpl),
+            topic = mocap_pose_topic(f"{p['defender_prefix']}{j}", tmpl, bodies)
+            self.create_subscription(PoseStamped, topic,
                                      self._guarded(functools.partial(self._on_defender, j)), POSE_QOS)
         self.open_commands(p["robot"])
         self.open_health(p["robot"], "attacker",

@@ -51,11 +51,11 @@ from formpursuit_msgs_py.poses import PlanarPose, decode_pose
 from formpursuit_msgs_py.qos import POSE_QOS, SHAPE_ESTIMATE_QOS, SHAPE_RATE_COMMAND_QOS
 from formpursuit_msgs_py.shape_rates import decode_shape_rates
 from formpursuit_msgs_py.shapes import SignedShape, decode_shape_any, encode_shape_estimate_v2
-from formpursuit_msgs_py.topics import pose_topic, shape_estimate_topic, shape_rate_command_topic
+from formpursuit_msgs_py.topics import shape_estimate_topic, shape_rate_command_topic
 from formpursuit_nodes.kit.auth import auth_param_specs, signer_for
 from formpursuit_nodes.kit.config import build_policy, load_node_config
 from formpursuit_nodes.kit.params import ParamSpec
-from formpursuit_nodes.kit.poses import pose_param_specs
+from formpursuit_nodes.kit.poses import mocap_bodies, mocap_pose_topic, pose_param_specs
 from formpursuit_nodes.kit.spin import run_nodes
 from formpursuit_nodes.robot.robot_node import RobotNode, health_param_specs, safety_param_specs
 
@@ -135,8 +135,9 @@ class DefenderNode(RobotNode):
         if problems:
             raise ValueError(
                 f"the node parameters disagree with the configuration {p['config'] or '(the paper field)'}: "
-                + "; ".join(problems) + ". Give the node parameters that go with it (parameters rate_hz and "
-                "v_max; for config/lab.yaml: --params-file config/ros_lab.yaml)")
+                + "; ".join(problems) + ". Give the node parameters that go with it (rate_hz = 1 / world.dt, "
+                "v_max = defender.u_max / defender.drag; formpursuit-launch sets both from the "
+                "configuration)")
         self.commanded: CommandedRatePolicy | None = None
         if p["policy"] == "commander":
             self.commanded = CommandedRatePolicy(timeout_s=p["command_timeout"])
@@ -187,6 +188,11 @@ class DefenderNode(RobotNode):
         tmpl = p["pose_input_template"] or p["pose_topic_template"]
         shape_in = p["shape_input_template"] or p["shape_topic_template"]
         guard = self._guarded
+        bodies = mocap_bodies(p["mocap_bodies"])
+
+        def pose_topic(robot: str, template: str) -> str:
+            return mocap_pose_topic(robot, template, bodies)
+
         self.create_subscription(PoseStamped, pose_topic(self.robot, tmpl), guard(self._on_own_pose),
                                  POSE_QOS)
         self.create_subscription(PoseStamped, pose_topic(p["attacker_robot"], tmpl),

@@ -32,7 +32,7 @@ from formpursuit_msgs_py.msgdefs import message_definition, type_name
 from formpursuit_msgs_py.qos import STATUS_QOS
 from formpursuit_msgs_py.topics import RECORDER_READY_TOPIC
 from formpursuit_nodes.kit.params import ParamSpec, declare_all
-from formpursuit_nodes.kit.poses import pose_param_specs
+from formpursuit_nodes.kit.poses import mocap_bodies, pose_param_specs
 from formpursuit_nodes.kit.spin import run_nodes
 from formpursuit_nodes.station.recording import KNOWN_TYPES, RUN_METADATA, TopicSpec, qos_yaml, run_topics
 
@@ -83,6 +83,7 @@ class RecorderNode(Node):
         self._closed = False
         specs = run_topics(p["team_size"], robot_prefix=p["robot_prefix"],
                            attacker_robot=p["attacker_robot"], pose_template=p["pose_topic_template"],
+                           bodies=mocap_bodies(p["mocap_bodies"]),
                            command_template=p["command_topic_template"],
                            shape_template=p["shape_topic_template"], stamped_cmd=p["stamped_cmd"],
                            clock=p["record_clock"])

@@ -112,13 +112,15 @@ def run_topics(
     shape_template: str = DEFAULT_SHAPE_ESTIMATE_TOPIC_TEMPLATE,
     stamped_cmd: bool = True,
     clock: bool = True,
+    bodies: dict[str, str] | None = None,
 ) -> list[TopicSpec]:
     """Every topic of a run with ``team_size`` defenders and one attacker, per the wire contract."""
     cmd_type = TwistStamped if stamped_cmd else Twist
     defenders = [f"{robot_prefix}{i}" for i in range(team_size)]
     out: list[TopicSpec] = []
     for robot in [*defenders, attacker_robot]:
-        out.append(TopicSpec(pose_topic(robot, pose_template), PoseStamped, "pose", robot))
+        out.append(TopicSpec(pose_topic((bodies or {}).get(robot, robot), pose_template), PoseStamped, "pose",
+                             robot))
         out.append(TopicSpec(command_topic(robot, command_template), cmd_type, "cmd", robot))
     for robot in defenders:
         out.append(TopicSpec(shape_estimate_topic(robot, shape_template), Float64MultiArray, "shape", robot))

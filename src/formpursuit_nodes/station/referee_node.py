@@ -28,14 +28,14 @@ from formpursuit.sim.referee import EpisodeState, Referee
 from formpursuit_msgs_py.decoding import SafeDecoder, ThrottledWarner
 from formpursuit_msgs_py.poses import PlanarPose, decode_pose
 from formpursuit_msgs_py.qos import COMMAND_QOS, POSE_QOS
-from formpursuit_msgs_py.topics import command_topic, pose_topic
+from formpursuit_msgs_py.topics import command_topic
 from formpursuit_nodes.kit.auth import signing_param_specs, status_signer
 from formpursuit_nodes.kit.clock import clock_seconds
 from formpursuit_nodes.kit.config import load_node_config
 from formpursuit_nodes.kit.health import HealthGate
 from formpursuit_nodes.kit.judge import RecorderGate, episode_param_specs, status_announcer
 from formpursuit_nodes.kit.params import ParamSpec, declare_all
-from formpursuit_nodes.kit.poses import pose_is_fresh, pose_param_specs
+from formpursuit_nodes.kit.poses import mocap_bodies, mocap_pose_topic, pose_is_fresh, pose_param_specs
 from formpursuit_nodes.kit.spin import run_nodes
 
 PARAMS: list[ParamSpec] = [
@@ -82,8 +82,9 @@ class RefereeNode(Node):
         frame = p["frame_id"] or None
         self._dec: SafeDecoder[PoseStamped, PlanarPose] = SafeDecoder(
             lambda m: decode_pose(m, expected_frame_id=frame), log, what="mocap pose")
+        bodies = mocap_bodies(p["mocap_bodies"])
         for k, name in enumerate(self.names):
-            self.create_subscription(PoseStamped, pose_topic(name, p["pose_topic_template"]),
+            self.create_subscription(PoseStamped, mocap_pose_topic(name, p["pose_topic_template"], bodies),
                                      functools.partial(self._on_pose, k), POSE_QOS)
         # which nodes are up: the first message on each cmd_vel (the attacker's only if asked)
         self.commanded = [not p["wait_for_commands"]] * (n + 1)

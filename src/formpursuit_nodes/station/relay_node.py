@@ -26,9 +26,9 @@ from std_msgs.msg import Float64MultiArray
 
 from formpursuit.evaluation.link_faults import FaultSpec, LinkFaults
 from formpursuit_msgs_py.qos import POSE_QOS, SHAPE_ESTIMATE_QOS
-from formpursuit_msgs_py.topics import pose_topic, shape_estimate_topic
+from formpursuit_msgs_py.topics import shape_estimate_topic
 from formpursuit_nodes.kit.params import ParamSpec, declare_all
-from formpursuit_nodes.kit.poses import pose_param_specs
+from formpursuit_nodes.kit.poses import mocap_bodies, mocap_pose_topic, pose_param_specs
 from formpursuit_nodes.kit.spin import run_nodes
 
 PARAMS: list[ParamSpec] = [
@@ -50,8 +50,10 @@ class RelayNode(Node):
         seeds = np.random.SeedSequence(p["seed"])
         robots = [f"{p['robot_prefix']}{i}" for i in range(p["team_size"])]
         pose_t, shape_t = p["pose_topic_template"], p["shape_topic_template"]
+        bodies = mocap_bodies(p["mocap_bodies"])
         streams: list[tuple[type, str, Any]] = [
-            (PoseStamped, pose_topic(r, pose_t), POSE_QOS) for r in [*robots, p["attacker_robot"]]]
+            (PoseStamped, mocap_pose_topic(r, pose_t, bodies), POSE_QOS)
+            for r in [*robots, p["attacker_robot"]]]
         streams += [(Float64MultiArray, shape_estimate_topic(r, shape_t), SHAPE_ESTIMATE_QOS) for r in robots]
         self.links: dict[str, LinkFaults] = {}
         self.queue: list[tuple[float, int, Any, Any]] = []

@@ -38,11 +38,11 @@ from formpursuit_msgs_py.poses import decode_pose
 from formpursuit_msgs_py.qos import POSE_QOS, SHAPE_ESTIMATE_QOS, STATUS_QOS
 from formpursuit_msgs_py.shapes import encode_shape_estimate, encode_shape_estimate_v2
 from formpursuit_msgs_py.status import EpisodeState, EpisodeStatus, encode_status, encode_status_v2
-from formpursuit_msgs_py.topics import EPISODE_STATUS_TOPIC, pose_topic, shape_estimate_topic
+from formpursuit_msgs_py.topics import EPISODE_STATUS_TOPIC, shape_estimate_topic
 from formpursuit_nodes.kit.clock import clock_seconds
 from formpursuit_nodes.kit.config import load_node_config
 from formpursuit_nodes.kit.params import ParamSpec, declare_all
-from formpursuit_nodes.kit.poses import pose_param_specs
+from formpursuit_nodes.kit.poses import mocap_bodies, mocap_pose_topic, pose_param_specs
 from formpursuit_nodes.kit.spin import run_nodes
 
 MODES = frozenset({"spoof", "replay", "absurd", "status"})
@@ -80,8 +80,9 @@ class RogueNode(Node):
         self.seen: set[bytes] = set()
         self.mine: set[bytes] = set()
         tmpl, shape_tmpl = p["pose_topic_template"], p["shape_topic_template"]
+        bodies = mocap_bodies(p["mocap_bodies"])
         for robot in (self.victim, p["attacker_robot"]):
-            self.create_subscription(PoseStamped, pose_topic(robot, tmpl),
+            self.create_subscription(PoseStamped, mocap_pose_topic(robot, tmpl, bodies),
                                      functools.partial(self._on_pose, robot), POSE_QOS)
         names = {j: f"{p['robot_prefix']}{j}" for j in range(p["team_size"])}
         self.shape_pubs = {j: self.create_publisher(Float64MultiArray, shape_estimate_topic(r, shape_tmpl),

@@ -31,11 +31,11 @@ from formpursuit_msgs_py.markers import cylinder, line_strip, sphere, sphere_lis
 from formpursuit_msgs_py.poses import PlanarPose, decode_pose
 from formpursuit_msgs_py.qos import MARKERS_QOS, POSE_QOS, SHAPE_ESTIMATE_QOS
 from formpursuit_msgs_py.shapes import ShapeEstimate, ShapeEstimateFilter
-from formpursuit_msgs_py.topics import MARKERS_TOPIC, pose_topic, shape_estimate_topic
+from formpursuit_msgs_py.topics import MARKERS_TOPIC, shape_estimate_topic
 from formpursuit_nodes.kit.clock import clock_seconds
 from formpursuit_nodes.kit.config import load_node_config
 from formpursuit_nodes.kit.params import ParamSpec, declare_all
-from formpursuit_nodes.kit.poses import pose_param_specs
+from formpursuit_nodes.kit.poses import mocap_bodies, mocap_pose_topic, pose_param_specs
 from formpursuit_nodes.kit.spin import run_nodes
 
 PARAMS: list[ParamSpec] = [
@@ -81,8 +81,8 @@ class ViewNode(Node):
             lambda m: decode_pose(m, expected_frame_id=frame), log, what="mocap pose")
         self._dec_shape = ShapeEstimateFilter(log, known_ids=range(n))
         att = p["attacker_robot"]
-        self.create_subscription(PoseStamped, pose_topic(att, p["pose_topic_template"]),
-                                 functools.partial(self._on_pose, att), POSE_QOS)
+        topic = mocap_pose_topic(att, p["pose_topic_template"], mocap_bodies(p["mocap_bodies"]))
+        self.create_subscription(PoseStamped, topic, functools.partial(self._on_pose, att), POSE_QOS)
         for name in self.defenders:
             self.create_subscription(Float64MultiArray, shape_estimate_topic(name, p["shape_topic_template"]),
                                      self._on_shape, SHAPE_ESTIMATE_QOS)

@@ -1,0 +1,76 @@
+"""How a roster's robots become node parameters: the one mapping the launcher and the simulator node use.
+
+The roster (:mod:`formpursuit.settings.roster`) says what each robot is; the nodes take parameters.  A
+robot's node and its safety layer get its limits (top speed from the configuration, turn rate from the
+roster), its base's command topic and type and the team's mocap bodies; the simulator gets every robot's
+base model, limits and topics.  Pure Python (no rclpy), so the launcher's plan is built without a ROS
+context.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from formpursuit.settings.config import Config
+    from formpursuit.settings.roster import Roster, RosterRobot
+
+SIM_BASES = {"ideal": "ideal", "burger": "burger", "waffle": "waffle_pi", "waffle_pi": "waffle_pi"}
+"""The simulator's base model of each roster base (a Waffle's motors and wheels are the Waffle Pi's)."""
+
+
+def bodies_param(roster: Roster) -> str:
+    """The ``mocap_bodies`` parameter of every node of the roster's run (``robot=body,...``)."""
+    return ",".join(f"{name}={body}" for name, body in roster.mocap_bodies().items())
+
+
+def top_speed(robot: RosterRobot, cfg: Config) -> float:
+    """The speed ``robot`` drives at and is clamped to: its side's top speed in the configuration."""
+    return cfg.defender.v_max if robot.role == "defender" else cfg.attacker.v_max
+
+
+def team_params(roster: Roster) -> dict[str, object]:
+    """Who is in the team: what every node of a run is told (names, size, and the mocap bodies when a
+    robot's is not its name)."""
+    bodies = bodies_param(roster)
+    return {"team_size": roster.team_size, "robot_prefix": roster.prefix,
+            "attacker_robot": roster.attacker_name, **({"mocap_bodies": bodies} if bodies else {})}
+
+
+def robot_params(roster: Roster, name: str, cfg: Config) -> dict[str, object]:
+    """The parameters robot ``name``'s own node and its safety layer take from the roster: its limits, its
+    base's command topic and type, and the tick rate of the configuration."""
+    robot = roster.robot(name)
+    return {"v_max": top_speed(robot, cfg), "omega_max": robot.omega_max, "stamped_cmd": robot.stamped,
+            "command_topic_template": command_template(robot), "rate_hz": 1.0 / cfg.world.dt}
+
+
+def command_template(robot: RosterRobot) -> str:
+    """The roster's command topic pattern as the nodes' template (``{name}`` becomes ``{robot}``)."""
+    return robot.command_topic.replace("{name}", "{robot}")
+
+
+def sim_robots(roster: Roster) -> list[RosterRobot]:
+    """The robots the simulator stands in for (defenders, then the attacker), checked: one base model and
+    one command type for all (the simulator's model of the bases is one), an attacker present."""
+    robots = list(roster.robots)
+    if roster.attacker is None:
+        raise ValueError(f"roster {roster.source}: the simulator needs an attacker in the roster")
+    models = {SIM_BASES[r.base] for r in robots}
+    if len(models) > 1:
+        raise ValueError(f"roster {roster.source}: the simulator models one base for every robot, got "
+                         f"{', '.join(sorted(models))}")
+    if len({r.command_type for r in robots}) > 1:
+        raise ValueError(f"roster {roster.source}: the simulator takes one command type for every robot")
+    return robots
+
+
+def sim_params(roster: Roster) -> dict[str, object]:
+    """The simulator node's parameters from the roster (the limits are each robot's, read by the node from
+    the roster file itself: :func:`sim_robots`)."""
+    robots = sim_robots(roster)
+    return {**team_params(roster), "base_model": SIM_BASES[robots[0].base], "stamped_cmd": robots[0].stamped}
+
+
+__all__ = ["SIM_BASES", "bodies_param", "command_template", "robot_params", "sim_params", "sim_robots",
+           "team_params", "top_speed"]
