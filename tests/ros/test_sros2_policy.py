@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from pathlib import Path
 from xml.etree import ElementTree as ET
 
 import pytest
@@ -50,6 +51,21 @@ def test_the_command_writes_the_file(tmp_path) -> None:  # type: ignore[no-untyp
     out = tmp_path / "policy.xml"
     assert main(["--defenders", "3", "--out", str(out)]) == 0
     assert set(_grants(out.read_text())) == {"d0", "d1", "d2", "a", "sim", "cmdr", "rec"}
+
+
+def test_a_roster_gives_the_robots_their_mocap_bodies_and_base_topics(tmp_path: Path) -> None:
+    roster = tmp_path / "roster.yaml"
+    roster.write_text("defaults:\n  all: {backend: real, base: burger, command_topic: '/tb/{name}/cmd_vel'}\n"
+                      "  defender: {omega_max: 1.2}\n  attacker: {omega_max: 2.4}\nrobots:\n"
+                      "  d0: {role: defender}\n  d1: {role: defender, body: tb3_1}\n  a: {role: attacker}\n")
+    out = tmp_path / "policy.xml"
+    assert main(["--roster", str(roster), "--out", str(out)]) == 0
+    g = _grants(out.read_text())
+    assert set(g) == {"d0", "d1", "a", "ref", "mocap", "cmdr", "rec"}  # a real roster: referee and mocap
+    assert "/vrpn_mocap/tb3_1/pose" in g["mocap"]["publish"]
+    assert "/vrpn_mocap/d1/pose" not in g["mocap"]["publish"]
+    assert "/vrpn_mocap/tb3_1/pose" in g["d0"]["subscribe"]
+    assert g["d1"]["publish"] - set(ROS_TOPICS) == {"/d1/shape_estimate", "/tb/d1/cmd_vel"}
 
 
 def test_a_defender_reads_only_the_team_rates_and_its_own() -> None:

@@ -25,11 +25,11 @@ from formpursuit_msgs_py.topics import (
     CLOCK_TOPIC,
     EPISODE_STATUS_TOPIC,
     RECORDER_READY_TOPIC,
-    command_topic,
     pose_topic,
     shape_estimate_topic,
     shape_rate_command_topic,
 )
+from formpursuit_msgs_py.topics import command_topic as base_command_topic
 
 ENCLAVE_ROOT = "/formpursuit"
 ROS_TOPICS = ("/rosout", "/parameter_events")
@@ -58,10 +58,17 @@ def _enclave(root: ET.Element, name: str) -> ET.Element:
     return ET.SubElement(enclave, "profiles")
 
 
-def team_policy(defenders: int, prefix: str = "d", attacker: str = "a", real: bool = False) -> ET.Element:
-    """The policy document of a run of ``defenders`` defenders (module doc)."""
+def team_policy(defenders: int, prefix: str = "d", attacker: str = "a", real: bool = False,
+                bodies: dict[str, str] | None = None,
+                command_template: str = "/{robot}/cmd_vel") -> ET.Element:
+    """The policy document of a run of ``defenders`` defenders (module doc); ``bodies``: robots tracked under
+    another mocap body (the roster's), ``command_template``: the bases' command topics."""
     robots = [f"{prefix}{i}" for i in range(defenders)]
-    poses = [pose_topic(r) for r in [*robots, attacker]]
+    poses = [pose_topic((bodies or {}).get(r, r)) for r in [*robots, attacker]]
+
+    def command_topic(robot: str) -> str:
+        return base_command_topic(robot, command_template)
+
     shapes = [shape_estimate_topic(r) for r in robots]
     rates = [shape_rate_command_topic(), *(shape_rate_command_topic(r) for r in robots)]
     policy = ET.Element("policy", version="0.2.0")
@@ -86,8 +93,9 @@ def team_policy(defenders: int, prefix: str = "d", attacker: str = "a", real: bo
     return policy
 
 
-def policy_xml(defenders: int, prefix: str = "d", attacker: str = "a", real: bool = False) -> str:
-    root = team_policy(defenders, prefix, attacker, real)
+def policy_xml(defenders: int, prefix: str = "d", attacker: str = "a", real: bool = False,
+               bodies: dict[str, str] | None = None, command_template: str = "/{robot}/cmd_vel") -> str:
+    root = team_policy(defenders, prefix, attacker, real, bodies, command_template)
     ET.indent(root, space="  ")
     return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
 
@@ -95,6 +103,9 @@ def policy_xml(defenders: int, prefix: str = "d", attacker: str = "a", real: boo
 def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m formpursuit_nodes.launch.sros2_policy",
                                  description=__doc__.split("\n\n")[0])
+    ap.add_argument("--roster", default="", metavar="FILE.yaml",
+                    help="the deployment's roster: its robots, mocap bodies, command topics and backend "
+                         "(the flags below are then ignored)")
     ap.add_argument("--defenders", type=int, default=6)
     ap.add_argument("--robot-prefix", default="d")
     ap.add_argument("--attacker-robot", default="a")
@@ -104,7 +115,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     ns = ap.parse_args(argv)
     if ns.defenders < 1:
         ap.error("--defenders must be >= 1")
-    text = policy_xml(ns.defenders, ns.robot_prefix, ns.attacker_robot, ns.real)
+    if ns.roster:
+        from formpursuit.settings.config import ConfigError
+        from formpursuit.settings.roster import load_roster
+        from formpursuit_nodes.kit.roster import command_template
+
+        try:
+            roster = load_roster(ns.roster)
+        except ConfigError as exc:
+            ap.error(str(exc))
+        text = policy_xml(roster.team_size, roster.prefix, roster.attacker_name, roster.backend == "real",
+                          roster.mocap_bodies(), command_template(roster.robots[0]))
+    else:
+        text = policy_xml(ns.defenders, ns.robot_prefix, ns.attacker_robot, ns.real)
     if ns.out:
         Path(ns.out).write_text(text)
         print(f"wrote {ns.out}", file=sys.stderr)
