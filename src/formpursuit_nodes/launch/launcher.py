@@ -638,8 +638,9 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
     if args.no_auth and (args.auth or args.keys):
         ap.error("--no-auth contradicts --auth/--keys")
     if args.real and not args.no_auth and not args.keys:
-        ap.error("--real authenticates the team's messages: give --keys DIR (make it with `formpursuit keys "
-                 "init DIR --names d0,d1,...,a,ref`) or, knowing what it means (docs/security.md), --no-auth")
+        ap.error("a real run (--real, or a real roster) authenticates the team's messages: give --keys DIR "
+                 "(make it with `formpursuit keys init DIR --names d0,d1,...,a,ref`) or, knowing what it "
+                 "means (docs/security.md), --no-auth")
     if args.keys and not Path(args.keys).is_dir():
         ap.error(f"--keys {args.keys}: no such directory (make it with `formpursuit keys init`)")
     if args.trim_f is not None and args.trim_f < 0:
