@@ -113,6 +113,9 @@ def test_a_base_too_slow_for_the_plan_is_a_problem() -> None:
                  "a": {"role": "attacker", "omega_max": 1}}}, r"the same command_type"),
     ({"robots": {"d0": {"role": "defender", "omega_max": 1, "command_topic": "/x/{name}/cmd"},
                  "a": {"role": "attacker", "omega_max": 1}}}, r"the same command_topic"),
+    ({"defaults": {"all": {"command_topic": "/cmd_vel"}},
+      "robots": {"d0": {"role": "defender", "omega_max": 1}, "a": {"role": "attacker", "omega_max": 1}}},
+     r"gives every robot the same topic: put \{name\} in it"),
     ({"robots": {"0d": {"role": "defender", "omega_max": 1}}}, r"a robot's name must be letters"),
 ])
 def test_bad_rosters_are_clear_errors(change: dict[str, object], message: str) -> None:

@@ -40,6 +40,33 @@ def test_committed_launch_files_are_the_generated_ones(tmp_path: Path) -> None:
     assert bringup.check(tmp_path) == [written[0].name]  # a stale file is found
 
 
+def test_a_lab_writes_the_launch_files_of_its_own_roster(tmp_path: Path) -> None:
+    """``write --roster`` makes the three files from a lab's roster: its robots, its mocap bodies, its
+    turn rates; the simulated team rehearses it (``--sim``), the simulator reading that roster."""
+    roster = tmp_path / "our_lab.yaml"
+    roster.write_text(f"config: {REPO / 'config' / 'lab.yaml'}\n"
+                      f"params_files: [{REPO / 'config' / 'ros_lab.yaml'}]\n"
+                      "defaults:\n  all: {backend: real, base: burger}\n  defender: {omega_max: 1.0}\n"
+                      "  attacker: {omega_max: 2.0}\nrobots:\n  d0: {role: defender, body: tb3_07}\n"
+                      "  d1: {role: defender}\n  a: {role: attacker}\n")
+    out = tmp_path / "launch"
+    assert bringup.main(["write", "--roster", str(roster), "--out", str(out)]) == 0
+    sim = _table(out / "sim_team.launch.py", "NODES")
+    by_label = {s["label"]: s for s in sim}
+    assert by_label["sim"]["parameters"]["roster"] == str(roster)
+    assert by_label["sim"]["parameters"]["base_model"] == "burger"
+    assert by_label["d1"]["parameters"]["omega_max"] == 1.0
+    assert by_label["a"]["parameters"]["omega_max"] == 2.0
+    for label in ("sim", "d0", "d1", "a", "view"):  # every node that reads poses hears d0 at its body
+        assert by_label[label]["parameters"]["mocap_bodies"] == "d0=tb3_07", label
+    real = {s["label"] for s in _table(out / "real_team.launch.py", "NODES")}
+    assert "ref" in real and "sim" not in real
+    assert list(_table(out / "robot.launch.py", "ROBOTS")) == ["d0", "d1", "a"]
+    with pytest.raises(SystemExit) as refused:  # never over the shipped files
+        bringup.main(["write", "--roster", str(roster)])
+    assert refused.value.code == 2
+
+
 class _Ref:
     def __init__(self, name: str) -> None:
         self.name = name

@@ -75,13 +75,52 @@ def test_a_parameter_file_may_not_say_what_the_roster_says(tmp_path: Path) -> No
 def test_real_refuses_limits_beyond_the_base(tmp_path: Path) -> None:
     # a Waffle turns slower than the lab's attacker is allowed to (2.4 rad/s)
     err = _refusal("--roster", REAL_ROSTER, "--defenders", "2", "--base", "waffle")
-    assert "a: omega_max 2.4 rad/s is beyond its base's 1.82 rad/s (waffle)" in err and FIX in err, err
+    assert "a: omega_max 2.4 rad/s is beyond its base's 1.82 rad/s (waffle)" in err, err
+    assert f"edit the roster ({REAL_ROSTER}), or give --base" in err, err  # the file in use, not another
     # a roster whose defenders turn faster than a Burger can
     quick = _write(tmp_path, "quick.yaml", f"config: {LAB}\n"
                    "defaults:\n  all: {backend: real, base: burger}\nrobots:\n"
                    "  d0: {role: defender, omega_max: 3.0}\n  a: {role: attacker, omega_max: 2.4}\n")
     err = _refusal("--roster", quick)
     assert "d0: omega_max 3 rad/s is beyond its base's 2.84 rad/s (burger)" in err, err
+
+
+def test_what_a_lab_user_trips_over_is_refused_before_anything_starts(tmp_path: Path) -> None:
+    # the old lab command line: the lab's arena with the paper's ideal robots (turning at 4 rad/s)
+    err = _refusal("--config", LAB, "--params-file", str(REPO / "config" / "ros_lab.yaml"))
+    assert "is a lab's arena but every robot of roster" in err and "--roster config/rosters/lab.yaml" in err
+    # a configuration that does not load, and a roster without the attacker
+    assert "--config/--scenario: scenario 'nosuch': unknown" in _refusal("--scenario", "nosuch")
+    alone = _write(tmp_path, "alone.yaml", "robots:\n  d0: {role: defender, omega_max: 1.0}\n")
+    assert f"roster {alone} lists no attacker" in _refusal("--roster", alone)
+    # a flag's mistake is blamed on the flag
+    err = _refusal("--attacker-robot", "d3")
+    assert err.count("--attacker-robot d3 with roster") == 1 and "listed twice: d3" in err, err
+    # the simulator models one base for all
+    mixed = _write(tmp_path, "mixed.yaml", "defaults: {all: {omega_max: 1.0, base: burger}}\nrobots:\n"
+                   "  d0: {role: defender}\n  a: {role: attacker, base: waffle_pi}\n")
+    assert "the simulator models one base for every robot" in _refusal("--roster", mixed)
+
+
+def test_a_real_roster_can_be_rehearsed_in_the_simulator_and_a_person_may_drive_the_attacker(
+        tmp_path: Path) -> None:
+    args = parse_args(["--roster", REAL_ROSTER, "--sim", "--defenders", "2"])
+    assert not args.real and args.roster.backend == "sim"
+    assert {r.base for r in args.roster.robots} == {"burger"}
+    plan = {c.name: " ".join(c.argv) for c in build_children(args, tmp_path / "r.json", tmp_path)}
+    assert "sim" in plan and "ref" not in plan and "base_model:=burger" in plan["sim"]
+    from formpursuit.security.keys import init_keys
+
+    keys = tmp_path / "keys"
+    init_keys(keys, ["d0", "d1", "a", "ref"])
+    human = _write(tmp_path, "human.yaml", f"config: {LAB}\n"
+                   "defaults: {all: {backend: real, base: burger}}\nrobots:\n"
+                   "  d0: {role: defender, omega_max: 1.2}\n  d1: {role: defender, omega_max: 1.2}\n"
+                   "  a: {role: attacker, base: ideal, omega_max: 9.0, body: person}\n")
+    args = parse_args(["--roster", human, "--keys", str(keys), "--no-attacker"])  # nobody drives a's base
+    assert args.real and args.no_attacker
+    plan = {c.name: " ".join(c.argv) for c in build_children(args, tmp_path / "r.json", tmp_path)}
+    assert "a" not in plan and "mocap_bodies:=a=person" in plan["ref"]  # the referee tracks the person
 
 
 def test_real_with_the_lab_roster_is_accepted(tmp_path: Path) -> None:

@@ -69,17 +69,21 @@ def test_params_from_files_follows_the_ros_section_rules(tmp_path: Path) -> None
 
 def test_the_roster_gives_each_robot_its_speed_turn_rate_and_tick_from_one_source(
         capsys: pytest.CaptureFixture[str]) -> None:
-    """The lab's world with the paper's roster still drives the lab's speeds: the top speed and the tick are
-    the configuration's, not a second file's (before the roster, that pairing was a refused mismatch)."""
+    """The top speed and the tick are the configuration's, the turn rate the roster's: no second file says
+    them (before the roster, the node parameter files did, and a mismatch had to be refused)."""
     from formpursuit.settings.config import config_dir
     from formpursuit_nodes.launch.launcher import build_children, parse_args
 
     lab = str(config_dir() / "lab.yaml")
-    args = parse_args(["--config", lab, "--defenders", "2"])
+    slow = config_dir() / "rosters" / "lab.yaml"
+    args = parse_args(["--roster", str(slow), "--defenders", "2", "--config", str(config_dir() / "lab.yaml")])
     plan = {c.name: " ".join(c.argv) for c in build_children(args, Path("/nonexistent/r.json"), Path("/tmp"))}
-    assert "v_max:=0.1 -p omega_max:=4.0" in plan["d0"] and "rate_hz:=15.0" in plan["d0"]
-    assert "v_max:=0.15 -p omega_max:=6.0" in plan["a_safety"]
-    lab_run = parse_args(["--roster", str(config_dir() / "rosters" / "lab.yaml")])
+    assert "v_max:=0.1 -p omega_max:=1.2" in plan["d0"] and "rate_hz:=15.0" in plan["d0"]
+    assert "v_max:=0.15 -p omega_max:=2.4" in plan["a_safety"]
+    paper = {c.name: " ".join(c.argv) for c in build_children(parse_args(["--defenders", "2"]),
+                                                               Path("/nonexistent/r.json"), Path("/tmp"))}
+    assert "v_max:=2.0 -p omega_max:=4.0" in paper["d0"] and "v_max:=2.5 -p omega_max:=6.0" in paper["a"]
+    lab_run = parse_args(["--roster", str(slow)])
     assert lab_run.config == lab and lab_run.defenders == 6
     assert parse_args([]).config is None  # the paper field with its own roster
     with pytest.raises(SystemExit):

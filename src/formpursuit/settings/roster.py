@@ -396,6 +396,9 @@ def _check(roster: Roster) -> None:
     if any(r.role == "attacker" and r.name.startswith(prefix) and r.name[len(prefix):].isdigit()
            for r in robots):
         raise ConfigError(f"{where}: the attacker's name must not look like a defender's ({prefix}<index>)")
+    if len(robots) > 1 and "{name}" not in robots[0].command_topic:
+        raise ConfigError(f"{where}: command_topic {robots[0].command_topic!r} gives every robot the same "
+                          "topic: put {name} in it (e.g. /{name}/cmd_vel)")
     for key in ("command_topic", "command_type"):
         values = {getattr(r, key) for r in robots}
         if len(values) > 1:  # the nodes take one template and one type for the whole team

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import ast
+import dataclasses
 import os
 import sys
 import tempfile
@@ -49,6 +50,9 @@ class LaunchFile:
     argv: tuple[str, ...]
     doc: str
     per_robot: bool = False
+    own_files: bool = False
+    """A lab's own launch file (``write --roster``): files outside ``config/`` (its roster, its parameter
+    files) are named by their paths on this machine instead of refused."""
 
 
 LAUNCH_FILES: tuple[LaunchFile, ...] = (
@@ -110,8 +114,10 @@ class _Config:
         return f"_config({self.name!r})"
 
 
-def node_spec(child: Child, exes: dict[str, tuple[str, str]], cfg: Path) -> dict[str, Any]:
-    """One child of the plan as the data of a launch ``Node``."""
+def node_spec(child: Child, exes: dict[str, tuple[str, str]], cfg: Path,
+              own_files: bool = False) -> dict[str, Any]:
+    """One child of the plan as the data of a launch ``Node`` (``own_files``:
+    :attr:`LaunchFile.own_files`)."""
     argv = child.argv
     if argv[1:2] != ["-m"]:
         raise ValueError(f"{child.name}: not a 'python -m module' child: {argv[:3]}")
@@ -123,7 +129,7 @@ def node_spec(child: Child, exes: dict[str, tuple[str, str]], cfg: Path) -> dict
     ros_at = argv.index("--ros-args")
     arguments = argv[3:ros_at]
     name = namespace = ""
-    params_files: list[_Config] = []
+    params_files: list[_Config | str] = []
     params: dict[str, Any] = {}
     rest = argv[ros_at + 1:]
     for flag, value in zip(rest[::2], rest[1::2], strict=True):
@@ -133,9 +139,9 @@ def node_spec(child: Child, exes: dict[str, tuple[str, str]], cfg: Path) -> dict
             namespace = value.split(":=", 1)[1]
         elif flag == "--params-file":
             ref = _config_ref(value, cfg)
-            if ref is None:
+            if ref is None and not own_files:
                 raise ValueError(f"{child.name}: parameter file {value} is not in config/")
-            params_files.append(_Config(ref))
+            params_files.append(value if ref is None else _Config(ref))
         elif flag == "-p":
             key, _, text = value.partition(":=")
             parsed = yaml.safe_load(text)
@@ -146,7 +152,8 @@ def node_spec(child: Child, exes: dict[str, tuple[str, str]], cfg: Path) -> dict
                 continue
             if isinstance(parsed, str) and (ref := _config_ref(parsed, cfg)) is not None:
                 params[key] = _Config(ref)
-            elif isinstance(parsed, str) and Path(parsed).is_absolute() and Path(parsed).exists():
+            elif (isinstance(parsed, str) and Path(parsed).is_absolute() and Path(parsed).exists()
+                  and not own_files):
                 # a file of this machine (a topic name like /{robot}/cmd_vel_team is absolute too, not a file)
                 raise ValueError(f"{child.name}: parameter {key} names a path outside config/: {parsed}")
             else:
@@ -294,13 +301,14 @@ def render(entry: LaunchFile) -> str:
     deciding = next((c.name for c in children if c.name in ("sim", REFEREE)), None)
     head = HEADER.format(doc=entry.doc[0].upper() + entry.doc[1:], argv=" ".join(entry.argv))
     if not entry.per_robot:
-        specs = [node_spec(c, exes, cfg) for c in children]
+        specs = [node_spec(c, exes, cfg, entry.own_files) for c in children]
         data = f"END_WITH = {deciding!r}\n\nNODES = {_fmt(specs, 0)}\n"
         return head + data + BODY + TEAM_TAIL
     # each robot's own processes: those in its namespace (its node, and e.g. its safety layer); the
     # team-wide ones (referee, view) stay on the operator's computer
     names = robot_names(entry)
-    robots = {r: [node_spec(c, exes, cfg) for c in children if _namespace_of(c) == r] for r in names}
+    robots = {r: [node_spec(c, exes, cfg, entry.own_files) for c in children if _namespace_of(c) == r]
+              for r in names}
     empty = [r for r, specs in robots.items() if not specs]
     if empty:
         raise ValueError(f"{entry.name}: no process of the plan runs in the namespace of {empty}")
@@ -309,10 +317,22 @@ def render(entry: LaunchFile) -> str:
     return head + data + BODY + ROBOT_TAIL
 
 
-def write(out_dir: Path = LAUNCH_DIR) -> list[Path]:
+def for_roster(roster: str | Path) -> tuple[LaunchFile, ...]:
+    """:data:`LAUNCH_FILES` for a lab's own roster: the same command lines with that file, simulated for
+    ``sim_team.launch.py`` (a rehearsal, ``--sim``) and real for the others (``--real``)."""
+    out = []
+    for entry in LAUNCH_FILES:
+        argv = list(entry.argv)
+        argv[argv.index("--roster") + 1] = str(Path(roster).resolve())
+        argv.append("--sim" if entry.name == "sim_team.launch.py" else "--real")
+        out.append(dataclasses.replace(entry, argv=tuple(argv), own_files=True))
+    return tuple(out)
+
+
+def write(out_dir: Path = LAUNCH_DIR, entries: Sequence[LaunchFile] = LAUNCH_FILES) -> list[Path]:
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = []
-    for entry in LAUNCH_FILES:
+    for entry in entries:
         path = out_dir / entry.name
         path.write_text(render(entry))
         paths.append(path)
@@ -329,9 +349,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="formpursuit-bringup", description=__doc__.split("\n\n")[0])
     ap.add_argument("action", choices=("write", "check"))
     ap.add_argument("--out", default=str(LAUNCH_DIR), help="folder of the launch files")
+    ap.add_argument("--roster", default="", metavar="FILE.yaml",
+                    help="write: the launch files of this roster (a lab's own) instead of the shipped lab's; "
+                         "give --out a folder of your own")
     ns = ap.parse_args(sys.argv[1:] if argv is None else argv)
+    if ns.roster and (ns.action != "write" or Path(ns.out).resolve() == LAUNCH_DIR.resolve()):
+        ap.error("--roster writes a lab's own launch files: use it with write and an --out folder of your "
+                 "own")
     if ns.action == "write":
-        for path in write(Path(ns.out)):
+        entries = for_roster(ns.roster) if ns.roster else LAUNCH_FILES
+        try:
+            paths = write(Path(ns.out), entries)
+        except SystemExit as exc:  # the launcher refused the roster's command line (its message is printed)
+            return int(exc.code or 2)
+        for path in paths:
             print(f"formpursuit-bringup: wrote {path}")
         return 0
     stale = check(Path(ns.out))

@@ -95,8 +95,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import IO
 
-from formpursuit.settings.config import config_dir, load_config
-from formpursuit.settings.roster import BASE_LIMITS
+from formpursuit.settings.config import Config, config_dir, load_config
+from formpursuit.settings.roster import BASE_LIMITS, Roster, RosterRobot
 from formpursuit.world.spawn import episode_rngs, spawn
 from formpursuit_msgs_py.topics import (
     DEFAULT_POSE_TOPIC_TEMPLATE,
@@ -184,6 +184,9 @@ ROSTER_KEYS: dict[str, tuple[str, ...]] = {
                    "robot_prefix", "attacker_robot", "mocap_bodies", "roster"),
     "referee": ("stamped_cmd", "command_topic_template", "team_size", "robot_prefix", "attacker_robot",
                 "mocap_bodies"),
+    "recorder": ("stamped_cmd", "command_topic_template", "team_size", "robot_prefix", "attacker_robot",
+                 "mocap_bodies"),
+    "view": ("team_size", "robot_prefix", "attacker_robot", "mocap_bodies"),
 }
 """Node parameters whose one source is the roster (or, for speeds and the tick rate, the configuration):
 a parameter file that sets one is refused (:func:`roster_key_problem`), so no file says otherwise unseen."""
@@ -200,11 +203,12 @@ def roster_key_problem(args: argparse.Namespace) -> str:
     if missing:
         return f"--params-file: no such file {missing[0]}"
     roster = args.roster
-    nodes = {"defender": f"/{roster.prefix}0/defender", "attacker": f"/{roster.attacker_name}/attacker",
-             "safety": f"/{roster.prefix}0/safety", "sim_bridge": "/sim/sim_bridge",
-             "referee": "/referee/referee"}
+    nodes = [("sim_bridge", "/sim/sim_bridge"), ("referee", "/referee/referee"),
+             ("recorder", "/recorder/recorder"), ("view", "/view/view")]
+    for r in roster.robots:  # every robot's own node and safety layer (a file may name one robot's section)
+        nodes += [(r.role, f"/{r.name}/{r.role}"), ("safety", f"/{r.name}/safety")]
     for path in (f for f in files if f.is_file()):
-        for node, fqn in nodes.items():
+        for node, fqn in nodes:
             owned = sorted(set(params_from_files([path], fqn)) & set(ROSTER_KEYS[node]))
             if owned:
                 return (f"{path} sets {', '.join(owned)} for the {node} node: the roster says these (each "
@@ -215,11 +219,17 @@ def roster_key_problem(args: argparse.Namespace) -> str:
 
 def roster_path(args: argparse.Namespace, workdir: Path) -> Path:
     """The file the simulator node reads the run's roster from: the roster file itself when the flags left
-    it as it is, else the run's own copy in ``workdir``."""
+    its robots as they are (a rehearsal's ``--sim`` changes only the backend, which the simulator does not
+    read), else the run's own copy in ``workdir``."""
+    from dataclasses import replace
+
     from formpursuit.settings.roster import load_roster
 
+    def robots(roster: Roster) -> list[RosterRobot]:
+        return [replace(r, backend="sim") for r in roster.robots]
+
     if args.roster.source != "flags" and Path(args.roster.source).is_file():
-        if load_roster(args.roster.source) == args.roster:
+        if robots(load_roster(args.roster.source)) == robots(args.roster):
             return Path(args.roster.source).resolve()
     return args.roster.write(workdir / "roster.yaml").resolve()
 
@@ -566,6 +576,9 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
                          "this shell's ROS environment); poses from vrpn_mocap, commands to the TurtleBot3 "
                          "bases; the referee node starts the episode once every robot is ready and judges "
                          "it (--no-referee: robots start at once and run until Ctrl-C or --timeout)")
+    ap.add_argument("--sim", action="store_true",
+                    help="simulate a real roster's robots for one run (its bases, turn rates and bodies, the "
+                         "simulator standing in for them): a rehearsal")
     ap.add_argument("--no-referee", action="store_true",
                     help="--real without the referee node: nobody judges the episode, the robots start at "
                          "once and run until Ctrl-C or --timeout (exit status 0)")
@@ -690,14 +703,27 @@ def apply_roster(args: argparse.Namespace) -> str:
     why the run cannot start (empty: it can)."""
     from formpursuit.settings.config import ConfigError
     from formpursuit.settings.roster import load_roster
+    from formpursuit_nodes.kit.roster import sim_robots
 
+    if args.real and args.sim:
+        return "--real and --sim contradict each other"
     path = Path(args.roster) if args.roster else config_dir() / "rosters" / "paper.yaml"
     try:
-        roster = load_roster(path).overridden(
-            defenders=args.defenders, backend="real" if args.real else None, base=args.base,
-            prefix=args.robot_prefix, attacker=args.attacker_robot)
+        read = load_roster(path)
     except ConfigError as exc:
         return f"--roster: {exc}"
+    flags = {"--defenders": args.defenders, "--robot-prefix": args.robot_prefix,
+             "--attacker-robot": args.attacker_robot, "--base": args.base}
+    try:
+        roster = read.overridden(defenders=args.defenders, base=args.base, prefix=args.robot_prefix,
+                                 attacker=args.attacker_robot,
+                                 backend="real" if args.real else "sim" if args.sim else None)
+    except ConfigError as exc:
+        given = " ".join(f"{k} {v}" for k, v in flags.items() if v is not None)
+        return f"{given or 'the flags'} with roster {path}: {str(exc).split(': ', 1)[-1]}"
+    if roster.attacker is None:
+        return (f"roster {path} lists no attacker: list it (its mocap body, its base) even when nobody runs "
+                "its node (--no-attacker: a person or another program drives it)")
     args.roster = roster
     args.real = roster.backend == "real"
     args.defenders, args.robot_prefix = roster.team_size, roster.prefix
@@ -707,7 +733,42 @@ def apply_roster(args: argparse.Namespace) -> str:
     args.params_file = [*roster.params_files, *args.params_file]
     if roster.keys and not args.keys and not args.no_auth:
         args.keys = roster.keys
-    return ""
+    try:
+        cfg = load_config(args.config, scenario=args.scenario)
+    except ConfigError as exc:
+        return f"--config/--scenario: {exc}"
+    if args.real:  # real_problem checks the arena first, then base_problem
+        return ""
+    try:
+        sim_robots(roster)
+    except ValueError as exc:
+        return str(exc)
+    if all(BASE_LIMITS[r.base] is None for r in roster.robots) and _lab_world(cfg):
+        return (f"the configuration {args.config} is a lab's arena but every robot of roster {roster.source} "
+                "is on the simulator's ideal base: for the lab pass --roster config/rosters/lab.yaml (or "
+                "--base burger)")
+    return base_problem(args, cfg)
+
+
+def base_problem(args: argparse.Namespace, cfg: Config) -> str:
+    """Why a robot of the run cannot do what the configuration plans (``Roster.problems``: its base too
+    slow for the top speed, or its turn rate beyond the base's), empty if none; a robot whose node does
+    not run (``--no-attacker``) is not asked."""
+    roster = args.roster
+    drives = {r.name for r in roster.robots if not (args.no_attacker and r.role == "attacker")}
+    problems = [p for p in roster.problems(cfg) if p.split(":", 1)[0] in drives]
+    if not problems:
+        return ""
+    return (f"{'; '.join(problems)}: edit the roster ({roster.source}), or give --base or a configuration "
+            "that fits the robots")
+
+
+def _lab_world(cfg: Config) -> bool:
+    """Whether the configuration's world is a lab's arena (walls, a room-sized field, a robot-sized capture
+    radius): what a real run needs (``real_problem``)."""
+    w = cfg.world
+    return (w.walls and all(ARENA_FIELD_M[0] <= side <= ARENA_FIELD_M[1] for side in (w.field_x, w.field_y))
+            and ARENA_R_CAP_M[0] <= w.r_cap <= ARENA_R_CAP_M[1])
 
 
 def real_problem(args: argparse.Namespace) -> str:
@@ -722,15 +783,15 @@ def real_problem(args: argparse.Namespace) -> str:
     fix = ("pass the lab's roster: --roster config/rosters/lab_real.yaml (or your own roster, naming an "
            "arena configuration)")
     roster = args.roster
-    ideal = [r.name for r in roster.robots if BASE_LIMITS[r.base] is None]
+    drives = [r for r in roster.robots if not (args.no_attacker and r.role == "attacker")]
+    ideal = [r.name for r in drives if BASE_LIMITS[r.base] is None]  # a person driving the attacker: any
     if ideal:
         return (f"--real: {', '.join(ideal)} {'is' if len(ideal) == 1 else 'are'} on the simulator's ideal "
                 f"base in roster {roster.source}; real robots need their TurtleBot3 model (--base or the "
                 f"roster's base): {fix}")
     if not args.config:
         return f"--real needs an arena configuration: {fix}"
-    cfg = load_config(args.config, scenario=args.scenario)
-    w = cfg.world
+    w = load_config(args.config, scenario=args.scenario).world  # loads: apply_roster checked it
     lo, hi = ARENA_FIELD_M
     rlo, rhi = ARENA_R_CAP_M
     wrong = []
@@ -742,11 +803,7 @@ def real_problem(args: argparse.Namespace) -> str:
         wrong.append(f"world.r_cap {w.r_cap:g} m is not within {rlo:g}..{rhi:g} m")
     if wrong:
         return f"--real: {args.config} is not an arena configuration ({'; '.join(wrong)}): {fix}"
-    robots = [r for r in roster.robots if not (args.no_attacker and r.role == "attacker")]
-    problems = [p for p in roster.problems(cfg) if p.split(":", 1)[0] in {r.name for r in robots}]
-    if problems:
-        return f"--real: {'; '.join(problems)}: {fix}"
-    return ""
+    return base_problem(args, load_config(args.config, scenario=args.scenario))
 
 
 def plot_recording(recording: Path, out_dir: Path) -> None:

@@ -104,16 +104,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m formpursuit_nodes.launch.sros2_policy",
                                  description=__doc__.split("\n\n")[0])
     ap.add_argument("--roster", default="", metavar="FILE.yaml",
-                    help="the deployment's roster: its robots, mocap bodies, command topics and backend "
-                         "(the flags below are then ignored)")
-    ap.add_argument("--defenders", type=int, default=6)
-    ap.add_argument("--robot-prefix", default="d")
-    ap.add_argument("--attacker-robot", default="a")
+                    help="the deployment's roster: its robots, mocap bodies, command topics and backend (the "
+                         "flags below override it, as the launcher's do)")
+    ap.add_argument("--defenders", type=int, default=None, help="team size (default: the roster's, or 6)")
+    ap.add_argument("--robot-prefix", default=None, help="defender names <prefix><i> (default: d)")
+    ap.add_argument("--attacker-robot", default=None, help="the attacker's name (default: a)")
     ap.add_argument("--real", action="store_true",
                     help="the referee and a mocap driver instead of the simulator")
     ap.add_argument("--out", default="", help="file to write (default: standard output)")
     ns = ap.parse_args(argv)
-    if ns.defenders < 1:
+    if ns.defenders is not None and ns.defenders < 1:
         ap.error("--defenders must be >= 1")
     if ns.roster:
         from formpursuit.settings.config import ConfigError
@@ -121,13 +121,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         from formpursuit_nodes.kit.roster import command_template
 
         try:
-            roster = load_roster(ns.roster)
+            roster = load_roster(ns.roster).overridden(
+                defenders=ns.defenders, prefix=ns.robot_prefix, attacker=ns.attacker_robot,
+                backend="real" if ns.real else None)
         except ConfigError as exc:
             ap.error(str(exc))
         text = policy_xml(roster.team_size, roster.prefix, roster.attacker_name, roster.backend == "real",
                           roster.mocap_bodies(), command_template(roster.robots[0]))
     else:
-        text = policy_xml(ns.defenders, ns.robot_prefix, ns.attacker_robot, ns.real)
+        text = policy_xml(ns.defenders or 6, ns.robot_prefix or "d", ns.attacker_robot or "a", ns.real)
     if ns.out:
         Path(ns.out).write_text(text)
         print(f"wrote {ns.out}", file=sys.stderr)
