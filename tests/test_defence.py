@@ -132,8 +132,7 @@ def test_a_robot_among_its_neighbours_gets_its_row_of_the_team_step() -> None:
             rows = [i, *others]
             robot = defend_one(Situation(theta[b, rows], np.concatenate([rates[b, i:i + 1],
                                                                            np.zeros((len(others), 5))]),
-                                         pos[b, rows], attacker[b], hears=star(pos[b, i], pos[b, others],
-                                                                               cfg.world.r_com),
+                                         pos[b, rows], attacker[b], hears=star(len(others)),
                                          slots=np.array([i] + [0] * len(others)), team=6),
                                rules, cfg.world.dt)
             for name in ("theta", "theta_dot", "p_ref", "v_ref", "u", "v_cmd"):

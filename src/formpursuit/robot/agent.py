@@ -211,7 +211,7 @@ class DefenderAgent:
         situation = Situation(
             theta=np.concatenate([self.theta[None], nb_theta.reshape(m, THETA_DIM)]),
             rates=np.concatenate([rates[None], np.zeros((m, THETA_DIM))]),  # the others' are not used
-            pos=pos, attacker=s_a[:2], hears=star(p, nb_pos, self.cfg.world.r_com),
+            pos=pos, attacker=s_a[:2], hears=star(m),  # the kept ones are those within r_com
             slots=np.array([self.slot] + [0] * m), team=self.n)
         c = defend_one(situation, self.rules, dt)
         self.theta = c.theta

@@ -30,7 +30,6 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
-from numpy.typing import ArrayLike
 
 from formpursuit.settings.config import Config
 from formpursuit.world.compiled import scalar
@@ -215,13 +214,12 @@ def defend_one(s: Situation, rules: DefenceRules, dt: float) -> Commands:
     return Commands(*(np.asarray(field)[0].copy() for field in out))
 
 
-def star(own_pos: ArrayLike, others: ArrayLike, r_com: float) -> np.ndarray:
-    """The graph of a robot and the positions it has heard: row 0 hears each other row strictly within
-    ``r_com`` (the rule of :func:`formpursuit.world.control.comm_graph`); the others hear nobody."""
-    pts = np.concatenate([np.asarray(own_pos, dtype=np.float64)[None],
-                          np.asarray(others, dtype=np.float64).reshape(-1, 2)])
-    adj = np.zeros((len(pts), len(pts)), dtype=bool)
-    adj[0] = comm_graph(pts, r_com)[0]
+def star(heard: int) -> np.ndarray:
+    """The graph of a robot (row 0) and the ``heard`` neighbours it kept (rows ``1 .. heard``, already
+    those within ``r_com``, the rule of :func:`formpursuit.world.control.comm_graph`): row 0 hears each of
+    them; they hear nobody (their rows are not used)."""
+    adj = np.zeros((heard + 1, heard + 1), dtype=bool)
+    adj[0, 1:] = True
     return adj
 
 
