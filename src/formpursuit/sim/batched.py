@@ -277,8 +277,7 @@ def _step_faulty(cfg: Config, state: State, act_idx: np.ndarray, obs: Observatio
         slots[alive] = np.arange(n - 1)  # each the rank of its id among the alive ids
     cmd = defend(Situation(theta, rates, dp, ap, hears=hears, slots=slots, team=team, may_leave=may_leave,
                            held=held), _rules(cfg, keeps_slots, faults=True), w.dt)
-    info.theta_dot_policy = clip_rates(action.theta_dot, np.asarray(cfg.rates.a_max))
-    info.last_line = cmd.last_line
+    info.theta_dot_policy, info.last_line = cmd.policy_rate, cmd.last_line
     u = cmd.u
     if dead:
         u[:, res.dropout] = 0.0
