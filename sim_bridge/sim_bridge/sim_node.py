@@ -142,8 +142,9 @@ class SimNode(Node):
         self.poses = [Pose2D(float(x), float(y), math.atan2(ap[1] - y, ap[0] - x)) for x, y in dp]
         self.poses.append(Pose2D(float(ap[0]), float(ap[1]), math.atan2(-ap[1], -ap[0])))
         if roster is not None:  # each robot's own: the configuration's top speed, the roster's turn rate
-            self.limits = [UnicycleLimits(top_speed(r, self.cfg), r.omega_max) for r in sim_robots(roster)]
-            self.cmd_topics = [r.base_command_topic for r in sim_robots(roster)]
+            robots = sim_robots(roster)
+            self.limits = [UnicycleLimits(top_speed(r, self.cfg), r.omega_max) for r in robots]
+            self.cmd_topics = [r.base_command_topic for r in robots]
         else:
             self.limits = [UnicycleLimits(p["defender_v_max"], p["defender_omega_max"])] * n
             self.limits.append(UnicycleLimits(p["attacker_v_max"], p["attacker_omega_max"]))
