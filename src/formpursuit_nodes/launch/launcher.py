@@ -237,7 +237,7 @@ def roster_path(args: argparse.Namespace, workdir: Path) -> Path:
 def build_children(args: argparse.Namespace, result_file: Path, workdir: Path | None = None) -> list[Child]:
     """The simulator, the attacker and the defenders, in start order.  ``--single-process`` puts the
     defenders' arguments in ``workdir/team_nodes.json`` (default: beside ``result_file``) for one child."""
-    from formpursuit_nodes.kit.roster import command_template, robot_params, team_params
+    from formpursuit_nodes.kit.roster import bodies_param, command_template, robot_params
     from formpursuit_nodes.kit.roster import sim_params as roster_sim_params
 
     cfg = load_config(args.config, scenario=args.scenario)
@@ -253,8 +253,8 @@ def build_children(args: argparse.Namespace, result_file: Path, workdir: Path | 
         return [path if path.is_file() else None, *extra]
 
     common: dict[str, object] = {"scenario": args.scenario}
-    # the mocap bodies (when a robot's is not its name), for every node that reads poses
-    tracked = {k: v for k, v in team_params(roster).items() if k == "mocap_bodies"}
+    bodies = bodies_param(roster)  # when a robot's mocap body is not its name: every node that reads poses
+    tracked: dict[str, object] = {"mocap_bodies": bodies} if bodies else {}
     stamped = roster.robots[0].stamped  # one command type and topic pattern for the team (the roster checks)
     cmd_template = command_template(roster.robots[0])
     if args.config:
@@ -743,7 +743,7 @@ def apply_roster(args: argparse.Namespace) -> str:
         sim_robots(roster)
     except ValueError as exc:
         return str(exc)
-    if all(BASE_LIMITS[r.base] is None for r in roster.robots) and _lab_world(cfg):
+    if all(BASE_LIMITS[r.base] is None for r in roster.robots) and not arena_problems(cfg):
         return (f"the configuration {args.config} is a lab's arena but every robot of roster {roster.source} "
                 "is on the simulator's ideal base: for the lab pass --roster config/rosters/lab.yaml (or "
                 "--base burger)")
@@ -763,12 +763,20 @@ def base_problem(args: argparse.Namespace, cfg: Config) -> str:
             "that fits the robots")
 
 
-def _lab_world(cfg: Config) -> bool:
-    """Whether the configuration's world is a lab's arena (walls, a room-sized field, a robot-sized capture
-    radius): what a real run needs (``real_problem``)."""
+def arena_problems(cfg: Config) -> list[str]:
+    """Why the configuration's world is not a lab's arena (empty: it is one): walls, each field side within
+    ``ARENA_FIELD_M``, a capture radius within ``ARENA_R_CAP_M``; what a real run needs (``real_problem``)."""
     w = cfg.world
-    return (w.walls and all(ARENA_FIELD_M[0] <= side <= ARENA_FIELD_M[1] for side in (w.field_x, w.field_y))
-            and ARENA_R_CAP_M[0] <= w.r_cap <= ARENA_R_CAP_M[1])
+    lo, hi = ARENA_FIELD_M
+    rlo, rhi = ARENA_R_CAP_M
+    wrong = []
+    if not w.walls:
+        wrong.append("world.walls is false")
+    if not (lo <= w.field_x <= hi and lo <= w.field_y <= hi):
+        wrong.append(f"the field {w.field_x:g} m x {w.field_y:g} m is not within {lo:g}..{hi:g} m a side")
+    if not rlo <= w.r_cap <= rhi:
+        wrong.append(f"world.r_cap {w.r_cap:g} m is not within {rlo:g}..{rhi:g} m")
+    return wrong
 
 
 def real_problem(args: argparse.Namespace) -> str:
@@ -791,19 +799,11 @@ def real_problem(args: argparse.Namespace) -> str:
                 f"roster's base): {fix}")
     if not args.config:
         return f"--real needs an arena configuration: {fix}"
-    w = load_config(args.config, scenario=args.scenario).world  # loads: apply_roster checked it
-    lo, hi = ARENA_FIELD_M
-    rlo, rhi = ARENA_R_CAP_M
-    wrong = []
-    if not w.walls:
-        wrong.append("world.walls is false")
-    if not (lo <= w.field_x <= hi and lo <= w.field_y <= hi):
-        wrong.append(f"the field {w.field_x:g} m x {w.field_y:g} m is not within {lo:g}..{hi:g} m a side")
-    if not rlo <= w.r_cap <= rhi:
-        wrong.append(f"world.r_cap {w.r_cap:g} m is not within {rlo:g}..{rhi:g} m")
+    cfg = load_config(args.config, scenario=args.scenario)  # loads: apply_roster checked it
+    wrong = arena_problems(cfg)
     if wrong:
         return f"--real: {args.config} is not an arena configuration ({'; '.join(wrong)}): {fix}"
-    return base_problem(args, load_config(args.config, scenario=args.scenario))
+    return base_problem(args, cfg)
 
 
 def plot_recording(recording: Path, out_dir: Path) -> None:
