@@ -118,9 +118,11 @@ def test_the_scalar_last_line_is_the_reference(n: int) -> None:
 
 
 def test_a_robot_among_its_neighbours_gets_its_row_of_the_team_step() -> None:
-    """Row 0 of a star situation (a robot and the neighbours it hears) is the team step's row ``i``: the
-    same numbers, since eq. 3 adds the same differences in the same order (non-neighbours add exact zeros)
-    and the last line ranks a defender only against those it hears."""
+    """Row 0 of a star situation (a robot and the neighbours it hears) is the team step's row ``i``: eq. 3
+    adds the same differences in the same order (non-neighbours add exact zeros) and the last line ranks a
+    defender only against those it hears.  The estimate is then the same bit for bit; the slot and what
+    follows from it pass through ``cos`` and ``sin`` in arrays of another shape, which numpy's SIMD loops
+    may evaluate on another path (its vector body or its tail), so they agree to ``SLOT_ATOL``."""
     cfg = load_config()
     rules = DefenceRules.of(cfg, trim_f=1, bound_negotiation=True)
     theta, rates, pos, attacker = situations(cfg, 6, 40, seed=7)
@@ -135,13 +137,19 @@ def test_a_robot_among_its_neighbours_gets_its_row_of_the_team_step() -> None:
                                          pos[b, rows], attacker[b], hears=star(len(others)),
                                          slots=np.array([i] + [0] * len(others)), team=6),
                                rules, cfg.world.dt)
-            for name in ("theta", "theta_dot", "p_ref", "v_ref", "u", "v_cmd"):
+            for name in ("theta", "theta_dot"):  # exact: clip, sums in one order, min, max, fmod
                 np.testing.assert_array_equal(getattr(robot, name), getattr(team, name)[b, i], err_msg=name)
+            for name in ("p_ref", "v_ref", "u", "v_cmd"):
+                np.testing.assert_allclose(getattr(robot, name), getattr(team, name)[b, i], rtol=0,
+                                           atol=SLOT_ATOL, err_msg=name)
+            # exact: discrete, from numbers that agree to SLOT_ATOL (none of these situations is at a margin)
             assert bool(robot.last_line) == bool(team.last_line[b, i])
 
 
 def test_slots_of_a_smaller_team_are_that_team_s_own_slots() -> None:
-    """``slots``/``team`` (a team reformed after a loss) give exactly the slots of the smaller team."""
+    """``slots``/``team`` (a team reformed after a loss) give the slots of the smaller team: exactly from
+    arrays of the same shape (the same numpy calls on the same numbers), to rounding from a larger array
+    (its ``cos`` and ``sin`` may take another SIMD path)."""
     rng = np.random.default_rng(3)
     theta, rate = rng.normal(size=(2, 8, 5, 5))
     alive = [0, 1, 3, 4]
@@ -151,7 +159,7 @@ def test_slots_of_a_smaller_team_are_that_team_s_own_slots() -> None:
     np.testing.assert_array_equal(got_vel, vel)
     slots = np.array([0, 1, 0, 2, 3])  # row 2 is the lost one: any slot
     got, _ = own_slot_reference(theta, rate, slots, 4)
-    np.testing.assert_array_equal(got[:, alive], ref)
+    np.testing.assert_allclose(got[:, alive], ref, rtol=0, atol=SLOT_ATOL)
 
 
 def test_a_policy_that_keeps_slots_switches_the_last_line_off_and_faults_need_the_array_form() -> None:
