@@ -26,7 +26,7 @@ import pytest
 
 from formpursuit.policies.base import Observation, Policy, PolicyAction
 from formpursuit.policies.cost import Rollout
-from formpursuit.robot.agent import DefenderAgent, consensus_term, neighbours_within, slot_reference
+from formpursuit.robot.agent import DefenderAgent, neighbours_within, slot_reference
 from formpursuit.settings.config import Config
 from formpursuit.sim.batched import Outcome, State, step
 from formpursuit.world.attacker import (
@@ -635,7 +635,7 @@ def _team(rng: np.random.Generator, n: int, spread: float = 4.0) -> tuple[np.nda
 
 
 @pytest.mark.parametrize("n", TEAM_SIZES)
-@pytest.mark.parametrize("path", ["oracle", "negotiation_for", "agent_consensus_term"])
+@pytest.mark.parametrize("path", ["oracle", "negotiation_for", "agent_neighbours"])
 def test_negotiation(n: int, path: str) -> None:
     rng = np.random.default_rng(60 + n)
     r_com, c_neg = 4.0, 1.5
@@ -661,7 +661,7 @@ def test_negotiation(n: int, path: str) -> None:
                 nb = [(p[j], theta[j]) for j in others]
                 kept = neighbours_within(p[i], nb, r_com)
                 assert kept == [k for k, j in enumerate(others) if adj[i, j]]
-                got = consensus_term(theta[i], np.array([nb[k][1] for k in kept]).reshape(-1, 5), c_neg)
+                got = negotiation_for(theta[i], np.array([nb[k][1] for k in kept]).reshape(-1, 5), c_neg)
             # the same sum, bit for bit: exact, the neighbours' differences (phi's through the fmod wrap)
             # summed in index order by the same numpy reduction over j (non-neighbours there add zeros)
             np.testing.assert_array_equal(got, ref[i])

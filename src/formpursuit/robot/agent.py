@@ -35,7 +35,6 @@ from formpursuit.settings.config import Config
 from formpursuit.world.control import (
     NEGOTIATION_BOUND_FACTOR,
     clip_rates,
-    negotiation_for,
     neighbours_of,
     project_theta,
 )
@@ -54,15 +53,6 @@ def _vector(value: ArrayLike, size: int, name: str) -> Array:
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} must be finite, got {arr.tolist()}")
     return arr
-
-
-def consensus_term(theta_i: Array, theta_neighbours: Array, c_neg: float) -> Array:
-    """Eq. 3 for one defender: ``c_neg sum_j (theta_j - theta_i)``, ``phi`` wrapped.
-
-    ``theta_i [5]``, ``theta_neighbours [m, 5]`` (``m`` may be 0) -> ``[5]``: ``control.negotiation_for``,
-    the same sum as ``control.negotiation_term`` restricted to row ``i``.
-    """
-    return negotiation_for(theta_i, theta_neighbours, c_neg)
 
 
 def neighbours_within(own_pos: Array, neighbours: Sequence[Neighbour], r_com: float) -> list[int]:
@@ -366,7 +356,6 @@ __all__ = [
     "TickResult",
     "TickScheduler",
     "VelocityEstimator",
-    "consensus_term",
     "initial_guess",
     "neighbours_within",
     "slot_reference",

@@ -228,13 +228,9 @@ def star(heard: int) -> np.ndarray:
 # ---------------------------------------------------------------------------------------------------------
 
 
-def scalar_work(n: int) -> Array:
-    """Scratch space :func:`defend_scalar` needs for a team of ``n``: ``[n, WORK_COLS]``."""
-    return np.empty((n, WORK_COLS))
-
-
 WORK_COLS = 16
-"""Columns of :func:`scalar_work`: rate [5], applied [5], slot x, y, vx, vy, last-line aim x, y."""
+"""Columns of :func:`defend_scalar`'s ``work [n, WORK_COLS]``: eq. 3's scratch [5], the applied rate [5],
+the slot's x, y, vx, vy, the last line's point x, y."""
 
 
 @scalar
@@ -245,8 +241,8 @@ def defend_scalar(theta: Array, rates: Array, pos: Array, ax: float, ay: float, 
     [n, 5]``, ``pos [n, 2]``, the attacker at ``(ax, ay)``; writes the new estimates ``theta_out [n, 5]``,
     the inputs ``u_out [n, 2]`` and who took the last line ``on_out [n]``.  ``coeff_c, coeff_m``: the
     formation's coefficients for ``n`` (``formation._coefficients``); ``fractions``: the last line's
-    sample instants as fractions of the run (:data:`formpursuit.world.intercept.FRACTIONS`); ``work``:
-    :func:`scalar_work`; ``scratch [5 * n + 5]``."""
+    sample instants as fractions of the run (:data:`formpursuit.world.intercept.FRACTIONS`); ``work [n,
+    WORK_COLS]`` and ``scratch [5 * n + 5]``: space the caller allocates once."""
     n = theta.shape[0]
     r_com, c_neg = rules[R_R_COM], rules[R_C_NEG]
     zeta_min, zeta_max, beta_max = rules[R_ZETA_MIN], rules[R_ZETA_MAX], rules[R_BETA_MAX]
@@ -286,6 +282,5 @@ __all__ = [
     "defend",
     "defend_one",
     "defend_scalar",
-    "scalar_work",
     "star",
 ]
