@@ -123,7 +123,10 @@ def test_a_robots_own_stop_outlasts_the_team_release_and_late_joiners_see_a_held
     t_release = _estop_stamps(data, "release")[0]
     d0, d1, d2 = (_mine(data, r) for r in ("d0", "d1", "d2"))
     assert any(c[1] != 0.0 for c in d0 if t_own + 0.5 < c[0] < t_team)  # d0 still drives: d1's own stop
-    assert all(c[1] == 0.0 for c in d1 if c[0] > t_own + 0.1)  # d1: held from its own stop to the end
+    # d1: held from its own stop to the end (how soon its zero came is the bench's figure, not a window here)
+    first_zero = next(c[0] for c in d1 if c[0] >= t_own and c[1] == 0.0 and c[2] == 0.0)
+    assert first_zero < t_team, (first_zero, t_team)  # its own stop held it, before the team stop was sent
+    assert all(c[1] == 0.0 for c in d1 if c[0] >= first_zero)
     assert any(c[1] != 0.0 for c in d0 if c[0] > t_release + 0.5)  # the team release frees d0 ...
     assert not any(c[1] != 0.0 for c in d1 if c[0] > t_release)  # ... but not d1
     # d2's safety node started after the (held) team stop: it never let its base move until the release
