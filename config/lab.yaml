@@ -1,11 +1,13 @@
 # Lab scale (paper Sec. V): TurtleBot3 robots in a 4 m x 5 m arena under motion capture, commands at 15 Hz,
 # defenders v <= 0.1 m/s, attacker v <= 0.15 m/s. Merged over a scenario: load_config("config/lab.yaml").
 # Derived from the paper's simulated field by lengths x 0.2 and the defenders' speeds x 0.05 (so times x 4,
-# rates x 0.25, accelerations x 0.0125): in the characteristic units of formpursuit.settings.units (length r_cap,
-# speed v_d_max, time r_cap / v_d_max) it is the paper's world, and every policy made there serves it.
+# rates x 0.25, accelerations x 0.0125): in the characteristic units of formpursuit.settings.units (length rho_p / 2,
+# speed v_d_max, time rho_p / 2 / v_d_max) it is the paper's world, and every policy made there serves it.
 # Where it is not (tests/test_scaling.py names each exception; docs/scaling.md says what each one does):
 #   world.dt       1/15 s, as the paper's lab commands at 15 Hz (similar would be 4/15 s): finer steps
 #   world.field_y  the 4 m x 5 m arena (similar would be 6 m), with walls (as the `arena` scenario)
+#   world.r_cap    0.25 m: two Burgers' bodies in contact plus a margin (similar would be 0.2 m, inside them)
+#   bodies         the Burgers' 0.105 m (the paper's robots are points)
 #   attacker       0.15 m/s as in Sec. V: 1.5 x the defenders' speed, where the simulation has 1.25 x
 #                  (similar would be 0.125 m/s)
 world:
@@ -14,7 +16,8 @@ world:
   field_y: 5.0                # m
   walls: true                 # the arena has walls
   rho_p: 0.4                  # m; 2 m x 0.2
-  r_cap: 0.2                  # m; 1 m x 0.2
+  r_cap: 0.25                 # m; contact of two Burgers (2 x 0.105 m) plus 0.04 m (docs/bodies.md): not
+                              #   similar (1 m x 0.2 would be a capture inside the bodies)
   r_com: 0.8                  # m; 4 m x 0.2
 defender:
   u_max: 0.1875               # m/s^2; v_max = u_max / drag = 0.1 m/s
@@ -24,6 +27,13 @@ defender:
   spawn_r_max: 0.9            # m
 defence:
   last_line_s: 8.0            # s; 2 s x 4
+  filter: true                # the collision filter (docs/bodies.md)
+  barrier_rate: 1.0           # 1/s; 4 x 0.25
+  sense_range: 1.0            # m; 5 m x 0.2
+bodies:                       # TurtleBot3 Burgers: robot_radius 0.105 m (turtlebot3_navigation2, burger)
+  defender_radius: 0.105      # m
+  attacker_radius: 0.105      # m
+  margin: 0.02                # m
 attacker:
   u_max: 0.2625               # m/s^2; v_max = u_max / drag = 0.15 m/s (paper Sec. V; not similar, see above)
   drag: 1.75                  # 1/s; 7 x 0.25

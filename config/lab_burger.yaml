@@ -10,7 +10,7 @@ world:
   field_y: 5.0                # m
   walls: true                 # the arena has walls
   rho_p: 0.4                  # m; 2 m x 0.2
-  r_cap: 0.2                  # m; 1 m x 0.2
+  r_cap: 0.25                 # m; as config/lab.yaml: two Burgers in contact plus 0.04 m (docs/bodies.md)
   r_com: 0.8                  # m; 4 m x 0.2
 defender:
   u_max: 0.9075               # m/s^2; v_max = u_max / drag = 0.22 m/s (the Burger's top speed)
@@ -20,6 +20,13 @@ defender:
   spawn_r_max: 0.9            # m
 defence:
   last_line_s: 3.6363636363636362  # s; 8 s / 2.2
+  filter: true                # the collision filter (docs/bodies.md)
+  barrier_rate: 2.2           # 1/s; 1.0 x 2.2
+  sense_range: 1.0            # m
+bodies:                       # TurtleBot3 Burgers, as config/lab.yaml
+  defender_radius: 0.105      # m
+  attacker_radius: 0.105      # m
+  margin: 0.02                # m
 attacker:
   u_max: 1.2705               # m/s^2; v_max = 0.33 m/s, 1.5 x the defenders' as in Sec. V
   drag: 3.85                  # 1/s; 1.75 x 2.2

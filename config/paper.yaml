@@ -23,6 +23,16 @@ defender:
 defence:
   last_line_s: 2.0            # s; not in the paper (docs/paper.md #13): once the attacker's straight run would
                               #   reach the disk within this, one defender leaves its slot to meet it; 0 = off
+  filter: true                # chosen: the collision filter (docs/bodies.md) on wherever robots have bodies;
+                              #   with the paper's points (below) it has nothing to act on
+  barrier_rate: 4.0           # 1/s; chosen: a gap may close at most at this rate times its size (2 / T)
+  sense_range: 5.0            # m; chosen: bodies within this enter a robot's filter (5 r_cap)
+
+bodies:                       # not in the paper, whose robots are points (docs/bodies.md)
+  defender_radius: 0.0        # m; 0: points, the paper's reproduction (config/bodies.yaml: lab-like bodies)
+  attacker_radius: 0.0        # m
+  margin: 0.0                 # m; clearance kept beyond contact (spawns, the filter)
+  footprint: []               # m; a defender's footprint polygon in its own frame, where one is known
 
 attacker:
   u_max: 17.5                 # m/s^2; paper Table I

@@ -97,14 +97,20 @@ def test_similar_config_keeps_every_similarity_number() -> None:
 
 
 def test_lab_profile_differs_from_the_paper_only_where_named() -> None:
-    """config/lab.yaml is the paper's `arena` world in lab units except for the exceptions it names:
-    its 15 Hz control (finer steps), the 4 m x 5 m arena (similar: 4 m x 6 m) and the paper's lab attacker
-    (0.15 m/s, 1.5 x the defenders' speed where the simulation has 1.25 x)."""
+    """config/lab.yaml is the paper's `arena` world with lab-like bodies (config/bodies.yaml) in lab units
+    except for the exceptions it names: its 15 Hz control (finer steps), the 4 m x 5 m arena (similar: 4 m x
+    6 m) and the paper's lab attacker (0.15 m/s, 1.5 x the defenders' speed where the simulation has 1.25 x).
+    Against the paper's points, the bodies and the capture at contact plus a margin differ too."""
     lab = load_config(config_dir() / "lab.yaml")
     assert (scale_of(lab).length, scale_of(lab).speed) == (0.2, pytest.approx(0.1))
-    lines = similarity_report(lab, reference_of([load_config(scenario="arena")]))
+    bodies = load_config(config_dir() / "bodies.yaml", scenario="arena")
+    lines = similarity_report(lab, reference_of([bodies]))
     names = sorted(line.split(" = ")[0] for line in lines)
     assert names == ["attacker.k_ap/A", "attacker.u_max/A", "world.dt/T", "world.field_y/L"]
+    points = sorted(line.split(" = ")[0] for line in similarity_report(
+        lab, reference_of([load_config(scenario="arena")])))
+    assert sorted(set(points) - set(names)) == ["bodies.attacker_radius/L", "bodies.defender_radius/L",
+                                                "bodies.margin/L", "world.r_cap/L"]
     groups = similarity_groups(lab)
     assert groups["world.dt/T"] == pytest.approx((1 / 15) / 2.0)
     assert groups["attacker.u_max/A"] / groups["attacker.drag*T"] == pytest.approx(1.5)  # speed ratio
@@ -138,18 +144,18 @@ def test_scenarios_are_merged_in_the_papers_units(tmp_path: Path) -> None:
     cautious = load_config(tmp_path / "lab_no_kap.yaml", scenario="cautious")
     assert cautious.attacker.k_ap == pytest.approx(5.0 * 0.05**2 / 0.2)
     assert load_config(tmp_path / "lab_no_kap.yaml", scenario="cautious",
-                       overrides=["world.r_cap=0.4"]).attacker.k_ap == pytest.approx(5.0 * 0.05**2 / 0.4)
+                       overrides=["world.rho_p=0.8"]).attacker.k_ap == pytest.approx(5.0 * 0.05**2 / 0.4)
 
 
 DIMENSIONLESS = {
     "world.walls", "formation.beta_max", "expert.n_p", "expert.n_c", "expert.particles", "expert.iterations",
     "expert.c1", "expert.c2", "expert.inertia", "expert.init_velocity_frac", "expert.init_sigma_frac",
     "expert.capture_model", "expert.k_cap", "expert.k_pro", "expert.k_dis", "expert.k_ali", "expert.k_ene",
-    "attacker.strategy", "attacker.params",
+    "attacker.strategy", "attacker.params", "defence.filter",
 }
 """Every key that is not in DIMENSIONS, with the reason it is a pure number: a flag, an angle, a count,
 PSO settings, cost weights of scale-free terms (formpursuit.policies.cost), the attacker strategy's name and
-its parameters (the suite's are stated in the units r_cap and r_cap / v_d_max, docs/attackers.md)."""
+its parameters (the suite's are stated in the units L and L / v_d_max, docs/attackers.md)."""
 
 
 def test_every_config_key_has_a_dimension() -> None:
@@ -158,9 +164,11 @@ def test_every_config_key_has_a_dimension() -> None:
     from formpursuit.settings.units import DIMENSIONS
 
     data = load_config().to_dict()
-    sections = ("world", "defender", "defence", "attacker", "formation", "rates", "negotiation", "expert")
+    sections = ("world", "defender", "defence", "bodies", "attacker", "formation", "rates", "negotiation",
+                "expert")
     keys = {f"{section}.{name}" for section in sections for name in data[section]}
     keys.discard("formation.init_noise")  # per component: INIT_NOISE_DIMENSIONS
+    keys.discard("bodies.footprint")  # every coordinate a length (rescale_values)
     assert keys - set(DIMENSIONS) == DIMENSIONLESS
     assert set(DIMENSIONS) <= keys
 

@@ -3,7 +3,7 @@ that thinks like an intruder facing a slower team, within the same physical limi
 u_a_max``, so never faster than ``v_a_max``).  docs/attackers.md describes each one.
 
 Parameters are dimensionless, so a strategy means the same in every similar world (docs/scaling.md):
-lengths in units of ``L = r_cap``, times in units of ``T = r_cap / v_d_max``, angles in degrees, weights
+lengths in units of ``L = rho_p / 2``, times in units of ``T = L / v_d_max``, angles in degrees, weights
 as plain numbers.  Every strategy works with any number of defenders, none included (then each but
 :class:`Orbit` runs for the disk).
 

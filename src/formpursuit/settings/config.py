@@ -94,6 +94,41 @@ class DefenderConfig:
             raise ConfigError("defender.spawn_r_min: must not exceed defender.spawn_r_max")
 
 
+MAX_BODY_RADIUS_FIELDS = 0.1
+"""A body radius above this fraction of the field's smaller side is refused as absurd."""
+
+
+@dataclass(frozen=True)
+class BodiesConfig:
+    """The robots' bodies (docs/bodies.md): discs of these radii.  Zero radii are the paper's points."""
+
+    defender_radius: float
+    """Radius of a defender's body [m] (0: a point)."""
+    attacker_radius: float
+    """Radius of the attacker's body [m] (0: a point)."""
+    margin: float
+    """Clearance [m] kept beyond contact: between spawned bodies, and by the collision filter."""
+    footprint: tuple[tuple[float, float], ...] = ()
+    """A defender's footprint polygon in its own frame (x forward) [m], where one is known: reported and
+    drawn; the filter and the contact checks use the disc of ``defender_radius``, which must contain it."""
+
+    @property
+    def any(self) -> bool:
+        """Whether any robot has a body (radius > 0)."""
+        return self.defender_radius > 0 or self.attacker_radius > 0
+
+    def validate(self) -> None:
+        _non_negative("bodies", self, ("defender_radius", "attacker_radius", "margin"))
+        for i, corner in enumerate(self.footprint):
+            if not all(math.isfinite(c) for c in corner):
+                raise ConfigError(f"bodies.footprint[{i}]: must be finite, got {list(corner)}")
+            if math.hypot(*corner) > self.defender_radius + 1e-9:
+                raise ConfigError(f"bodies.footprint[{i}]: {list(corner)} lies outside the disc of "
+                                  f"bodies.defender_radius = {self.defender_radius} m")
+        if self.footprint and len(self.footprint) < 3:
+            raise ConfigError("bodies.footprint: a polygon needs at least 3 corners (or none)")
+
+
 @dataclass(frozen=True)
 class DefenceConfig:
     """The defence's own rules on top of the paper's formation (:mod:`formpursuit.world.defence`, the one
@@ -104,8 +139,17 @@ class DefenceConfig:
     would reach the disk within it, one defender leaves its slot to meet the run; 0 switches it off (the
     paper's defence, slots only)."""
 
+    filter: bool
+    """The collision filter (:mod:`formpursuit.world.bodies`): each body's command is changed as little as
+    possible so that no two bodies and no body and wall meet.  It acts only where there are bodies."""
+    barrier_rate: float
+    """The filter's barrier rate ``gamma`` [1/s]: how fast a gap may close, relative to its size."""
+    sense_range: float
+    """Bodies within this range [m] of a robot (centre to centre) enter its filter."""
+
     def validate(self) -> None:
         _non_negative("defence", self, ("last_line_s",))
+        _positive("defence", self, ("barrier_rate", "sense_range"))
 
 
 @dataclass(frozen=True)
@@ -413,6 +457,7 @@ class Config:
     world: WorldConfig
     defender: DefenderConfig
     defence: DefenceConfig
+    bodies: BodiesConfig
     attacker: AttackerConfig
     formation: FormationConfig
     rates: RatesConfig
@@ -434,11 +479,33 @@ class Config:
                 f"defender.drag: defender top speed {self.defender.v_max:.3g} m/s must be below the "
                 f"attacker's {self.attacker.v_max:.3g} m/s (the paper assumes C_d > C_a)"
             )
+        self._validate_bodies()
         half = min(self.world.field_x, self.world.field_y) / 2
         if self.defender.spawn_r_max >= half:
             raise ConfigError("defender.spawn_r_max: the spawn annulus does not fit in the field")
         if self.attacker.spawn_margin >= half - self.world.rho_p:
             raise ConfigError("attacker.spawn_margin: the spawn band reaches the protected disk")
+
+    def _validate_bodies(self) -> None:
+        b, w = self.bodies, self.world
+        side = min(w.field_x, w.field_y)
+        for role in ("defender", "attacker"):
+            radius = getattr(b, f"{role}_radius")
+            if radius > MAX_BODY_RADIUS_FIELDS * side:
+                raise ConfigError(f"bodies.{role}_radius: {radius} m is absurd for a {w.field_x} m x "
+                                  f"{w.field_y} m field (at most {MAX_BODY_RADIUS_FIELDS:g} x its smaller "
+                                  "side)")
+        contact = b.defender_radius + b.attacker_radius
+        if w.r_cap < contact:
+            raise ConfigError(f"world.r_cap: {w.r_cap} m is less than the two bodies' radii "
+                              f"({contact:.6g} m): a capture would be a collision (a capture is contact "
+                              "plus a margin, docs/bodies.md)")
+        if b.any and self.defence.filter and self.defence.barrier_rate * w.dt > 1.0:
+            raise ConfigError(f"defence.barrier_rate: {self.defence.barrier_rate} 1/s times world.dt = "
+                              f"{w.dt:.6g} s exceeds 1 (the filter's gap would overshoot zero in one step)")
+        if w.walls and b.attacker_radius + b.margin >= self.attacker.spawn_margin:
+            raise ConfigError("attacker.spawn_margin: the attacker's body (bodies.attacker_radius + "
+                              "bodies.margin) does not fit in its spawn band inside the walls")
 
     def robot_settings_problems(self, rate_hz: float, v_max: float) -> list[str]:
         """Where a defender robot's own settings disagree with this configuration (empty: none).
@@ -737,6 +804,7 @@ def from_stored(data: Mapping[str, Any]) -> Config:
     """A configuration stored by an earlier version (a checkpoint, a trajectory file): merged over the base
     file, so keys added since then take their defaults (the defaults keep the old behaviour)."""
     base = _read_yaml(config_dir() / "paper.yaml")
+    # stored before bodies existed: points (the base file's bodies), and the base file's filter settings
     stored: Any = data
     if isinstance(data, Mapping) and "defence" not in data and isinstance(data.get("defender"), Mapping):
         # the last line was a defender key before the defence section; absent, the file was stored before

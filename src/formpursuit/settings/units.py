@@ -8,9 +8,11 @@ give the same trajectories after rescaling lengths by ``L`` and times by ``L / V
 
 The characteristic units taken from a configuration (:func:`scale_of`):
 
-- length: the capture distance ``world.r_cap``.  It defines the task (a capture is a distance), it is the
-  one length the paper states both in simulation (1 m) and implicitly in its lab, and every other length
-  (``rho_p = 2 r_cap``, ``r_com = 4 r_cap``, the spawn regions) is a fixed multiple of it in both.
+- length: half the protected disk's radius, ``world.rho_p / 2``.  The disk defines the task (it is what
+  the defence protects); in both of the paper's worlds it is twice the capture distance (1 m in simulation,
+  0.2 m in the lab), and every other length (``r_com``, the spawn regions) is a fixed multiple of it.  The
+  capture distance itself is a similarity number: 1 for points, more where bodies make a capture contact
+  plus a margin (docs/bodies.md).
 - speed: the defenders' top speed ``defender.v_max = u_max / C_d``.  It is what a lab sets when it chooses
   its robots' limits; the attacker's top speed is then a similarity number (``1.25`` in the paper).
 - time ``T = L / V``: the time a defender needs to cover one capture distance (0.5 s in the paper's field,
@@ -52,13 +54,13 @@ class Scale:
 
 
 REFERENCE = Scale(1.0, 2.0)
-"""The paper's simulated field (``r_cap = 1 m``, ``v_d_max = 2 m/s``): the native units of the hand-designed
-policies, of the expert's tuned weights and of the shipped actor."""
+"""The paper's simulated field (``rho_p / 2 = r_cap = 1 m``, ``v_d_max = 2 m/s``): the native units of the
+hand-designed policies, of the expert's tuned weights and of the shipped actor."""
 
 
 def scale_of(cfg: Config) -> Scale:
-    """The characteristic units of a configuration (module doc): ``r_cap`` and the defenders' top speed."""
-    return Scale(cfg.world.r_cap, cfg.defender.v_max)
+    """The characteristic units of a configuration (module doc): ``rho_p / 2``, the defenders' top speed."""
+    return Scale(cfg.world.rho_p / 2, cfg.defender.v_max)
 
 
 DIMENSIONS: dict[str, tuple[int, int]] = {
@@ -75,6 +77,11 @@ DIMENSIONS: dict[str, tuple[int, int]] = {
     "defender.spawn_r_min": (1, 0),
     "defender.spawn_r_max": (1, 0),
     "defence.last_line_s": (1, -1),
+    "defence.barrier_rate": (-1, 1),
+    "defence.sense_range": (1, 0),
+    "bodies.defender_radius": (1, 0),
+    "bodies.attacker_radius": (1, 0),
+    "bodies.margin": (1, 0),
     "attacker.u_max": (-1, 2),
     "attacker.drag": (-1, 1),
     "attacker.k_ap": (-1, 2),
@@ -98,7 +105,7 @@ dimensionless (angles, counts, PSO settings, cost weights, which act on scale-fr
 INIT_NOISE_DIMENSIONS = ((1, 0), (1, 0), (0, 0), (1, 0), (0, 0))
 """``formation.init_noise`` is the std of ``[p_cx, p_cy, phi, zeta, beta]``."""
 
-WORLD_SECTIONS = ("world", "defender", "attacker", "formation", "rates", "negotiation")
+WORLD_SECTIONS = ("world", "defender", "bodies", "attacker", "formation", "rates", "negotiation")
 """The sections that describe the world (similarity is judged on them); ``expert`` and ``train`` describe
 a policy and its training."""
 
@@ -126,6 +133,9 @@ def rescale_values(data: Mapping[str, Any], length: float, speed: float) -> dict
                     len(value) == len(INIT_NOISE_DIMENSIONS) and all(_is_number(v) for v in value):
                 out[section][name] = [v * _unit(a, b, factors.length, factors.speed)
                                       for v, (a, b) in zip(value, INIT_NOISE_DIMENSIONS, strict=True)]
+            elif key == "bodies.footprint" and isinstance(value, list | tuple) and all(
+                    isinstance(c, list | tuple) and all(_is_number(x) for x in c) for c in value):
+                out[section][name] = [[x * factors.length for x in corner] for corner in value]
     return out
 
 
@@ -141,12 +151,12 @@ def similar_config(cfg: Config, length: float, speed: float) -> Config:
 
 def units_of_data(data: Mapping[str, Any]) -> Scale | None:
     """The characteristic units of nested configuration data not yet validated (``None`` when its
-    ``world.r_cap``, ``defender.u_max`` or ``defender.drag`` is not a positive number)."""
+    ``world.rho_p``, ``defender.u_max`` or ``defender.drag`` is not a positive number)."""
     try:
-        r_cap, u_max, drag = data["world"]["r_cap"], data["defender"]["u_max"], data["defender"]["drag"]
-        if not all(_is_number(x) for x in (r_cap, u_max, drag)):
+        rho_p, u_max, drag = data["world"]["rho_p"], data["defender"]["u_max"], data["defender"]["drag"]
+        if not all(_is_number(x) for x in (rho_p, u_max, drag)):
             return None
-        return Scale(float(r_cap), float(u_max) / float(drag))
+        return Scale(float(rho_p) / 2, float(u_max) / float(drag))
     except (KeyError, TypeError, ValueError, ZeroDivisionError):
         return None
 
@@ -178,7 +188,7 @@ def similarity_groups(cfg: Config) -> dict[str, float]:
     for section in WORLD_SECTIONS:
         for name, value in data[section].items():
             key = f"{section}.{name}"
-            if key in ("world.r_cap", "world.timeout_s"):
+            if key in ("world.rho_p", "world.timeout_s"):
                 continue  # the unit itself; the evaluation's bound
             if key == "formation.init_noise":
                 for i, (v, dims) in enumerate(zip(value, INIT_NOISE_DIMENSIONS, strict=True)):

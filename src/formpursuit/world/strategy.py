@@ -114,7 +114,7 @@ class AttackerStrategy(abc.ABC):
 
     The world it plays in is read from the configuration once: :attr:`u_max`, :attr:`v_max`,
     :attr:`drag`, :attr:`dt`, :attr:`rho_p`, :attr:`r_cap`, the defenders' top speed :attr:`v_d_max`, and
-    the characteristic length :attr:`L` (``r_cap``) and time :attr:`T` (``r_cap / v_d_max``) in which the
+    the characteristic length :attr:`L` (``rho_p / 2``) and time :attr:`T` (``L / v_d_max``) in which the
     suite's strategies state their parameters, so that they mean the same in every similar world.
     """
 
@@ -148,8 +148,8 @@ class AttackerStrategy(abc.ABC):
         self.rho_p = w.rho_p
         self.r_cap = w.r_cap
         self.v_d_max = cfg.defender.v_max
-        self.L = w.r_cap
-        self.T = w.r_cap / cfg.defender.v_max
+        self.L = w.rho_p / 2  # formpursuit.settings.units.scale_of
+        self.T = self.L / cfg.defender.v_max
         self.batch = 0
         self.n = 0
         self.rngs: list[np.random.Generator] = []
