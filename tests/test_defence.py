@@ -56,24 +56,29 @@ def situations(cfg: Config, n: int, batch: int, seed: int) -> tuple[np.ndarray, 
 
 
 def run_scalar(fn, cfg: Config, rules: DefenceRules, theta: np.ndarray, rates: np.ndarray,  # type: ignore[no-untyped-def]
-               pos: np.ndarray, attacker: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+               pos: np.ndarray, attacker: np.ndarray,
+               vel: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     batch, n = theta.shape[:2]
     c, m = _coefficients(n) if n > 1 else (np.zeros(0), np.zeros((1, 0)))
     out_theta, out_u = np.empty_like(theta), np.empty_like(pos)
     out_on = np.zeros((batch, n), dtype=bool)
     packed = rules.packed()
     assert packed.shape == (RULES_SIZE,)
+    vel = np.zeros_like(pos) if vel is None else vel
     for b in range(batch):
-        fn(theta[b], rates[b], pos[b], attacker[b, 0], attacker[b, 1], cfg.world.dt, packed, c, m, FRACTIONS,
-           out_theta[b], out_u[b], out_on[b], np.empty((n, WORK_COLS)), np.empty(5 * n + 5))
+        fn(theta[b], rates[b], pos[b], vel[b], attacker[b, 0], attacker[b, 1], cfg.world.dt, packed, c, m,
+           FRACTIONS, out_theta[b], out_u[b], out_on[b], np.empty((n, WORK_COLS)), np.empty(5 * n + 5),
+           np.empty((n + 4, 6)), np.zeros(n + 4, dtype=bool))
     return out_theta, out_u, out_on
 
 
 def check_forms_agree(fn, n: int, seed: int) -> None:  # type: ignore[no-untyped-def]
     cfg = load_config()
     rules = DefenceRules.of(cfg)
+    assert rules.bodies is None  # the paper's points: no filter
     theta, rates, pos, attacker = situations(cfg, n, 200, seed)
     ref = defend(Situation(theta, rates, pos, attacker), rules, cfg.world.dt)
+    assert not ref.filtered.any()
     got_theta, got_u, got_on = run_scalar(fn, cfg, rules, theta, rates, pos, attacker)
     # exact: min/max bounds, eq. 3's sums in neighbour order, the wrap's fmod, +, *, / in the same order
     np.testing.assert_array_equal(got_theta, ref.theta)

@@ -16,7 +16,7 @@ import pytest
 
 from formpursuit.policies.base import Observation, Policy, PolicyAction
 from formpursuit.policies.registry import make_policy
-from formpursuit.settings.config import Config, load_config
+from formpursuit.settings.config import Config, config_dir, load_config
 from formpursuit.sim import batched
 from formpursuit.sim.batched import State, episode_rngs, initial_state, resolve_kernel, run_batch, step
 from formpursuit.world import compiled, control, dynamics, formation
@@ -151,11 +151,13 @@ def step_both(cfg: Config, a: State, b: State, policy: Policy, t: int) -> tuple[
 @pytest.mark.parametrize(
     ("scenario", "policy", "n"),
     [("paper", "actor", 6), ("paper", "static_arc", 6), ("arena", "schedule", 6), ("evasive", "actor", 4),
-     ("paper", "schedule", 1), ("paper", "actor", 10)],
+     ("paper", "schedule", 1), ("paper", "actor", 10), ("lab", "actor", 6), ("lab", "schedule", 8)],
 )
+@pytest.mark.filterwarnings("ignore::formpursuit.settings.units.SimilarityWarning")  # the lab
 def test_compiled_steps_give_the_numpy_numbers(scenario: str, policy: str, n: int) -> None:
-    """From the same states, both kernels give the same next state, to the end of every episode."""
-    cfg = load_config(scenario=scenario)
+    """From the same states, both kernels give the same next state, to the end of every episode; in the
+    lab with bodies, the collision filter of both sides included."""
+    cfg = load_config(config_dir() / "lab.yaml") if scenario == "lab" else load_config(scenario=scenario)
     pol = make_policy(policy, cfg)
     a = b = initial_state(cfg, n, episode_rngs(3, 64))
     for t in range(120):

@@ -151,7 +151,7 @@ DIMENSIONLESS = {
     "world.walls", "formation.beta_max", "expert.n_p", "expert.n_c", "expert.particles", "expert.iterations",
     "expert.c1", "expert.c2", "expert.inertia", "expert.init_velocity_frac", "expert.init_sigma_frac",
     "expert.capture_model", "expert.k_cap", "expert.k_pro", "expert.k_dis", "expert.k_ali", "expert.k_ene",
-    "attacker.strategy", "attacker.params", "defence.filter",
+    "attacker.strategy", "attacker.params", "defence.filter", "defence.attacker_filter",
 }
 """Every key that is not in DIMENSIONS, with the reason it is a pure number: a flag, an angle, a count,
 PSO settings, cost weights of scale-free terms (formpursuit.policies.cost), the attacker strategy's name and

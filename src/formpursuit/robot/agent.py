@@ -140,8 +140,10 @@ class DefenderAgent:
         self.step = 0
         """Number of ticks done (the policy's ``Observation.step``)."""
         self._a_max = np.asarray(cfg.rates.a_max)
+        # the robot's collision filter is its safety layer's, last, on the unicycle command from the mocap
+        # poses of its neighbours (formpursuit.robot.safety): not here, from what its neighbours say
         self.rules = DefenceRules.of(cfg, keeps_slots=policy.keeps_slots, trim_f=trim_f,
-                                     bound_negotiation=bound_negotiation)
+                                     bound_negotiation=bound_negotiation, bodies=False)
         self.trim_f = self.rules.trim_f
         self.negotiation_bound = self.rules.negotiation_bound
         self.v_des_max = V_DES_FACTOR * cfg.defender.v_max

@@ -146,10 +146,17 @@ class DefenceConfig:
     """The filter's barrier rate ``gamma`` [1/s]: how fast a gap may close, relative to its size."""
     sense_range: float
     """Bodies within this range [m] of a robot (centre to centre) enter its filter."""
+    attacker_filter: bool
+    """Whether the simulated attacker filters its own input too (it cannot drive into a defender's body,
+    nor a wall), a physical attacker; off, it drives as its strategy says (and a capture, at contact plus a
+    margin, still comes before any contact with a defender)."""
+    unicycle_lead: float
+    """How far ahead of its axle a unicycle robot is filtered [m] (the point that moves as its planar
+    velocity; the robot's safety layer)."""
 
     def validate(self) -> None:
         _non_negative("defence", self, ("last_line_s",))
-        _positive("defence", self, ("barrier_rate", "sense_range"))
+        _positive("defence", self, ("barrier_rate", "sense_range", "unicycle_lead"))
 
 
 @dataclass(frozen=True)

@@ -79,6 +79,7 @@ DIMENSIONS: dict[str, tuple[int, int]] = {
     "defence.last_line_s": (1, -1),
     "defence.barrier_rate": (-1, 1),
     "defence.sense_range": (1, 0),
+    "defence.unicycle_lead": (1, 0),
     "bodies.defender_radius": (1, 0),
     "bodies.attacker_radius": (1, 0),
     "bodies.margin": (1, 0),

@@ -29,9 +29,10 @@ from formpursuit.policies.base import Observation, Policy, PolicyAction
 from formpursuit.settings.config import Config, WorldConfig
 from formpursuit.world import compiled
 from formpursuit.world.attacker import AttackerParams, nearest_defender
+from formpursuit.world.bodies import BarrierRules, barrier_rules, filter_attacker, filter_team
 from formpursuit.world.compiled import scalar
 from formpursuit.world.control import clip_rates, comm_graph
-from formpursuit.world.defence import DefenceRules, Situation, defend
+from formpursuit.world.defence import DefenceRules, Situation, defend, pack_barrier
 from formpursuit.world.dynamics import Array, clamp_to_field, integrate, saturate, step_gains, wrap_angle
 from formpursuit.world.formation import _coefficients
 from formpursuit.world.intercept import FRACTIONS
@@ -204,12 +205,16 @@ def _step(
         return _step_faulty(cfg, state, act_idx, obs, action, ua, info, policy.keeps_slots)
     if kernel == "compiled" and action.u is None:
         return _step_compiled(cfg, state, act_idx, action, ua, info, policy.keeps_slots)
-    if action.u is not None:
+    if action.u is not None:  # a policy that gives inputs itself: only the collision filter of the step
         u = saturate(action.u, dc.u_max)
+        bodies = _rules(cfg, policy.keeps_slots).bodies
+        if bodies is not None:
+            u, _ = filter_team(dp, dv, u, dc.drag, dc.u_max, bodies)
         theta_next = theta
     else:
         assert action.theta_dot is not None, "a policy must return theta_dot or u"
-        cmd = defend(Situation(theta, action.theta_dot, dp, ap), _rules(cfg, policy.keeps_slots), w.dt)
+        cmd = defend(Situation(theta, action.theta_dot, dp, ap, vel=dv), _rules(cfg, policy.keeps_slots),
+                     w.dt)
         info.theta_dot_policy, info.last_line = cmd.policy_rate, cmd.last_line
         u, theta_next = cmd.u, cmd.theta
     return _finish_step(cfg, state, act_idx, dp, dv, u, ap, av, ua, theta_next), info
@@ -231,6 +236,22 @@ def _rules(cfg: Config, keeps_slots: bool, faults: bool = False) -> DefenceRules
         _RULES.clear()
     _RULES[key] = (cfg, rules)
     return rules
+
+
+def _attacker_rules(cfg: Config) -> BarrierRules | None:
+    """The attacker's collision filter of ``cfg`` (cached with the defenders' rules)."""
+    key = (id(cfg), "attacker")
+    hit = _ATTACKER_RULES.get(key)
+    if hit is not None and hit[0] is cfg:
+        return hit[1]
+    rules = barrier_rules(cfg, "attacker")
+    if len(_ATTACKER_RULES) > 64:
+        _ATTACKER_RULES.clear()
+    _ATTACKER_RULES[key] = (cfg, rules)
+    return rules
+
+
+_ATTACKER_RULES: dict[tuple[int, str], tuple[Config, BarrierRules | None]] = {}
 
 
 def _step_faulty(cfg: Config, state: State, act_idx: np.ndarray, obs: Observation, action: PolicyAction,
@@ -276,7 +297,7 @@ def _step_faulty(cfg: Config, state: State, act_idx: np.ndarray, obs: Observatio
         slots, team = np.zeros(n, dtype=np.int64), n - 1
         slots[alive] = np.arange(n - 1)  # each the rank of its id among the alive ids
     cmd = defend(Situation(theta, rates, dp, ap, hears=hears, slots=slots, team=team, may_leave=may_leave,
-                           held=held), _rules(cfg, keeps_slots, faults=True), w.dt)
+                           held=held, vel=dv), _rules(cfg, keeps_slots, faults=True), w.dt)
     info.theta_dot_policy, info.last_line = cmd.policy_rate, cmd.last_line
     u = cmd.u
     if dead:
@@ -290,6 +311,10 @@ def _finish_step(cfg: Config, state: State, act_idx: np.ndarray, dp: Array, dv: 
     """The numpy step's end, after the inputs: integrate both sides, clamp to the walls, judge (the
     defenders in ``unable`` cannot capture), and write the active episodes into the next state."""
     w, dc, ac = cfg.world, cfg.defender, cfg.attacker
+    attacker_bodies = _attacker_rules(cfg)
+    if attacker_bodies is not None:  # the attacker's own filter, knowing the defenders' filtered inputs
+        ua, _ = filter_attacker(ap, av, ua, ac.drag, ac.u_max, dp + dv / dc.drag, u / dc.drag, dp,
+                                attacker_bodies)
     dp, dv = integrate(dp, dv, u, dc.drag, w.dt)
     ap, av = integrate(ap, av, ua, ac.drag, w.dt)
     if w.walls:
@@ -361,6 +386,7 @@ class _LoopConstants(NamedTuple):
     world: np.ndarray  # [8]; entry 7 (the step) is set per step on a copy
     rules: np.ndarray  # DefenceRules.packed()
     gains: np.ndarray
+    attacker_limits: np.ndarray  # [1 + BARRIER_SIZE]: the attacker's u_max and packed filter
     coeff_c: np.ndarray
     coeff_m: np.ndarray
 
@@ -382,6 +408,7 @@ def _loop_constants(cfg: Config, n: int, keeps_slots: bool) -> _LoopConstants:
                         float(w.max_steps), 0.0]),
         rules=_rules(cfg, keeps_slots).packed(),
         gains=np.array([gd.decay, gd.b_v, ga.decay, ga.b_v]),
+        attacker_limits=np.concatenate([[ac.u_max], pack_barrier(_attacker_rules(cfg))]),
         coeff_c=np.ascontiguousarray(c),
         coeff_m=np.ascontiguousarray(m),
     )
@@ -415,7 +442,8 @@ def _step_compiled(
         act_idx.astype(np.int64), state.theta, np.ascontiguousarray(rates, dtype=np.float64),
         state.defender_pos, state.defender_vel, state.attacker_pos, state.attacker_vel,
         np.ascontiguousarray(ua, dtype=np.float64), world, consts.rules, consts.gains, cfg.attacker.drag,
-        consts.coeff_c, consts.coeff_m, FRACTIONS, np.asarray(started, dtype=np.int64), new.theta,
+        consts.attacker_limits, consts.coeff_c, consts.coeff_m, FRACTIONS,
+        np.asarray(started, dtype=np.int64), new.theta,
         new.defender_pos, new.defender_vel, new.attacker_pos, new.attacker_vel, new.outcome, new.end_step,
         info.last_line,
     )

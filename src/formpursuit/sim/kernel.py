@@ -3,9 +3,10 @@
 :func:`formpursuit.sim.batched.step` with ``kernel="compiled"`` hands everything after the policy and the
 attacker's input to :func:`advance`: for every active episode, the defender step
 (:func:`formpursuit.world.defence.defend_scalar`: the same stages as the numpy form ``defend``, last line
-included), the exact step of each defender's double integrator and the wall; then the attacker's step and
-wall, and the outcome (the scalar form beside :func:`formpursuit.sim.batched.judge`).  The loop only orders
-the work; ``tests/test_kernels.py`` holds the two kernels to each other, ``tests/test_defence.py`` the
+and collision filter included), the attacker's own filter (:mod:`formpursuit.world.bodies`), the exact
+step of each defender's double integrator and the wall; then the attacker's step and wall, and the outcome
+(the scalar form beside :func:`formpursuit.sim.batched.judge`).  The loop only orders the work;
+``tests/test_kernels.py`` holds the two kernels to each other, ``tests/test_defence.py`` the
 two forms of the defender step.
 
 Why a loop: at ``B = 1000`` a numpy step is ~100 calls on arrays of a few thousand numbers, so its time is
@@ -23,6 +24,7 @@ import math
 import numpy as np
 
 from formpursuit.sim.batched import judge_scalar
+from formpursuit.world.bodies import filter_attacker_scalar
 from formpursuit.world.compiled import scalar
 from formpursuit.world.defence import R_DRAG, WORK_COLS, defend_scalar
 from formpursuit.world.dynamics import clamp_scalar, integrate_scalar
@@ -42,6 +44,7 @@ def advance(
     rules: np.ndarray,  # world.defence.DefenceRules.packed()
     gains: np.ndarray,  # [4]: the defenders' and the attacker's decay and b_v (world.dynamics.step_gains)
     attacker_drag: float,
+    attacker_limits: np.ndarray,  # [1 + BARRIER_SIZE]: the attacker's u_max, then its packed filter
     coeff_c: np.ndarray,  # [n-1] the formation's segment coefficients
     coeff_m: np.ndarray,  # [n, n-1] its centring matrix
     fractions: np.ndarray,  # world.intercept.FRACTIONS
@@ -63,18 +66,25 @@ def advance(
     u = np.empty((n, 2))
     work = np.empty((n, WORK_COLS))
     scratch = np.empty(5 * n + 5)
+    fs = np.empty((n + 4, 6))
+    fon = np.zeros(n + 4, dtype=np.bool_)
+    a_u_max, a_barrier = attacker_limits[0], attacker_limits[1:]
     for k in range(idx.shape[0]):
         b = idx[k]
         nearest = math.inf
+        defend_scalar(theta[b], rates[k], dp[b], dv[b], ap[b, 0], ap[b, 1], dt, rules, coeff_c, coeff_m,
+                      fractions, theta_out[b], u, last_line_out[k], work, scratch, fs, fon)
+        uax, uay = ua[k, 0], ua[k, 1]
+        if a_barrier[0] != 0.0:  # the attacker's own filter, knowing the defenders' filtered inputs
+            uax, uay = filter_attacker_scalar(ap[b, 0], ap[b, 1], av[b, 0], av[b, 1], uax, uay, attacker_drag,
+                                              a_u_max, dp[b], dv[b], u, drag, a_barrier, fs, fon)
         # the attacker's step first: the defenders' positions after theirs are then judged against it
-        ax, avx = integrate_scalar(ap[b, 0], av[b, 0], ua[k, 0], attacker_drag, dt, a_decay, a_bv)
-        ay, avy = integrate_scalar(ap[b, 1], av[b, 1], ua[k, 1], attacker_drag, dt, a_decay, a_bv)
+        ax, avx = integrate_scalar(ap[b, 0], av[b, 0], uax, attacker_drag, dt, a_decay, a_bv)
+        ay, avy = integrate_scalar(ap[b, 1], av[b, 1], uay, attacker_drag, dt, a_decay, a_bv)
         if walls:
             ax, avx = clamp_scalar(ax, avx, half_x)
             ay, avy = clamp_scalar(ay, avy, half_y)
         ap_out[b, 0], ap_out[b, 1], av_out[b, 0], av_out[b, 1] = ax, ay, avx, avy
-        defend_scalar(theta[b], rates[k], dp[b], ap[b, 0], ap[b, 1], dt, rules, coeff_c, coeff_m, fractions,
-                      theta_out[b], u, last_line_out[k], work, scratch)
         for i in range(n):
             px, vx2 = integrate_scalar(dp[b, i, 0], dv[b, i, 0], u[i, 0], drag, dt, d_decay, d_bv)
             py, vy2 = integrate_scalar(dp[b, i, 1], dv[b, i, 1], u[i, 1], drag, dt, d_decay, d_bv)

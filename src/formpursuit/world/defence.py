@@ -13,6 +13,9 @@ defender among the neighbours it hears).  A step, for each row (defender) of a :
     5. the tracking law (eq. 2, docs/paper.md #3): the planar input ``u`` of a double integrator, the
        velocity ``v_des`` it relaxes to, and ``v_cmd``, that velocity bounded: what a velocity-controlled
        base (a TurtleBot3's unicycle, :mod:`formpursuit.world.unicycle`) is handed
+    6. the collision filter (:mod:`formpursuit.world.bodies`), where robots have bodies: ``u`` changed as
+       little as possible so that no two defenders and no defender and wall meet (the simulator's
+       defenders; a robot filters in its safety layer, on its unicycle command, instead)
 
 It is a pure function of arrays (no clock, no I/O, batched over any leading axes), so the simulator, a
 test and a robot give it the same numbers and get the same commands.  The policy is called before it (a
@@ -32,6 +35,7 @@ from typing import NamedTuple
 import numpy as np
 
 from formpursuit.settings.config import Config
+from formpursuit.world.bodies import BarrierRules, barrier_rules, filter_row_scalar, filter_team
 from formpursuit.world.compiled import scalar
 from formpursuit.world.control import (
     NEGOTIATION_BOUND_FACTOR,
@@ -81,10 +85,14 @@ class DefenceRules:
     v_attacker: float
     trim_f: int = 0
     negotiation_bound: Array | None = None  # [5]
+    bodies: BarrierRules | None = None
+    """The collision filter of stage 6 (``None``: none)."""
 
     @classmethod
     def of(cls, cfg: Config, *, keeps_slots: bool = False, trim_f: int = 0,
-           bound_negotiation: bool = False) -> DefenceRules:
+           bound_negotiation: bool = False, bodies: bool = True) -> DefenceRules:
+        """The rules of ``cfg``; ``bodies=False`` leaves the collision filter out (a robot, whose safety
+        layer filters its unicycle command)."""
         if trim_f < 0:
             raise ValueError(f"trim_f must be >= 0, got {trim_f}")
         w, d, f = cfg.world, cfg.defender, cfg.formation
@@ -95,6 +103,7 @@ class DefenceRules:
             last_line_s=0.0 if keeps_slots else cfg.defence.last_line_s, rho_p=w.rho_p, r_cap=w.r_cap,
             v_attacker=cfg.attacker.v_max, trim_f=int(trim_f),
             negotiation_bound=NEGOTIATION_BOUND_FACTOR * a_max if bound_negotiation else None,
+            bodies=barrier_rules(cfg, "defender") if bodies else None,
         )
 
     def packed(self) -> Array:
@@ -106,6 +115,7 @@ class DefenceRules:
         out[R_A_MAX:R_A_MAX + THETA_DIM] = self.a_max
         for index, name in enumerate(_PACKED, start=R_R_COM):
             out[index] = getattr(self, name)
+        out[R_BODIES:] = pack_barrier(self.bodies)
         return out
 
 
@@ -113,9 +123,22 @@ _PACKED = ("r_com", "c_neg", "zeta_min", "zeta_max", "beta_max", "k_p", "drag", 
            "rho_p", "r_cap", "v_attacker", "v_max")
 (R_A_MAX, R_R_COM, R_C_NEG, R_ZETA_MIN, R_ZETA_MAX, R_BETA_MAX, R_K_P, R_DRAG, R_U_MAX, R_LAST_LINE_S,
  R_RHO_P, R_R_CAP, R_V_ATTACKER, R_V_MAX) = (0, *range(THETA_DIM, THETA_DIM + len(_PACKED)))
-RULES_SIZE = THETA_DIM + len(_PACKED)
+R_BODIES = THETA_DIM + len(_PACKED)
+BARRIER_SIZE = 7
+RULES_SIZE = R_BODIES + BARRIER_SIZE
 """Layout of :meth:`DefenceRules.packed`: ``a_max`` at ``R_A_MAX .. R_A_MAX + 4``, then one number at each
-``R_*`` index (the field of the same name)."""
+``R_*`` index (the field of the same name), then the filter at ``R_BODIES`` (:func:`pack_barrier`)."""
+
+
+def pack_barrier(rules: BarrierRules | None) -> Array:
+    """A filter's numbers for a compiled kernel: ``[on, gamma, sense_range, pair_distance, wall_gap,
+    half_x, half_y]`` (all zero: no filter)."""
+    out = np.zeros(BARRIER_SIZE)
+    if rules is not None:
+        out[0] = 1.0
+        out[1:] = (rules.gamma, rules.sense_range, rules.pair_distance, rules.wall_gap, rules.half_x,
+                   rules.half_y)
+    return out
 
 
 @dataclass(frozen=True)
@@ -146,6 +169,8 @@ class Situation:
     held: np.ndarray | None = None
     """``[..., n]`` bool: rows whose estimate stays as given (no rate, no negotiation: a defender that
     broadcasts a fixed estimate and drives to its still slot of it, the fault experiments' liar)."""
+    vel: Array | None = None
+    """``[..., n, 2]`` velocities [m/s] (the collision filter's stopping points; ``None``: at rest)."""
 
 
 class Commands(NamedTuple):
@@ -171,6 +196,8 @@ class Commands(NamedTuple):
     """``[..., n, 2]`` the velocity the tracking law relaxes to, ``k_p (p* - p) + v*`` [m/s]."""
     v_cmd: Array
     """``[..., n, 2]`` ``v_des`` bounded to :data:`V_DES_FACTOR` times the top speed, NaN as 0 [m/s]."""
+    filtered: np.ndarray
+    """``[..., n]`` bool: the rows whose ``u`` the collision filter changed."""
 
 
 def defend(s: Situation, rules: DefenceRules, dt: float) -> Commands:
@@ -203,7 +230,12 @@ def defend(s: Situation, rules: DefenceRules, dt: float) -> Commands:
     u = tracking_input(s.pos, p_ref, v_ref, r.k_p, r.drag, r.u_max)
     v_des = tracking_velocity(s.pos, p_ref, v_ref, r.k_p)
     v_cmd = saturate(np.nan_to_num(v_des, nan=0.0), V_DES_FACTOR * r.v_max)
-    return Commands(rates, theta_next, theta_dot, applied, p_ref, v_ref, on, u, v_des, v_cmd)
+    if r.bodies is not None:
+        vel = np.zeros_like(s.pos) if s.vel is None else s.vel
+        u, filtered = filter_team(s.pos, vel, u, r.drag, r.u_max, r.bodies)
+    else:
+        filtered = np.zeros(u.shape[:-1], dtype=bool)
+    return Commands(rates, theta_next, theta_dot, applied, p_ref, v_ref, on, u, v_des, v_cmd, filtered)
 
 
 def defend_one(s: Situation, rules: DefenceRules, dt: float) -> Commands:
@@ -234,12 +266,14 @@ the slot's x, y, vx, vy, the last line's point x, y."""
 
 
 @scalar
-def defend_scalar(theta: Array, rates: Array, pos: Array, ax: float, ay: float, dt: float, rules: Array,
-                  coeff_c: Array, coeff_m: Array, fractions: Array, theta_out: Array, u_out: Array,
-                  on_out: np.ndarray, work: Array, scratch: Array) -> None:
+def defend_scalar(theta: Array, rates: Array, pos: Array, vel: Array, ax: float, ay: float, dt: float,
+                  rules: Array, coeff_c: Array, coeff_m: Array, fractions: Array, theta_out: Array,
+                  u_out: Array, on_out: np.ndarray, work: Array, scratch: Array, fs: Array,
+                  fon: np.ndarray) -> None:
     """:func:`defend` of one episode with the plain rules (:meth:`DefenceRules.packed`): ``theta, rates
-    [n, 5]``, ``pos [n, 2]``, the attacker at ``(ax, ay)``; writes the new estimates ``theta_out [n, 5]``,
-    the inputs ``u_out [n, 2]`` and who took the last line ``on_out [n]``.  ``coeff_c, coeff_m``: the
+    [n, 5]``, ``pos, vel [n, 2]``, the attacker at ``(ax, ay)``; writes the new estimates ``theta_out [n,
+    5]``, the inputs ``u_out [n, 2]`` and who took the last line ``on_out [n]``.  ``fs [n + 3, 6]``, ``fon
+    [n + 3]``: the collision filter's scratch.  ``coeff_c, coeff_m``: the
     formation's coefficients for ``n`` (``formation._coefficients``); ``fractions``: the last line's
     sample instants as fractions of the run (:data:`formpursuit.world.intercept.FRACTIONS`); ``work [n,
     WORK_COLS]`` and ``scratch [5 * n + 5]``: space the caller allocates once."""
@@ -269,10 +303,16 @@ def defend_scalar(theta: Array, rates: Array, pos: Array, ax: float, ay: float, 
         else:
             rx, ry, vx, vy = work[i, 10], work[i, 11], work[i, 12], work[i, 13]
         u_out[i, 0], u_out[i, 1] = tracking_scalar(pos[i, 0], pos[i, 1], rx, ry, vx, vy, k_p, drag, u_max)
+    if rules[R_BODIES] != 0.0:  # 6. the collision filter, from everyone's input before it
+        barrier = rules[R_BODIES:R_BODIES + BARRIER_SIZE]
+        for i in range(n):
+            filter_row_scalar(i, pos, vel, u_out, drag, u_max, barrier, fs, fon)
 
 
 __all__ = [
+    "BARRIER_SIZE",
     "RULES_SIZE",
+    "R_BODIES",
     "R_DRAG",
     "V_DES_FACTOR",
     "WORK_COLS",
@@ -282,5 +322,6 @@ __all__ = [
     "defend",
     "defend_one",
     "defend_scalar",
+    "pack_barrier",
     "star",
 ]
