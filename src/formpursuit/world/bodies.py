@@ -219,6 +219,83 @@ def filter_attacker(pos: Array, vel: Array, u: Array, drag: float, u_max: float,
                      np.concatenate([on_p, on_w], axis=-1), None)
 
 
+class UnicycleBarrier(NamedTuple):
+    """One unicycle robot's filter (its safety layer): filtered at the point ``lead`` ahead of its axle."""
+
+    gamma: float
+    """Barrier rate [1/s]."""
+    lead: float
+    """Distance [m] of the filtered point ahead of the axle (> 0)."""
+    radius: float
+    """The robot's own body [m]."""
+    margin: float
+    """Clearance kept beyond contact [m]."""
+    sense_range: float
+    """Bodies whose centres are within this [m] enter the filter."""
+    half_x: float
+    """Half the arena's width [m] (walls at ``+-half_x``); 0: no walls."""
+    half_y: float
+
+    def pair_distance(self, other_radius: float) -> float:
+        """Distance [m] kept between this robot's filtered point and another's (each within ``lead``)."""
+        return self.radius + other_radius + self.margin + 2 * self.lead
+
+    @property
+    def wall_gap(self) -> float:
+        return self.radius + self.margin + self.lead if self.half_x > 0 else 0.0
+
+
+def lead_point(x: float, y: float, yaw: float, lead: float) -> tuple[float, float]:
+    """The point ``lead`` ahead of the axle of a robot at ``(x, y)`` heading ``yaw``."""
+    return x + lead * math.cos(yaw), y + lead * math.sin(yaw)
+
+
+def unicycle_filter(pose: tuple[float, float, float], v: float, omega: float, others: Array,
+                    other_radii: Array, rules: UnicycleBarrier, v_max: float, omega_max: float,
+                    share: float = 0.5) -> tuple[float, float, bool]:
+    """A unicycle command ``(v, omega)`` through the filter: the robot at ``pose = (x, y, yaw)``, the other
+    bodies' poses ``others [m, 3]`` and radii ``other_radii [m]``.  The point ``lead`` ahead of the axle
+    moves at ``R(yaw) (v, lead omega)``; that velocity is filtered (each pair's condition shared by
+    ``share``: 0.5 between robots that all filter, 1 against bodies that do not), then turned back into
+    ``(v, omega)`` and scaled down, both together, into the limits (which keeps every condition while the
+    gaps are open).  Returns ``(v, omega, changed)``; ``(0, 0, True)`` when no command is safe."""
+    x, y, yaw = pose
+    c, s = math.cos(yaw), math.sin(yaw)
+    lx, ly = lead_point(x, y, yaw, rules.lead)
+    xv = np.array([c * v - s * rules.lead * omega, s * v + c * rules.lead * omega])
+    others = np.asarray(others, dtype=np.float64).reshape(-1, 3)
+    radii = np.asarray(other_radii, dtype=np.float64).reshape(-1)
+    if radii.shape[0] != others.shape[0]:
+        raise ValueError(f"{others.shape[0]} poses but {radii.shape[0]} radii")
+    ox = others[:, 0] + rules.lead * np.cos(others[:, 2])
+    oy = others[:, 1] + rules.lead * np.sin(others[:, 2])
+    dx, dy = lx - ox, ly - oy
+    dist = np.array([rules.pair_distance(float(r)) for r in radii])
+    h = dx * dx + dy * dy - dist * dist
+    cx, cy = x - others[:, 0], y - others[:, 1]
+    on_p = cx * cx + cy * cy < rules.sense_range * rules.sense_range
+    a_p = np.stack([2.0 * dx, 2.0 * dy], axis=-1)
+    b_p = -rules.gamma * share * h
+    walls = BarrierRules(rules.gamma, rules.sense_range, 0.0, rules.wall_gap, rules.half_x, rules.half_y)
+    a_w, b_w, on_w = wall_constraints(np.array([lx, ly]), walls)
+    a = np.concatenate([a_p, a_w], axis=0)
+    b = np.concatenate([b_p, b_w], axis=0)
+    on = np.concatenate([on_p, on_w], axis=0)
+    out, feasible = project(xv, a, b, on)
+    if feasible and out[0] == xv[0] and out[1] == xv[1]:
+        return v, omega, False
+    if not feasible:
+        return 0.0, 0.0, True
+    v_new = c * out[0] + s * out[1]
+    omega_new = (-s * out[0] + c * out[1]) / rules.lead
+    scale = 1.0
+    if abs(v_new) > v_max:
+        scale = min(scale, v_max / abs(v_new))
+    if abs(omega_new) > omega_max:
+        scale = min(scale, omega_max / abs(omega_new))
+    return float(v_new * scale), float(omega_new * scale), True
+
+
 # ---------------------------------------------------------------------------------------------------------
 # Scalar form, for the compiled kernel
 # ---------------------------------------------------------------------------------------------------------
@@ -362,14 +439,17 @@ def filter_attacker_scalar(ax: float, ay: float, avx: float, avy: float, ux: flo
 __all__ = [
     "FEASIBLE_TOL",
     "BarrierRules",
+    "UnicycleBarrier",
     "barrier_rules",
     "filter_attacker",
     "filter_attacker_scalar",
     "filter_row_scalar",
     "filter_team",
     "lag",
+    "lead_point",
     "pair_constraints",
     "project",
     "project_scalar",
+    "unicycle_filter",
     "wall_constraints",
 ]
