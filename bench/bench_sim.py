@@ -46,13 +46,19 @@ def timed_run(cfg: Config, policy: str, n: int, batch: int, repeat: int, kernel:
     return best, steps
 
 
+def _config(args: argparse.Namespace, steps: int) -> Config:
+    """The configuration of the runs (``--config``, ``--set``), with a timeout of ``steps`` steps."""
+    base = load_config(args.config, overrides=args.set)
+    return load_config(args.config, overrides=[*args.set, f"world.timeout_s={steps * base.world.dt:.12g}"])
+
+
 def throughput_table(args: argparse.Namespace, kernel: str) -> dict[int, float]:
     rates: dict[int, float] = {}
     print(f"\n{kernel} kernel: policy {args.policy}, n = {args.n}, best of {args.repeat}")
     print(f"{'B':>6} {'steps':>6} {'wall [s]':>9} {'ms/step':>8} {'episode-steps/s':>16}")
     for batch in args.batches:
         steps = args.steps if batch > 1 else max(args.steps, 600)
-        cfg = load_config(overrides=[f"world.timeout_s={steps * (1 / 15):.12g}"])
+        cfg = _config(args, steps)
         wall, ep_steps = timed_run(cfg, args.policy, args.n, batch, args.repeat, kernel)
         per_step = wall / max(ep_steps / batch, 1)
         rates[batch] = ep_steps / wall
@@ -98,7 +104,7 @@ PROFILE_ROWS = [
 
 def profile(args: argparse.Namespace, kernel: str) -> None:
     batch = max(args.batches)
-    cfg = load_config(overrides=[f"world.timeout_s={args.steps * (1 / 15):.12g}"])
+    cfg = _config(args, args.steps)
     pol = make_policy(args.policy, cfg)
     sim.run_batch(cfg, pol, args.n, seed=0, episodes=2, kernel=kernel)  # compile outside the profile
     prof = cProfile.Profile()
@@ -141,7 +147,7 @@ def traffic(args: argparse.Namespace, kernel: str) -> None:
     import tracemalloc
 
     batch = max(args.batches)
-    cfg = load_config(overrides=[f"world.timeout_s={args.steps * (1 / 15):.12g}"])
+    cfg = _config(args, args.steps)
     pol = make_policy(args.policy, cfg)
     state = sim.initial_state(cfg, args.n, sim.episode_rngs(0, batch))
     rng = np.random.default_rng(0)
@@ -208,6 +214,9 @@ def write_results(args: argparse.Namespace, rates: dict[str, dict[int, float]], 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0] if __doc__ else None)
     ap.add_argument("--policy", default="static_arc")
+    ap.add_argument("--config", default=None, help="a configuration file (default: the paper's)")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="a configuration override (repeatable), e.g. defence.filter=false")
     ap.add_argument("--n", type=int, default=6)
     ap.add_argument("--batches", type=lambda s: [int(x) for x in s.split(",")], default=[1, 100, 1000])
     ap.add_argument("--steps", type=int, default=150, help="steps per run (B = 1 runs at least 600)")
@@ -222,7 +231,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     print(
         f"numpy {np.__version__}, python {sys.version.split()[0]}, {os.cpu_count()} CPUs, "
-        f"load average {os.getloadavg()[0]:.2f}"
+        f"load average {os.getloadavg()[0]:.2f}; config {args.config or 'paper'} {' '.join(args.set)}"
     )
     kernels = args.kernels.split(",")
     rates = {k: throughput_table(args, k) for k in kernels}

@@ -161,12 +161,13 @@ def pair_constraints(q: Array, pos: Array, rules: BarrierRules, share: float = 0
 
 def wall_constraints(q: Array, rules: BarrierRules) -> tuple[Array, Array, np.ndarray]:
     """The four walls' conditions of every point ``q [..., 2]``: ``a [..., 4, 2]``, ``b [..., 4]``,
-    ``on [..., 4]`` (all off when ``wall_gap <= 0``: a field without walls)."""
+    ``on [..., 4]``: on for the walls whose gap is within ``sense_range`` (all off when ``wall_gap <= 0``:
+    a field without walls)."""
     lo_x, hi_x = -rules.half_x + rules.wall_gap, rules.half_x - rules.wall_gap
     lo_y, hi_y = -rules.half_y + rules.wall_gap, rules.half_y - rules.wall_gap
     g = np.stack([q[..., 0] - lo_x, hi_x - q[..., 0], q[..., 1] - lo_y, hi_y - q[..., 1]], axis=-1)
     a = np.broadcast_to(np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]]), (*g.shape, 2))
-    on = np.full(g.shape, rules.wall_gap > 0)
+    on = (g < rules.sense_range) & (rules.wall_gap > 0)  # walls within range, as bodies
     return a, -rules.gamma * g, on
 
 
@@ -302,51 +303,56 @@ def unicycle_filter(pose: tuple[float, float, float], v: float, omega: float, ot
 
 
 @scalar
+def _meets_all(cx: float, cy: float, an: Array, bn: Array, m: int) -> bool:
+    """Whether ``(cx, cy)`` meets the first ``m`` normalised conditions (:func:`project`'s test)."""
+    for j in range(m):
+        if an[j, 0] * cx + an[j, 1] * cy - bn[j] < -FEASIBLE_TOL:
+            return False
+    return True
+
+
+@scalar
 def project_scalar(x0x: float, x0y: float, a: Array, b: Array, on: np.ndarray, m: int,
                    an: Array, bn: Array) -> tuple[float, float, bool]:
     """:func:`project` of one body: constraints ``a [M, 2]``, ``b [M]``, ``on [M]``, of which the first
-    ``m`` are used; ``an [M, 2]``, ``bn [M]``: scratch.  Returns ``(x, y, feasible)``."""
+    ``m`` are used; ``an [M, 2]``, ``bn [M]``: scratch.  Returns ``(x, y, feasible)``.
+
+    The same candidates in the same order as the array form, so the same answer; it stops at once when
+    the command itself is safe (cost 0, which no later candidate can beat: the array form's argmin takes
+    the first of equal costs)."""
     for k in range(m):
         nk = math.sqrt(a[k, 0] * a[k, 0] + a[k, 1] * a[k, 1])
         if on[k] and nk > EPS:
             an[k, 0], an[k, 1], bn[k] = a[k, 0] / nk, a[k, 1] / nk, b[k] / nk
         else:
             an[k, 0], an[k, 1], bn[k] = 0.0, 0.0, -math.inf
+    if _meets_all(x0x, x0y, an, bn, m):
+        return x0x, x0y, True
     best, bx, by, found = math.inf, 0.0, 0.0, False
-    for c in range(1 + m + m * (m - 1) // 2):
-        if c == 0:
-            cx, cy = x0x, x0y
-        elif c <= m:
-            k = c - 1
-            if bn[k] == -math.inf:
-                continue
-            push = max(bn[k] - (an[k, 0] * x0x + an[k, 1] * x0y), 0.0)
-            cx, cy = x0x + push * an[k, 0], x0y + push * an[k, 1]
-        else:  # the pair (k, l) of index c - 1 - m in np.triu_indices(m, 1)'s order
-            r = c - 1 - m
-            k = 0
-            while r >= m - 1 - k:
-                r -= m - 1 - k
-                k += 1
-            ll = k + 1 + r
-            if bn[k] == -math.inf or bn[ll] == -math.inf:
+    for k in range(m):  # one line each
+        if bn[k] == -math.inf:
+            continue
+        push = max(bn[k] - (an[k, 0] * x0x + an[k, 1] * x0y), 0.0)
+        cx, cy = x0x + push * an[k, 0], x0y + push * an[k, 1]
+        dx, dy = cx - x0x, cy - x0y
+        cost = dx * dx + dy * dy
+        if cost < best and _meets_all(cx, cy, an, bn, m):
+            best, bx, by, found = cost, cx, cy, True
+    for k in range(m):  # two lines each, in np.triu_indices(m, 1)'s order
+        if bn[k] == -math.inf:
+            continue
+        for ll in range(k + 1, m):
+            if bn[ll] == -math.inf:
                 continue
             det = an[k, 0] * an[ll, 1] - an[k, 1] * an[ll, 0]
             if not abs(det) > PARALLEL_TOL:
                 continue
             cx = (bn[k] * an[ll, 1] - bn[ll] * an[k, 1]) / det
             cy = (an[k, 0] * bn[ll] - an[ll, 0] * bn[k]) / det
-        feasible = True
-        for j in range(m):
-            if an[j, 0] * cx + an[j, 1] * cy - bn[j] < -FEASIBLE_TOL:
-                feasible = False
-                break
-        if not feasible:
-            continue
-        dx, dy = cx - x0x, cy - x0y
-        cost = dx * dx + dy * dy
-        if cost < best:
-            best, bx, by, found = cost, cx, cy, True
+            dx, dy = cx - x0x, cy - x0y
+            cost = dx * dx + dy * dy
+            if cost < best and _meets_all(cx, cy, an, bn, m):
+                best, bx, by, found = cost, cx, cy, True
     if not found:
         return 0.0, 0.0, False
     return bx, by, True
@@ -373,7 +379,10 @@ def _walls_scalar(qx: float, qy: float, barrier: Array, fs: Array, fon: np.ndarr
         return m
     lo_x, hi_x, lo_y, hi_y = -hx + wall, hx - wall, -hy + wall, hy - wall
     gaps = (qx - lo_x, hi_x - qx, qy - lo_y, hi_y - qy)
+    sense = barrier[2]
     for w in range(4):
+        if not gaps[w] < sense:
+            continue
         fs[m, 0] = 1.0 if w == 0 else (-1.0 if w == 1 else 0.0)
         fs[m, 1] = 1.0 if w == 2 else (-1.0 if w == 3 else 0.0)
         fs[m, 2] = -gamma * gaps[w]
