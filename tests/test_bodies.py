@@ -24,6 +24,10 @@ from formpursuit.world.dynamics import integrate
 quadprog = pytest.importorskip("quadprog")
 
 LAB = config_dir() / "lab.yaml"
+HELD_STEP_TOL = 1e-6
+"""[m] The barrier holds in continuous time; the simulator holds each input over a step of 1/15 s, which
+lets a gap that the barrier brings to zero undershoot it by a few nanometres in the lab (the margin, 2 cm,
+is what covers it on the contact)."""
 
 
 def random_programmes(rng: np.random.Generator, count: int, m: int) -> tuple[np.ndarray, ...]:
@@ -103,15 +107,14 @@ def test_the_scalar_filter_is_the_array_filter() -> None:
     assert rules is not None and rules.wall_gap > 0
     packed = pack_barrier(rules)
     pos, vel, u = lab_situations(np.random.default_rng(3), 300, 5)
-    ref, changed = filter_team(pos, vel, u, cfg.defender.drag, cfg.defender.u_max, rules)
+    ref, changed = filter_team(pos, vel, u, cfg.defender.u_max, rules)
     assert 0 < changed.sum() < changed.size  # it acted, and not everywhere
     fn = compiled.python_form(filter_row_scalar)
     fs, fon = np.empty((9, 6)), np.zeros(9, dtype=bool)
     for k in range(len(pos)):
         got = u[k].copy()
         for i in range(5):
-            assert fn(i, pos[k], vel[k], got, cfg.defender.drag, cfg.defender.u_max, packed, fs, fon) == \
-                changed[k, i]
+            assert fn(i, pos[k], vel[k], got, cfg.defender.u_max, packed, fs, fon) == changed[k, i]
         np.testing.assert_array_equal(got, ref[k])  # exact: the same arithmetic in the same order
 
 
@@ -125,43 +128,43 @@ def test_the_scalar_attacker_filter_is_the_array_filter() -> None:
     ap = dpos[:, 0] + rng.normal(scale=0.3, size=(300, 2))
     av = rng.normal(scale=0.08, size=(300, 2))
     ua = rng.normal(size=(300, 2))
-    dd, ad = cfg.defender.drag, cfg.attacker.drag
-    ref, changed = filter_attacker(ap, av, ua, ad, cfg.attacker.u_max, dpos + dvel / dd, du / dd, dpos, rules)
+    ref, changed = filter_attacker(ap, av, ua, cfg.attacker.u_max, dpos, dvel, du, rules)
     assert 0 < changed.sum() < changed.size
     fn = compiled.python_form(filter_attacker_scalar)
     fs, fon = np.empty((8, 6)), np.zeros(8, dtype=bool)
     for k in range(300):
-        got = fn(ap[k, 0], ap[k, 1], av[k, 0], av[k, 1], ua[k, 0], ua[k, 1], ad, cfg.attacker.u_max, dpos[k],
-                 dvel[k], du[k], dd, packed, fs, fon)
+        got = fn(ap[k, 0], ap[k, 1], av[k, 0], av[k, 1], ua[k, 0], ua[k, 1], cfg.attacker.u_max, dpos[k],
+                 dvel[k], du[k], packed, fs, fon)
         assert got == (ref[k, 0], ref[k, 1]), k  # exact
 
 
 def test_the_filter_keeps_every_condition_it_states() -> None:
-    """After the filter, each robot's own half of each pair's condition holds, wherever its gaps are
-    open (the invariant case: command 0 meets every condition; from an overlap the filter does its best
-    within the speed limit)."""
+    """After the filter, each robot's own half of each pair's condition and each wall's condition hold,
+    wherever its gaps are open (then input 0 meets every condition; from an overlap the filter does its
+    best within the input bound)."""
     cfg = load_config(LAB)
     rules = barrier_rules(cfg, "defender")
     assert rules is not None
-    drag = cfg.defender.drag
     pos, vel, u = lab_situations(np.random.default_rng(5), 500, 6)
-    out, _ = filter_team(pos, vel, u, drag, cfg.defender.u_max, rules)
-    x = out / drag
-    q = pos + vel / drag
-    d = q[:, :, None] - q[:, None]
-    h = np.sum(d * d, axis=-1) - rules.pair_distance**2
-    lhs = 2 * np.einsum("bijk,bik->bij", d, x)
-    near = np.linalg.norm(pos[:, :, None] - pos[:, None], axis=-1) < rules.sense_range
-    near &= ~np.eye(6, dtype=bool)
-    open_ = np.all((h >= 0) | ~near, axis=-1)  # [500, 6] rows whose pair gaps are all open
-    wall = np.minimum(cfg.world.field_x / 2 - np.abs(q[..., 0]), cfg.world.field_y / 2 - np.abs(q[..., 1]))
-    open_ &= wall >= rules.wall_gap
+    out, _ = filter_team(pos, vel, u, cfg.defender.u_max, rules)
+    d = pos[:, :, None] - pos[:, None]
+    dist2 = np.sum(d * d, axis=-1)
+    h = dist2 - rules.pair_distance**2
+    dv = vel[:, :, None] - vel[:, None]
+    lhs = 2 * np.einsum("bijk,bik->bij", d, out)
+    near = (dist2 < rules.sense_range**2) & ~np.eye(6, dtype=bool)
+    gaps = np.stack([pos[..., 0] + rules.half_x, rules.half_x - pos[..., 0], pos[..., 1] + rules.half_y,
+                     rules.half_y - pos[..., 1]], axis=-1) - rules.wall_gap
+    open_ = np.all((h >= 0) | ~near, axis=-1) & np.all(gaps >= 0, axis=-1)  # [500, 6]
     assert 100 < open_.sum() < open_.size
-    # 1e-12 m/s x |a|: the solver's feasibility tolerance on a unit normal, times the normal's length
-    ok = lhs >= -rules.gamma * 0.5 * h - 1e-12 * np.linalg.norm(2 * d, axis=-1)
-    assert np.all(ok | ~near | ~open_[:, :, None])
+    # 1e-12 x |a|: the solver's feasibility tolerance on a unit normal, times the normal's length
+    rhs = -0.5 * (2 * np.sum(dv * dv, axis=-1) + rules.gain * h) - 1e-12 * np.sqrt(4 * dist2)
+    assert np.all((lhs >= rhs) | ~near | ~open_[:, :, None])
+    inward = np.stack([out[..., 0], -out[..., 0], out[..., 1], -out[..., 1]], axis=-1)
+    near_wall = gaps < rules.sense_range
+    assert np.all((inward >= -rules.gain * gaps - 1e-12) | ~near_wall | ~open_[..., None])
     assert np.any(~np.all(out == u, axis=-1) & open_)  # and it did change open rows' commands
-    assert np.linalg.norm(out, axis=-1).max() <= cfg.defender.u_max * (1 + 1e-12)  # no faster than allowed
+    assert np.linalg.norm(out, axis=-1).max() <= cfg.defender.u_max * (1 + 1e-12)  # within the bound
 
 
 def drive(cfg_rules: BarrierRules, pos: np.ndarray, target: np.ndarray, steps: int, drag: float, u_max: float,
@@ -173,7 +176,7 @@ def drive(cfg_rules: BarrierRules, pos: np.ndarray, target: np.ndarray, steps: i
     for _ in range(steps):
         to = target - pos
         u = u_max * to / np.maximum(np.linalg.norm(to, axis=-1, keepdims=True), 1e-9)
-        u, _ = filter_team(pos, vel, u, drag, u_max, cfg_rules)
+        u, _ = filter_team(pos, vel, u, u_max, cfg_rules)
         pos, vel = integrate(pos, vel, u, drag, dt)
         out.append(pos)
     return np.array(out)
@@ -187,7 +190,9 @@ def test_two_defenders_driven_head_on_stop_apart() -> None:
     pos = np.array([[-0.6, 0.0], [0.6, 0.0]])
     path = drive(rules, pos, pos[::-1].copy(), 600, d.drag, d.u_max, cfg.world.dt)  # 40 s
     gap = np.linalg.norm(path[:, 0] - path[:, 1], axis=-1)
-    assert gap.min() >= 2 * b.defender_radius + b.margin  # never closer than contact plus the margin
+    # never closer than contact plus the margin, but for what holding the input over a step costs the
+    # continuous-time barrier (1e-6 m: measured ~2e-9 m here)
+    assert gap.min() >= 2 * b.defender_radius + b.margin - HELD_STEP_TOL
     assert gap[-1] < 0.6  # they did come close: the filter stopped them, not a timid command
     assert np.linalg.norm(path[-1] - path[-2], axis=-1).max() < 1e-4  # and they stand (< 1.5 mm/s)
 
@@ -202,7 +207,7 @@ def test_a_crowd_driven_through_one_point_and_into_a_wall_never_touches() -> Non
     target = np.tile([[0.0, -3.0]], (6, 1))  # beyond the wall at y = -2.5
     path = drive(rules, pos, target, 900, d.drag, d.u_max, cfg.world.dt)
     sep = np.linalg.norm(path[:, :, None] - path[:, None], axis=-1) + np.eye(6) * 1e9
-    assert sep.min() >= 2 * b.defender_radius + b.margin
+    assert sep.min() >= 2 * b.defender_radius + b.margin - HELD_STEP_TOL
     wall = cfg.world.field_y / 2 - np.abs(path[..., 1])
-    assert wall.min() >= b.defender_radius + b.margin
+    assert wall.min() >= b.defender_radius + b.margin - HELD_STEP_TOL
     assert wall[-1].min() < 0.3  # the first of them did reach the wall

@@ -143,7 +143,8 @@ class DefenceConfig:
     """The collision filter (:mod:`formpursuit.world.bodies`): each body's command is changed as little as
     possible so that no two bodies and no body and wall meet.  It acts only where there are bodies."""
     barrier_rate: float
-    """The filter's barrier rate ``gamma`` [1/s]: how fast a gap may close, relative to its size."""
+    """The filter's barrier rate ``gamma`` [1/s]: how fast a gap may close, relative to its size (below the
+    drag of every body)."""
     sense_range: float
     """Bodies within this range [m] of a robot (centre to centre) enter its filter."""
     attacker_filter: bool
@@ -507,9 +508,11 @@ class Config:
             raise ConfigError(f"world.r_cap: {w.r_cap} m is less than the two bodies' radii "
                               f"({contact:.6g} m): a capture would be a collision (a capture is contact "
                               "plus a margin, docs/bodies.md)")
-        if b.any and self.defence.filter and self.defence.barrier_rate * w.dt > 1.0:
-            raise ConfigError(f"defence.barrier_rate: {self.defence.barrier_rate} 1/s times world.dt = "
-                              f"{w.dt:.6g} s exceeds 1 (the filter's gap would overshoot zero in one step)")
+        slowest = min(self.defender.drag, self.attacker.drag)
+        if b.any and self.defence.filter and self.defence.barrier_rate >= slowest:
+            raise ConfigError(f"defence.barrier_rate: {self.defence.barrier_rate} 1/s must be below the drag "
+                              f"of every body ({slowest:g} 1/s): the filter's two rates add up to the drag "
+                              "(docs/bodies.md)")
         if w.walls and b.attacker_radius + b.margin >= self.attacker.spawn_margin:
             raise ConfigError("attacker.spawn_margin: the attacker's body (bodies.attacker_radius + "
                               "bodies.margin) does not fit in its spawn band inside the walls")

@@ -209,7 +209,7 @@ def _step(
         u = saturate(action.u, dc.u_max)
         bodies = _rules(cfg, policy.keeps_slots).bodies
         if bodies is not None:
-            u, _ = filter_team(dp, dv, u, dc.drag, dc.u_max, bodies)
+            u, _ = filter_team(dp, dv, u, dc.u_max, bodies)
         theta_next = theta
     else:
         assert action.theta_dot is not None, "a policy must return theta_dot or u"
@@ -313,8 +313,7 @@ def _finish_step(cfg: Config, state: State, act_idx: np.ndarray, dp: Array, dv: 
     w, dc, ac = cfg.world, cfg.defender, cfg.attacker
     attacker_bodies = _attacker_rules(cfg)
     if attacker_bodies is not None:  # the attacker's own filter, knowing the defenders' filtered inputs
-        ua, _ = filter_attacker(ap, av, ua, ac.drag, ac.u_max, dp + dv / dc.drag, u / dc.drag, dp,
-                                attacker_bodies)
+        ua, _ = filter_attacker(ap, av, ua, ac.u_max, dp, dv, u, attacker_bodies)
     dp, dv = integrate(dp, dv, u, dc.drag, w.dt)
     ap, av = integrate(ap, av, ua, ac.drag, w.dt)
     if w.walls:

@@ -76,8 +76,8 @@ def advance(
                       fractions, theta_out[b], u, last_line_out[k], work, scratch, fs, fon)
         uax, uay = ua[k, 0], ua[k, 1]
         if a_barrier[0] != 0.0:  # the attacker's own filter, knowing the defenders' filtered inputs
-            uax, uay = filter_attacker_scalar(ap[b, 0], ap[b, 1], av[b, 0], av[b, 1], uax, uay, attacker_drag,
-                                              a_u_max, dp[b], dv[b], u, drag, a_barrier, fs, fon)
+            uax, uay = filter_attacker_scalar(ap[b, 0], ap[b, 1], av[b, 0], av[b, 1], uax, uay, a_u_max,
+                                              dp[b], dv[b], u, a_barrier, fs, fon)
         # the attacker's step first: the defenders' positions after theirs are then judged against it
         ax, avx = integrate_scalar(ap[b, 0], av[b, 0], uax, attacker_drag, dt, a_decay, a_bv)
         ay, avy = integrate_scalar(ap[b, 1], av[b, 1], uay, attacker_drag, dt, a_decay, a_bv)

@@ -1,40 +1,41 @@
 """The collision filter: each body's command changed as little as possible so that bodies never meet.
 
 Every robot is a disc (the configuration's ``bodies`` section, docs/bodies.md).  The filter sits between a
-command and the base, on every robot of its own (it is *distributed*: a robot needs only the positions of
-the bodies within its sensing range and the arena's walls).  It is a barrier certificate: for each other
-body ``j`` and each wall it keeps a gap ``h >= 0`` and lets it close at most at the rate ``gamma h``, and
-among the commands that do so it takes the one nearest the requested command (a quadratic programme).
+command and the base, on every robot of its own (it is *distributed*: a robot needs only the positions and
+velocities of the bodies within its sensing range, and the arena's walls).  It is a barrier certificate:
+for each other body and each wall a gap ``h`` must stay ``>= 0``, and among the commands that keep it so
+the filter takes the one nearest the requested command (a quadratic programme in two unknowns).
 
-**The point that is filtered.**  A defender of the batched simulator is a damped double integrator
-(``p' = v``, ``v' = u - C v``); its input ``u`` sets the velocity ``x = u / C`` it relaxes to.  Its
-*stopping point* ``q = p + v / C`` (where it would come to rest with ``u = 0``) moves exactly as a single
-integrator in that velocity, over a whole step and not just to first order::
+**The simulator's bodies** are damped double integrators (``p' = v``, ``v' = u - C v``), so a gap's
+second derivative holds the input: the barrier is of second order.  With rates ``alpha_1, alpha_2`` the
+condition ``h'' + (alpha_1 + alpha_2) h' + alpha_1 alpha_2 h >= 0`` keeps ``h >= 0`` from any start at
+rest.  Choosing ``alpha_1 + alpha_2 = C`` (``alpha_1 = gamma``, ``defence.barrier_rate``, and ``alpha_2 = C -
+gamma``) cancels the drag's term, and the condition is linear in the inputs with no velocity term of
+either sign:
 
-    q(t + dt) = q(t) + dt * x          (docs/bodies.md derives it from the exact step of dynamics.py)
+    pair, h = |d|^2 - D^2, d = p_i - p_j:   2 d.(u_i - u_j) >= -2 |v_i - v_j|^2 - k h
+    wall, h = g (distance to the wall less R + margin), inward normal n:   n.u >= -k g
 
-So the filter keeps stopping points apart, with the distance ``R_i + R_j + margin + lag_i + lag_j``, where
-``lag = v_max / C`` bounds how far a body is from its stopping point.  A robot of the lab (a unicycle) is
-filtered at the point ``lead`` ahead of its axle, which moves as a single integrator in the planar
-velocity its ``(v, omega)`` gives it (:func:`unicycle_filter`), with ``lag = lead``.
+with ``k = gamma (C - gamma)``.  So while every gap is open the input 0 meets every condition: the
+programme always has a solution, and the nearest one is no larger than the requested input (a projection
+onto a convex set that holds 0), within the input bound.  Two defenders each take half of their pair's
+condition, so neither needs the other's command; the simulated attacker takes the whole of its pairs with
+the defenders (it knows their filtered inputs), at contact distance, as the capture (contact plus a margin)
+comes first.  The guarantee is the continuous-time one; the simulator holds ``u`` over a step, and the
+margin covers that (the tests measure it).
 
-**The barrier, exactly in discrete time.**  For two points, ``h = |d|^2 - D^2`` with ``d = q_i - q_j``.
-Since ``|d + e|^2 >= |d|^2 + 2 d.e`` for every step ``e``, the linear condition
-``2 d.(x_i - x_j) >= -gamma h`` gives ``h(t + dt) >= (1 - gamma dt) h(t)``: the gap never closes below
-zero while ``gamma dt <= 1``.  Each of the two robots takes half (``2 d.x_i >= -gamma h / 2``), so neither
-needs the other's command; a body that does not move (a stopped robot) only makes the pair safer.  A wall
-at distance ``g`` from its gap line gives ``x . n >= -gamma g`` (exact: the gap is linear).  While every
-gap is open, the command 0 satisfies every condition, so the programme always has a solution, and the
-nearest one is no faster than the command asked for (a projection onto a convex set containing 0).
+**A unicycle robot** (the lab's, in its safety layer) takes velocity commands: the point ``lead`` ahead of
+its axle moves as a single integrator in the planar velocity ``R(yaw) (v, lead omega)``, so there the
+first-order condition ``2 d.x >= -gamma h`` (shared) and ``n.x >= -gamma g`` filter that velocity
+(:func:`unicycle_filter`), with each body's filtered point within ``lead`` of its centre.
 
-**The solver.**  The programme has two unknowns, so its solution is one of: the command itself, its
-projection onto one constraint's line, or the meeting point of two lines (KKT with at most two active
-constraints in the plane).  :func:`project` enumerates them all, keeps the feasible ones and returns the
-nearest: an exact closed form, no iteration.  When no candidate is feasible (bodies already overlap and
-their conditions conflict), it returns 0: the robot stops.
-
-:func:`project` (numpy, batched) and :func:`project_scalar` (one body, loops; what the compiled kernel
-runs) enumerate the same candidates in the same order with the same arithmetic.
+**The solver.**  A programme in two unknowns has its solution at the requested command, at its
+projection onto one condition's line, or where two lines meet (KKT with at most two active conditions in
+the plane).  :func:`project` enumerates them all, keeps the feasible ones and returns the nearest: an
+exact closed form, no iteration.  When none is feasible (bodies already overlapping, with conditions that
+conflict) it returns 0: the robot stops.  :func:`project` (numpy, batched) and :func:`project_scalar` (one
+body, loops; what the compiled kernel runs) enumerate the same candidates in the same order with the same
+arithmetic.
 """
 
 from __future__ import annotations
@@ -102,121 +103,118 @@ def project(x0: Array, a: Array, b: Array, on: np.ndarray) -> tuple[Array, np.nd
 
 
 class BarrierRules(NamedTuple):
-    """The numbers of one role's filter (built once per run or per robot)."""
+    """The numbers of one role's filter in the batched simulator (built once per run)."""
 
-    gamma: float
-    """Barrier rate [1/s]."""
+    gain: float
+    """``alpha_1 alpha_2 = gamma (C - gamma)`` [1/s^2] (module doc)."""
     sense_range: float
-    """Bodies whose centres are within this [m] enter the filter."""
+    """Bodies and walls within this [m] enter the filter."""
     pair_distance: float
-    """Distance [m] kept between two filtered points of this role (radii, margin, both lags)."""
+    """Centre distance [m] kept from each other body (radii, and for teammates the margin)."""
     wall_gap: float
-    """Distance [m] kept between a filtered point and a wall (radius, margin, lag); <= 0: no walls."""
+    """Distance [m] kept between a centre and a wall (radius and margin); <= 0: no walls."""
     half_x: float
     half_y: float
-
-
-def lag(v_max: float, drag: float) -> float:
-    """How far a body moving at most at ``v_max`` is from its stopping point, ``v_max / C`` [m]."""
-    return v_max / drag
 
 
 def barrier_rules(cfg: Config, role: str) -> BarrierRules | None:
     """The filter of ``role`` (``defender`` or ``attacker``) in the batched simulator, or ``None`` where
     there is none (no bodies, or ``defence.filter`` off; for the attacker also ``defence.attacker_filter``
-    off).  Distances (docs/bodies.md): defenders keep stopping points ``2 R_d + margin + 2 lag_d`` apart,
-    the attacker keeps its stopping point ``R_a + R_d`` (contact) from each defender's, and every body keeps
-    ``R + margin + lag`` from the walls."""
+    off).  Distances (docs/bodies.md): a defender keeps ``2 R_d + margin`` from each teammate, the attacker
+    ``R_a + R_d`` (contact) from each defender, and every body ``R + margin`` from the walls."""
     b, w, fd = cfg.bodies, cfg.world, cfg.defence
     if not (b.any and fd.filter) or (role == "attacker" and not fd.attacker_filter):
         return None
-    lag_d = lag(cfg.defender.v_max, cfg.defender.drag)
     if role == "defender":
-        pair, gap = 2 * b.defender_radius + b.margin + 2 * lag_d, b.defender_radius + b.margin + lag_d
+        pair, gap, drag = 2 * b.defender_radius + b.margin, b.defender_radius + b.margin, cfg.defender.drag
     elif role == "attacker":
-        pair = b.attacker_radius + b.defender_radius
-        gap = b.attacker_radius + b.margin + lag(cfg.attacker.v_max, cfg.attacker.drag)
+        pair, gap = b.attacker_radius + b.defender_radius, b.attacker_radius + b.margin
+        drag = cfg.attacker.drag
     else:
         raise ValueError(f"role must be 'defender' or 'attacker', got {role!r}")
-    return BarrierRules(fd.barrier_rate, fd.sense_range, pair, gap if w.walls else 0.0, w.field_x / 2,
+    gamma = fd.barrier_rate
+    return BarrierRules(gamma * (drag - gamma), fd.sense_range, pair, gap if w.walls else 0.0, w.field_x / 2,
                         w.field_y / 2)
 
 
-def pair_constraints(q: Array, pos: Array, rules: BarrierRules, share: float = 0.5,
+def pair_constraints(pos: Array, vel: Array, rules: BarrierRules, share: float = 0.5,
                      present: np.ndarray | None = None) -> tuple[Array, Array, np.ndarray]:
-    """The pairwise conditions of every row of a team: ``q, pos [..., n, 2]`` the filtered points and the
-    centres; returns ``a [..., n, n, 2]``, ``b [..., n, n]``, ``on [..., n, n]`` (row ``i``, other ``j``).
+    """The pairwise conditions on the inputs of every row of a team (``pos, vel [..., n, 2]``): returns
+    ``a [..., n, n, 2]``, ``b [..., n, n]``, ``on [..., n, n]`` (row ``i``, other ``j``), each row taking
+    ``share`` of ``2 d.(u_i - u_j) >= -2 |v_i - v_j|^2 - k h``.
 
     A pair is on when the centres are within ``sense_range`` (strictly) and both bodies are ``present``."""
-    d = q[..., :, None, :] - q[..., None, :, :]
-    h = d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1] - rules.pair_distance * rules.pair_distance
-    c = pos[..., :, None, :] - pos[..., None, :, :]
-    near = c[..., 0] * c[..., 0] + c[..., 1] * c[..., 1] < rules.sense_range * rules.sense_range
-    n = q.shape[-2]
-    on = near & ~np.eye(n, dtype=bool)
+    d = pos[..., :, None, :] - pos[..., None, :, :]
+    dist2 = d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1]
+    h = dist2 - rules.pair_distance * rules.pair_distance
+    dv = vel[..., :, None, :] - vel[..., None, :, :]
+    rel2 = dv[..., 0] * dv[..., 0] + dv[..., 1] * dv[..., 1]
+    n = pos.shape[-2]
+    on = (dist2 < rules.sense_range * rules.sense_range) & ~np.eye(n, dtype=bool)
     if present is not None:
         on &= present[..., :, None] & present[..., None, :]
-    return 2.0 * d, -rules.gamma * share * h, on
+    return 2.0 * d, -share * (2.0 * rel2 + rules.gain * h), on
 
 
-def wall_constraints(q: Array, rules: BarrierRules) -> tuple[Array, Array, np.ndarray]:
-    """The four walls' conditions of every point ``q [..., 2]``: ``a [..., 4, 2]``, ``b [..., 4]``,
-    ``on [..., 4]``: on for the walls whose gap is within ``sense_range`` (all off when ``wall_gap <= 0``:
-    a field without walls)."""
+def wall_constraints(pos: Array, rules: BarrierRules,
+                     gain: float | None = None) -> tuple[Array, Array, np.ndarray]:
+    """The four walls' conditions on the input of every body at ``pos [..., 2]`` (``n.u >= -k g``, ``g``
+    the distance to the wall less ``wall_gap``): ``a [..., 4, 2]``, ``b [..., 4]``, ``on [..., 4]``: on for
+    the walls within ``sense_range`` (all off when ``wall_gap <= 0``: a field without walls).  ``gain``:
+    ``k`` (default ``rules.gain``)."""
     lo_x, hi_x = -rules.half_x + rules.wall_gap, rules.half_x - rules.wall_gap
     lo_y, hi_y = -rules.half_y + rules.wall_gap, rules.half_y - rules.wall_gap
-    g = np.stack([q[..., 0] - lo_x, hi_x - q[..., 0], q[..., 1] - lo_y, hi_y - q[..., 1]], axis=-1)
+    g = np.stack([pos[..., 0] - lo_x, hi_x - pos[..., 0], pos[..., 1] - lo_y, hi_y - pos[..., 1]], axis=-1)
     a = np.broadcast_to(np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]]), (*g.shape, 2))
     on = (g < rules.sense_range) & (rules.wall_gap > 0)  # walls within range, as bodies
-    return a, -rules.gamma * g, on
+    return a, -(rules.gain if gain is None else gain) * g, on
 
 
-def filter_team(pos: Array, vel: Array, u: Array, drag: float, u_max: float, rules: BarrierRules,
+def filter_team(pos: Array, vel: Array, u: Array, u_max: float, rules: BarrierRules,
                 present: np.ndarray | None = None) -> tuple[Array, np.ndarray]:
     """Every defender's input ``u [..., n, 2]`` through the filter (``pos, vel [..., n, 2]``): each row's
     own programme over the others within range and the walls.  Returns ``(u, changed [..., n])``.
 
     ``present [..., n]`` (``None``: all): the bodies that exist (a row that is not present is neither
     filtered against nor changed)."""
-    q = pos + vel / drag
-    a_p, b_p, on_p = pair_constraints(q, pos, rules, present=present)
-    a_w, b_w, on_w = wall_constraints(q, rules)
+    a_p, b_p, on_p = pair_constraints(pos, vel, rules, present=present)
+    a_w, b_w, on_w = wall_constraints(pos, rules)
     a = np.concatenate([a_p, a_w], axis=-2)
     b = np.concatenate([b_p, b_w], axis=-1)
     on = np.concatenate([on_p, on_w], axis=-1)
-    return _filtered(u, drag, u_max, a, b, on, present)
+    return _filtered(u, u_max, a, b, on, present)
 
 
-def _filtered(u: Array, drag: float, u_max: float, a: Array, b: Array, on: np.ndarray,
+def _filtered(u: Array, u_max: float, a: Array, b: Array, on: np.ndarray,
               present: np.ndarray | None) -> tuple[Array, np.ndarray]:
-    """``u`` where its velocity ``u / C`` meets the conditions, else ``C`` times the nearest one that does
-    (0 where none does), bounded to ``u_max``; and where it changed."""
-    x0 = u / drag
-    x, _ = project(x0, a, b, on)
-    kept = (x[..., 0] == x0[..., 0]) & (x[..., 1] == x0[..., 1])  # candidate 0: the command itself
+    """``u`` where it meets the conditions, else the nearest input that does (0 where none does), bounded
+    to ``u_max``; and where it changed."""
+    x, _ = project(u, a, b, on)
+    kept = (x[..., 0] == u[..., 0]) & (x[..., 1] == u[..., 1])  # candidate 0: the command itself
     if present is not None:
         kept |= ~present
-    speed = np.sqrt(x[..., 0] * x[..., 0] + x[..., 1] * x[..., 1]) * drag
-    scale = np.minimum(u_max / np.maximum(speed, EPS), 1.0)
-    u_safe = np.where(kept[..., None], u, drag * x * scale[..., None])
+    norm = np.sqrt(x[..., 0] * x[..., 0] + x[..., 1] * x[..., 1])
+    scale = np.minimum(u_max / np.maximum(norm, EPS), 1.0)
+    u_safe = np.where(kept[..., None], u, x * scale[..., None])
     return u_safe, ~kept
 
 
-def filter_attacker(pos: Array, vel: Array, u: Array, drag: float, u_max: float, defender_q: Array,
-                    defender_x: Array, defender_pos: Array, rules: BarrierRules) -> tuple[Array, np.ndarray]:
+def filter_attacker(pos: Array, vel: Array, u: Array, u_max: float, defender_pos: Array,
+                    defender_vel: Array, defender_u: Array, rules: BarrierRules) -> tuple[Array, np.ndarray]:
     """The attacker's input ``u [..., 2]`` through its filter (``pos, vel [..., 2]``): it takes the whole
-    of each pair's condition against the defenders (``defender_q [..., n, 2]`` their stopping points,
-    ``defender_x`` the velocities their filtered inputs give those points this step, ``defender_pos`` their
-    centres, for the range), and the walls.  Returns ``(u, changed [...])``."""
-    q = pos + vel / drag
-    d = q[..., None, :] - defender_q
-    h = d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1] - rules.pair_distance * rules.pair_distance
-    c = pos[..., None, :] - defender_pos
-    on_p = c[..., 0] * c[..., 0] + c[..., 1] * c[..., 1] < rules.sense_range * rules.sense_range
+    of each pair's condition against the defenders (``defender_pos, defender_vel [..., n, 2]``, and
+    ``defender_u`` their filtered inputs of this step), and the walls.  Returns ``(u, changed [...])``."""
+    d = pos[..., None, :] - defender_pos
+    dist2 = d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1]
+    h = dist2 - rules.pair_distance * rules.pair_distance
+    dv = vel[..., None, :] - defender_vel
+    rel2 = dv[..., 0] * dv[..., 0] + dv[..., 1] * dv[..., 1]
+    on_p = dist2 < rules.sense_range * rules.sense_range
     a_p = 2.0 * d
-    b_p = -rules.gamma * h + (a_p[..., 0] * defender_x[..., 0] + a_p[..., 1] * defender_x[..., 1])
-    a_w, b_w, on_w = wall_constraints(q, rules)
-    return _filtered(u, drag, u_max, np.concatenate([a_p, a_w], axis=-2), np.concatenate([b_p, b_w], axis=-1),
+    pushed = a_p[..., 0] * defender_u[..., 0] + a_p[..., 1] * defender_u[..., 1]
+    b_p = -(2.0 * rel2 + rules.gain * h) + pushed
+    a_w, b_w, on_w = wall_constraints(pos, rules)
+    return _filtered(u, u_max, np.concatenate([a_p, a_w], axis=-2), np.concatenate([b_p, b_w], axis=-1),
                      np.concatenate([on_p, on_w], axis=-1), None)
 
 
@@ -278,7 +276,7 @@ def unicycle_filter(pose: tuple[float, float, float], v: float, omega: float, ot
     a_p = np.stack([2.0 * dx, 2.0 * dy], axis=-1)
     b_p = -rules.gamma * share * h
     walls = BarrierRules(rules.gamma, rules.sense_range, 0.0, rules.wall_gap, rules.half_x, rules.half_y)
-    a_w, b_w, on_w = wall_constraints(np.array([lx, ly]), walls)
+    a_w, b_w, on_w = wall_constraints(np.array([lx, ly]), walls)  # a single integrator: n.x >= -gamma g
     a = np.concatenate([a_p, a_w], axis=0)
     b = np.concatenate([b_p, b_w], axis=0)
     on = np.concatenate([on_p, on_w], axis=0)
@@ -359,89 +357,90 @@ def project_scalar(x0x: float, x0y: float, a: Array, b: Array, on: np.ndarray, m
 
 
 @scalar
-def _filtered_scalar(ux: float, uy: float, drag: float, u_max: float, fs: Array, fon: np.ndarray,
+def _filtered_scalar(ux: float, uy: float, u_max: float, fs: Array, fon: np.ndarray,
                      m: int) -> tuple[float, float, bool]:
     """:func:`_filtered` of one body whose ``m`` conditions are in ``fs[:m, 0:3]`` (``a``, ``b``)."""
-    x0x, x0y = ux / drag, uy / drag
-    x, y, _ = project_scalar(x0x, x0y, fs[:, 0:2], fs[:, 2], fon, m, fs[:, 3:5], fs[:, 5])
-    if x == x0x and y == x0y:
+    x, y, _ = project_scalar(ux, uy, fs[:, 0:2], fs[:, 2], fon, m, fs[:, 3:5], fs[:, 5])
+    if x == ux and y == uy:
         return ux, uy, False
-    speed = math.sqrt(x * x + y * y) * drag
-    scale = min(u_max / max(speed, EPS), 1.0)
-    return drag * x * scale, drag * y * scale, True
+    norm = math.sqrt(x * x + y * y)
+    scale = min(u_max / max(norm, EPS), 1.0)
+    return x * scale, y * scale, True
 
 
 @scalar
-def _walls_scalar(qx: float, qy: float, barrier: Array, fs: Array, fon: np.ndarray, m: int) -> int:
-    """Append the four walls' conditions of the point ``(qx, qy)`` at row ``m`` of ``fs``; the new count."""
-    gamma, wall, hx, hy = barrier[1], barrier[4], barrier[5], barrier[6]
+def _walls_scalar(px: float, py: float, barrier: Array, fs: Array, fon: np.ndarray, m: int) -> int:
+    """Append the conditions of the walls within range of the body at ``(px, py)`` at row ``m`` of ``fs``;
+    the new count."""
+    gain, sense, wall, hx, hy = barrier[1], barrier[2], barrier[4], barrier[5], barrier[6]
     if not wall > 0:
         return m
     lo_x, hi_x, lo_y, hi_y = -hx + wall, hx - wall, -hy + wall, hy - wall
-    gaps = (qx - lo_x, hi_x - qx, qy - lo_y, hi_y - qy)
-    sense = barrier[2]
+    gaps = (px - lo_x, hi_x - px, py - lo_y, hi_y - py)
     for w in range(4):
         if not gaps[w] < sense:
             continue
         fs[m, 0] = 1.0 if w == 0 else (-1.0 if w == 1 else 0.0)
         fs[m, 1] = 1.0 if w == 2 else (-1.0 if w == 3 else 0.0)
-        fs[m, 2] = -gamma * gaps[w]
+        fs[m, 2] = -gain * gaps[w]
         fon[m] = True
         m += 1
     return m
 
 
 @scalar
-def filter_row_scalar(i: int, pos: Array, vel: Array, u: Array, drag: float, u_max: float, barrier: Array,
+def filter_row_scalar(i: int, pos: Array, vel: Array, u: Array, u_max: float, barrier: Array,
                       fs: Array, fon: np.ndarray) -> bool:
     """:func:`filter_team` of row ``i`` of one episode (``pos, vel, u [n, 2]``; ``barrier``: the packed
     filter of :func:`formpursuit.world.defence.pack_barrier`); rewrites ``u[i]``, returns whether it
     changed.  ``fs [n + 3, 6]``, ``fon [n + 3]``: scratch."""
     n = pos.shape[0]
-    gamma, sense, pair = barrier[1], barrier[2], barrier[3]
-    qix, qiy = pos[i, 0] + vel[i, 0] / drag, pos[i, 1] + vel[i, 1] / drag
+    gain, sense, pair = barrier[1], barrier[2], barrier[3]
     m = 0
     for j in range(n):
         if j == i:
             continue
-        cx, cy = pos[i, 0] - pos[j, 0], pos[i, 1] - pos[j, 1]
-        if not cx * cx + cy * cy < sense * sense:
+        dx, dy = pos[i, 0] - pos[j, 0], pos[i, 1] - pos[j, 1]
+        dist2 = dx * dx + dy * dy
+        if not dist2 < sense * sense:
             continue
-        dx, dy = qix - (pos[j, 0] + vel[j, 0] / drag), qiy - (pos[j, 1] + vel[j, 1] / drag)
-        h = dx * dx + dy * dy - pair * pair
-        fs[m, 0], fs[m, 1], fs[m, 2] = 2.0 * dx, 2.0 * dy, -gamma * 0.5 * h
+        h = dist2 - pair * pair
+        wx, wy = vel[i, 0] - vel[j, 0], vel[i, 1] - vel[j, 1]
+        rel2 = wx * wx + wy * wy
+        fs[m, 0], fs[m, 1], fs[m, 2] = 2.0 * dx, 2.0 * dy, -0.5 * (2.0 * rel2 + gain * h)
         fon[m] = True
         m += 1
-    m = _walls_scalar(qix, qiy, barrier, fs, fon, m)
-    ux, uy, changed = _filtered_scalar(u[i, 0], u[i, 1], drag, u_max, fs, fon, m)
+    m = _walls_scalar(pos[i, 0], pos[i, 1], barrier, fs, fon, m)
+    ux, uy, changed = _filtered_scalar(u[i, 0], u[i, 1], u_max, fs, fon, m)
     u[i, 0], u[i, 1] = ux, uy
     return changed
 
 
 @scalar
-def filter_attacker_scalar(ax: float, ay: float, avx: float, avy: float, ux: float, uy: float, drag: float,
-                           u_max: float, dpos: Array, dvel: Array, du: Array, d_drag: float, barrier: Array,
+def filter_attacker_scalar(ax: float, ay: float, avx: float, avy: float, ux: float, uy: float,
+                           u_max: float, dpos: Array, dvel: Array, du: Array, barrier: Array,
                            fs: Array, fon: np.ndarray) -> tuple[float, float]:
     """:func:`filter_attacker` of one episode: the attacker at ``(ax, ay)`` moving at ``(avx, avy)`` with
     input ``(ux, uy)``; the defenders' ``dpos, dvel`` and filtered inputs ``du [n, 2]``.  Returns the
     filtered input.  ``fs [n + 4, 6]``, ``fon [n + 4]``: scratch."""
     n = dpos.shape[0]
-    gamma, sense, pair = barrier[1], barrier[2], barrier[3]
-    qx, qy = ax + avx / drag, ay + avy / drag
+    gain, sense, pair = barrier[1], barrier[2], barrier[3]
     m = 0
     for j in range(n):
-        cx, cy = ax - dpos[j, 0], ay - dpos[j, 1]
-        if not cx * cx + cy * cy < sense * sense:
+        dx, dy = ax - dpos[j, 0], ay - dpos[j, 1]
+        dist2 = dx * dx + dy * dy
+        if not dist2 < sense * sense:
             continue
-        dx, dy = qx - (dpos[j, 0] + dvel[j, 0] / d_drag), qy - (dpos[j, 1] + dvel[j, 1] / d_drag)
-        h = dx * dx + dy * dy - pair * pair
+        h = dist2 - pair * pair
+        wx, wy = avx - dvel[j, 0], avy - dvel[j, 1]
+        rel2 = wx * wx + wy * wy
         a0, a1 = 2.0 * dx, 2.0 * dy
         fs[m, 0], fs[m, 1] = a0, a1
-        fs[m, 2] = -gamma * h + (a0 * (du[j, 0] / d_drag) + a1 * (du[j, 1] / d_drag))
+        fs[m, 2] = -(2.0 * rel2 + gain * h) + (a0 * du[j, 0] + a1 * du[j, 1])
         fon[m] = True
         m += 1
-    m = _walls_scalar(qx, qy, barrier, fs, fon, m)
-    out_x, out_y, _ = _filtered_scalar(ux, uy, drag, u_max, fs, fon, m)
+    m = _walls_scalar(ax, ay, barrier, fs, fon, m)
+    out_x, out_y, _ = _filtered_scalar(ux, uy, u_max, fs, fon, m)
     return out_x, out_y
 
 
@@ -454,7 +453,6 @@ __all__ = [
     "filter_attacker_scalar",
     "filter_row_scalar",
     "filter_team",
-    "lag",
     "lead_point",
     "pair_constraints",
     "project",

@@ -131,12 +131,12 @@ RULES_SIZE = R_BODIES + BARRIER_SIZE
 
 
 def pack_barrier(rules: BarrierRules | None) -> Array:
-    """A filter's numbers for a compiled kernel: ``[on, gamma, sense_range, pair_distance, wall_gap,
+    """A filter's numbers for a compiled kernel: ``[on, gain, sense_range, pair_distance, wall_gap,
     half_x, half_y]`` (all zero: no filter)."""
     out = np.zeros(BARRIER_SIZE)
     if rules is not None:
         out[0] = 1.0
-        out[1:] = (rules.gamma, rules.sense_range, rules.pair_distance, rules.wall_gap, rules.half_x,
+        out[1:] = (rules.gain, rules.sense_range, rules.pair_distance, rules.wall_gap, rules.half_x,
                    rules.half_y)
     return out
 
@@ -232,7 +232,7 @@ def defend(s: Situation, rules: DefenceRules, dt: float) -> Commands:
     v_cmd = saturate(np.nan_to_num(v_des, nan=0.0), V_DES_FACTOR * r.v_max)
     if r.bodies is not None:
         vel = np.zeros_like(s.pos) if s.vel is None else s.vel
-        u, filtered = filter_team(s.pos, vel, u, r.drag, r.u_max, r.bodies)
+        u, filtered = filter_team(s.pos, vel, u, r.u_max, r.bodies)
     else:
         filtered = np.zeros(u.shape[:-1], dtype=bool)
     return Commands(rates, theta_next, theta_dot, applied, p_ref, v_ref, on, u, v_des, v_cmd, filtered)
@@ -306,7 +306,7 @@ def defend_scalar(theta: Array, rates: Array, pos: Array, vel: Array, ax: float,
     if rules[R_BODIES] != 0.0:  # 6. the collision filter, from everyone's input before it
         barrier = rules[R_BODIES:R_BODIES + BARRIER_SIZE]
         for i in range(n):
-            filter_row_scalar(i, pos, vel, u_out, drag, u_max, barrier, fs, fon)
+            filter_row_scalar(i, pos, vel, u_out, u_max, barrier, fs, fon)
 
 
 __all__ = [
