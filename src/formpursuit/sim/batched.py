@@ -27,6 +27,7 @@ from formpursuit.attackers.registry import attacker_rngs, make_strategy
 from formpursuit.episode import Outcome
 from formpursuit.policies.base import Observation, Policy, PolicyAction
 from formpursuit.settings.config import Config, WorldConfig
+from formpursuit.sim.contacts import ContactTally
 from formpursuit.world import compiled
 from formpursuit.world.attacker import AttackerParams, nearest_defender
 from formpursuit.world.compiled import scalar
@@ -438,6 +439,15 @@ class Trajectories:
     config_json: str = ""
     """The configuration the episodes ran with (``Config.to_dict`` as JSON; empty: not recorded), so that a
     file is plotted with its own field, disk and radii (key ``config`` in the file)."""
+    defender_radius: float = 0.0
+    """The defenders' bodies [m] (``bodies.defender_radius``; 0: points, and what a file from before bodies
+    loads with), so that an audit of the file knows them."""
+    attacker_radius: float = 0.0
+    """The attacker's body [m] (``bodies.attacker_radius``)."""
+    margin: float = 0.0
+    """The clearance kept beyond contact [m] (``bodies.margin``)."""
+
+    BODY_KEYS = ("defender_radius", "attacker_radius", "margin")
 
     def save(self, path: str) -> None:
         arrays = {k: v for k, v in self.__dict__.items() if k != "config_json"}
@@ -450,6 +460,9 @@ class Trajectories:
         with np.load(path, allow_pickle=False) as data:
             kw = {k: data[k] for k in data.files}
         kw["dt"] = float(kw["dt"])
+        for key in cls.BODY_KEYS:  # absent from a file written before bodies: the default, points
+            if key in kw:
+                kw[key] = float(kw[key])
         config = kw.pop("config", None)
         return cls(**kw, config_json=str(config) if config is not None else "")
 
@@ -467,6 +480,8 @@ class BatchResult:
     outcome: np.ndarray  # [B]
     end_step: np.ndarray  # [B]
     trajectories: Trajectories | None = None
+    contacts: ContactTally | None = None
+    """Per-episode contacts and separations (:mod:`formpursuit.sim.contacts`), when asked for."""
 
 
 def run_batch(
@@ -481,6 +496,7 @@ def run_batch(
     on_done: Callable[[int], None] | None = None,
     kernel: str = "auto",
     attacker: AttackerStrategy | None = None,
+    contacts: bool = False,
 ) -> BatchResult:
     """Run ``episodes`` episodes (ids ``offset..offset+episodes-1`` of ``seed``) to their end.
 
@@ -490,7 +506,9 @@ def run_batch(
     (``prediction_model``) is offered to the policy (``Policy.offer_attacker_model``).
 
     ``on_step(prev, new, info)`` sees every step (the learning loop uses it); ``on_done(k)`` is told how
-    many episodes finished in a step (the progress bar uses it).
+    many episodes finished in a step (the progress bar uses it).  ``contacts``: tally every step's
+    separations and contacts of the active episodes (:class:`formpursuit.sim.contacts.ContactTally`, in
+    ``BatchResult.contacts``).
     """
     kernel = resolve_kernel(kernel)
     state = initial_state(cfg, n, episode_rngs(seed, episodes, offset))
@@ -512,11 +530,18 @@ def run_batch(
             )
         )
 
+    tally = ContactTally.of(cfg, episodes) if contacts else None
+    if tally is not None:
+        tally.observe(np.arange(episodes), state.defender_pos, state.attacker_pos, state.outcome, 0)
     if record:
         snap(state)
     while state.active.any():
         prev = state
         state, info = _step(cfg, state, policy, rng, None, kernel, attacker)
+        if tally is not None:
+            act = info.active  # the episodes this step moved, at their new positions and outcome
+            tally.observe(act, state.defender_pos[act], state.attacker_pos[act], state.outcome[act],
+                          state.step)
         if record:
             snap(state)
         if on_step is not None:
@@ -539,8 +564,12 @@ def run_batch(
             theta=stacked[4],
             outcome=state.outcome.copy(),
             end_step=state.end_step.copy(),
+            defender_radius=cfg.bodies.defender_radius,
+            attacker_radius=cfg.bodies.attacker_radius,
+            margin=cfg.bodies.margin,
         )
-    return BatchResult(outcome=state.outcome.copy(), end_step=state.end_step.copy(), trajectories=traj)
+    return BatchResult(outcome=state.outcome.copy(), end_step=state.end_step.copy(), trajectories=traj,
+                       contacts=tally)
 
 
 __all__ = [
