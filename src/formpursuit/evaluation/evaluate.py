@@ -14,6 +14,10 @@ Definitions (reported with every result, since the paper leaves the timeout open
 - capture time = ``end_step * dt`` [s] of a successful episode; the mean and the median are over the
   successful episodes only (``None`` if there are none);
 - 95% interval of the success rate: Wilson score interval;
+- contacts (docs/bodies.md, "Metrics"; :mod:`formpursuit.sim.contacts`): per episode the smallest
+  centre-to-centre separation between two defenders and the gap (separation minus both radii), and whether a
+  defender touched a defender, a wall (with ``world.walls``) or the attacker before the capture; counted
+  from every step's positions, with or without recorded trajectories;
 - stoppable = the fraction of episodes whose initial state lets some defender meet the attacker's straight
   run to the disk (:mod:`formpursuit.evaluation.attackers`, docs/attackers.md); ``success / stoppable`` reads
   the success rate against what is possible.
@@ -41,6 +45,8 @@ from formpursuit.progress import ProgressCallback, episode_bar
 from formpursuit.settings.config import Config
 from formpursuit.settings.units import SimilarityWarning
 from formpursuit.sim.batched import BatchResult, Outcome, Trajectories, resolve_kernel, run_batch
+from formpursuit.sim.contacts import ContactTally, concat_tallies
+from formpursuit.world.spawn import episode_rngs, spawn
 
 Z95 = 1.959963984540054
 """Two-sided 95% standard-normal quantile."""
@@ -93,6 +99,8 @@ class EvalResult:
     expert's cost (to rounding; an expert with a non-eq. 1 attacker model always runs numpy)."""
     stoppable: np.ndarray | None = None
     """Per episode ``[episodes]`` (bool): whether its initial state is stoppable (module doc)."""
+    contacts: ContactTally | None = None
+    """Per episode: separations and contacts (module doc); ``None``: not tallied (a free-run row)."""
 
     @property
     def attacker(self) -> str:
@@ -119,6 +127,27 @@ class EvalResult:
     @property
     def dt(self) -> float:
         return self.config.world.dt
+
+    @property
+    def min_separation_m(self) -> float | None:
+        """The smallest centre-to-centre distance between two defenders in any episode [m]."""
+        if self.contacts is None or not np.isfinite(self.contacts.min_separation).any():
+            return None
+        return float(np.min(self.contacts.min_separation))
+
+    @property
+    def min_gap_m(self) -> float | None:
+        """:attr:`min_separation_m` minus two defender radii [m] (negative: bodies overlapped)."""
+        sep = self.min_separation_m
+        return None if sep is None or self.contacts is None else sep - 2 * self.contacts.defender_radius
+
+    def contact_counts(self) -> tuple[int, int | None, int] | None:
+        """Episodes with a defender, a wall (``None`` without walls) and an attacker contact."""
+        c = self.contacts
+        if c is None:
+            return None
+        return (int(c.defender_contact.sum()), int(c.wall_contact.sum()) if c.walls else None,
+                int(c.attacker_contact.sum()))
 
     @property
     def timeout_s(self) -> float:
@@ -194,6 +223,7 @@ class EvalResult:
             "batch_size": self.batch_size,
             "workers": self.workers,
             "kernel": self.kernel,
+            "contacts": None if self.contacts is None else self.contacts.summary(self.dt),
             "wall_time_s": self.wall_time_s,
             "formpursuit_version": __version__,
             "config": self.config.to_dict(),
@@ -222,7 +252,24 @@ class EvalResult:
             f"breach rate: {self.breach_rate:.3f} ({self.breaches}/{self.episodes})",
             f"timeout rate: {self.timeout_rate:.3f} ({self.timeouts}/{self.episodes})",
             stop_line,
+            *self._contact_lines(),
             f"wall time: {self.wall_time_s:.1f} s",
+        ]
+
+    def _contact_lines(self) -> list[str]:
+        c, counts = self.contacts, self.contact_counts()
+        if c is None or counts is None:
+            return []
+        sep, gap = self.min_separation_m, self.min_gap_m
+        bodies = (f"defender radius {c.defender_radius:g} m, attacker radius {c.attacker_radius:g} m"
+                  if c.defender_radius or c.attacker_radius else "points")
+        sep_text = "n/a (one defender)" if sep is None or gap is None else f"{sep:.3f} m (gap {gap:.3f} m)"
+        dd, wall, att = counts
+        walls = "n/a (no walls)" if wall is None else f"{wall}/{self.episodes}"
+        return [
+            f"min defender separation: {sep_text}; {bodies} (docs/bodies.md)",
+            f"episodes with a contact: defender-defender {dd}/{self.episodes}, wall {walls}, "
+            f"attacker before capture {att}/{self.episodes}",
         ]
 
 
@@ -260,6 +307,10 @@ def concat_trajectories(parts: list[Trajectories]) -> Trajectories:
         theta=joined("theta"),
         outcome=np.concatenate([p.outcome for p in parts]),
         end_step=np.concatenate([p.end_step for p in parts]),
+        config_json=parts[0].config_json,
+        defender_radius=parts[0].defender_radius,
+        attacker_radius=parts[0].attacker_radius,
+        margin=parts[0].margin,
     )
 
 
@@ -284,7 +335,7 @@ def _run_chunk(job: _Chunk, on_done: ProgressCallback | None) -> BatchResult:
         policy = make_policy(job.policy, job.cfg, kernel=job.kernel, **job.policy_kwargs)
     return run_batch(
         job.cfg, policy, job.n, job.seed, job.count, offset=job.offset, record=job.record, on_done=on_done,
-        kernel=job.kernel,
+        kernel=job.kernel, contacts=True,
     )
 
 
@@ -364,6 +415,7 @@ def evaluate(
     kernel = resolve_kernel(kernel)
     make_policy(policy_name, cfg, kernel=kernel, **kwargs)  # fail fast on a bad name or arguments
     make_strategy(cfg)  # and on an attacker strategy that cannot be built
+    spawn(cfg, n, episode_rngs(seed, 1))  # and on a team that cannot be placed (world.spawn.SpawnError)
     keep_freed_memory()
     jobs = [
         _Chunk(cfg, policy_name, kwargs, n, seed, off, cnt, record, kernel)
@@ -417,6 +469,7 @@ def evaluate(
         kernel=kernel,
         stoppable=np.concatenate([stoppable_episodes(cfg, n, seed, cnt, off)
                                   for off, cnt in chunk_bounds(episodes, size)]),
+        contacts=concat_tallies([r.contacts for r in results if r.contacts is not None]),
     )
 
 
