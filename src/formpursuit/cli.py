@@ -1,5 +1,5 @@
-"""The ``formpursuit`` command: ``evaluate``, ``table``, ``plot``, ``demo``, ``train``, ``select`` and
-``figures``.
+"""The ``formpursuit`` command: ``evaluate``, ``table``, ``plot``, ``contacts``, ``demo``, ``train``,
+``select`` and ``figures``.
 
 Every subcommand takes ``--config FILE`` (merged over the scenario), repeated ``--set section.key=value``
 and ``--scenario NAME`` (default ``paper``), applied in that order over ``config/paper.yaml``.  A bad
@@ -8,6 +8,7 @@ configuration or argument prints one line naming the problem (no traceback) and 
     formpursuit evaluate --policy schedule --defenders 6 --episodes 1000 --seed 0 --json out/eval.json
     formpursuit table --policies direct,schedule --scenarios all --episodes 500 --out out/table.md
     formpursuit plot --trajectories out/traj.npz --episode 0 --out out/
+    formpursuit contacts out/traj.npz
     formpursuit demo
 """
 
@@ -30,6 +31,7 @@ from formpursuit.progress import ProgressCallback, episode_bar
 from formpursuit.settings.config import Config, ConfigError, load_config, scenario_names
 from formpursuit.settings.units import SimilarityWarning
 from formpursuit.world.compiled import KernelUnavailable
+from formpursuit.world.spawn import SpawnError
 from formpursuit.world.strategy import StrategyError
 
 EXIT_OK, EXIT_FAILURE, EXIT_USAGE = 0, 1, 2
@@ -140,8 +142,18 @@ def _fmt_rate(value: float | None) -> str:
 
 
 TABLE_COLUMNS = ("policy", "scenario", "success", "95% CI (Wilson)", "mean capture time [s]", "median [s]",
-                 "breach", "timeout", "stoppable", "success / stoppable")
-TABLE_ALIGN = ("l", "l", "r", "c", "r", "r", "r", "r", "r", "r")
+                 "breach", "timeout", "stoppable", "success / stoppable", "min separation [m]",
+                 "contacts (defender / wall / attacker)")
+TABLE_ALIGN = ("l", "l", "r", "c", "r", "r", "r", "r", "r", "r", "r", "c")
+
+
+def _fmt_contacts(r: EvalResult) -> str:
+    """Episodes with a defender, a wall and an attacker contact (``-``: no walls)."""
+    counts = r.contact_counts()
+    if counts is None:
+        return "n/a"
+    dd, wall, att = counts
+    return f"{dd} / {'-' if wall is None else wall} / {att}"
 
 
 def result_row(r: EvalResult) -> list[str]:
@@ -149,7 +161,8 @@ def result_row(r: EvalResult) -> list[str]:
     lo, hi = r.success_ci95
     return [r.policy, r.scenario or "custom", f"{r.success_rate:.3f}", f"[{lo:.3f}, {hi:.3f}]",
             _fmt_time(r.mean_capture_time_s), _fmt_time(r.median_capture_time_s), f"{r.breach_rate:.3f}",
-            f"{r.timeout_rate:.3f}", _fmt_rate(r.stoppable_rate), _fmt_rate(r.success_per_stoppable)]
+            f"{r.timeout_rate:.3f}", _fmt_rate(r.stoppable_rate), _fmt_rate(r.success_per_stoppable),
+            _fmt_rate(r.min_separation_m), _fmt_contacts(r)]
 
 
 def _caption(results: Sequence[EvalResult]) -> str:
@@ -159,7 +172,8 @@ def _caption(results: Sequence[EvalResult]) -> str:
     return (f"{first.defenders} defenders, {', '.join(map(str, episodes))} episodes per row, "
             f"seed {first.seed}, "
             f"timeout {', '.join(f'{t:g}' for t in timeouts)} s (world.timeout_s; not given by the paper). "
-            "Mean and median capture times are over the successful episodes.")
+            "Mean and median capture times are over the successful episodes; contacts count episodes "
+            "(docs/bodies.md, Metrics).")
 
 
 def results_table(results: Sequence[EvalResult]) -> str:
@@ -331,6 +345,86 @@ def cmd_plot(args: argparse.Namespace) -> int:
         print(f"note: plotting with the configuration given here, not the one stored in {path}")
     for written in plot_episode(traj, args.episode, cfg, args.out):
         print(f"wrote {written}")
+    return EXIT_OK
+
+
+def _percent(k: int, total: int) -> str:
+    return f"{k}/{total} ({100.0 * k / total:.1f}%)"
+
+
+def cmd_contacts(args: argparse.Namespace) -> int:
+    """Audit a trajectories file: separations and contacts per episode (docs/bodies.md, "Metrics")."""
+    import numpy as np
+
+    from formpursuit.sim.batched import Trajectories
+    from formpursuit.sim.contacts import ContactTally, audit_positions
+
+    path = Path(args.trajectories)
+    if not path.is_file():
+        raise UsageError(f"{path}: no such file")
+    for option, value in (("--radius", args.radius), ("--attacker-radius", args.attacker_radius)):
+        if value is not None and not (value >= 0 and np.isfinite(value)):
+            raise UsageError(f"{option} {value}: must be a finite radius >= 0 [m]")
+    _check_writable("--json", args.json)
+    try:
+        traj = Trajectories.load(str(path))
+        stored = traj.config()
+    except (OSError, ValueError, KeyError, TypeError, ConfigError) as exc:
+        raise UsageError(f"{path}: not a trajectories file ({_one_line(exc)})") from None
+    r_d = traj.defender_radius if args.radius is None else args.radius
+    r_a = traj.attacker_radius if args.attacker_radius is None else args.attacker_radius
+    half = None
+    if stored is not None and stored.world.walls:
+        half = (stored.world.field_x / 2, stored.world.field_y / 2)
+    episodes = int(traj.outcome.shape[0])
+    if episodes == 0:
+        raise UsageError(f"{path}: holds no episode")
+    tally = audit_positions(traj.defender_pos, traj.attacker_pos, traj.outcome, traj.end_step,
+                            ContactTally.empty(episodes, r_d, r_a, half))
+    summary = tally.summary(traj.dt)
+    n = int(traj.defender_pos.shape[2])
+    src_d = "given" if args.radius is not None else "the file's"
+    src_a = "given" if args.attacker_radius is not None else "the file's"
+    print(f"{path}: {episodes} episodes, {n} defenders; defender radius {r_d:g} m ({src_d}), attacker radius "
+          f"{r_a:g} m ({src_a})")
+    sep = tally.min_separation[np.isfinite(tally.min_separation)]
+    if sep.size:
+        print(f"min defender separation: {sep.min():.4f} m (gap {sep.min() - 2 * r_d:.4f} m); per episode "
+              f"median {np.median(sep):.4f} m, max {sep.max():.4f} m")
+    else:
+        print("min defender separation: n/a (one defender)")
+    print(f"episodes with a defender contact: {_percent(int(tally.defender_contact.sum()), episodes)}")
+    print(f"episodes with overlapping spawns (a contact at step 0): "
+          f"{_percent(int(tally.spawn_contact.sum()), episodes)}")
+    if half is None:
+        why = "no walls" if stored is not None else "the file holds no configuration"
+        print(f"episodes with a wall contact: n/a ({why})")
+    else:
+        print(f"episodes with a wall contact: {_percent(int(tally.wall_contact.sum()), episodes)}")
+    print(f"episodes with an attacker contact before capture: "
+          f"{_percent(int(tally.attacker_contact.sum()), episodes)}")
+    first = tally.first_contact_step[tally.first_contact_step >= 0] * traj.dt
+    if first.size:
+        print(f"first contact: earliest {first.min():.2f} s, median {np.median(first):.2f} s "
+              f"(over the {first.size} episodes with one)")
+    else:
+        print("first contact: none")
+    if args.per_episode:
+        flags = (("defender", tally.defender_contact), ("wall", tally.wall_contact),
+                 ("attacker", tally.attacker_contact))
+        for k in range(episodes):
+            kinds = [name for name, flag in flags if flag[k]]
+            step = int(tally.first_contact_step[k])
+            sep_k = tally.min_separation[k]
+            print(f"episode {k}: min separation {'n/a' if not np.isfinite(sep_k) else f'{sep_k:.4f} m'}, "
+                  f"contacts {', '.join(kinds) or 'none'}"
+                  + ("" if step < 0 else f", first at {step * traj.dt:.2f} s"))
+    if args.json is not None:
+        _write_json(args.json, {"trajectories": str(path), "episodes": episodes, "defenders": n,
+                                "dt": traj.dt, **summary})
+        print(f"wrote {args.json}")
+    if args.fail_on_contact and bool(tally.any_contact.any()):
+        return EXIT_FAILURE
     return EXIT_OK
 
 
@@ -624,6 +718,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="out", metavar="DIR", help="output folder (default out/)")
     p.set_defaults(func=cmd_plot)
 
+    p = sub.add_parser("contacts", help="audit a trajectories file: separations and contacts per episode")
+    p.add_argument("trajectories", metavar="FILE.npz", help="from 'evaluate --trajectories'")
+    p.add_argument("--radius", type=float, default=None, metavar="R",
+                   help="the defenders' radius [m] (default: the file's, 0 for a file from before bodies)")
+    p.add_argument("--attacker-radius", type=float, default=None, metavar="R",
+                   help="the attacker's radius [m] (default: the file's)")
+    p.add_argument("--per-episode", action="store_true", help="also one line per episode")
+    p.add_argument("--json", metavar="FILE", help="write the counts and the per-episode arrays")
+    p.add_argument("--fail-on-contact", action="store_true",
+                   help="exit with status 1 if any episode has a contact")
+    p.set_defaults(func=cmd_contacts)
+
     p = sub.add_parser(
         "demo",
         parents=[common, run],
@@ -730,7 +836,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ConfigError as exc:
         print(f"formpursuit: config error: {_one_line(exc)}", file=sys.stderr)
         return EXIT_USAGE
-    except (PolicyError, KernelUnavailable, StrategyError, ResultsFileError) as exc:
+    except (PolicyError, KernelUnavailable, StrategyError, ResultsFileError, SpawnError) as exc:
         print(f"formpursuit: error: {_one_line(exc)}", file=sys.stderr)
         return EXIT_USAGE
     except OSError as exc:
