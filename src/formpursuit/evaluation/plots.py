@@ -1,7 +1,8 @@
 """Figures of one recorded episode, after Fig. 5 and Fig. 6 of the paper (PNG, Agg backend).
 
 - :func:`trajectories_figure`: the field's boundary, the protected disk, every defender's path and the
-  attacker's, start markers, and the capture (or breach) point;
+  attacker's, start markers, and the capture (or breach) point; robots with bodies (docs/bodies.md) also as
+  discs of their real radius at the start (outline) and at the end (filled);
 - :func:`shape_figure`: each defender's own estimate of ``[p_cx, p_cy, phi, zeta, beta]`` over time, one
   subplot per parameter and one curve per defender (same colours as the paths).
 
@@ -15,6 +16,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Rectangle
@@ -50,10 +52,24 @@ def episode_title(traj: Trajectories, episode: int) -> str:
     return f"episode {episode}: {what} at t = {end * traj.dt:.1f} s"
 
 
+BODY_GID = "body"
+"""The ``gid`` of the discs :func:`trajectories_figure` draws for robots' bodies."""
+
+
+def body_radii(traj: Trajectories, cfg: Config) -> tuple[float, float]:
+    """The defenders' and the attacker's radius [m] to draw: the file's, or the configuration's where the
+    file has none (a recording of the nodes, a file from before bodies)."""
+    r_d = traj.defender_radius or cfg.bodies.defender_radius
+    r_a = traj.attacker_radius or cfg.bodies.attacker_radius
+    return float(r_d), float(r_a)
+
+
 def trajectories_figure(traj: Trajectories, episode: int, cfg: Config) -> Figure:
     """Paths of episode ``episode`` in the world frame (Fig. 5), in one axes: per defender its path, an
     open start marker and a filled end marker; the attacker's path, its start and its end (a capture star
-    with the capture circle, a breach cross or a timeout square); the field and the protected disk."""
+    with the capture circle, a breach cross or a timeout square); the field and the protected disk.  Robots
+    with a body (:func:`body_radii` > 0) are also drawn as discs of that radius (``gid`` :data:`BODY_GID`),
+    outlined where they start and filled where they end, after everything else."""
     end = _check_episode(traj, episode)
     dp = traj.defender_pos[episode, : end + 1]  # [T, n, 2]
     ap = traj.attacker_pos[episode, : end + 1]  # [T, 2]
@@ -102,6 +118,7 @@ def trajectories_figure(traj: Trajectories, episode: int, cfg: Config) -> Figure
         ax.plot(ap[-1, 0], ap[-1, 1], "X", color="tab:red", mec="black", ms=11, label="breach point")
     else:
         ax.plot(ap[-1, 0], ap[-1, 1], "s", color="black", ms=6, label="attacker at timeout")
+    _draw_bodies(ax, dp, ap, colours, *body_radii(traj, cfg))
     pts = np.concatenate([dp.reshape(-1, 2), ap, [[-hx, -hy], [hx, hy]]])
     lo, hi = pts.min(axis=0) - 1.0, pts.max(axis=0) + 1.0
     ax.set_xlim(lo[0], hi[0])
@@ -113,6 +130,22 @@ def trajectories_figure(traj: Trajectories, episode: int, cfg: Config) -> Figure
     ax.grid(alpha=0.3)
     ax.legend(loc="upper right", fontsize=7, framealpha=0.8)
     return fig
+
+
+def _draw_bodies(ax: Axes, dp: np.ndarray, ap: np.ndarray, colours: list[tuple[float, float, float, float]],
+                 r_d: float, r_a: float) -> None:
+    """Each robot's disc at its first and last position (``dp [T, n, 2]``, ``ap [T, 2]``)."""
+    sizes = f"{r_d:g} m" if r_d == r_a else f"defenders {r_d:g} m, attacker {r_a:g} m"
+    label = f"bodies at start / end ({sizes})"
+    discs = [(dp[:, i], r_d, colours[i]) for i in range(dp.shape[1])] if r_d > 0 else []
+    if r_a > 0:
+        discs.append((ap, r_a, (0.0, 0.0, 0.0, 1.0)))
+    for path, radius, colour in discs:
+        for k, filled in ((0, False), (-1, True)):
+            ax.add_patch(Circle((float(path[k, 0]), float(path[k, 1])), radius, gid=BODY_GID, fill=filled,
+                                facecolor=colour, edgecolor=colour, alpha=0.35 if filled else 0.9,
+                                lw=0.8, ls="-" if filled else "--", label=label))
+            label = "_nolegend_"
 
 
 def plot_trajectories(traj: Trajectories, episode: int, cfg: Config, path: str | Path) -> Path:
@@ -177,6 +210,8 @@ def plot_episode(
 
 
 __all__ = [
+    "BODY_GID",
+    "body_radii",
     "episode_title",
     "plot_episode",
     "plot_shape_parameters",
