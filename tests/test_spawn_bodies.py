@@ -79,13 +79,12 @@ def _in_their_regions(cfg: Config, s: Spawn) -> None:
 
 def test_clearances_of_the_lab() -> None:
     cfg = load_config(LAB)
-    lag_d, lag_a = 0.1 / 1.875, 0.15 / 1.75  # v_max / C of each role
     c = spawn_clearances(cfg)
     d_dd, d_da, gap_d, gap_a = c  # a plain tuple too
-    assert d_dd == pytest.approx(0.21 + 0.02 + 2 * lag_d, rel=1e-12)  # rel: float rounding of the sum
-    assert d_da == pytest.approx(0.21 + 0.02 + lag_d + lag_a, rel=1e-12)
-    assert gap_d == pytest.approx(0.105 + 0.02 + lag_d, rel=1e-12)
-    assert gap_a == pytest.approx(0.105 + 0.02 + lag_a, rel=1e-12)
+    assert d_dd == pytest.approx(0.21 + 0.02, rel=1e-12)  # rel: float rounding of the sum
+    assert d_da == cfg.world.r_cap  # 0.25 m: the capture distance is more than contact plus the margin
+    assert gap_d == pytest.approx(0.105 + 0.02, rel=1e-12)
+    assert gap_a == pytest.approx(0.105 + 0.02, rel=1e-12)
     assert d_da >= cfg.world.r_cap
     assert spawn_clearances(load_config()) == (0.0, 0.0, 0.0, 0.0)  # points keep none
     opened = spawn_clearances(load_config(LAB, overrides=["world.walls=false"]))
@@ -153,11 +152,10 @@ def test_a_team_that_cannot_fit_is_a_clear_error() -> None:
     with pytest.raises(ValueError, match=r"defender\.spawn_r_min.*defender\.spawn_r_max"):
         spawn(cfg, 40, episode_rngs(0, 1))  # refused at once: 40 discs exceed the annulus's area
     ring = load_config(LAB, overrides=["defender.spawn_r_min=0.5", "defender.spawn_r_max=0.5"])
-    # a circle of 0.5 m holds at most pi / asin(D_dd / 1 m) ~ 9 defenders; 11 passes the area bound
+    # a circle of 0.5 m holds at most pi / asin(D_dd / 1 m) ~ 13 defenders; 14 passes the area bound
     # and fails after the bounded redraws
-    with pytest.raises(ValueError, match=r"cannot spawn 11 defenders .*widen the annulus"):
-        spawn(ring, 11, episode_rngs(0, 1))
+    with pytest.raises(ValueError, match=r"cannot spawn 14 defenders .*widen the annulus"):
+        spawn(ring, 14, episode_rngs(0, 1))
     assert spawn(ring, 6, episode_rngs(0, 5)).defender_pos.shape == (5, 6, 2)  # 6 fit on it
-    narrow = load_config(LAB, overrides=["attacker.spawn_margin=0.2"])
-    with pytest.raises(ValueError, match=r"attacker\.spawn_margin"):
-        spawn(narrow, 5, episode_rngs(0, 1))
+    with pytest.raises(ValueError, match=r"attacker\.spawn_margin"):  # the band cannot hold the body
+        load_config(LAB, overrides=["attacker.spawn_margin=0.12"])

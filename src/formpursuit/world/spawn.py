@@ -53,29 +53,25 @@ class SpawnClearances(NamedTuple):
 
 
 def spawn_clearances(cfg: Config) -> SpawnClearances:
-    """How far apart :func:`spawn` places bodies, as ``(D_dd, D_da, wall_gap_d, wall_gap_a)`` [m].
+    """How far apart :func:`spawn` places bodies, as ``(D_dd, D_da, wall_gap_d, wall_gap_a)`` [m]: the
+    distances the collision filter keeps (:mod:`formpursuit.world.bodies`), so every episode starts inside
+    its safe set:
 
-    The collision filter keeps the robots' *stopping points* ``p + v / C`` apart, and a robot at top speed
-    stops ``lag = v_max / C`` beyond its position; so a spawn leaves each role's lag on top of contact and
-    ``bodies.margin``:
-
-    - ``D_dd = 2 R_d + margin + 2 lag_d`` between two defenders;
-    - ``D_da = max(R_d + R_a + margin + lag_d + lag_a, r_cap)`` between a defender and the attacker (so no
-      episode starts captured);
-    - ``R + margin + lag`` of each role from every wall, where ``world.walls``.
+    - ``D_dd = 2 R_d + margin`` between two defenders;
+    - ``D_da = max(R_d + R_a + margin, r_cap)`` between a defender and the attacker (so no episode starts
+      captured);
+    - ``R + margin`` of each role from every wall, where ``world.walls``.
 
     Points (``not cfg.bodies.any``) keep no clearance: the paper's spawns, unchanged.
     """
     if not cfg.bodies.any:
         return SpawnClearances(0.0, 0.0, 0.0, 0.0)
     b = cfg.bodies
-    lag_d = cfg.defender.v_max / cfg.defender.drag
-    lag_a = cfg.attacker.v_max / cfg.attacker.drag
-    d_dd = 2 * b.defender_radius + b.margin + 2 * lag_d
-    d_da = max(b.defender_radius + b.attacker_radius + b.margin + lag_d + lag_a, cfg.world.r_cap)
+    d_dd = 2 * b.defender_radius + b.margin
+    d_da = max(b.defender_radius + b.attacker_radius + b.margin, cfg.world.r_cap)
     walls = cfg.world.walls
-    gap_d = b.defender_radius + b.margin + lag_d if walls else 0.0
-    gap_a = b.attacker_radius + b.margin + lag_a if walls else 0.0
+    gap_d = b.defender_radius + b.margin if walls else 0.0
+    gap_a = b.attacker_radius + b.margin if walls else 0.0
     return SpawnClearances(d_dd, d_da, gap_d, gap_a)
 
 
@@ -155,7 +151,7 @@ def _room_error(cfg: Config, n: int, clear: SpawnClearances) -> SpawnError:
              if cfg.world.walls else "")
     return SpawnError(
         f"cannot spawn {n} defenders at least {clear.defender_defender:.3g} m apart (2 bodies.defender_radius"
-        f" + bodies.margin + 2 defender.v_max / defender.drag) and {clear.defender_attacker:.3g} m from the "
+        f" + bodies.margin) and {clear.defender_attacker:.3g} m from the "
         f"attacker in the annulus defender.spawn_r_min..spawn_r_max = [{d.spawn_r_min:g}, {d.spawn_r_max:g}]"
         f" m{walls}: widen the annulus (defender.spawn_r_min / defender.spawn_r_max), or use fewer or "
         "smaller defenders (bodies.defender_radius, bodies.margin)")
