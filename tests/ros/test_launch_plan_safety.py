@@ -62,6 +62,13 @@ def test_real_refuses_the_paper_field_for_its_capture_radius_and_size(tmp_path: 
     assert "is not an arena configuration" in err and "world.r_cap 1 m is not within 0.05..0.5 m" in err, err
 
 
+def test_real_refuses_robots_without_bodies(tmp_path: Path) -> None:
+    points = _write(tmp_path, "points.yaml", (REPO / "config" / "lab.yaml").read_text().replace(
+        "defender_radius: 0.105", "defender_radius: 0.0"))
+    err = _refusal("--roster", REAL_ROSTER, "--defenders", "2", "--config", points)
+    assert "gives the robots no bodies (bodies.defender_radius 0 m" in err and "0.105 m" in err, err
+
+
 def test_a_parameter_file_may_not_say_what_the_roster_says(tmp_path: Path) -> None:
     fast = _write(tmp_path, "fast.yaml", "/**/defender:\n  ros__parameters:\n    omega_max: 3.0\n"
                   "    k_w: 2.0\n")
