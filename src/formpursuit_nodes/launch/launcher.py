@@ -807,7 +807,8 @@ def real_problem(args: argparse.Namespace) -> str:
     if b.defender_radius <= 0 or (b.attacker_radius <= 0 and not args.no_attacker):
         return (f"--real: {args.config} gives the robots no bodies (bodies.defender_radius "
                 f"{b.defender_radius:g} m, bodies.attacker_radius {b.attacker_radius:g} m): real robots "
-                "collide as discs; set their radii (a TurtleBot3 Burger: 0.105 m, config/lab.yaml; docs/bodies.md)")
+                "collide as discs; set their radii (a TurtleBot3 Burger: 0.105 m, config/lab.yaml; "
+                "docs/bodies.md)")
     return base_problem(args, cfg)
 
 
