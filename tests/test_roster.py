@@ -183,3 +183,32 @@ def test_relative_paths_are_the_roster_file_s(tmp_path: Path) -> None:
     assert roster.config == str((tmp_path / "lab.yaml").resolve())
     assert roster.params_files == (str((tmp_path / "sub" / "p.yaml").resolve()),)
     assert roster.keys == "/abs/keys"
+
+
+def test_a_robot_may_have_a_radius_of_its_own_and_the_others_take_the_configuration_s(tmp_path: Path) -> None:
+    lab = load_config(config_dir() / "lab.yaml")
+    roster = roster_from_dict(minimal(radius=0.12))
+    assert roster.robot("d0").radius is None and roster.robot("a").radius == 0.12
+    assert roster.radii(lab) == {"d0": 0.105, "d1": 0.105, "a": 0.12}
+    assert roster.radii(load_config()) == {"d0": 0.0, "d1": 0.0, "a": 0.12}  # the paper's points
+    again = load_roster(roster.write(tmp_path / "copy.yaml"))
+    assert again.robots == roster.robots
+    assert roster_from_dict(minimal(radius=0)).robot("a").radius == 0.0  # a point
+    # a file written before bodies existed reads as before
+    assert all(r.radius is None for r in load_roster(ROSTERS / "lab.yaml").robots)
+
+
+@pytest.mark.parametrize(("radius", "message"), [(-0.1, ">= 0"), (1.5, "absurd"), ("0.1", "number"),
+                                                  (float("nan"), "number"), (True, "number")])
+def test_a_bad_radius_is_a_clear_error(radius: object, message: str) -> None:
+    with pytest.raises(ConfigError, match=f"robots.a.radius.*{message}"):
+        roster_from_dict(minimal(radius=radius))
+
+
+def test_a_radius_the_configuration_cannot_hold_is_a_problem() -> None:
+    lab = load_config(config_dir() / "lab.yaml")  # a 4 m x 5 m field, r_cap 0.25 m, Burgers of 0.105 m
+    assert roster_from_dict(minimal(radius=0.14)).problems(lab) == []  # contact 0.245 m: within r_cap
+    big = roster_from_dict(minimal(radius=0.5)).body_problems(lab)
+    assert any("a: radius 0.5 m is absurd" in p for p in big), big
+    meets = roster_from_dict(minimal(radius=0.2)).problems(lab)
+    assert [p.split(":")[0] for p in meets] == ["d0", "d1"] and "capture would be a collision" in meets[0]

@@ -26,8 +26,14 @@ The file (YAML)::
       attacker: {omega_max: 2.4}
     robots:
       d0: {role: defender, body: tb3_07}  # body: the mocap rigid body (default: the robot's name)
-      d1: {role: defender}
+      d1: {role: defender, radius: 0.12} # radius: its body's disc [m] (default: the configuration's)
       a: {role: attacker}
+
+A robot's body is a disc of the configuration's radius for its role (``bodies.defender_radius``,
+``bodies.attacker_radius``); ``radius`` overrides it for one robot (a bumper, another model), 0 is a point.
+A radius must be a finite number in ``[0, MAX_RADIUS_M]``, and :meth:`Roster.problems` also refuses one the
+configuration would call absurd for its field, or a capture radius inside a defender's and the attacker's
+bodies (``docs/bodies.md``).
 
 Defenders are named by one prefix and their index, ``d0 .. d{n-1}`` in order (teammates find each other's
 topics by index); there is at most one attacker.
@@ -44,7 +50,7 @@ from typing import Any
 
 import yaml
 
-from formpursuit.settings.config import Config, ConfigError
+from formpursuit.settings.config import MAX_BODY_RADIUS_FIELDS, Config, ConfigError
 
 ROLES = ("defender", "attacker")
 BACKENDS = ("sim", "real")
@@ -56,7 +62,10 @@ BASE_LIMITS: dict[str, tuple[float, float] | None] = {
 """Base models: a TurtleBot3's top speed [m/s] and turn rate [rad/s] (its teleop's limits), or ``None``
 for the simulator's ideal unicycle (no limits of its own)."""
 DEFAULT_COMMAND_TOPIC = "/{name}/cmd_vel"
-FIELDS = ("role", "backend", "body", "base", "command_topic", "command_type", "omega_max", "v_max")
+FIELDS = ("role", "backend", "body", "base", "command_topic", "command_type", "omega_max", "v_max", "radius")
+MAX_RADIUS_M = 1.0
+"""The largest body radius a roster accepts [m]: a robot of the lab's floor is far smaller (a Burger's disc
+is 0.105 m, a Waffle's 0.22 m); more is a typo (centimetres for metres, a diameter for a radius)."""
 _NAME = re.compile(r"[A-Za-z][A-Za-z0-9_]*\Z")
 
 
@@ -78,6 +87,8 @@ class RosterRobot:
     v_max: float | None = None
     """What the base can do [m/s] (``None``: the base model's limit); the robot drives at the
     configuration's top speed, which must not exceed it."""
+    radius: float | None = None
+    """Its body's disc [m] (``None``: the configuration's radius for its role; 0: a point)."""
 
     @property
     def mocap_body(self) -> str:
@@ -97,6 +108,13 @@ class RosterRobot:
         if model is None:
             return None if self.v_max is None else (self.v_max, math.inf)
         return (model[0] if self.v_max is None else self.v_max, model[1])
+
+    def body_radius(self, cfg: Config) -> float:
+        """Its body's radius [m]: its own ``radius``, else the configuration's for its role."""
+        if self.radius is not None:
+            return self.radius
+        b = cfg.bodies
+        return b.defender_radius if self.role == "defender" else b.attacker_radius
 
 
 @dataclass(frozen=True)
@@ -177,10 +195,15 @@ class Roster:
             robots = [replace(r, base=base, v_max=None) for r in robots]
         return replace(self, robots=tuple(robots))
 
+    def radii(self, cfg: Config) -> dict[str, float]:
+        """Every robot's body radius [m] (:meth:`RosterRobot.body_radius`), by name."""
+        return {r.name: r.body_radius(cfg) for r in self.robots}
+
     def problems(self, cfg: Config) -> list[str]:
         """Where a robot cannot do what the configuration plans for it (empty: none): its top speed
-        (``defender.v_max``, ``attacker.v_max``) beyond its base's limit."""
-        out = []
+        (``defender.v_max``, ``attacker.v_max``) beyond its base's limit; its body radius absurd for the
+        configuration's field, or so large that a capture (``world.r_cap``) would be a collision."""
+        out = self.body_problems(cfg)
         for r in self.robots:
             limits = r.base_limits()
             speed = cfg.defender.v_max if r.role == "defender" else cfg.attacker.v_max
@@ -190,6 +213,22 @@ class Roster:
             if limits is not None and r.omega_max > limits[1] * (1 + 1e-9):
                 out.append(f"{r.name}: omega_max {r.omega_max:.4g} rad/s is beyond its base's "
                            f"{limits[1]:.4g} rad/s ({r.base})")
+        return out
+
+    def body_problems(self, cfg: Config) -> list[str]:
+        """Where a robot's own radius does not fit the configuration (empty: none): absurd for its field, or a
+        defender's and the attacker's bodies meeting beyond ``world.r_cap``."""
+        w = cfg.world
+        limit = MAX_BODY_RADIUS_FIELDS * min(w.field_x, w.field_y)
+        out = [f"{r.name}: radius {r.radius:g} m is absurd for the configuration's {w.field_x:g} m x "
+               f"{w.field_y:g} m field (at most {limit:g} m)"
+               for r in self.robots if r.radius is not None and r.radius > limit]
+        att = self.attacker
+        if att is not None and any(r.radius is not None for r in self.robots):
+            r_att = att.body_radius(cfg)
+            out += [f"{r.name}: its body ({r.body_radius(cfg):g} m) and the attacker's ({r_att:g} m) meet "
+                    f"beyond world.r_cap {w.r_cap:g} m: a capture would be a collision (docs/bodies.md)"
+                    for r in self.defenders if r.body_radius(cfg) + r_att > w.r_cap]
         return out
 
     def to_dict(self) -> dict[str, Any]:
@@ -342,7 +381,22 @@ def _robot(name: str, values: Mapping[str, Any], where: str) -> RosterRobot:
         body=str(values.get("body", "") or ""), base=str(values.get("base", "ideal")),
         command_topic=str(values.get("command_topic", DEFAULT_COMMAND_TOPIC)),
         command_type=str(values.get("command_type", "TwistStamped")), omega_max=omega, v_max=number("v_max"),
+        radius=_radius(values.get("radius"), f"{where}.radius"),
     )
+
+
+def _radius(value: Any, where: str) -> float | None:
+    """A roster's ``radius``: ``None`` (the configuration's), or a finite number in ``[0, MAX_RADIUS_M]``."""
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise ConfigError(f"{where} must be a number of metres in [0, {MAX_RADIUS_M:g}], got {value!r}")
+    if value < 0:
+        raise ConfigError(f"{where} must be >= 0 (0: a point), got {value!r}")
+    if value > MAX_RADIUS_M:
+        raise ConfigError(f"{where}: {value!r} m is absurd for a robot's body (at most {MAX_RADIUS_M:g} m; "
+                          "in metres, a radius, not a diameter)")
+    return float(value)
 
 
 def _check(roster: Roster) -> None:
@@ -370,6 +424,8 @@ def _check(roster: Roster) -> None:
                               "('{name}' is the only placeholder)")
         if not (math.isfinite(r.omega_max) and r.omega_max > 0):
             raise ConfigError(f"{at}: omega_max must be a finite number > 0, got {r.omega_max!r}")
+        if r.radius is not None:
+            _radius(r.radius, f"{at}: radius")
         model = BASE_LIMITS.get(r.base)
         if r.v_max is not None and model is not None and r.v_max > model[0]:
             raise ConfigError(f"{at}: v_max {r.v_max:g} m/s is above what a {r.base} base does "
@@ -413,5 +469,5 @@ def _check(roster: Roster) -> None:
         raise ConfigError(f"{where}: list the defenders first, then the attacker")
 
 
-__all__ = ["BACKENDS", "BASE_LIMITS", "COMMAND_TYPES", "ROLES", "Roster", "RosterRobot", "load_roster",
-           "roster_from_dict", "team_roster"]
+__all__ = ["BACKENDS", "BASE_LIMITS", "COMMAND_TYPES", "MAX_RADIUS_M", "ROLES", "Roster", "RosterRobot",
+           "load_roster", "roster_from_dict", "team_roster"]
