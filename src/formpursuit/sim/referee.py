@@ -5,7 +5,9 @@ Two programs decide single episodes from positions that arrive one frame at a ti
 positions to :class:`Referee`, which judges them with the batched simulator's rule
 (:func:`formpursuit.sim.batched.judge`: capture within ``r_cap``, breach within ``rho_p``, a breach beats
 a capture) plus a timeout on the episode clock the caller advances (``t_episode``), reports every change of
-state through a callback as an :class:`Announcement`, and writes the outcome as JSON.
+state through a callback as an :class:`Announcement`, and writes the outcome as JSON; given a
+:class:`formpursuit.sim.separation.SeparationLog`, the outcome also holds how close the bodies came and how
+often they touched (its ``contacts`` and ``separation``), from the same positions.
 
 Nothing here talks to ROS: the nodes turn an announcement into a status message (``EpisodeState`` is the
 episode's vocabulary, ``formpursuit.episode``, which the wire contract uses as it is).  The only clock read
@@ -28,6 +30,7 @@ from numpy.typing import ArrayLike
 from formpursuit.episode import EpisodeState
 from formpursuit.settings.config import WorldConfig
 from formpursuit.sim.batched import Outcome, judge
+from formpursuit.sim.separation import SeparationLog
 from formpursuit.world.attacker import nearest_defender
 
 __all__ = ["Announcement", "EpisodeState", "Referee"]
@@ -60,12 +63,15 @@ class Referee:
         result_file: where the JSON outcome goes (written atomically; empty: nowhere).
         result_extra: fields added to the JSON outcome.
         clock: monotonic time [s] for :meth:`done` (``time.monotonic`` by default).
+        separation: fed every judged frame (defenders, then the attacker); its summary goes into the
+            JSON outcome.  The capture's own contact is not counted as one.
     """
 
     def __init__(self, world: WorldConfig, timeout_s: float, defender_names: Sequence[str], episode: int,
                  announce: Callable[[Announcement], None], log: Callable[[str], None], result_file: str = "",
                  result_extra: Callable[[], dict[str, Any]] | None = None,
-                 clock: Callable[[], float] = time.monotonic) -> None:
+                 clock: Callable[[], float] = time.monotonic,
+                 separation: SeparationLog | None = None) -> None:
         self.world = world
         self.timeout_s = timeout_s
         self.names = list(defender_names)
@@ -78,6 +84,7 @@ class Referee:
         self.t_end: float | None = None  # clock time of the end
         self.capturer: int | None = None
         self.min_dist = math.inf
+        self.separation = separation
 
     @property
     def running(self) -> bool:
@@ -110,6 +117,10 @@ class Referee:
         k = int(nearest)
         self.min_dist = min(self.min_dist, float(dist))
         outcome = judge(dp, ap, self.world)
+        if self.separation is not None:
+            att = len(self.names)
+            capture = [(ids[k], att)] if outcome == Outcome.CAPTURE else []
+            self.separation.update(np.concatenate([dp, ap[None]]), [*ids, att], exclude=capture)
         if outcome == Outcome.BREACH:
             self.end(EpisodeState.BREACHED, "the attacker entered the protected disk")
         elif outcome == Outcome.CAPTURE:
@@ -132,7 +143,8 @@ class Referee:
         if self.result_file:
             result = {"state": self.state.value, "time_s": self.t_episode, "capturer_id": self.capturer,
                       "detail": detail, "episode": self.episode, "team_size": len(self.names),
-                      "min_distance": self.min_dist, **self._extra()}
+                      "min_distance": self.min_dist,
+                      **(self.separation.summary() if self.separation is not None else {}), **self._extra()}
             tmp = Path(self.result_file + ".tmp")
             tmp.write_text(json.dumps(result))
             tmp.replace(self.result_file)
