@@ -5,9 +5,10 @@ the layout is fixed here, one module per stream, so that a node imports the stre
 
 - ``poses`` (mocap ``PoseStamped``), ``commands`` (``cmd_vel``), ``shapes`` (the defenders' shape
   estimates), ``shape_rates`` (the commander's script), ``status`` (the episode status), ``estop``,
-  ``clock`` (stamps and ``/clock``), ``diagnostics`` (health reports), ``markers`` (the live view);
+  ``clock`` (stamps and ``/clock``), ``diagnostics`` (health reports), ``markers`` (the live view),
+  ``contacts`` (the simulator's contact reports);
 - ``decoding``: what every codec shares (``DecodeError``, ``SafeDecoder``, ``ThrottledWarner``);
-  ``json_payloads``: what the JSON streams (status, e-stop) share;
+  ``json_payloads``: what the JSON streams (status, e-stop, contacts) share;
 - ``topics`` and ``qos``: every stream's name and QoS profile;
 - ``msgdefs``: the message definitions a recording embeds.
 

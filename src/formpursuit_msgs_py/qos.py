@@ -23,6 +23,8 @@ volatile publisher. Using one constant on both sides makes every pair compatible
   ``diagnostic_aggregator`` and monitors accept both.
 - ``MARKERS_QOS``: reliable, volatile, keep last 5 (RViz's and Foxglove's MarkerArray subscribers are
   reliable by default); each array replaces the previous one.
+- ``CONTACTS_QOS``: reliable, volatile, keep last 50: every contact report counts (the summary's figures
+  are their sum), and several can come out of one physics step.
 - ``BATTERY_QOS``: best effort, keep last 5 for the subscriber: it accepts ``turtlebot3_node``'s
   publisher whatever its reliability.
 - ``CLOCK_QOS``: reliable publisher, keep last 1. rclpy's own ``/clock`` subscription (its time source) is
@@ -39,6 +41,7 @@ __all__ = [
     "BATTERY_QOS",
     "CLOCK_QOS",
     "COMMAND_QOS",
+    "CONTACTS_QOS",
     "DIAGNOSTICS_QOS",
     "ESTOP_QOS",
     "MARKERS_QOS",
@@ -119,6 +122,14 @@ MARKERS_QOS: Final = QoSProfile(
     durability=DurabilityPolicy.VOLATILE,
 )
 """Live-view markers: reliable, volatile, keep last 5."""
+
+CONTACTS_QOS: Final = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=50,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+"""The simulator's contact reports: reliable, volatile, keep last 50."""
 
 BATTERY_QOS: Final = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,

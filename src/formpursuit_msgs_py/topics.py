@@ -19,6 +19,7 @@ contains ``/`` would silently move a topic into another namespace.
 | simulation clock | ``/clock`` | ``rosgraph_msgs/Clock`` | ``CLOCK_QOS`` |
 | health | ``/diagnostics`` | ``diagnostic_msgs/DiagnosticArray`` | ``DIAGNOSTICS_QOS`` |
 | live view | ``/formpursuit/markers`` | ``visualization_msgs/MarkerArray`` | ``MARKERS_QOS`` |
+| contacts | ``/formpursuit/contacts`` | ``std_msgs/String`` (JSON) | ``CONTACTS_QOS`` |
 | base battery | ``/{robot}/battery_state`` | ``sensor_msgs/BatteryState`` | ``BATTERY_QOS`` |
 """
 
@@ -32,6 +33,7 @@ from rclpy.validate_full_topic_name import validate_full_topic_name
 
 __all__ = [
     "CLOCK_TOPIC",
+    "CONTACTS_TOPIC",
     "DEFAULT_BATTERY_TOPIC_TEMPLATE",
     "DEFAULT_COMMAND_TOPIC_TEMPLATE",
     "DEFAULT_POSE_TOPIC_TEMPLATE",
@@ -96,6 +98,10 @@ DIAGNOSTICS_TOPIC: Final = "/diagnostics"
 MARKERS_TOPIC: Final = "/formpursuit/markers"
 """The live view (``visualization_msgs/MarkerArray`` in the mocap frame): each defender's arc and slot,
 the protected disk, capture and communication radii (``formpursuit_nodes.station.view_node``)."""
+
+CONTACTS_TOPIC: Final = "/formpursuit/contacts"
+"""The simulator's contact reports (``contacts.encode_contact``): a body stopped against another body or a
+wall, when the contact begins and when it ends."""
 
 DEFAULT_BATTERY_TOPIC_TEMPLATE: Final = "/{robot}/battery_state"
 """The base's ``sensor_msgs/BatteryState`` (``turtlebot3_node`` publishes ``battery_state`` in its
