@@ -17,6 +17,14 @@ Bases (``base_model``):
   The ``defender_*``/``attacker_*`` limits are then the lab's *commanded* limits: the base does not clamp to
   them (the robot nodes do), and a command beyond them is logged.
 
+Bodies (``sim_bridge.contact``): every robot is a disc of its role's radius (the configuration's
+``bodies``; a roster's ``radius`` or the ``body_radii`` parameter for one robot).  A base whose commanded
+motion would take its body into another body or through a wall is stopped against it (it may slide along
+or back away), and what overlap is left is pushed apart, so no published pose shows bodies overlapping.
+Every contact is reported on ``/formpursuit/contacts`` (``formpursuit_msgs_py.contacts``: when it begins
+and when it ends) and counted in the result file, which also holds the smallest separations of the episode
+(``formpursuit.sim.separation``).  With every radius 0 the poses are what they were without bodies.
+
 Motion capture (``formpursuit.world.lab_models.MocapModel``): Gaussian position and yaw noise, independent or
 bursty message loss, and a delay can be switched on; stamps are the publication time, as vrpn_mocap does.
 The result file also holds each robot's largest received |v| and |omega| (``command_peaks``).
@@ -42,21 +50,23 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
+from std_msgs.msg import String
 
 from formpursuit.monitor.health import base_report
 from formpursuit.settings.roster import load_roster
 from formpursuit.sim.referee import EpisodeState, Referee
-from formpursuit.world.dynamics import clamp_position
+from formpursuit.sim.separation import SeparationLog
 from formpursuit.world.lab_models import MocapModel, TurtleBot3Base, drive
 from formpursuit.world.spawn import episode_rngs, spawn
 from formpursuit.world.unicycle import Pose2D, UnicycleLimits, clamp_command, integrate_pose
 from formpursuit_msgs_py.clock import encode_clock
 from formpursuit_msgs_py.commands import decode_command
+from formpursuit_msgs_py.contacts import ContactReport, encode_contact
 from formpursuit_msgs_py.decoding import SafeDecoder
 from formpursuit_msgs_py.diagnostics import encode_health
 from formpursuit_msgs_py.poses import encode_pose
-from formpursuit_msgs_py.qos import CLOCK_QOS, COMMAND_QOS, DIAGNOSTICS_QOS, POSE_QOS
-from formpursuit_msgs_py.topics import CLOCK_TOPIC, DIAGNOSTICS_TOPIC, command_topic
+from formpursuit_msgs_py.qos import CLOCK_QOS, COMMAND_QOS, CONTACTS_QOS, DIAGNOSTICS_QOS, POSE_QOS
+from formpursuit_msgs_py.topics import CLOCK_TOPIC, CONTACTS_TOPIC, DIAGNOSTICS_TOPIC, command_topic
 from formpursuit_nodes.kit.auth import signing_param_specs, status_signer
 from formpursuit_nodes.kit.clock import clock_seconds
 from formpursuit_nodes.kit.config import load_node_config
@@ -64,8 +74,9 @@ from formpursuit_nodes.kit.health import HealthGate
 from formpursuit_nodes.kit.judge import RecorderGate, episode_param_specs, status_announcer
 from formpursuit_nodes.kit.params import ParamSpec, declare_all
 from formpursuit_nodes.kit.poses import mocap_bodies, mocap_pose_topic, pose_param_specs
-from formpursuit_nodes.kit.roster import sim_params, sim_robots, top_speed
+from formpursuit_nodes.kit.roster import body_radii, sim_params, sim_robots, top_speed
 from formpursuit_nodes.kit.spin import run_nodes
+from sim_bridge.contact import ContactEvent, ContactTracker, resolve_contacts
 
 IDEAL_CMD_TIMEOUT = 0.5
 """The ideal base's command timeout [s] when ``cmd_timeout`` is left to the model (paper-scale runs)."""
@@ -119,6 +130,9 @@ PARAMS: list[ParamSpec] = [
     ParamSpec("diagnostics_period", 1.0, "period of the bases' report on /diagnostics [s] (0: none)",
               0.0, 60.0),
     ParamSpec("ready_timeout", 60.0, "abort if not every robot is up after this long [s]", 1.0, 3600.0),
+    ParamSpec("body_radii", "", "robot=radius [m] pairs over the configuration's bodies section, e.g. "
+              "d0=0.12,a=0 (empty: every robot its role's; a roster's radius fields say this)"),
+    ParamSpec("contact_release", 0.002, "a contact ends once its gap exceeds this [m]", 0.0, 1.0),
     *episode_param_specs(),
     *pose_param_specs(),
     *signing_param_specs("sim"),
@@ -149,6 +163,23 @@ class SimNode(Node):
             self.limits = [UnicycleLimits(p["defender_v_max"], p["defender_omega_max"])] * n
             self.limits.append(UnicycleLimits(p["attacker_v_max"], p["attacker_omega_max"]))
             self.cmd_topics = [command_topic(name, p["command_topic_template"]) for name in self.names]
+        if roster is not None:
+            problems = roster.body_problems(self.cfg)
+            if problems:
+                raise ValueError(f"roster {roster.source}: {'; '.join(problems)}")
+        self.radii = body_radii(p["body_radii"], self.names, self.cfg)
+        w = self.cfg.world
+        self.walls = (w.field_x / 2, w.field_y / 2) if w.walls else None
+        self.bodies = any(r > 0 for r in self.radii)
+        self.contacts = ContactTracker(self.radii, self.walls, p["contact_release"])
+        self.separation = SeparationLog(self.names, self.radii, self.walls, count_from_poses=False)
+        """The result's separations (from the poses the referee judges) and contacts (the model's)."""
+        if self.bodies:  # bodies spawned overlapping (or through a wall) start apart
+            xy, spawned = resolve_contacts(self._xy(), self._xy(), self.radii, self.walls)
+            self._set_xy(xy)
+            if spawned:
+                self.get_logger().warning(f"{len(spawned)} bodies spawned overlapping (or through a wall): "
+                                          "pushed apart to contact")
         bodies = mocap_bodies(p["mocap_bodies"])
         self.cmds: list[tuple[float, float, float]] = [(0.0, 0.0, -math.inf)] * (n + 1)  # v, omega, t_recv
         self.bases = self._make_bases(p, n + 1)
@@ -180,6 +211,7 @@ class SimNode(Node):
             announce=status_announcer(self, self._stamp, *status_signer(self, p)),
             log=lambda text: log.info(text),
             result_file=p["result_file"],
+            separation=self.separation,
             result_extra=lambda: {"seed": p["seed"], "attacker_pose": list(self.poses[-1]),
                                   "defender_poses": [list(q) for q in self.poses[:-1]],
                                   "command_peaks": self._command_peaks()})
@@ -195,6 +227,7 @@ class SimNode(Node):
             topic = mocap_pose_topic(name, p["pose_topic_template"], bodies)
             self.pose_pubs.append(self.create_publisher(PoseStamped, topic, POSE_QOS))
         self.clock_pub = self.create_publisher(Clock, CLOCK_TOPIC, CLOCK_QOS) if p["publish_clock"] else None
+        self.contact_pub = self.create_publisher(String, CONTACTS_TOPIC, CONTACTS_QOS)
         self.create_timer(1.0 / p["physics_rate"], self._on_physics)
         self.create_timer(1.0 / p["pose_rate"], self._on_pose_timer)
         self.diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
@@ -202,6 +235,9 @@ class SimNode(Node):
             self.create_timer(p["diagnostics_period"], self._on_diagnostics)
         log.info(f"simulating {n} defenders + attacker, seed {p['seed']} episode {p['episode']}, "
                  f"attacker at ({ap[0]:.2f}, {ap[1]:.2f}), timeout {self.timeout:g} s")
+        if self.bodies:
+            log.info("bodies: radii " + ", ".join(f"{nm} {r:g} m" for nm, r in zip(self.names, self.radii,
+                                                                                 strict=True)))
         if self.bases is not None:
             b = self.bases[0]
             log.info(f"base model {p['base_model']}: limits {b.v_max:.4g} m/s {b.omega_max:.4g} rad/s, steps "
@@ -290,6 +326,7 @@ class SimNode(Node):
             return
         if not self.referee.running:
             return
+        before = self._xy()
         if self.bases is not None:
             for k, base in enumerate(self.bases):
                 self.poses[k] = drive(self.poses[k], base.advance(t_prev, h))
@@ -299,12 +336,36 @@ class SimNode(Node):
                 if stale > 0 and now - t_recv > stale:
                     v, omega = 0.0, 0.0
                 self.poses[k] = integrate_pose(self.poses[k], v, omega, h)
-        if self.cfg.world.walls:
-            hx, hy = self.cfg.world.field_x / 2, self.cfg.world.field_y / 2
-            xy = clamp_position(np.array([[q.x, q.y] for q in self.poses]), hx, hy)
-            self.poses = [Pose2D(float(x), float(y), q.yaw) for (x, y), q in zip(xy, self.poses, strict=True)]
+        events: list[ContactEvent] = []
+        if self.bodies or self.walls is not None:  # points in an open field: nothing to do
+            xy, contacts = resolve_contacts(before, self._xy(), self.radii, self.walls)
+            self._set_xy(xy)
+            events = self.contacts.update(self.referee.t_episode + h, contacts, xy)
         self.referee.t_episode += h
+        for e in events:  # counted before the judgement writes the result; the attacker's after it
+            if e.event == "begin" and e.kind != "attacker":
+                self.separation.count(e.kind)
         self.referee.decide([[q.x, q.y] for q in self.poses[:-1]], [self.poses[-1].x, self.poses[-1].y])
+        for e in events:
+            if e.event == "begin" and e.kind == "attacker" and self.referee.running:
+                self.separation.count(e.kind)  # the episode goes on: not the capture
+            self._publish_contact(e)
+
+    def _xy(self) -> np.ndarray:
+        return np.array([[q.x, q.y] for q in self.poses], dtype=np.float64)
+
+    def _set_xy(self, xy: np.ndarray) -> None:
+        self.poses = [Pose2D(float(x), float(y), q.yaw) for (x, y), q in zip(xy, self.poses, strict=True)]
+
+    def _publish_contact(self, e: ContactEvent) -> None:
+        wall = e.other if isinstance(e.other, str) else ""
+        other = "" if wall else self.names[int(e.other)]
+        report = ContactReport(e.event, max(self._stamp(), 0.0), e.t, self.names[e.a], other, wall, e.kind,
+                               e.gap, e.depth, e.overlap, e.duration, e.steps)
+        self.contact_pub.publish(encode_contact(report))
+        if e.event == "begin":
+            self.get_logger().info(f"contact at t = {e.t:.2f} s: {self.names[e.a]} with {report.touching} "
+                                   f"({e.kind}; commanded depth {e.depth * 1000:.1f} mm)")
 
     def _on_diagnostics(self) -> None:
         now = time.monotonic()

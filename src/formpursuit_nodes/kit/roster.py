@@ -3,12 +3,15 @@
 The roster (:mod:`formpursuit.settings.roster`) says what each robot is; the nodes take parameters.  A
 robot's node and its safety layer get its limits (top speed from the configuration, turn rate from the
 roster), its base's command topic and type and the team's mocap bodies; the simulator gets every robot's
-base model, limits and topics.  Pure Python (no rclpy), so the launcher's plan is built without a ROS
-context.
+base model, limits and topics, and the nodes that judge an episode every robot's body radius
+(``body_radii``: the roster's own radii over the configuration's).  Pure Python (no rclpy), so the
+launcher's plan is built without a ROS context.
 """
 
 from __future__ import annotations
 
+import math
+from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
@@ -22,6 +25,39 @@ SIM_BASES = {"ideal": "ideal", "burger": "burger", "waffle": "waffle_pi", "waffl
 def bodies_param(roster: Roster) -> str:
     """The ``mocap_bodies`` parameter of every node of the roster's run (``robot=body,...``)."""
     return ",".join(f"{name}={body}" for name, body in roster.mocap_bodies().items())
+
+
+def radii_param(roster: Roster) -> str:
+    """The ``body_radii`` parameter of the nodes that judge an episode (``robot=radius,...``): the robots
+    whose roster gives them a radius of their own (the others take the configuration's for their role)."""
+    return ",".join(f"{r.name}={r.radius!r}" for r in roster.robots if r.radius is not None)
+
+
+def body_radii(text: str, names: Sequence[str], cfg: Config) -> list[float]:
+    """Every robot's body radius [m] for ``names`` (defenders, then the attacker): the configuration's
+    ``bodies`` per role, overridden by the ``body_radii`` parameter ``"d0=0.12,a=0"``.  A clear
+    :class:`ValueError` for a robot not of the team, a radius that is not a number, negative, or beyond
+    ``formpursuit.settings.roster.MAX_RADIUS_M`` or what the configuration calls absurd for its field."""
+    from formpursuit.settings.config import MAX_BODY_RADIUS_FIELDS
+    from formpursuit.settings.roster import MAX_RADIUS_M
+
+    b, w = cfg.bodies, cfg.world
+    out = {name: b.defender_radius for name in names[:-1]} | {names[-1]: b.attacker_radius}
+    limit = min(MAX_RADIUS_M, MAX_BODY_RADIUS_FIELDS * min(w.field_x, w.field_y))
+    for part in (p.strip() for p in text.split(",") if p.strip()):
+        robot, sep, value = (s.strip() for s in part.partition("="))
+        try:
+            radius = float(value)
+        except ValueError:
+            radius = math.nan
+        if not sep or robot not in out:
+            raise ValueError(f"body_radii {text!r}: expected robot=radius pairs of the team's robots "
+                             f"({', '.join(names)}), e.g. d0=0.12; got {part!r}")
+        if not (math.isfinite(radius) and 0 <= radius <= limit):
+            raise ValueError(f"body_radii {text!r}: {robot}'s radius must be a number of metres in "
+                             f"[0, {limit:g}] (0: a point), got {value!r}")
+        out[robot] = radius
+    return [out[name] for name in names]
 
 
 def top_speed(robot: RosterRobot, cfg: Config) -> float:
@@ -69,8 +105,10 @@ def sim_params(roster: Roster) -> dict[str, object]:
     """The simulator node's parameters from the roster (the limits are each robot's, read by the node from
     the roster file itself: :func:`sim_robots`)."""
     robots = sim_robots(roster)
-    return {**team_params(roster), "base_model": SIM_BASES[robots[0].base], "stamped_cmd": robots[0].stamped}
+    radii = radii_param(roster)
+    return {**team_params(roster), "base_model": SIM_BASES[robots[0].base], "stamped_cmd": robots[0].stamped,
+            **({"body_radii": radii} if radii else {})}
 
 
-__all__ = ["SIM_BASES", "bodies_param", "command_template", "robot_params", "sim_params", "sim_robots",
-           "team_params", "top_speed"]
+__all__ = ["SIM_BASES", "bodies_param", "body_radii", "command_template", "radii_param", "robot_params",
+           "sim_params", "sim_robots", "team_params", "top_speed"]
