@@ -3,6 +3,7 @@ promised, topic names are valid."""
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -18,6 +19,7 @@ from std_msgs.msg import Float64MultiArray, String
 from formpursuit_msgs_py import qos, topics
 from formpursuit_msgs_py.clock import decode_clock, encode_clock, seconds_to_time, time_to_seconds
 from formpursuit_msgs_py.commands import UnicycleCommand, command_stamp, decode_command, encode_command
+from formpursuit_msgs_py.contacts import CONTACT_SCHEMA, ContactReport, decode_contact, encode_contact
 from formpursuit_msgs_py.decoding import DecodeError, DecodeReason, SafeDecoder, ThrottledWarner
 from formpursuit_msgs_py.poses import decode_pose, encode_pose, yaw_from_quaternion
 from formpursuit_msgs_py.shape_rates import SHAPE_RATE_LAYOUT_LABEL, decode_shape_rates, encode_shape_rates
@@ -406,6 +408,46 @@ def test_status_decoder_rejects_bad_fields(key: str, value: object) -> None:
     assert info.value.reason is DecodeReason.SCHEMA
 
 
+# -------------------------------------------------------------------------------------------------- contacts
+CONTACT = ContactReport("begin", 12.5, 3.25, "d0", "d1", "", "defender_defender", 0.0, 0.004, 0.0, 0.0, 1)
+
+
+@pytest.mark.parametrize("report", [CONTACT, ContactReport("end", 14.0, 4.75, "a", "", "+x", "wall", 0.003,
+                                                           0.002, 1e-5, 1.5, 90)])
+def test_contact_round_trip(report: ContactReport) -> None:
+    msg = encode_contact(report)
+    assert json.loads(msg.data)["schema"] == CONTACT_SCHEMA
+    assert decode_contact(msg) == report
+    assert report.touching == (report.other or f"wall {report.wall}")
+
+
+@pytest.mark.parametrize(("change", "reason"), [
+    ({"schema": "formpursuit_contact_v0"}, DecodeReason.SCHEMA),
+    ({"extra": 1}, DecodeReason.SCHEMA),
+    ({"event": "touch"}, DecodeReason.SCHEMA),
+    ({"kind": "floor"}, DecodeReason.SCHEMA),
+    ({"wall": "+x"}, DecodeReason.SCHEMA),  # a robot and a wall at once
+    ({"other": "", "wall": "+z", "kind": "wall"}, DecodeReason.SCHEMA),
+    ({"depth_m": -0.1}, DecodeReason.SCHEMA),
+    ({"steps": 0}, DecodeReason.SCHEMA),
+    ({"steps": 1.5}, DecodeReason.SCHEMA),
+    ({"robot": 7}, DecodeReason.SCHEMA),
+    ({"gap_m": "0"}, DecodeReason.SCHEMA),
+])
+def test_contact_decoder_rejects_bad_fields(change: dict[str, object], reason: DecodeReason) -> None:
+    payload = {**json.loads(encode_contact(CONTACT).data), **change}
+    with pytest.raises(DecodeError) as info:
+        decode_contact(String(data=json.dumps(payload)))
+    assert info.value.reason is reason
+
+
+@pytest.mark.parametrize("text", ["[1]", "not json", '{"schema": "formpursuit_contact_v1", "gap_m": NaN}'])
+def test_contact_decoder_rejects_what_is_no_json_object(text: str) -> None:
+    with pytest.raises(DecodeError) as info:
+        decode_contact(String(data=text))
+    assert info.value.reason is DecodeReason.JSON
+
+
 # ---------------------------------------------------------------------------------------------------- QoS
 def test_qos_constants_have_the_promised_policies() -> None:
     be, rel = ReliabilityPolicy.BEST_EFFORT, ReliabilityPolicy.RELIABLE
@@ -417,6 +459,7 @@ def test_qos_constants_have_the_promised_policies() -> None:
         "SHAPE_RATE_COMMAND_QOS": (rel, vol, 10),
         "STATUS_QOS": (rel, tl, 1),
         "CLOCK_QOS": (rel, vol, 1),
+        "CONTACTS_QOS": (rel, vol, 50),
     }
     for name, (reliability, durability, depth) in expected.items():
         profile = getattr(qos, name)
@@ -440,6 +483,7 @@ def test_topic_names() -> None:
     assert topics.shape_rate_command_topic("tb3_1") == "/tb3_1/shape_rate_cmd"
     assert topics.EPISODE_STATUS_TOPIC == "/formpursuit/episode_status"
     assert topics.CLOCK_TOPIC == "/clock"
+    assert topics.CONTACTS_TOPIC == "/formpursuit/contacts"
 
 
 @pytest.mark.parametrize("robot", ["", "1robot", "a/b", "a b", "a__b", "robot_", "ü"])
