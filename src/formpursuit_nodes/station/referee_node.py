@@ -9,7 +9,11 @@ healthy (``wait_for_health``; ``formpursuit.monitor.health.TeamHealth``: a recen
 none at ``ERROR``, every defender heard by its team-mates; until then it logs why every 2 s), plus
 ``start_delay`` (the robots hold still until then); judges capture (``r_cap``), breach (``rho_p``) and
 timeout at ``rate_hz`` from the fresh poses; publishes the status (the robots stop at the end), writes the
-outcome to ``result_file`` and exits ``linger`` s later.
+outcome to ``result_file`` and exits ``linger`` s later.  The outcome also holds how close the bodies came
+(every robot a disc of its role's radius in the configuration's ``bodies``, or its ``body_radii``) and how
+often they touched, judged from the same poses (``formpursuit.sim.separation``: a contact begins at a gap
+of ``contact_gap`` and ends once the gap is ``contact_release`` wider, so mocap noise does not count one
+touch many times).
 
 Run: ``python -m formpursuit_nodes.station.referee_node --ros-args -p team_size:=6 -p
 config:=config/lab.yaml``.
@@ -25,6 +29,7 @@ from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
 from rclpy.node import Node
 
 from formpursuit.sim.referee import EpisodeState, Referee
+from formpursuit.sim.separation import SeparationLog
 from formpursuit_msgs_py.decoding import SafeDecoder, ThrottledWarner
 from formpursuit_msgs_py.poses import PlanarPose, decode_pose
 from formpursuit_msgs_py.qos import COMMAND_QOS, POSE_QOS
@@ -36,6 +41,7 @@ from formpursuit_nodes.kit.health import HealthGate
 from formpursuit_nodes.kit.judge import RecorderGate, episode_param_specs, status_announcer
 from formpursuit_nodes.kit.params import ParamSpec, declare_all
 from formpursuit_nodes.kit.poses import mocap_bodies, mocap_pose_topic, pose_is_fresh, pose_param_specs
+from formpursuit_nodes.kit.roster import body_radii
 from formpursuit_nodes.kit.spin import run_nodes
 
 PARAMS: list[ParamSpec] = [
@@ -57,6 +63,12 @@ PARAMS: list[ParamSpec] = [
     ParamSpec("health_report_age", 3.0, "a health report older than this counts as missing [s]", 0.1, 60.0),
     ParamSpec("ready_timeout", 120.0, "abort if not every pose is fresh after this long [s]", 1.0, 3600.0),
     ParamSpec("episode", 0, "episode number in the status messages", 0, 2**31 - 1),
+    ParamSpec("body_radii", "", "robot=radius [m] pairs over the configuration's bodies section, e.g. "
+              "d0=0.12,a=0 (empty: every robot its role's; a roster's radius fields say this)"),
+    ParamSpec("contact_gap", 0.0, "a gap between two bodies (or a body and a wall) at or below this is a "
+              "contact [m] (the poses' noise and the discs' fit to the robots are not corrected)", -0.1, 0.1),
+    ParamSpec("contact_release", 0.01, "a contact ends once its gap exceeds contact_gap by this [m]",
+              0.0, 1.0),
     *episode_param_specs(),
     *pose_param_specs(),
     *signing_param_specs("ref"),
@@ -101,10 +113,14 @@ class RefereeNode(Node):
                 self.create_subscription(cmd_type, command_topic(name, ready),
                                          functools.partial(self._on_cmd, k), COMMAND_QOS)
         timeout = p["episode_timeout"] or cfg.world.timeout_s
+        w = cfg.world
+        walls = (w.field_x / 2, w.field_y / 2) if w.walls else None
+        separation = SeparationLog(self.names, body_radii(p["body_radii"], self.names, cfg), walls,
+                                   touch_gap=p["contact_gap"], release_gap=p["contact_release"])
         self.referee = Referee(cfg.world, timeout, self.names[:-1], p["episode"],
                                announce=status_announcer(self, self._now, *status_signer(self, p)),
                                log=lambda text: log.info(text),
-                               result_file=p["result_file"])
+                               result_file=p["result_file"], separation=separation)
         self.t_created = self._now()
         self.t_ready: float | None = None
         self.t_start = 0.0
