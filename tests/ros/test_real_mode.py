@@ -109,13 +109,27 @@ def test_real_mode_referee_decides_a_capture_and_the_exit_status(tmp_path: Path)
     roster.write_text(f"config: {REPO / 'config' / 'lab.yaml'}\n"
                       f"params_files: [{REPO / 'config' / 'ros_lab.yaml'}]\n"
                       "defaults:\n  all: {backend: real, base: burger}\n  defender: {omega_max: 1.2}\n"
-                      "  attacker: {omega_max: 2.4}\nrobots:\n  d0: {role: defender}\n"
+                      "  attacker: {omega_max: 2.4}\nrobots:\n  d0: {role: defender, radius: 0.12}\n"
                       "  d1: {role: defender, body: tb3_1}\n  a: {role: attacker}\n")
+    result_file = tmp_path / "result.json"
     rc, log, cmds = _real_run(tmp_path, "d0=-0.6,-1.2,0.0;tb3_1=0.6,-1.2,3.0;a=0.6,-1.05,-1.57",
-                              "--params-file", str(slow_start), roster=str(roster))
+                              "--params-file", str(slow_start), "--result-file", str(result_file),
+                              roster=str(roster))
     assert "episode captured at t = " in log and "d1 within 0.150 m" in log, log[-3000:]
     assert "formpursuit-launch: captured" in log and "capturer 1" in log
     assert rc == 0, log[-3000:]
+    # the summary's bodies, judged from the mocap poses: d0 with the roster's own radius, the others the
+    # configuration's Burgers; the attacker inside d1's body is the capture, not a contact
+    result = json.loads(result_file.read_text())
+    assert result["contacts"] == {"defender_defender": 0, "wall": 0, "attacker": 0, "from": "poses"}
+    sep = result["separation"]
+    assert sep["radii"] == {"d0": 0.12, "d1": 0.105, "a": 0.105}
+    assert sep["min_gap_pair"] == ["d1", "a"] and sep["defenders_min_centre_pair"] == ["d0", "d1"]
+    # fixed poses: the figures are the fake mocap's coordinates up to float64 rounding
+    assert sep["min_centre_m"] == pytest.approx(0.15, abs=1e-9)
+    assert sep["min_gap_m"] == pytest.approx(0.15 - 0.21, abs=1e-9)
+    assert sep["defenders_min_gap_m"] == pytest.approx(1.2 - 0.225, abs=1e-9)
+    assert sep["min_wall_gap_m"] == pytest.approx(2.5 - 1.2 - 0.12, abs=1e-9)  # d0, 1.2 m from the -y wall
     for robot in LAB_LIMITS:
         mine = [c for c in cmds if c[1] == robot]
         assert mine and mine[-1][2] == 0.0 and mine[-1][3] == 0.0, (robot, mine[-3:])

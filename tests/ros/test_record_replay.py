@@ -178,7 +178,7 @@ def test_replay_republishes_poses_in_order_with_their_stamp_spacing(recording: P
           f"{np.max(np.abs(t_recv - t_rec)):.3f} s")
 
 
-def test_plot_run_writes_pngs(recording: Path, tmp_path: Path) -> None:
+def test_plot_run_writes_pngs(recording: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     from formpursuit_nodes.station.plot_run import main as plot_main
     from formpursuit_nodes.station.plot_run import trajectories_from_recording
 
@@ -186,6 +186,10 @@ def test_plot_run_writes_pngs(recording: Path, tmp_path: Path) -> None:
     assert traj.defender_pos.shape[2] == N and traj.theta.shape[-1] == 5
     assert np.all(np.isfinite(traj.theta)) and traj.t[-1] > 3.0
     assert plot_main([str(recording), "--out", str(tmp_path / "plots")]) == 0
+    printed = capsys.readouterr().out
+    # the paper's points in an open field: no contact stream, no wall; the separations are still figures
+    assert "contacts (poses): defender-defender 0, wall 0, attacker (not the capture) 0" in printed, printed
+    assert "smallest centre distance" in printed and "wall gap" not in printed
     pngs = sorted((tmp_path / "plots").glob("*.png"))
     assert [p.name for p in pngs] == ["run_episode0000_shape.png", "run_episode0000_trajectories.png"]
     for p in pngs:

@@ -181,15 +181,16 @@ ROSTER_KEYS: dict[str, tuple[str, ...]] = {
     "safety": ("v_max", "omega_max", "stamped_cmd", "command_topic_template", "robot"),
     "sim_bridge": ("base_model", "defender_v_max", "defender_omega_max", "attacker_v_max",
                    "attacker_omega_max", "stamped_cmd", "command_topic_template", "team_size",
-                   "robot_prefix", "attacker_robot", "mocap_bodies", "roster"),
+                   "robot_prefix", "attacker_robot", "mocap_bodies", "roster", "body_radii"),
     "referee": ("stamped_cmd", "command_topic_template", "team_size", "robot_prefix", "attacker_robot",
-                "mocap_bodies"),
+                "mocap_bodies", "body_radii"),
     "recorder": ("stamped_cmd", "command_topic_template", "team_size", "robot_prefix", "attacker_robot",
                  "mocap_bodies"),
     "view": ("team_size", "robot_prefix", "attacker_robot", "mocap_bodies"),
 }
-"""Node parameters whose one source is the roster (or, for speeds and the tick rate, the configuration):
-a parameter file that sets one is refused (:func:`roster_key_problem`), so no file says otherwise unseen."""
+"""Node parameters whose one source is the roster (or, for speeds, the tick rate and the bodies, the
+configuration): a parameter file that sets one is refused (:func:`roster_key_problem`), so no file says
+otherwise unseen."""
 
 
 def roster_key_problem(args: argparse.Namespace) -> str:
@@ -237,7 +238,7 @@ def roster_path(args: argparse.Namespace, workdir: Path) -> Path:
 def build_children(args: argparse.Namespace, result_file: Path, workdir: Path | None = None) -> list[Child]:
     """The simulator, the attacker and the defenders, in start order.  ``--single-process`` puts the
     defenders' arguments in ``workdir/team_nodes.json`` (default: beside ``result_file``) for one child."""
-    from formpursuit_nodes.kit.roster import bodies_param, command_template, robot_params
+    from formpursuit_nodes.kit.roster import bodies_param, command_template, radii_param, robot_params
     from formpursuit_nodes.kit.roster import sim_params as roster_sim_params
 
     cfg = load_config(args.config, scenario=args.scenario)
@@ -278,7 +279,7 @@ def build_children(args: argparse.Namespace, result_file: Path, workdir: Path | 
     if args.record:
         info = {"scenario": args.scenario, "config": common.get("config", ""), "seed": args.seed,
                 "episode": args.episode, "defenders": n, "policy": args.policy, "robot_prefix": dp,
-                "attacker_robot": att, "real": bool(args.real)}
+                "attacker_robot": att, "real": bool(args.real), "radii": roster.radii(cfg)}
         rec_params = {"output": str(Path(args.record).resolve()), "team_size": n, "robot_prefix": dp,
                       "attacker_robot": att, "stamped_cmd": stamped, "command_topic_template": cmd_template,
                       **tracked,
@@ -306,6 +307,8 @@ def build_children(args: argparse.Namespace, result_file: Path, workdir: Path | 
                       "ready_topic_template": team_topic,  # a robot's node is up once it commands
                       "result_file": str(result_file), "ready_timeout": STARTUP_MARGIN_S,
                       "attacker_commands": not args.no_attacker, "wait_for_recorder": bool(args.record)}
+        if radii_param(roster):  # robots with a radius of their own (the others: the configuration's)
+            ref_params["body_radii"] = radii_param(roster)
         if args.timeout:
             ref_params["episode_timeout"] = float(args.timeout)
         children.append(Child(REFEREE, [py, "-m", "formpursuit_nodes.station.referee_node", *ex,
@@ -808,13 +811,16 @@ def real_problem(args: argparse.Namespace) -> str:
 
 def plot_recording(recording: Path, out_dir: Path) -> None:
     """``--plot``: the trajectory and shape figures of the recorded run (``formpursuit-plot-run``)."""
-    from formpursuit_nodes.station.plot_run import plot_run
+    from formpursuit_nodes.station.plot_run import plot_run, summary_lines
 
     if not recording.is_file():
         print(f"formpursuit-launch: no recording {recording}; nothing to plot", file=sys.stderr)
         return
-    for png in plot_run(recording, out_dir):
+    summary: dict[str, object] = {}
+    for png in plot_run(recording, out_dir, summary=summary):
         print(f"formpursuit-launch: wrote {png}")
+    for line in summary_lines(summary):
+        print(f"formpursuit-launch: {line}")
 
 
 def main(argv: Sequence[str] | None = None) -> int:

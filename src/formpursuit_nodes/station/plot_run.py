@@ -7,8 +7,15 @@ start (the first ``running`` status, else the first pose) to its end (the first 
 last pose) on a grid of ``--dt`` s; positions are interpolated from the mocap poses (receive times),
 velocities are their finite differences, each defender's ``theta`` is its latest shape estimate (held), and
 the outcome is the final status.  Writes ``<stem>_episode0000_trajectories.png`` and ``..._shape.png``.
-The configuration (field, protected disk) comes from ``--config``/``--scenario`` or the recording's run
-metadata.  Needs no ROS daemon, only the message classes to decode.
+The configuration (field, protected disk, bodies) comes from ``--config``/``--scenario`` or the recording's
+run metadata.  Needs no ROS daemon, only the message classes to decode.
+
+Robots with bodies are drawn as discs of their radius (the run metadata's ``radii``, else the
+configuration's ``bodies``) where they start (outlined) and end (filled), and the run's separation
+figures are printed as the episode summary holds them (``formpursuit.sim.separation``): the smallest
+centre distance and gap over every pair and over the defenders, the smallest wall gap, from the recorded
+poses on the resampled grid; the contacts counted from the simulator's contact reports
+(``/formpursuit/contacts``) when the recording holds them, else judged from the poses.
 """
 
 from __future__ import annotations
@@ -19,11 +26,13 @@ import sys
 from collections import defaultdict
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from formpursuit.settings.config import load_config
+from formpursuit.settings.config import Config, load_config
 from formpursuit.sim.batched import Outcome, Trajectories
+from formpursuit.sim.separation import SeparationLog
 from formpursuit_nodes.station.recording import iter_recording, read_run_info
 
 _OUTCOMES = {"captured": Outcome.CAPTURE, "breached": Outcome.BREACH, "timeout": Outcome.TIMEOUT}
@@ -100,15 +109,110 @@ def trajectories_from_recording(path: str | Path, dt: float = 1.0 / 15.0, robot_
     )
 
 
+def robot_names(traj: Trajectories, info: dict[str, object]) -> list[str]:
+    """The recorded run's robots in the episode's order: defenders ``<prefix>0 ..``, then the attacker."""
+    prefix, att = str(info.get("robot_prefix", "d")), str(info.get("attacker_robot", "a"))
+    return [f"{prefix}{i}" for i in range(traj.defender_pos.shape[2])] + [att]
+
+
+def run_radii(names: list[str], info: dict[str, object], cfg: Config) -> list[float]:
+    """Every robot's body radius [m]: the run metadata's ``radii`` (the launcher's, roster included), else
+    the configuration's for its role."""
+    given = info.get("radii")
+    radii = given if isinstance(given, dict) else {}
+    default = [cfg.bodies.defender_radius] * (len(names) - 1) + [cfg.bodies.attacker_radius]
+    return [float(radii.get(name, r)) for name, r in zip(names, default, strict=True)]
+
+
+def contact_begins(path: str | Path) -> list[str] | None:
+    """The kind of every contact the simulator reported beginning in the recording (``None``: the
+    recording holds no contact stream, e.g. a real run's)."""
+    from formpursuit_msgs_py.contacts import decode_contact
+
+    kinds: list[str] | None = None
+    for m in iter_recording(path):
+        if m.kind == "contacts":
+            report = decode_contact(m.decode())
+            kinds = [*(kinds or []), *([report.kind] if report.event == "begin" else [])]
+    return kinds
+
+
+def separation_summary(traj: Trajectories, names: list[str], radii: list[float], cfg: Config,
+                       begins: list[str] | None) -> dict[str, object]:
+    """The episode summary's ``contacts`` and ``separation`` (module doc) of a recorded run."""
+    w = cfg.world
+    log = SeparationLog(names, radii, (w.field_x / 2, w.field_y / 2) if w.walls else None,
+                        count_from_poses=begins is None)
+    for kind in begins or []:
+        log.count(kind)
+    end = int(traj.end_step[0])
+    for k in range(end + 1):
+        log.update(np.concatenate([traj.defender_pos[0, k], traj.attacker_pos[0, k][None]]))
+    return log.summary()
+
+
+def summary_lines(summary: dict[str, object]) -> list[str]:
+    """The separation figures in words."""
+    c, s = summary["contacts"], summary["separation"]
+    assert isinstance(c, dict) and isinstance(s, dict)
+
+    def mm(value: object) -> str:
+        return "-" if value is None else f"{float(value):.4f} m"  # type: ignore[arg-type]
+
+    def pair(key: str) -> str:
+        return " - ".join(s[key]) if s[key] else ""
+
+    lines = [f"contacts ({c['from']}): defender-defender {c['defender_defender']}, wall {c['wall']}, "
+             f"attacker (not the capture) {c['attacker']}",
+             f"smallest centre distance {mm(s['min_centre_m'])} ({pair('min_centre_pair')}), "
+             f"gap {mm(s['min_gap_m'])} ({pair('min_gap_pair')})",
+             f"defenders: smallest centre distance {mm(s['defenders_min_centre_m'])} "
+             f"({pair('defenders_min_centre_pair')}), gap {mm(s['defenders_min_gap_m'])} "
+             f"({pair('defenders_min_gap_pair')})"]
+    if s["min_wall_gap_m"] is not None:
+        lines.append(f"smallest wall gap {mm(s['min_wall_gap_m'])} ({' at '.join(s['min_wall_gap_robot'])})")
+    return lines
+
+
+def draw_bodies(ax: Any, traj: Trajectories, radii: list[float]) -> None:
+    """Every robot with a body as a disc of its radius: outlined where it starts, filled where it ends."""
+    from matplotlib import colormaps
+    from matplotlib.patches import Circle
+
+    end = int(traj.end_step[0])
+    n = traj.defender_pos.shape[2]
+    cmap = colormaps["tab10" if n <= 10 else "viridis"]  # the colours of the paths
+    for k, r in enumerate(radii):
+        if r <= 0:
+            continue
+        track = traj.attacker_pos[0] if k == n else traj.defender_pos[0, :, k]
+        colour = "black" if k == n else cmap(k if n <= 10 else k / max(n - 1, 1))
+        ax.add_patch(Circle(tuple(track[0]), r, fill=False, ls="--", lw=0.8, color=colour))
+        ax.add_patch(Circle(tuple(track[end]), r, color=colour, alpha=0.35, lw=0))
+
+
 def plot_run(path: str | Path, out_dir: str | Path, config: str | None = None, scenario: str | None = None,
-             dt: float = 1.0 / 15.0) -> list[Path]:
-    """Both figures of a recording into ``out_dir``; returns the PNG paths."""
-    from formpursuit.evaluation.plots import plot_episode
+             dt: float = 1.0 / 15.0, summary: dict[str, object] | None = None) -> list[Path]:
+    """Both figures of a recording into ``out_dir``; returns the PNG paths.  ``summary``, when given, is
+    filled with the run's separation figures (:func:`separation_summary`)."""
+    from formpursuit.evaluation.plots import plot_shape_parameters, trajectories_figure
 
     info = read_run_info(path)
     cfg = load_config(config or info.get("config") or None, scenario=scenario or info.get("scenario") or None)
     traj = trajectories_from_recording(path, dt)
-    return plot_episode(traj, 0, cfg, out_dir, prefix=f"{Path(path).stem}_")
+    names = robot_names(traj, info)
+    radii = run_radii(names, info, cfg)
+    folder = Path(out_dir)
+    folder.mkdir(parents=True, exist_ok=True)
+    stem = f"{Path(path).stem}_episode0000"
+    fig = trajectories_figure(traj, 0, cfg)
+    draw_bodies(fig.axes[0], traj, radii)
+    fig.savefig(folder / f"{stem}_trajectories.png", dpi=120)
+    out = [folder / f"{stem}_trajectories.png",
+           plot_shape_parameters(traj, 0, folder / f"{stem}_shape.png")]
+    if summary is not None:
+        summary.update(separation_summary(traj, names, radii, cfg, contact_begins(path)))
+    return out
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -119,8 +223,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--scenario", default=None, help="scenario name (default: the recording's)")
     ap.add_argument("--dt", type=float, default=1.0 / 15.0, help="time step of the resampled episode [s]")
     args = ap.parse_args(sys.argv[1:] if argv is None else argv)
-    for out in plot_run(args.recording, args.out, args.config, args.scenario, args.dt):
+    summary: dict[str, object] = {}
+    for out in plot_run(args.recording, args.out, args.config, args.scenario, args.dt, summary=summary):
         print(out)
+    for line in summary_lines(summary):
+        print(line)
     return 0
 
 

@@ -5,7 +5,7 @@ encoding ``ros2msg`` (the dependency-expanded ``.msg`` text, ``formpursuit_msgs_
 topic with message encoding ``cdr`` (the serialized message exactly as it travelled) and the rosbag2 channel
 metadata ``offered_qos_profiles``, plus two formpursuit keys per channel: ``formpursuit_kind`` (``pose``,
 ``cmd``, ``shape``, ``shape_rate``, ``status``, ``clock``,
-``diagnostics``, ``markers`` or ``other``) and ``formpursuit_robot`` (the robot
+``diagnostics``, ``markers``, ``contacts`` or ``other``) and ``formpursuit_robot`` (the robot
 name for per-robot topics, else empty).  A metadata record ``formpursuit_run`` carries the launcher's settings
 (scenario, seed, defenders, policy, ...).  Log times are the recorder's wall-clock receive times [ns].
 """
@@ -28,6 +28,7 @@ from visualization_msgs.msg import MarkerArray
 from formpursuit_msgs_py.qos import (
     CLOCK_QOS,
     COMMAND_QOS,
+    CONTACTS_QOS,
     DIAGNOSTICS_QOS,
     MARKERS_QOS,
     POSE_QOS,
@@ -37,6 +38,7 @@ from formpursuit_msgs_py.qos import (
 )
 from formpursuit_msgs_py.topics import (
     CLOCK_TOPIC,
+    CONTACTS_TOPIC,
     DEFAULT_COMMAND_TOPIC_TEMPLATE,
     DEFAULT_POSE_TOPIC_TEMPLATE,
     DEFAULT_SHAPE_ESTIMATE_TOPIC_TEMPLATE,
@@ -83,6 +85,7 @@ KIND_QOS: Final[dict[str, QoSProfile]] = {
     "clock": CLOCK_QOS,
     "diagnostics": DIAGNOSTICS_QOS,
     "markers": MARKERS_QOS,
+    "contacts": CONTACTS_QOS,
     "other": DISCOVERY_QOS,
 }
 """The wire contract's QoS of each kind of topic (used to record and to replay)."""
@@ -129,6 +132,7 @@ def run_topics(
     out.append(TopicSpec(EPISODE_STATUS_TOPIC, String, "status"))
     out.append(TopicSpec(DIAGNOSTICS_TOPIC, DiagnosticArray, "diagnostics"))
     out.append(TopicSpec(MARKERS_TOPIC, MarkerArray, "markers"))
+    out.append(TopicSpec(CONTACTS_TOPIC, String, "contacts"))
     if clock:
         out.append(TopicSpec(CLOCK_TOPIC, Clock, "clock"))
     return out
