@@ -212,3 +212,20 @@ def test_a_radius_the_configuration_cannot_hold_is_a_problem() -> None:
     assert any("a: radius 0.5 m is absurd" in p for p in big), big
     meets = roster_from_dict(minimal(radius=0.2)).problems(lab)
     assert [p.split(":")[0] for p in meets] == ["d0", "d1"] and "capture would be a collision" in meets[0]
+
+
+def test_the_judges_body_radii_are_the_configuration_s_with_the_roster_s_own_over_them() -> None:
+    from formpursuit_nodes.kit.roster import body_radii, radii_param, sim_params
+
+    lab = load_config(config_dir() / "lab.yaml")
+    names = ["d0", "d1", "a"]
+    assert body_radii("", names, lab) == [0.105, 0.105, 0.105]
+    assert body_radii("d1=0.12, a=0", names, lab) == [0.105, 0.12, 0.0]
+    roster = roster_from_dict(minimal(radius=0.14))
+    assert radii_param(roster) == "a=0.14" and sim_params(roster)["body_radii"] == "a=0.14"
+    assert "body_radii" not in sim_params(roster_from_dict(minimal()))  # nothing of its own: nothing said
+    assert body_radii(radii_param(roster), names, lab) == list(roster.radii(lab).values())
+    for bad, message in [("d7=0.1", "team's robots"), ("d0", "team's robots"), ("d0=x", "number"),
+                         ("d0=-0.1", "number"), ("d0=0.45", r"\[0, 0.4\]")]:
+        with pytest.raises(ValueError, match=message):
+            body_radii(bad, names, lab)
