@@ -107,6 +107,14 @@ def test_overlapping_bodies_are_pushed_apart_symmetrically_to_contact() -> None:
     assert contacts == [Contact(0, 1, depth=0.0, overlap=pytest.approx(0.11))]
 
 
+def test_a_body_that_starts_through_a_wall_is_put_inside_and_pushes_its_neighbour_off() -> None:
+    p = np.array([[1.95, 0.0], [1.7, 0.0]])  # 0.055 m through the +x wall; 4 cm from its neighbour
+    q, contacts = resolve_contacts(p, p, R2, (2.0, 2.5))
+    assert q[0, 0] == 2.0 - BURGER  # against the wall
+    assert q[1, 0] == pytest.approx(2.0 - 3 * BURGER, abs=1e-9)  # pushed off to contact (halving sweeps)
+    assert {c.other for c in contacts} == {"+x", 1}
+
+
 def test_a_crowd_in_a_box_never_overlaps_and_stays_inside() -> None:
     """Seven Burgers driven at random (often into each other and the walls) in a small box: after every
     step no two overlap and none reaches through a wall; the same input gives the same output."""

@@ -26,6 +26,7 @@ clock.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -72,6 +73,14 @@ def _unit(v: np.ndarray, fallback: np.ndarray | None = None) -> np.ndarray:
     return np.array([1.0, 0.0]) if fallback is None else fallback
 
 
+@functools.lru_cache(maxsize=16)
+def _pairs(m: int) -> tuple[np.ndarray, np.ndarray]:
+    """Every pair ``i < j`` of ``m`` robots (cached: a team's size does not change)."""
+    a, b = np.triu_indices(m, 1)
+    a.flags.writeable = b.flags.writeable = False
+    return a, b
+
+
 def resolve_contacts(before: ArrayLike, after: ArrayLike, radii: ArrayLike,
                      half_extent: tuple[float, float] | None = None) -> tuple[np.ndarray, list[Contact]]:
     """The positions ``[m, 2]`` the bases end a step at when ``after`` is where their commanded motion from
@@ -107,7 +116,7 @@ def resolve_contacts(before: ArrayLike, after: ArrayLike, radii: ArrayLike,
     # the pairs that can meet in this step: their gap at the start within the distance they travel
     constraints: list[tuple[int, int, np.ndarray, float]] = []
     if m > 1 and float(r.max(initial=0.0)) > 0:
-        a, b = np.triu_indices(m, 1)
+        a, b = _pairs(m)
         reach = np.hypot(*(p - p0).T)
         gap0 = np.hypot(*(p0[a] - p0[b]).T) - r[a] - r[b]
         near = (r[a] + r[b] > 0) & (gap0 <= reach[a] + reach[b] + TOL)
@@ -133,8 +142,11 @@ def resolve_contacts(before: ArrayLike, after: ArrayLike, radii: ArrayLike,
         changed = walls(depth) or changed
         if not changed:
             break
-    if m > 1 and float(r.max(initial=0.0)) > 0:
-        a, b = np.triu_indices(m, 1)
+    # motion only ever shrinks by the rules above, so a pair not near at the start cannot end overlapping;
+    # only a body that started through a wall may be moved further (by the wall)
+    through = lim is not None and bool((np.abs(p0) > lim).any())
+    if constraints or (through and float(r.max(initial=0.0)) > 0 and m > 1):
+        a, b = _pairs(m)
         reach_r = r[a] + r[b]
         for _ in range(RESIDUAL_SWEEPS):
             centre = np.hypot(*(p[a] - p[b]).T)
