@@ -27,7 +27,8 @@ defence:
                               #   with the paper's points (below) it has nothing to act on
   barrier_rate: 4.0           # 1/s; chosen: a gap may close at most at this rate times its size (2 / T)
   sense_range: 5.0            # m; chosen: bodies within this enter a robot's filter (5 r_cap)
-  attacker_filter: true       # chosen: the simulated attacker cannot drive into a defender or a wall either
+  attacker_filter: walls      # chosen: the simulated attacker's own filter keeps it inside the walls (a
+                              #   capture comes before it could touch a defender; "bodies": it dodges them too)
   unicycle_lead: 0.25         # m; chosen: a unicycle robot is filtered this far ahead of its axle
 
 bodies:                       # not in the paper, whose robots are points (docs/bodies.md)

@@ -40,6 +40,13 @@ def random_programmes(rng: np.random.Generator, count: int, m: int) -> tuple[np.
     return x0, a, b, on
 
 
+def test_the_attacker_filter_settings() -> None:
+    assert barrier_rules(load_config(LAB, overrides=["defence.attacker_filter=off"]), "attacker") is None
+    assert barrier_rules(load_config(), "attacker") is None  # the paper's points: nothing to filter
+    with pytest.raises(ValueError, match="attacker_filter"):
+        load_config(LAB, overrides=["defence.attacker_filter=sometimes"])
+
+
 def test_the_closed_form_is_the_qp_solvers_answer() -> None:
     rng = np.random.default_rng(1)
     x0, a, b, on = random_programmes(rng, 3000, 6)
@@ -118,10 +125,11 @@ def test_the_scalar_filter_is_the_array_filter() -> None:
         np.testing.assert_array_equal(got, ref[k])  # exact: the same arithmetic in the same order
 
 
-def test_the_scalar_attacker_filter_is_the_array_filter() -> None:
-    cfg = load_config(LAB)
+@pytest.mark.parametrize("avoids", ["walls", "bodies"])
+def test_the_scalar_attacker_filter_is_the_array_filter(avoids: str) -> None:
+    cfg = load_config(LAB, overrides=[f"defence.attacker_filter={avoids}"])
     rules = barrier_rules(cfg, "attacker")
-    assert rules is not None
+    assert rules is not None and (rules.pair_distance > 0) == (avoids == "bodies")
     packed = pack_barrier(rules)
     rng = np.random.default_rng(4)
     dpos, dvel, du = lab_situations(rng, 300, 4)

@@ -32,6 +32,14 @@ class ActorInput(StrEnum):
     PHI_SINCOS_N = "phi_sincos_n"
 
 
+class AttackerFilter(StrEnum):
+    """What the simulated attacker's own collision filter keeps it from (docs/bodies.md)."""
+
+    OFF = "off"
+    WALLS = "walls"
+    BODIES = "bodies"
+
+
 class CaptureModel(StrEnum):
     """How the expert's capture-angle term models one defender's interception cone (docs/paper.md #6)."""
 
@@ -147,10 +155,10 @@ class DefenceConfig:
     drag of every body)."""
     sense_range: float
     """Bodies within this range [m] of a robot (centre to centre) enter its filter."""
-    attacker_filter: bool
-    """Whether the simulated attacker filters its own input too (it cannot drive into a defender's body,
-    nor a wall), a physical attacker; off, it drives as its strategy says (and a capture, at contact plus a
-    margin, still comes before any contact with a defender)."""
+    attacker_filter: AttackerFilter
+    """What the simulated attacker's own filter keeps it from: ``walls`` (it stays inside the arena; a
+    defender it cannot touch anyway, as a capture, at contact plus a margin, comes first), ``bodies``
+    (also every defender's body, at contact: an attacker that dodges, a different game) or ``off``."""
     unicycle_lead: float
     """How far ahead of its axle a unicycle robot is filtered [m] (the point that moves as its planar
     velocity; the robot's safety layer)."""
@@ -587,6 +595,8 @@ def _coerce(key: str, hint: Any, value: Any) -> Any:
             raise ConfigError(f"{key}: expected a number, got {value!r}")
         return float(value)
     if isinstance(hint, type) and issubclass(hint, Enum):
+        if isinstance(value, bool):  # YAML reads a bare off / on as false / true
+            value = {False: "off", True: "on"}[value]
         try:
             return hint(value)
         except ValueError:

@@ -120,16 +120,17 @@ class BarrierRules(NamedTuple):
 def barrier_rules(cfg: Config, role: str) -> BarrierRules | None:
     """The filter of ``role`` (``defender`` or ``attacker``) in the batched simulator, or ``None`` where
     there is none (no bodies, or ``defence.filter`` off; for the attacker also ``defence.attacker_filter``
-    off).  Distances (docs/bodies.md): a defender keeps ``2 R_d + margin`` from each teammate, the attacker
-    ``R_a + R_d`` (contact) from each defender, and every body ``R + margin`` from the walls."""
+    ``off``).  Distances (docs/bodies.md): a defender keeps ``2 R_d + margin`` from each teammate, the
+    attacker (with ``attacker_filter: bodies``) ``R_a + R_d`` (contact) from each defender, and every body
+    ``R + margin`` from the walls."""
     b, w, fd = cfg.bodies, cfg.world, cfg.defence
-    if not (b.any and fd.filter) or (role == "attacker" and not fd.attacker_filter):
+    if not (b.any and fd.filter) or (role == "attacker" and fd.attacker_filter == "off"):
         return None
     if role == "defender":
         pair, gap, drag = 2 * b.defender_radius + b.margin, b.defender_radius + b.margin, cfg.defender.drag
     elif role == "attacker":
-        pair, gap = b.attacker_radius + b.defender_radius, b.attacker_radius + b.margin
-        drag = cfg.attacker.drag
+        pair = b.attacker_radius + b.defender_radius if fd.attacker_filter == "bodies" else 0.0
+        gap, drag = b.attacker_radius + b.margin, cfg.attacker.drag
     else:
         raise ValueError(f"role must be 'defender' or 'attacker', got {role!r}")
     gamma = fd.barrier_rate
@@ -209,7 +210,7 @@ def filter_attacker(pos: Array, vel: Array, u: Array, u_max: float, defender_pos
     h = dist2 - rules.pair_distance * rules.pair_distance
     dv = vel[..., None, :] - defender_vel
     rel2 = dv[..., 0] * dv[..., 0] + dv[..., 1] * dv[..., 1]
-    on_p = dist2 < rules.sense_range * rules.sense_range
+    on_p = (dist2 < rules.sense_range * rules.sense_range) & (rules.pair_distance > 0)
     a_p = 2.0 * d
     pushed = a_p[..., 0] * defender_u[..., 0] + a_p[..., 1] * defender_u[..., 1]
     b_p = -(2.0 * rel2 + rules.gain * h) + pushed
@@ -429,7 +430,7 @@ def filter_attacker_scalar(ax: float, ay: float, avx: float, avy: float, ux: flo
     for j in range(n):
         dx, dy = ax - dpos[j, 0], ay - dpos[j, 1]
         dist2 = dx * dx + dy * dy
-        if not dist2 < sense * sense:
+        if not (dist2 < sense * sense and pair > 0):
             continue
         h = dist2 - pair * pair
         wx, wy = avx - dvel[j, 0], avy - dvel[j, 1]
