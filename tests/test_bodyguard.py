@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from formpursuit.robot.bodyguard import BodyGuard
+from formpursuit.robot.bodyguard import BodyGuard, HeldCommand, parse_avoid
 from formpursuit.settings.config import config_dir, load_config
 from formpursuit.world.bodies import UnicycleBarrier
 from formpursuit.world.unicycle import PAPER_LAB_DEFENDER, HeadingController, Pose2D, integrate_pose
@@ -100,3 +100,65 @@ def test_bad_guard_settings_are_refused() -> None:
         BodyGuard(rules()._replace(lead=0.0), PAPER_LAB_DEFENDER, {})
     with pytest.raises(ValueError, match="radius of d1"):
         BodyGuard(rules(), PAPER_LAB_DEFENDER, {"d1": -0.1})
+
+
+def test_the_bodies_to_avoid_are_parsed_and_malformed_lists_refused() -> None:
+    assert parse_avoid("") == {}
+    assert parse_avoid(" d1:0.105, d2:0.2 ,") == {"d1": 0.105, "d2": 0.2}
+    for bad, what in (("d1", "name:radius"), ("d1:x", "name:radius"), ("d1:-0.1", "name:radius"),
+                      ("d1:nan", "name:radius"), ("d-1:0.1", "name:radius"), ("d1:0.1,d1:0.2", "twice")):
+        with pytest.raises(ValueError, match=what):
+            parse_avoid(bad)
+    with pytest.raises(ValueError, match="cannot avoid itself"):
+        parse_avoid("d0:0.1,d1:0.1", own="d0")
+
+
+def test_a_guard_against_bodies_that_do_not_filter_takes_the_whole_allowance() -> None:
+    """Two robots that both filter each take half of a pair's allowed closing rate; the attacker's guard
+    takes all of it (its defenders do not avoid it): head on, the filtered closing speed doubles."""
+    outs = []
+    for share in (0.5, 1.0):
+        guard = BodyGuard(rules(walls=False), PAPER_LAB_DEFENDER, {"d1": R}, share=share)
+        guard.own_pose(0.0, 0.0, 0.0, 0.0)
+        guard.other_pose("d1", 0.5, 0.0, math.pi)
+        outs.append(guard.apply(0.0, 0.1, 0.0))
+    assert outs[0].why == outs[1].why == "filtered"
+    # head on the condition is linear in v: exactly twice, up to rounding (1e-12 m/s)
+    assert 0.0 < outs[0].v < outs[1].v < 0.1 and abs(outs[1].v - 2 * outs[0].v) < 1e-12
+    with pytest.raises(ValueError, match="share"):
+        BodyGuard(rules(), PAPER_LAB_DEFENDER, {}, share=0.0)
+
+
+def test_the_held_command_is_guarded_again_when_a_neighbour_comes_closer() -> None:
+    guard = BodyGuard(rules(walls=False), PAPER_LAB_DEFENDER, {"d1": R})
+    held = HeldCommand(guard)
+    assert held.recheck(0.0) is None  # nothing held
+    guard.own_pose(0.0, 0.0, 0.0, 0.0)
+    guard.other_pose("d1", 3.0, 0.0, math.pi)  # beyond the sense range
+    first = held.command(0.0, 0.1, 0.0)
+    assert not first.changed and (first.v, first.omega) == (0.1, 0.0)
+    assert held.recheck(0.05) is None  # nothing changed: the base keeps what it has
+    guard.other_pose("d1", 0.5, 0.0, math.pi)  # the neighbour came closer, no new command came
+    again = held.recheck(0.1)
+    assert again is not None and again.why == "filtered" and 0.0 <= again.v < 0.1
+    assert held.recheck(0.1) is None  # the same poses: said once
+    guard.other_pose("d1", 3.0, 0.0, math.pi)  # it left: the command runs as asked again
+    back = held.recheck(0.15)
+    assert back is not None and (back.v, back.omega, back.why) == (0.1, 0.0, "")
+    stale = held.recheck(0.15 + guard.pose_timeout + 0.01)  # the own pose went stale: zero
+    assert stale is not None and (stale.v, stale.omega, stale.why) == (0.0, 0.0, "no_pose")
+    assert held.recheck(0.2 + guard.pose_timeout) is None  # zero once; the base holds it
+
+
+def test_a_zero_from_the_gate_stays_zero_and_ends_the_hold() -> None:
+    guard = BodyGuard(rules(walls=False), PAPER_LAB_DEFENDER, {"d1": R})
+    held = HeldCommand(guard)
+    guard.own_pose(0.0, 0.0, 0.0, 0.0)
+    held.command(0.0, 0.1, 0.0)
+    zero = held.command(0.1, 0.0, 0.0)  # e-stop, timeout, shutdown
+    assert (zero.v, zero.omega, zero.changed) == (0.0, 0.0, False)
+    guard.other_pose("d1", 0.5, 0.0, math.pi)
+    assert held.recheck(0.2) is None  # nothing is re-sent until the gate forwards a command again
+    held.command(0.3, 0.1, 0.0)
+    held.clear()
+    assert held.recheck(0.4) is None
