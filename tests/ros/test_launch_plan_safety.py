@@ -169,3 +169,60 @@ def test_only_selects_one_computers_processes(tmp_path: Path) -> None:
     assert sorted(c.name for c in station) == ["a", "a_safety", "sim", "view"]  # the live view: station
     with pytest.raises(SystemExit):
         parse_args([*base, "--only", "d6"])  # not a robot of a team of 6
+
+
+def _safety_params(plan: list, robot: str) -> dict[str, str]:
+    argv = next(c for c in plan if c.name == f"{robot}{SAFETY_SUFFIX}").argv
+    return dict(argv[k + 1].split(":=", 1) for k, a in enumerate(argv) if a == "-p")
+
+
+def test_the_lab_safety_layers_filter_against_the_defenders_and_the_paper_points_do_not(
+        tmp_path: Path) -> None:
+    plan = build_children(parse_args(["--roster", LAB_ROSTER, "--defenders", "3"]), tmp_path / "r.json",
+                          tmp_path)
+    d1, a = _safety_params(plan, "d1"), _safety_params(plan, "a")
+    # a defender keeps clear of its teammates, not of the attacker (the capture is the one contact)
+    assert d1["collision_filter"] == "true" and d1["avoid"] == "d0:0.105,d2:0.105", d1
+    assert (d1["radius"], d1["margin"], d1["lead"], d1["pair_share"]) == ("0.105", "0.02", "0.05", "0.5")
+    assert (d1["arena_half_x"], d1["arena_half_y"]) == ("2.0", "2.5")  # the lab's 4 m x 5 m walls
+    # the attacker keeps clear of every defender, taking each pair's whole allowance (they do not avoid it)
+    assert a["avoid"] == "d0:0.105,d1:0.105,d2:0.105" and a["pair_share"] == "1.0", a
+    paper = build_children(parse_args(["--defenders", "3"]), tmp_path / "p.json", tmp_path)
+    for robot in ("a", "d0"):  # points: no filter, the safety layer's command line as before bodies
+        params = _safety_params(paper, robot)
+        assert not {"collision_filter", "avoid", "radius", "mocap_bodies"} & set(params), params
+
+
+def test_the_filter_follows_the_configuration(tmp_path: Path) -> None:
+    from formpursuit.settings.config import load_config
+    from formpursuit.settings.roster import load_roster
+    from formpursuit_nodes.kit.roster import guard_params
+
+    roster = load_roster(LAB_ROSTER)
+
+    def lab(*overrides: str) -> object:
+        return load_config(LAB, overrides=overrides)
+
+    assert guard_params(roster, "d0", lab("defence.filter=false")) == {}
+    off = lab("defence.attacker_filter=false")  # the attacker drives as its strategy says
+    assert guard_params(roster, "a", off) == {} and guard_params(roster, "d0", off)["collision_filter"]
+    open_field = guard_params(roster, "d0", lab("world.walls=false"))
+    assert open_field["arena_half_x"] == open_field["arena_half_y"] == 0.0
+    # the robots' bodies as the configuration gives them, per role
+    mixed = guard_params(roster, "a", lab("bodies.attacker_radius=0.07"))
+    assert mixed["radius"] == 0.07 and str(mixed["avoid"]).startswith("d0:0.105,")
+
+
+def test_the_safety_node_refuses_a_bad_filter() -> None:
+    from formpursuit.world.unicycle import PAPER_LAB_DEFENDER
+    from formpursuit_nodes.robot.safety_node import PARAMS, body_guard
+
+    p = {s.name: s.default for s in PARAMS} | {"robot": "d0"}
+    assert body_guard(p, PAPER_LAB_DEFENDER) is None  # off by default: the gate alone
+    p |= {"collision_filter": True, "radius": 0.105, "avoid": "d1:0.105", "margin": 0.02}
+    guard = body_guard(p, PAPER_LAB_DEFENDER)
+    assert guard is not None and guard.avoid == {"d1": 0.105} and guard.rules.half_x == 0.0
+    for bad, what in (({"avoid": "d0:0.105"}, "cannot avoid itself"), ({"avoid": "d1"}, "name:radius"),
+                      ({"arena_half_x": 2.0}, "both 0 \\(no walls\\) or both > 0")):
+        with pytest.raises(ValueError, match=what):
+            body_guard(p | bad, PAPER_LAB_DEFENDER)

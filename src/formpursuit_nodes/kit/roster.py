@@ -2,7 +2,8 @@
 
 The roster (:mod:`formpursuit.settings.roster`) says what each robot is; the nodes take parameters.  A
 robot's node and its safety layer get its limits (top speed from the configuration, turn rate from the
-roster), its base's command topic and type and the team's mocap bodies; the simulator gets every robot's
+roster), its base's command topic and type and the team's mocap bodies, and its safety layer the collision
+filter of its body (:func:`guard_params`); the simulator gets every robot's
 base model, limits and topics.  Pure Python (no rclpy), so the launcher's plan is built without a ROS
 context.
 """
@@ -45,6 +46,34 @@ def robot_params(roster: Roster, name: str, cfg: Config) -> dict[str, object]:
             "command_topic_template": command_template(robot), "rate_hz": 1.0 / cfg.world.dt}
 
 
+def body_radius(robot: RosterRobot, cfg: Config) -> float:
+    """The radius [m] of ``robot``'s body: its role's in the configuration's ``bodies`` section."""
+    return cfg.bodies.defender_radius if robot.role == "defender" else cfg.bodies.attacker_radius
+
+
+def guard_params(roster: Roster, name: str, cfg: Config) -> dict[str, object]:
+    """The collision filter of robot ``name``'s safety layer (docs/bodies.md, "On the robot"), or nothing
+    where it has none: the paper's points, ``defence.filter`` off, and for the attacker also
+    ``defence.attacker_filter`` off (the batched simulator's rule,
+    ``formpursuit.world.bodies.barrier_rules``).
+
+    Either side avoids the *defenders* other than itself: a defender its teammates (not the attacker: the
+    capture, contact plus a margin, is the one contact allowed), the attacker every defender.  Teammates
+    share each pair's condition (they all filter); the attacker takes all of it (the defenders do not
+    avoid it).  Walls at the field's edges when the world has them."""
+    robot = roster.robot(name)
+    b, fd, w = cfg.bodies, cfg.defence, cfg.world
+    if not (b.any and fd.filter) or (robot.role == "attacker" and not fd.attacker_filter):
+        return {}
+    avoid = ",".join(f"{r.name}:{body_radius(r, cfg)!r}" for r in roster.defenders if r.name != name)
+    return {"collision_filter": True, "radius": float(body_radius(robot, cfg)),
+            **({"avoid": avoid} if avoid else {}), "margin": float(b.margin),
+            "barrier_rate": float(fd.barrier_rate), "sense_range": float(fd.sense_range),
+            "lead": float(fd.unicycle_lead), "pair_share": 0.5 if robot.role == "defender" else 1.0,
+            "arena_half_x": w.field_x / 2 if w.walls else 0.0,
+            "arena_half_y": w.field_y / 2 if w.walls else 0.0}
+
+
 def command_template(robot: RosterRobot) -> str:
     """The roster's command topic pattern as the nodes' template (``{name}`` becomes ``{robot}``)."""
     return robot.command_topic.replace("{name}", "{robot}")
@@ -72,5 +101,5 @@ def sim_params(roster: Roster) -> dict[str, object]:
     return {**team_params(roster), "base_model": SIM_BASES[robots[0].base], "stamped_cmd": robots[0].stamped}
 
 
-__all__ = ["SIM_BASES", "bodies_param", "command_template", "robot_params", "sim_params", "sim_robots",
-           "team_params", "top_speed"]
+__all__ = ["SIM_BASES", "bodies_param", "body_radius", "command_template", "guard_params", "robot_params",
+           "sim_params", "sim_robots", "team_params", "top_speed"]

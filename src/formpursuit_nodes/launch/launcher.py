@@ -178,7 +178,9 @@ ROSTER_KEYS: dict[str, tuple[str, ...]] = {
                  "robot_prefix", "attacker_robot", "mocap_bodies"),
     "attacker": ("v_max", "omega_max", "stamped_cmd", "command_topic_template", "rate_hz", "team_size",
                  "robot", "defender_prefix", "mocap_bodies"),
-    "safety": ("v_max", "omega_max", "stamped_cmd", "command_topic_template", "robot"),
+    "safety": ("v_max", "omega_max", "stamped_cmd", "command_topic_template", "robot", "mocap_bodies",
+               "collision_filter", "radius", "avoid", "margin", "barrier_rate", "sense_range", "lead",
+               "pair_share", "arena_half_x", "arena_half_y"),
     "sim_bridge": ("base_model", "defender_v_max", "defender_omega_max", "attacker_v_max",
                    "attacker_omega_max", "stamped_cmd", "command_topic_template", "team_size",
                    "robot_prefix", "attacker_robot", "mocap_bodies", "roster"),
@@ -212,8 +214,9 @@ def roster_key_problem(args: argparse.Namespace) -> str:
             owned = sorted(set(params_from_files([path], fqn)) & set(ROSTER_KEYS[node]))
             if owned:
                 return (f"{path} sets {', '.join(owned)} for the {node} node: the roster says these (each "
-                        f"robot's turn rate, base, command topic and type, mocap body; the top speeds and "
-                        f"the tick rate are the configuration's): edit the roster ({roster.source}) instead")
+                        f"robot's turn rate, base, command topic and type, mocap body; the top speeds, "
+                        f"the tick rate and the bodies are the configuration's): edit the roster "
+                        f"({roster.source}) instead")
     return ""
 
 
@@ -237,7 +240,7 @@ def roster_path(args: argparse.Namespace, workdir: Path) -> Path:
 def build_children(args: argparse.Namespace, result_file: Path, workdir: Path | None = None) -> list[Child]:
     """The simulator, the attacker and the defenders, in start order.  ``--single-process`` puts the
     defenders' arguments in ``workdir/team_nodes.json`` (default: beside ``result_file``) for one child."""
-    from formpursuit_nodes.kit.roster import bodies_param, command_template, robot_params
+    from formpursuit_nodes.kit.roster import bodies_param, command_template, guard_params, robot_params
     from formpursuit_nodes.kit.roster import sim_params as roster_sim_params
 
     cfg = load_config(args.config, scenario=args.scenario)
@@ -294,8 +297,9 @@ def build_children(args: argparse.Namespace, result_file: Path, workdir: Path | 
 
     def safety(robot: str, attacker: bool) -> Child:
         lim = {k: v for k, v in robot_params(roster, robot, cfg).items() if k != "rate_hz"}
-        params = {**lim, "robot": robot, "team_topic_template": team_topic,
-                  "cmd_timeout": float(args.cmd_timeout)}
+        guard = guard_params(roster, robot, cfg)  # the collision filter, where the robots have bodies
+        params = {**lim, **guard, **(tracked if guard else {}), "robot": robot,
+                  "team_topic_template": team_topic, "cmd_timeout": float(args.cmd_timeout)}
         if "keys_dir" in common:  # with keys, only a signed e-stop release frees the base
             params["keys_dir"] = common["keys_dir"]
         return Child(f"{robot}{SAFETY_SUFFIX}", [py, "-m", "formpursuit_nodes.robot.safety_node", *ex,
