@@ -149,7 +149,8 @@ class SafetyNode(Node):
         self.guard = body_guard(p, limits)
         self.held = None if self.guard is None else HeldCommand(self.guard)
         self.guarded: Counter[str] = Counter()
-        """Commands the collision filter changed on their way to the base, by why (``filtered``, ...)."""
+        """Commands the collision filter changed on their way to the base, by why (``filtered``, ``no_pose``,
+        ``no_safe_command``), and own poses ignored for their stamp (``stale_pose``)."""
         self.log = self.get_logger()
         self.warn = ThrottledWarner(self.log, 2.0)
         self.note = ThrottledWarner(_AsInfo(self.log), 5.0)
