@@ -41,13 +41,15 @@ arithmetic.
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
-from formpursuit.settings.config import Config
 from formpursuit.world.compiled import scalar
 from formpursuit.world.dynamics import EPS, Array
+
+if TYPE_CHECKING:
+    from formpursuit.settings.config import Config
 
 FEASIBLE_TOL = 1e-12
 """A constraint ``a.x >= b`` (``a`` a unit vector, so in m/s) counts as met above ``b - FEASIBLE_TOL``: far

@@ -2,10 +2,10 @@
 
 The roster (:mod:`formpursuit.settings.roster`) says what each robot is; the nodes take parameters.  A
 robot's node and its safety layer get its limits (top speed from the configuration, turn rate from the
-roster), its base's command topic and type and the team's mocap bodies; the simulator gets every robot's
-base model, limits and topics, and the nodes that judge an episode every robot's body radius
-(``body_radii``: the roster's own radii over the configuration's).  Pure Python (no rclpy), so the
-launcher's plan is built without a ROS context.
+roster), its base's command topic and type and the team's mocap bodies, and its safety layer the collision
+filter of its body (:func:`guard_params`); the simulator gets every robot's base model, limits and topics,
+and the nodes that judge an episode every robot's body radius (``body_radii``: the roster's own radii over
+the configuration's).  Pure Python (no rclpy), so the launcher's plan is built without a ROS context.
 """
 
 from __future__ import annotations
@@ -81,6 +81,40 @@ def robot_params(roster: Roster, name: str, cfg: Config) -> dict[str, object]:
             "command_topic_template": command_template(robot), "rate_hz": 1.0 / cfg.world.dt}
 
 
+def body_radius(robot: RosterRobot, cfg: Config) -> float:
+    """The radius [m] of ``robot``'s body: the roster's ``radius`` for it, else its role's in the
+    configuration's ``bodies`` section."""
+    if robot.radius is not None:
+        return float(robot.radius)
+    return cfg.bodies.defender_radius if robot.role == "defender" else cfg.bodies.attacker_radius
+
+
+def guard_params(roster: Roster, name: str, cfg: Config) -> dict[str, object]:
+    """The collision filter of robot ``name``'s safety layer (docs/bodies.md, "On the robot"), or nothing
+    where it has none: the paper's points, ``defence.filter`` off, and for the attacker also
+    ``defence.attacker_filter: off`` (the batched simulator's rule,
+    ``formpursuit.world.bodies.barrier_rules``).
+
+    A defender avoids its teammates (not the attacker: the capture, contact plus a margin, is the one
+    contact allowed); the attacker avoids every defender only with ``attacker_filter: bodies`` (with
+    ``walls``, the walls alone).  Teammates share each pair's condition (they all filter); the attacker
+    takes all of it (the defenders do not avoid it).  Walls at the field's edges when the world has them."""
+    robot = roster.robot(name)
+    b, fd, w = cfg.bodies, cfg.defence, cfg.world
+    if not (b.any and fd.filter) or (robot.role == "attacker" and fd.attacker_filter == "off"):
+        return {}
+    if robot.role == "attacker" and fd.attacker_filter != "bodies":
+        avoid = ""
+    else:
+        avoid = ",".join(f"{r.name}:{body_radius(r, cfg)!r}" for r in roster.defenders if r.name != name)
+    return {"collision_filter": True, "radius": float(body_radius(robot, cfg)),
+            **({"avoid": avoid} if avoid else {}), "margin": float(b.margin),
+            "barrier_rate": float(fd.barrier_rate), "sense_range": float(fd.sense_range),
+            "lead": float(fd.unicycle_lead), "pair_share": 0.5 if robot.role == "defender" else 1.0,
+            "arena_half_x": w.field_x / 2 if w.walls else 0.0,
+            "arena_half_y": w.field_y / 2 if w.walls else 0.0}
+
+
 def command_template(robot: RosterRobot) -> str:
     """The roster's command topic pattern as the nodes' template (``{name}`` becomes ``{robot}``)."""
     return robot.command_topic.replace("{name}", "{robot}")
@@ -110,5 +144,6 @@ def sim_params(roster: Roster) -> dict[str, object]:
             **({"body_radii": radii} if radii else {})}
 
 
-__all__ = ["SIM_BASES", "bodies_param", "body_radii", "command_template", "radii_param", "robot_params",
+__all__ = ["SIM_BASES", "bodies_param", "body_radii", "body_radius", "command_template", "guard_params",
+           "radii_param", "robot_params",
            "sim_params", "sim_robots", "team_params", "top_speed"]
