@@ -31,7 +31,7 @@ defence:
   barrier_rate: 1.0           # 1/s; 4 x 0.25
   sense_range: 1.0            # m; 5 m x 0.2
   attacker_filter: walls      # docs/bodies.md
-  unicycle_lead: 0.05         # m; 0.25 m x 0.2
+  unicycle_lead: 0.02         # m; 0.1 m x 0.2: each pair keeps 2 x lead more between its lead points (docs/bodies.md)
 bodies:                       # TurtleBot3 Burgers: robot_radius 0.105 m (turtlebot3_navigation2, burger)
   defender_radius: 0.105      # m
   attacker_radius: 0.105      # m

@@ -24,7 +24,7 @@ defence:
   barrier_rate: 2.2           # 1/s; 1.0 x 2.2
   sense_range: 1.0            # m
   attacker_filter: walls
-  unicycle_lead: 0.05         # m
+  unicycle_lead: 0.02         # m
 bodies:                       # TurtleBot3 Burgers, as config/lab.yaml
   defender_radius: 0.105      # m
   attacker_radius: 0.105      # m

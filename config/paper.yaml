@@ -29,7 +29,7 @@ defence:
   sense_range: 5.0            # m; chosen: bodies within this enter a robot's filter (5 r_cap)
   attacker_filter: walls      # chosen: the simulated attacker's own filter keeps it inside the walls (a
                               #   capture comes before it could touch a defender; "bodies": it dodges them too)
-  unicycle_lead: 0.25         # m; chosen: a unicycle robot is filtered this far ahead of its axle
+  unicycle_lead: 0.1          # m; chosen: a unicycle robot is filtered this far ahead of its axle (0.1 r_cap)
 
 bodies:                       # not in the paper, whose robots are points (docs/bodies.md)
   defender_radius: 0.0        # m; 0: points, the paper's reproduction (config/bodies.yaml: lab-like bodies)

@@ -50,20 +50,31 @@ def run(poses: list[Pose2D], targets: np.ndarray, avoid: list[dict[str, float]],
     return np.array(out)
 
 
-def test_two_robots_driven_straight_at_each_other_stop_apart() -> None:
+def test_two_robots_driven_straight_at_each_other_get_round_without_touching() -> None:
     poses = [Pose2D(-0.8, 0.0, 0.0), Pose2D(0.8, 0.02, math.pi)]
     targets = np.array([[0.8, 0.0], [-0.8, 0.0]])
     avoid = [{"d1": R}, {"d0": R}]
     path = run(poses, targets, avoid, 450)  # 30 s
     gap = np.linalg.norm(path[:, 0, :2] - path[:, 1, :2], axis=-1)
     assert gap.min() >= 2 * R + MARGIN  # never closer than contact plus the margin
-    # they came as close as allowed: facing each other, their lead points (each ``lead`` ahead) at the
-    # filter's distance 2 R + margin + 2 lead, so their centres 2 lead further apart (0.02 m: 30 s of an
-    # exponential approach at the barrier rate, with the turns)
-    lead = LAB.defence.unicycle_lead
-    assert gap[-1] < 2 * R + MARGIN + 4 * lead + 0.02
+    # and neither was left standing: each got round the other to the far side (within 5 cm)
+    assert np.all(np.linalg.norm(path[-1, :, :2] - targets, axis=-1) < 0.05), path[-1]
     free = run(poses, targets, avoid, 450, guarded=False)
     assert np.linalg.norm(free[:, 0, :2] - free[:, 1, :2], axis=-1).min() < 2 * R  # unguarded: a crash
+
+
+def test_a_head_on_pair_that_cannot_pass_stops_apart() -> None:
+    """Exactly head on, neither side is nearer a way round: the pair stops, apart."""
+    poses = [Pose2D(-0.8, 0.0, 0.0), Pose2D(0.8, 0.0, math.pi)]
+    targets = np.array([[0.8, 0.0], [-0.8, 0.0]])
+    path = run(poses, targets, [{"d1": R}, {"d0": R}], 450)
+    gap = np.linalg.norm(path[:, 0, :2] - path[:, 1, :2], axis=-1)
+    assert gap.min() >= 2 * R + MARGIN
+    # facing each other their lead points (each ``lead`` ahead) end at the filter's distance
+    # 2 R + margin + 2 lead, so their centres 2 lead further apart (+0.02 m: 30 s of the barrier's
+    # exponential approach)
+    lead = LAB.defence.unicycle_lead
+    assert gap[-1] < 2 * R + MARGIN + 4 * lead + 0.02
 
 
 def test_a_robot_driven_at_the_wall_stops_inside() -> None:
@@ -122,7 +133,7 @@ def test_a_guard_against_bodies_that_do_not_filter_takes_the_whole_allowance() -
     for share in (0.5, 1.0):
         guard = BodyGuard(rules(walls=False), PAPER_LAB_DEFENDER, {"d1": R}, share=share)
         guard.own_pose(0.0, 0.0, 0.0, 0.0)
-        guard.other_pose("d1", 0.5, 0.0, math.pi)
+        guard.other_pose("d1", 0.4, 0.0, math.pi)
         outs.append(guard.apply(0.0, 0.1, 0.0))
     assert outs[0].why == outs[1].why == "filtered"
     # head on the condition is linear in v: exactly twice, up to rounding (1e-12 m/s)

@@ -190,7 +190,7 @@ def test_the_lab_safety_layers_filter_against_the_defenders_and_the_paper_points
     d1, a = _safety_params(plan, "d1"), _safety_params(plan, "a")
     # a defender keeps clear of its teammates, not of the attacker (the capture is the one contact)
     assert d1["collision_filter"] == "true" and d1["avoid"] == "d0:0.105,d2:0.105", d1
-    assert (d1["radius"], d1["margin"], d1["lead"], d1["pair_share"]) == ("0.105", "0.02", "0.05", "0.5")
+    assert (d1["radius"], d1["margin"], d1["lead"], d1["pair_share"]) == ("0.105", "0.02", "0.02", "0.5")
     assert (d1["arena_half_x"], d1["arena_half_y"]) == ("2.0", "2.5")  # the lab's 4 m x 5 m walls
     # the attacker keeps inside the walls (attacker_filter: walls, the lab's): no defender to avoid
     assert a["collision_filter"] == "true" and "avoid" not in a and a["arena_half_x"] == "2.0", a

@@ -258,9 +258,9 @@ def unicycle_filter(pose: tuple[float, float, float], v: float, omega: float, ot
     """A unicycle command ``(v, omega)`` through the filter: the robot at ``pose = (x, y, yaw)``, the other
     bodies' poses ``others [m, 3]`` and radii ``other_radii [m]``.  The point ``lead`` ahead of the axle
     moves at ``R(yaw) (v, lead omega)``; that velocity is filtered (each pair's condition shared by
-    ``share``: 0.5 between robots that all filter, 1 against bodies that do not), then turned back into
-    ``(v, omega)`` and scaled down, both together, into the limits (which keeps every condition while the
-    gaps are open).  Returns ``(v, omega, changed)``; ``(0, 0, True)`` when no command is safe."""
+    ``share``: 0.5 between robots that all filter, 1 against bodies that do not) within the base's limits
+    (four more conditions on the same velocity), then turned back into ``(v, omega)``.  Returns ``(v,
+    omega, changed)``; ``(0, 0, True)`` when no command is safe."""
     x, y, yaw = pose
     c, s = math.cos(yaw), math.sin(yaw)
     lx, ly = lead_point(x, y, yaw, rules.lead)
@@ -280,9 +280,15 @@ def unicycle_filter(pose: tuple[float, float, float], v: float, omega: float, ot
     b_p = -rules.gamma * share * h
     walls = BarrierRules(rules.gamma, rules.sense_range, 0.0, rules.wall_gap, rules.half_x, rules.half_y)
     a_w, b_w, on_w = wall_constraints(np.array([lx, ly]), walls)  # a single integrator: n.x >= -gamma g
-    a = np.concatenate([a_p, a_w], axis=0)
-    b = np.concatenate([b_p, b_w], axis=0)
-    on = np.concatenate([on_p, on_w], axis=0)
+    # the base's limits, |v| <= v_max and |omega| <= omega_max, are four more lines in the lead point's
+    # velocity (they hold 0, so the programme keeps its answer; scaling afterwards would kill the forward
+    # speed whenever the filter asked for a turn, as omega = lateral / lead is large)
+    fwd, side = np.array([c, s]), np.array([-s, c])
+    a_l = np.stack([-fwd, fwd, -side, side])
+    b_l = -np.array([v_max, v_max, rules.lead * omega_max, rules.lead * omega_max])
+    a = np.concatenate([a_p, a_w, a_l], axis=0)
+    b = np.concatenate([b_p, b_w, b_l], axis=0)
+    on = np.concatenate([on_p, on_w, np.ones(4, dtype=bool)], axis=0)
     out, feasible = project(xv, a, b, on)
     if feasible and out[0] == xv[0] and out[1] == xv[1]:
         return v, omega, False
@@ -290,12 +296,8 @@ def unicycle_filter(pose: tuple[float, float, float], v: float, omega: float, ot
         return 0.0, 0.0, True
     v_new = c * out[0] + s * out[1]
     omega_new = (-s * out[0] + c * out[1]) / rules.lead
-    scale = 1.0
-    if abs(v_new) > v_max:
-        scale = min(scale, v_max / abs(v_new))
-    if abs(omega_new) > omega_max:
-        scale = min(scale, omega_max / abs(omega_new))
-    return float(v_new * scale), float(omega_new * scale), True
+    # within the limits but for the rounding of the projection
+    return (float(min(v_max, max(-v_max, v_new))), float(min(omega_max, max(-omega_max, omega_new))), True)
 
 
 # ---------------------------------------------------------------------------------------------------------
