@@ -51,11 +51,11 @@ def test_the_pose_and_command_codecs_load_nothing_of_the_core() -> None:
 
 def test_the_safety_node_loads_its_gate_the_signatures_the_unicycle_limits_and_the_filter() -> None:
     core, heavy = _loaded("formpursuit_nodes.robot.safety_node")
-    # 15 (it was 29, with the simulator and policies): the gate, the signatures, the unicycle limits and the
-    # collision filter (robot.bodyguard over world.bodies, which imports settings.config for a type)
+    # 13 (it was 29, with the simulator and policies): the gate, the signatures, the unicycle limits and the
+    # collision filter (robot.bodyguard over world.bodies, which names the configuration only as a type)
     assert core == ["formpursuit", "formpursuit.episode", "formpursuit.robot", "formpursuit.robot.bodyguard",
                     "formpursuit.robot.safety", "formpursuit.security", "formpursuit.security.auth",
-                    "formpursuit.security.keys", "formpursuit.settings", "formpursuit.settings.config",
-                    "formpursuit.world", "formpursuit.world.bodies", "formpursuit.world.compiled",
-                    "formpursuit.world.dynamics", "formpursuit.world.unicycle"], core
+                    "formpursuit.security.keys", "formpursuit.world", "formpursuit.world.bodies",
+                    "formpursuit.world.compiled", "formpursuit.world.dynamics",
+                    "formpursuit.world.unicycle"], core
     assert heavy == [], heavy

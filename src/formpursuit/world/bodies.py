@@ -64,8 +64,34 @@ def project(x0: Array, a: Array, b: Array, on: np.ndarray) -> tuple[Array, np.nd
 
     ``x0 [..., 2]``, ``a [..., m, 2]``, ``b [..., m]``, ``on [..., m]`` bool.  Returns ``(x [..., 2],
     feasible [...])``; where no ``x`` meets every constraint, ``x = 0`` and ``feasible`` is False.
+
+    Only the rows whose ``x0`` breaks a constraint are enumerated (elsewhere ``x0``, candidate 0, is the
+    answer): the same numbers as enumerating every row, at the cost of the few that need it.
     """
     x0 = np.asarray(x0, dtype=np.float64)
+    a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
+    lead = x0.shape[:-1]
+    m = a.shape[-2]
+    a, b, on = (np.broadcast_to(a, (*lead, m, 2)), np.broadcast_to(b, (*lead, m)),
+                np.broadcast_to(on, (*lead, m)))
+    flat_x0 = x0.reshape(-1, 2)
+    flat_a, flat_b, flat_on = a.reshape(-1, m, 2), b.reshape(-1, m), on.reshape(-1, m)
+    norm = np.sqrt(flat_a[..., 0] * flat_a[..., 0] + flat_a[..., 1] * flat_a[..., 1])
+    use = flat_on & (norm > EPS)
+    safe = np.where(use, norm, 1.0)
+    slack0 = ((flat_a[..., 0] / safe) * flat_x0[:, 0:1] + (flat_a[..., 1] / safe) * flat_x0[:, 1:2]
+              - flat_b / safe)
+    broken = np.flatnonzero(np.any(use & (slack0 < -FEASIBLE_TOL), axis=-1))
+    x = flat_x0.copy()
+    feasible = np.ones(flat_x0.shape[0], dtype=bool)
+    if broken.size:
+        x[broken], feasible[broken] = _project_all(flat_x0[broken], flat_a[broken], flat_b[broken],
+                                                   flat_on[broken])
+    return x.reshape(x0.shape), feasible.reshape(lead)
+
+
+def _project_all(x0: Array, a: Array, b: Array, on: np.ndarray) -> tuple[Array, np.ndarray]:
+    """:func:`project` by enumerating every row's candidates."""
     norm = np.sqrt(a[..., 0] * a[..., 0] + a[..., 1] * a[..., 1])
     on = on & (norm > EPS)
     safe = np.where(on, norm, 1.0)
