@@ -21,8 +21,6 @@ from formpursuit.world.bodies import (
 from formpursuit.world.defence import pack_barrier
 from formpursuit.world.dynamics import integrate
 
-quadprog = pytest.importorskip("quadprog")
-
 LAB = config_dir() / "lab.yaml"
 HELD_STEP_TOL = 1e-6
 """[m] The barrier holds in continuous time; the simulator holds each input over a step of 1/15 s, which
@@ -48,6 +46,7 @@ def test_the_attacker_filter_settings() -> None:
 
 
 def test_the_closed_form_is_the_qp_solvers_answer() -> None:
+    quadprog = pytest.importorskip("quadprog")  # the oracle: the dev extra installs it
     rng = np.random.default_rng(1)
     x0, a, b, on = random_programmes(rng, 3000, 6)
     x, feasible = project(x0, a, b, on)
@@ -219,3 +218,48 @@ def test_a_crowd_driven_through_one_point_and_into_a_wall_never_touches() -> Non
     wall = cfg.world.field_y / 2 - np.abs(path[..., 1])
     assert wall.min() >= b.defender_radius + b.margin - HELD_STEP_TOL
     assert wall[-1].min() < 0.3  # the first of them did reach the wall
+
+
+def test_a_condition_of_unknown_place_leaves_no_safe_command_in_both_forms() -> None:
+    x0 = np.array([[0.3, 0.0], [0.3, 0.0], [np.nan, 0.0]])
+    a = np.array([[[1.0, 0.0], [-1.0, 0.0]], [[np.nan, 0.0], [-1.0, 0.0]], [[1.0, 0.0], [-1.0, 0.0]]])
+    b = np.array([[np.nan, -1.0], [0.0, -1.0], [0.0, -1.0]])
+    on = np.ones((3, 2), dtype=bool)
+    x, feasible = project(x0, a, b, on)
+    assert not feasible.any() and np.all(x == 0.0)  # exact: the stop
+    fn = compiled.python_form(project_scalar)
+    for k in range(3):
+        got = fn(x0[k, 0], x0[k, 1], a[k], b[k], on[k], 2, np.empty((2, 2)), np.empty(2))
+        assert got == (0.0, 0.0, False), k
+    x, feasible = project(np.array([0.3, 0.1]), np.zeros((0, 2)), np.zeros(0), np.zeros(0, dtype=bool))
+    assert feasible and np.all(x == [0.3, 0.1])  # nothing to meet
+
+
+def test_an_attacker_that_dodges_keeps_off_a_defender_it_chases() -> None:
+    """The attacker's filter takes the whole of each pair's condition, with the defenders' own drag: one
+    chasing a defender that flees never touches it (the term of the drags' difference matters here)."""
+    cfg = load_config(LAB, overrides=["defence.attacker_filter=bodies", "world.walls=false"])
+    rules = barrier_rules(cfg, "attacker")
+    assert rules is not None and rules.drag_gap == cfg.defender.drag - cfg.attacker.drag != 0.0
+    d, a, dt = cfg.defender, cfg.attacker, cfg.world.dt
+    ap, av = np.array([0.0, 0.0]), np.zeros(2)
+    dp, dv = np.array([[0.4, 0.0]]), np.zeros((1, 2))
+    gaps = []
+    for k in range(600):  # 40 s
+        ud = np.array([[d.u_max * (1.0 if (k // 45) % 2 == 0 else -0.3), 0.0]])  # flees, then turns back
+        ua = a.u_max * (dp[0] - ap) / np.linalg.norm(dp[0] - ap)  # straight at it
+        ua, _ = filter_attacker(ap, av, ua, a.u_max, dp, dv, ud, rules)
+        ap, av = integrate(ap, av, ua, a.drag, dt)
+        dp, dv = integrate(dp, dv, ud, d.drag, dt)
+        gaps.append(float(np.linalg.norm(dp[0] - ap)) - rules.pair_distance)
+    # within a millimetre of contact, never more (measured: 0.16 mm, what holding the input over a step
+    # costs when the defender reverses at full input; without the drags' term: 1.1 cm into it); the
+    # capture, at contact plus 0.04 m, comes long before
+    assert min(gaps) >= -1e-3
+    assert min(gaps) < 0.05  # it did close in
+
+
+def test_a_sensing_range_too_short_to_brake_in_is_refused() -> None:
+    with pytest.raises(ValueError, match=r"sense_range: 0\.3 m is too short for two defenders"):
+        load_config(LAB, overrides=["defence.sense_range=0.3"])
+    load_config(LAB, overrides=["defence.sense_range=0.6"])  # 1 x (0.36 - 0.053) >= 2 x 0.6 x 0.2

@@ -277,3 +277,12 @@ def test_command_line_says_which_numbers_differ(capsys: pytest.CaptureFixture[st
     err = capsys.readouterr().err
     assert err.count("formpursuit: warning: policy 'schedule' runs in a world that is not similar") == 1
     assert "world.field_y/L = 25 (made for 30)" in err and "world.dt/T" in err
+
+
+def test_a_policy_made_when_the_unit_was_r_cap_still_compares_the_capture_distance() -> None:
+    """References stored before the unit of length became rho_p / 2 hold ``world.rho_p/L`` (then rho_p /
+    r_cap) and no ``world.r_cap/L``: the capture distance is compared through it."""
+    old = {"world.rho_p/L": [2.0], "world.dt/T": [2.0 / 15]}
+    assert similarity_report(load_config(), old) == []
+    lines = similarity_report(load_config(overrides=["world.r_cap=2.5"]), old)
+    assert lines == ["world.r_cap/L = 2.5 (made for 1)"], lines

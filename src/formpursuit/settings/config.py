@@ -521,9 +521,32 @@ class Config:
             raise ConfigError(f"defence.barrier_rate: {self.defence.barrier_rate} 1/s must be below the drag "
                               f"of every body ({slowest:g} 1/s): the filter's two rates add up to the drag "
                               "(docs/bodies.md)")
+        if b.any and self.defence.filter:
+            self._validate_sensing()
         if w.walls and b.attacker_radius + b.margin >= self.attacker.spawn_margin:
             raise ConfigError("attacker.spawn_margin: the attacker's body (bodies.attacker_radius + "
                               "bodies.margin) does not fit in its spawn band inside the walls")
+
+    def _validate_sensing(self) -> None:
+        """The filter's barrier holds only for bodies that enter its range where it can still act: a pair
+        closing at full speed at the edge of ``sense_range`` S must start inside the safe set,
+        ``gamma (S^2 - D^2) >= 2 S (v_i + v_j)``, and a wall ``gamma S >= v_max`` (docs/bodies.md)."""
+        b, fd = self.bodies, self.defence
+        gamma, sense = fd.barrier_rate, fd.sense_range
+        v_d, v_a = self.defender.v_max, self.attacker.v_max
+        pairs = [("two defenders", 2 * b.defender_radius + b.margin, 2 * v_d)]
+        if fd.attacker_filter == AttackerFilter.BODIES:
+            pairs.append(("the attacker and a defender", b.attacker_radius + b.defender_radius, v_a + v_d))
+        for what, dist, closing in pairs:
+            if gamma * (sense * sense - dist * dist) < 2 * sense * closing:
+                raise ConfigError(f"defence.sense_range: {sense:g} m is too short for {what} (kept "
+                                  f"{dist:.3g} m apart, closing at up to {closing:.3g} m/s) to brake in time "
+                                  f"at defence.barrier_rate {gamma:g} 1/s: need barrier_rate (S^2 - D^2) >= "
+                                  "2 S (v_i + v_j) (docs/bodies.md)")
+        if self.world.walls and gamma * sense < max(v_d, v_a):
+            raise ConfigError(f"defence.sense_range: {sense:g} m is too short to brake for a wall at "
+                              f"defence.barrier_rate {gamma:g} 1/s (need barrier_rate x sense_range >= the "
+                              "top speed)")
 
     def robot_settings_problems(self, rate_hz: float, v_max: float) -> list[str]:
         """Where a defender robot's own settings disagree with this configuration (empty: none).

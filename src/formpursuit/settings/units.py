@@ -228,6 +228,10 @@ def similarity_report(cfg: Config, reference: Reference, rel_tol: float = 1e-6) 
     """One line for every similarity number of ``cfg`` that matches none of the values in ``reference``
     (``world.dt/T = 0.0333 (made for 0.133)``); empty when ``cfg`` is similar to a world of it."""
     lines = []
+    if "world.r_cap/L" not in reference and "world.rho_p/L" in reference:
+        # made when the unit of length was r_cap: rho_p / L was rho_p / r_cap, so r_cap / (rho_p / 2) is
+        # 2 / that (a reference without it would never compare the capture distance)
+        reference = {**reference, "world.r_cap/L": [2.0 / v for v in reference["world.rho_p/L"] if v > 0]}
     for key, value in similarity_groups(cfg).items():
         known = reference.get(key)
         if known is None:

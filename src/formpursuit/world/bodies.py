@@ -74,6 +74,8 @@ def project(x0: Array, a: Array, b: Array, on: np.ndarray) -> tuple[Array, np.nd
     m = a.shape[-2]
     a, b, on = (np.broadcast_to(a, (*lead, m, 2)), np.broadcast_to(b, (*lead, m)),
                 np.broadcast_to(on, (*lead, m)))
+    if m == 0:  # nothing to meet
+        return x0.copy(), np.ones(lead, dtype=bool)
     flat_x0 = x0.reshape(-1, 2)
     flat_a, flat_b, flat_on = a.reshape(-1, m, 2), b.reshape(-1, m), on.reshape(-1, m)
     norm = np.sqrt(flat_a[..., 0] * flat_a[..., 0] + flat_a[..., 1] * flat_a[..., 1])
@@ -81,12 +83,16 @@ def project(x0: Array, a: Array, b: Array, on: np.ndarray) -> tuple[Array, np.nd
     safe = np.where(use, norm, 1.0)
     slack0 = ((flat_a[..., 0] / safe) * flat_x0[:, 0:1] + (flat_a[..., 1] / safe) * flat_x0[:, 1:2]
               - flat_b / safe)
-    broken = np.flatnonzero(np.any(use & (slack0 < -FEASIBLE_TOL), axis=-1))
+    # a condition that is on but not finite (a body of unknown place) leaves no safe command
+    bad = np.any(flat_on & ~(np.isfinite(flat_a).all(axis=-1) & np.isfinite(flat_b)), axis=-1)
+    bad |= ~np.isfinite(flat_x0).all(axis=-1)
+    broken = np.flatnonzero(np.any(use & (slack0 < -FEASIBLE_TOL), axis=-1) & ~bad)
     x = flat_x0.copy()
     feasible = np.ones(flat_x0.shape[0], dtype=bool)
     if broken.size:
         x[broken], feasible[broken] = _project_all(flat_x0[broken], flat_a[broken], flat_b[broken],
                                                    flat_on[broken])
+    x[bad], feasible[bad] = 0.0, False
     return x.reshape(x0.shape), feasible.reshape(lead)
 
 
@@ -143,6 +149,9 @@ class BarrierRules(NamedTuple):
     """Distance [m] kept between a centre and a wall (radius and margin); <= 0: no walls."""
     half_x: float
     half_y: float
+    drag_gap: float = 0.0
+    """The other bodies' drag less this one's [1/s] (the attacker's against the defenders: the term
+    ``2 (C_d - C_a) d.v_d`` its rates do not cancel; 0 between teammates)."""
 
 
 def barrier_rules(cfg: Config, role: str) -> BarrierRules | None:
@@ -162,8 +171,9 @@ def barrier_rules(cfg: Config, role: str) -> BarrierRules | None:
     else:
         raise ValueError(f"role must be 'defender' or 'attacker', got {role!r}")
     gamma = fd.barrier_rate
+    drag_gap = cfg.defender.drag - drag
     return BarrierRules(gamma * (drag - gamma), fd.sense_range, pair, gap if w.walls else 0.0, w.field_x / 2,
-                        w.field_y / 2)
+                        w.field_y / 2, drag_gap)
 
 
 def pair_constraints(pos: Array, vel: Array, rules: BarrierRules, share: float = 0.5,
@@ -241,7 +251,9 @@ def filter_attacker(pos: Array, vel: Array, u: Array, u_max: float, defender_pos
     on_p = (dist2 < rules.sense_range * rules.sense_range) & (rules.pair_distance > 0)
     a_p = 2.0 * d
     pushed = a_p[..., 0] * defender_u[..., 0] + a_p[..., 1] * defender_u[..., 1]
-    b_p = -(2.0 * rel2 + rules.gain * h) + pushed
+    # the defenders' own drag differs from the attacker's, whose rates cancel only its own
+    dragged = rules.drag_gap * (a_p[..., 0] * defender_vel[..., 0] + a_p[..., 1] * defender_vel[..., 1])
+    b_p = -(2.0 * rel2 + rules.gain * h) + pushed - dragged
     a_w, b_w, on_w = wall_constraints(pos, rules)
     return _filtered(u, u_max, np.concatenate([a_p, a_w], axis=-2), np.concatenate([b_p, b_w], axis=-1),
                      np.concatenate([on_p, on_w], axis=-1), None)
@@ -349,7 +361,11 @@ def project_scalar(x0x: float, x0y: float, a: Array, b: Array, on: np.ndarray, m
     The same candidates in the same order as the array form, so the same answer; it stops at once when
     the command itself is safe (cost 0, which no later candidate can beat: the array form's argmin takes
     the first of equal costs)."""
+    if not (math.isfinite(x0x) and math.isfinite(x0y)):
+        return 0.0, 0.0, False
     for k in range(m):
+        if on[k] and not (math.isfinite(a[k, 0]) and math.isfinite(a[k, 1]) and math.isfinite(b[k])):
+            return 0.0, 0.0, False  # a condition of unknown place: no safe command (as the array form)
         nk = math.sqrt(a[k, 0] * a[k, 0] + a[k, 1] * a[k, 1])
         if on[k] and nk > EPS:
             an[k, 0], an[k, 1], bn[k] = a[k, 0] / nk, a[k, 1] / nk, b[k] / nk
@@ -455,7 +471,7 @@ def filter_attacker_scalar(ax: float, ay: float, avx: float, avy: float, ux: flo
     input ``(ux, uy)``; the defenders' ``dpos, dvel`` and filtered inputs ``du [n, 2]``.  Returns the
     filtered input.  ``fs [n + 4, 6]``, ``fon [n + 4]``: scratch."""
     n = dpos.shape[0]
-    gain, sense, pair = barrier[1], barrier[2], barrier[3]
+    gain, sense, pair, drag_gap = barrier[1], barrier[2], barrier[3], barrier[7]
     m = 0
     for j in range(n):
         dx, dy = ax - dpos[j, 0], ay - dpos[j, 1]
@@ -467,7 +483,8 @@ def filter_attacker_scalar(ax: float, ay: float, avx: float, avy: float, ux: flo
         rel2 = wx * wx + wy * wy
         a0, a1 = 2.0 * dx, 2.0 * dy
         fs[m, 0], fs[m, 1] = a0, a1
-        fs[m, 2] = -(2.0 * rel2 + gain * h) + (a0 * du[j, 0] + a1 * du[j, 1])
+        dragged = drag_gap * (a0 * dvel[j, 0] + a1 * dvel[j, 1])
+        fs[m, 2] = -(2.0 * rel2 + gain * h) + (a0 * du[j, 0] + a1 * du[j, 1]) - dragged
         fon[m] = True
         m += 1
     m = _walls_scalar(ax, ay, barrier, fs, fon, m)

@@ -124,7 +124,7 @@ _PACKED = ("r_com", "c_neg", "zeta_min", "zeta_max", "beta_max", "k_p", "drag", 
 (R_A_MAX, R_R_COM, R_C_NEG, R_ZETA_MIN, R_ZETA_MAX, R_BETA_MAX, R_K_P, R_DRAG, R_U_MAX, R_LAST_LINE_S,
  R_RHO_P, R_R_CAP, R_V_ATTACKER, R_V_MAX) = (0, *range(THETA_DIM, THETA_DIM + len(_PACKED)))
 R_BODIES = THETA_DIM + len(_PACKED)
-BARRIER_SIZE = 7
+BARRIER_SIZE = 8
 RULES_SIZE = R_BODIES + BARRIER_SIZE
 """Layout of :meth:`DefenceRules.packed`: ``a_max`` at ``R_A_MAX .. R_A_MAX + 4``, then one number at each
 ``R_*`` index (the field of the same name), then the filter at ``R_BODIES`` (:func:`pack_barrier`)."""
@@ -132,12 +132,12 @@ RULES_SIZE = R_BODIES + BARRIER_SIZE
 
 def pack_barrier(rules: BarrierRules | None) -> Array:
     """A filter's numbers for a compiled kernel: ``[on, gain, sense_range, pair_distance, wall_gap,
-    half_x, half_y]`` (all zero: no filter)."""
+    half_x, half_y, drag_gap]`` (all zero: no filter)."""
     out = np.zeros(BARRIER_SIZE)
     if rules is not None:
         out[0] = 1.0
         out[1:] = (rules.gain, rules.sense_range, rules.pair_distance, rules.wall_gap, rules.half_x,
-                   rules.half_y)
+                   rules.half_y, rules.drag_gap)
     return out
 
 
@@ -170,7 +170,7 @@ class Situation:
     """``[..., n]`` bool: rows whose estimate stays as given (no rate, no negotiation: a defender that
     broadcasts a fixed estimate and drives to its still slot of it, the fault experiments' liar)."""
     vel: Array | None = None
-    """``[..., n, 2]`` velocities [m/s] (the collision filter's stopping points; ``None``: at rest)."""
+    """``[..., n, 2]`` velocities [m/s] (the collision filter's barrier; ``None``: at rest)."""
 
 
 class Commands(NamedTuple):

@@ -164,8 +164,8 @@ def _check_room(cfg: Config, n: int, clear: SpawnClearances) -> None:
     if clear.wall_attacker >= m:
         raise SpawnError(
             f"cannot spawn the attacker: its band attacker.spawn_margin = {m:g} m is not wider than its gap "
-            f"to the walls, {clear.wall_attacker:.3g} m (bodies.attacker_radius + bodies.margin + "
-            "attacker.v_max / attacker.drag): widen attacker.spawn_margin or shrink the attacker's body")
+            f"to the walls, {clear.wall_attacker:.3g} m (bodies.attacker_radius + bodies.margin): widen "
+            "attacker.spawn_margin or shrink the attacker's body")
     d, half = cfg.defender, clear.defender_defender / 2
     grown = (d.spawn_r_max + half) ** 2 - max(d.spawn_r_min - half, 0.0) ** 2
     if n * half**2 > grown:
