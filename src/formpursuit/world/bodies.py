@@ -176,62 +176,59 @@ def barrier_rules(cfg: Config, role: str) -> BarrierRules | None:
                         w.field_y / 2, drag_gap)
 
 
-def pair_constraints(pos: Array, vel: Array, rules: BarrierRules, share: float = 0.5,
-                     present: np.ndarray | None = None) -> tuple[Array, Array, np.ndarray]:
+def _pair_terms(p_i: Array, p_j: Array, v_i: Array, v_j: Array,
+                rules: BarrierRules) -> tuple[Array, Array, Array, Array]:
+    """Of each pair (broadcast ``p_i - p_j``): ``d``, ``|d|^2``, the gap ``h = |d|^2 - D^2`` and
+    ``|v_i - v_j|^2``."""
+    d = p_i - p_j
+    dist2 = d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1]
+    dv = v_i - v_j
+    rel2 = dv[..., 0] * dv[..., 0] + dv[..., 1] * dv[..., 1]
+    return d, dist2, dist2 - rules.pair_distance * rules.pair_distance, rel2
+
+
+def pair_constraints(pos: Array, vel: Array, rules: BarrierRules,
+                     share: float = 0.5) -> tuple[Array, Array, np.ndarray]:
     """The pairwise conditions on the inputs of every row of a team (``pos, vel [..., n, 2]``): returns
     ``a [..., n, n, 2]``, ``b [..., n, n]``, ``on [..., n, n]`` (row ``i``, other ``j``), each row taking
     ``share`` of ``2 d.(u_i - u_j) >= -2 |v_i - v_j|^2 - k h``.
 
-    A pair is on when the centres are within ``sense_range`` (strictly) and both bodies are ``present``."""
-    d = pos[..., :, None, :] - pos[..., None, :, :]
-    dist2 = d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1]
-    h = dist2 - rules.pair_distance * rules.pair_distance
-    dv = vel[..., :, None, :] - vel[..., None, :, :]
-    rel2 = dv[..., 0] * dv[..., 0] + dv[..., 1] * dv[..., 1]
+    A pair is on when the centres are within ``sense_range`` (strictly)."""
+    d, dist2, h, rel2 = _pair_terms(pos[..., :, None, :], pos[..., None, :, :], vel[..., :, None, :],
+                                    vel[..., None, :, :], rules)
     n = pos.shape[-2]
     on = (dist2 < rules.sense_range * rules.sense_range) & ~np.eye(n, dtype=bool)
-    if present is not None:
-        on &= present[..., :, None] & present[..., None, :]
     return 2.0 * d, -share * (2.0 * rel2 + rules.gain * h), on
 
 
-def wall_constraints(pos: Array, rules: BarrierRules,
-                     gain: float | None = None) -> tuple[Array, Array, np.ndarray]:
+def wall_constraints(pos: Array, rules: BarrierRules) -> tuple[Array, Array, np.ndarray]:
     """The four walls' conditions on the input of every body at ``pos [..., 2]`` (``n.u >= -k g``, ``g``
-    the distance to the wall less ``wall_gap``): ``a [..., 4, 2]``, ``b [..., 4]``, ``on [..., 4]``: on for
-    the walls within ``sense_range`` (all off when ``wall_gap <= 0``: a field without walls).  ``gain``:
-    ``k`` (default ``rules.gain``)."""
+    the distance to the wall less ``wall_gap``, ``k`` the rules' ``gain``): ``a [..., 4, 2]``, ``b [...,
+    4]``, ``on [..., 4]``: on for the walls within ``sense_range`` (all off when ``wall_gap <= 0``: a field
+    without walls)."""
     lo_x, hi_x = -rules.half_x + rules.wall_gap, rules.half_x - rules.wall_gap
     lo_y, hi_y = -rules.half_y + rules.wall_gap, rules.half_y - rules.wall_gap
     g = np.stack([pos[..., 0] - lo_x, hi_x - pos[..., 0], pos[..., 1] - lo_y, hi_y - pos[..., 1]], axis=-1)
     a = np.broadcast_to(np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]]), (*g.shape, 2))
     on = (g < rules.sense_range) & (rules.wall_gap > 0)  # walls within range, as bodies
-    return a, -(rules.gain if gain is None else gain) * g, on
+    return a, -rules.gain * g, on
 
 
-def filter_team(pos: Array, vel: Array, u: Array, u_max: float, rules: BarrierRules,
-                present: np.ndarray | None = None) -> tuple[Array, np.ndarray]:
+def filter_team(pos: Array, vel: Array, u: Array, u_max: float,
+                rules: BarrierRules) -> tuple[Array, np.ndarray]:
     """Every defender's input ``u [..., n, 2]`` through the filter (``pos, vel [..., n, 2]``): each row's
-    own programme over the others within range and the walls.  Returns ``(u, changed [..., n])``.
-
-    ``present [..., n]`` (``None``: all): the bodies that exist (a row that is not present is neither
-    filtered against nor changed)."""
-    a_p, b_p, on_p = pair_constraints(pos, vel, rules, present=present)
+    own programme over the others within range and the walls.  Returns ``(u, changed [..., n])``."""
+    a_p, b_p, on_p = pair_constraints(pos, vel, rules)
     a_w, b_w, on_w = wall_constraints(pos, rules)
-    a = np.concatenate([a_p, a_w], axis=-2)
-    b = np.concatenate([b_p, b_w], axis=-1)
-    on = np.concatenate([on_p, on_w], axis=-1)
-    return _filtered(u, u_max, a, b, on, present)
+    return _filtered(u, u_max, np.concatenate([a_p, a_w], axis=-2), np.concatenate([b_p, b_w], axis=-1),
+                     np.concatenate([on_p, on_w], axis=-1))
 
 
-def _filtered(u: Array, u_max: float, a: Array, b: Array, on: np.ndarray,
-              present: np.ndarray | None) -> tuple[Array, np.ndarray]:
+def _filtered(u: Array, u_max: float, a: Array, b: Array, on: np.ndarray) -> tuple[Array, np.ndarray]:
     """``u`` where it meets the conditions, else the nearest input that does (0 where none does), bounded
     to ``u_max``; and where it changed."""
     x, _ = project(u, a, b, on)
     kept = (x[..., 0] == u[..., 0]) & (x[..., 1] == u[..., 1])  # candidate 0: the command itself
-    if present is not None:
-        kept |= ~present
     norm = np.sqrt(x[..., 0] * x[..., 0] + x[..., 1] * x[..., 1])
     scale = np.minimum(u_max / np.maximum(norm, EPS), 1.0)
     u_safe = np.where(kept[..., None], u, x * scale[..., None])
@@ -243,11 +240,7 @@ def filter_attacker(pos: Array, vel: Array, u: Array, u_max: float, defender_pos
     """The attacker's input ``u [..., 2]`` through its filter (``pos, vel [..., 2]``): it takes the whole
     of each pair's condition against the defenders (``defender_pos, defender_vel [..., n, 2]``, and
     ``defender_u`` their filtered inputs of this step), and the walls.  Returns ``(u, changed [...])``."""
-    d = pos[..., None, :] - defender_pos
-    dist2 = d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1]
-    h = dist2 - rules.pair_distance * rules.pair_distance
-    dv = vel[..., None, :] - defender_vel
-    rel2 = dv[..., 0] * dv[..., 0] + dv[..., 1] * dv[..., 1]
+    d, dist2, h, rel2 = _pair_terms(pos[..., None, :], defender_pos, vel[..., None, :], defender_vel, rules)
     on_p = (dist2 < rules.sense_range * rules.sense_range) & (rules.pair_distance > 0)
     a_p = 2.0 * d
     pushed = a_p[..., 0] * defender_u[..., 0] + a_p[..., 1] * defender_u[..., 1]
@@ -256,7 +249,7 @@ def filter_attacker(pos: Array, vel: Array, u: Array, u_max: float, defender_pos
     b_p = -(2.0 * rel2 + rules.gain * h) + pushed - dragged
     a_w, b_w, on_w = wall_constraints(pos, rules)
     return _filtered(u, u_max, np.concatenate([a_p, a_w], axis=-2), np.concatenate([b_p, b_w], axis=-1),
-                     np.concatenate([on_p, on_w], axis=-1), None)
+                     np.concatenate([on_p, on_w], axis=-1))
 
 
 class UnicycleBarrier(NamedTuple):
