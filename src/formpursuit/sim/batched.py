@@ -30,7 +30,7 @@ from formpursuit.settings.config import Config, WorldConfig
 from formpursuit.sim.contacts import ContactTally
 from formpursuit.world import compiled
 from formpursuit.world.attacker import AttackerParams, nearest_defender
-from formpursuit.world.bodies import BarrierRules, barrier_rules, filter_attacker, filter_team
+from formpursuit.world.bodies import barrier_rules, filter_attacker, filter_team
 from formpursuit.world.compiled import scalar
 from formpursuit.world.control import clip_rates, comm_graph
 from formpursuit.world.defence import DefenceRules, Situation, defend, pack_barrier
@@ -239,22 +239,6 @@ def _rules(cfg: Config, keeps_slots: bool, faults: bool = False) -> DefenceRules
     return rules
 
 
-def _attacker_rules(cfg: Config) -> BarrierRules | None:
-    """The attacker's collision filter of ``cfg`` (cached with the defenders' rules)."""
-    key = (id(cfg), "attacker")
-    hit = _ATTACKER_RULES.get(key)
-    if hit is not None and hit[0] is cfg:
-        return hit[1]
-    rules = barrier_rules(cfg, "attacker")
-    if len(_ATTACKER_RULES) > 64:
-        _ATTACKER_RULES.clear()
-    _ATTACKER_RULES[key] = (cfg, rules)
-    return rules
-
-
-_ATTACKER_RULES: dict[tuple[int, str], tuple[Config, BarrierRules | None]] = {}
-
-
 def _step_faulty(cfg: Config, state: State, act_idx: np.ndarray, obs: Observation, action: PolicyAction,
                  ua: Array, info: StepInfo, keeps_slots: bool = False) -> tuple[State, StepInfo]:
     """:func:`step` with ``cfg.resilience``'s faults and defence (docs/security.md), after the policy
@@ -312,7 +296,7 @@ def _finish_step(cfg: Config, state: State, act_idx: np.ndarray, dp: Array, dv: 
     """The numpy step's end, after the inputs: integrate both sides, clamp to the walls, judge (the
     defenders in ``unable`` cannot capture), and write the active episodes into the next state."""
     w, dc, ac = cfg.world, cfg.defender, cfg.attacker
-    attacker_bodies = _attacker_rules(cfg)
+    attacker_bodies = barrier_rules(cfg, "attacker")  # a few numbers of cfg: no cache needed
     if attacker_bodies is not None:  # the attacker's own filter, knowing the defenders' filtered inputs
         ua, _ = filter_attacker(ap, av, ua, ac.u_max, dp, dv, u, attacker_bodies)
     dp, dv = integrate(dp, dv, u, dc.drag, w.dt)
@@ -408,7 +392,7 @@ def _loop_constants(cfg: Config, n: int, keeps_slots: bool) -> _LoopConstants:
                         float(w.max_steps), 0.0]),
         rules=_rules(cfg, keeps_slots).packed(),
         gains=np.array([gd.decay, gd.b_v, ga.decay, ga.b_v]),
-        attacker_limits=np.concatenate([[ac.u_max], pack_barrier(_attacker_rules(cfg))]),
+        attacker_limits=np.concatenate([[ac.u_max], pack_barrier(barrier_rules(cfg, "attacker"))]),
         coeff_c=np.ascontiguousarray(c),
         coeff_m=np.ascontiguousarray(m),
     )
