@@ -502,12 +502,17 @@ class Config:
         if self.attacker.spawn_margin >= half - self.world.rho_p:
             raise ConfigError("attacker.spawn_margin: the spawn band reaches the protected disk")
 
+    @property
+    def max_body_radius(self) -> float:
+        """The largest body radius [m] this world takes (:data:`MAX_BODY_RADIUS_FIELDS` of the field's
+        smaller side); more is absurd."""
+        return MAX_BODY_RADIUS_FIELDS * min(self.world.field_x, self.world.field_y)
+
     def _validate_bodies(self) -> None:
         b, w = self.bodies, self.world
-        side = min(w.field_x, w.field_y)
         for role in ("defender", "attacker"):
             radius = getattr(b, f"{role}_radius")
-            if radius > MAX_BODY_RADIUS_FIELDS * side:
+            if radius > self.max_body_radius:
                 raise ConfigError(f"bodies.{role}_radius: {radius} m is absurd for a {w.field_x} m x "
                                   f"{w.field_y} m field (at most {MAX_BODY_RADIUS_FIELDS:g} x its smaller "
                                   "side)")

@@ -50,7 +50,7 @@ from typing import Any
 
 import yaml
 
-from formpursuit.settings.config import MAX_BODY_RADIUS_FIELDS, Config, ConfigError
+from formpursuit.settings.config import Config, ConfigError
 
 ROLES = ("defender", "attacker")
 BACKENDS = ("sim", "real")
@@ -219,7 +219,7 @@ class Roster:
         """Where a robot's own radius does not fit the configuration (empty: none): absurd for its field, or a
         defender's and the attacker's bodies meeting beyond ``world.r_cap``."""
         w = cfg.world
-        limit = MAX_BODY_RADIUS_FIELDS * min(w.field_x, w.field_y)
+        limit = cfg.max_body_radius
         out = [f"{r.name}: radius {r.radius:g} m is absurd for the configuration's {w.field_x:g} m x "
                f"{w.field_y:g} m field (at most {limit:g} m)"
                for r in self.robots if r.radius is not None and r.radius > limit]

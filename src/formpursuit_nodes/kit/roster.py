@@ -38,12 +38,11 @@ def body_radii(text: str, names: Sequence[str], cfg: Config) -> list[float]:
     ``bodies`` per role, overridden by the ``body_radii`` parameter ``"d0=0.12,a=0"``.  A clear
     :class:`ValueError` for a robot not of the team, a radius that is not a number, negative, or beyond
     ``formpursuit.settings.roster.MAX_RADIUS_M`` or what the configuration calls absurd for its field."""
-    from formpursuit.settings.config import MAX_BODY_RADIUS_FIELDS
     from formpursuit.settings.roster import MAX_RADIUS_M
 
-    b, w = cfg.bodies, cfg.world
+    b = cfg.bodies
     out = {name: b.defender_radius for name in names[:-1]} | {names[-1]: b.attacker_radius}
-    limit = min(MAX_RADIUS_M, MAX_BODY_RADIUS_FIELDS * min(w.field_x, w.field_y))
+    limit = min(MAX_RADIUS_M, cfg.max_body_radius)
     for part in (p.strip() for p in text.split(",") if p.strip()):
         robot, sep, value = (s.strip() for s in part.partition("="))
         try:
