@@ -90,7 +90,6 @@ class BodyGuard:
     avoid: dict[str, float]
     pose_timeout: float = DEFAULT_POSE_TIMEOUT_S
     share: float = 0.5
-    counts: dict[str, int] = field(default_factory=dict)
     _own: tuple[float, float, float, float] | None = field(default=None, repr=False)  # t, x, y, yaw
     _others: dict[str, tuple[float, float, float]] = field(default_factory=dict, repr=False)
 
@@ -120,18 +119,13 @@ class BodyGuard:
     def has_pose(self, now: float) -> bool:
         return self._own is not None and now - self._own[0] <= self.pose_timeout
 
-    def _count(self, why: str) -> None:
-        self.counts[why] = self.counts.get(why, 0) + 1
-
     def apply(self, now: float, v: float, omega: float) -> Guarded:
         """The command ``(v, omega)`` as the base may run it at ``now``."""
         if v == 0.0 and omega == 0.0:
             return Guarded(0.0, 0.0)  # standing still meets every condition while the gaps are open
         if not self.has_pose(now):
-            self._count("no_pose")
             return Guarded(0.0, 0.0, "no_pose")
         if len(self._others) < len(self.avoid):  # a body never seen could stand anywhere
-            self._count("unseen_body")
             return Guarded(0.0, 0.0, "unseen_body")
         assert self._own is not None
         names = sorted(self._others)
@@ -143,7 +137,6 @@ class BodyGuard:
         if not changed:
             return Guarded(v, omega)
         why = "no_safe_command" if fv == 0.0 and fo == 0.0 else "filtered"
-        self._count(why)
         return Guarded(fv, fo, why)
 
 
